@@ -1,0 +1,176 @@
+"""The ``moprl`` command: parse arguments, call the library, print results.
+
+Exit status: 0 success, 1 no subtask sequence satisfies the task, 2 bad input
+(a message on stderr, never a traceback). ``--json`` prints one JSON document on
+stdout for scripts.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from typing import Any
+
+from moprl.errors import MoprlError
+
+EXIT_OK, EXIT_UNSAT, EXIT_BAD_INPUT = 0, 1, 2
+
+
+class _Unsat(Exception):
+    """Raised by a command to exit with status 1 and a message."""
+
+
+def _print_json(doc: Any) -> None:
+    sys.stdout.write(json.dumps(doc, indent=2) + "\n")
+
+
+# ------------------------------------------------------------------- commands
+def cmd_worlds(args: argparse.Namespace) -> int:
+    from moprl.world import BUILTIN_WORLDS, load_world
+
+    worlds = [load_world(n) for n in BUILTIN_WORLDS]
+    if args.json:
+        _print_json({"worlds": [{
+            "name": w.name, "width": w.width, "height": w.height, "rooms": list(w.room_labels),
+            "doors": len(w.doors), "obstacles": w.num_obstacles, "atoms": sorted(w.atoms),
+            "description": w.description} for w in worlds]})
+        return EXIT_OK
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title="built-in worlds")
+    for col in ("name", "size", "rooms", "doors", "obstacles", "description"):
+        table.add_column(col)
+    for w in worlds:
+        table.add_row(w.name, f"{w.width}x{w.height}", str(w.num_rooms), str(len(w.doors)),
+                      str(w.num_obstacles), w.description)
+    Console().print(table)
+    return EXIT_OK
+
+
+def _room_overlay(world: Any) -> list[str]:
+    digits = "123456789abcdefghijklmnopqrstuvwxyz"
+    rows = []
+    for y in range(world.height):
+        row = []
+        for x in range(world.width):
+            r = int(world.room[y, x])
+            if world.wall[y, x]:
+                row.append("#")
+            elif r < 0:
+                row.append("+")
+            else:
+                row.append(digits[r] if r < len(digits) else "?")
+        rows.append("".join(row))
+    return rows
+
+
+def cmd_show(args: argparse.Namespace) -> int:
+    from moprl.world import WorldBatch, load_world
+    from moprl.world.render import describe, plot_world
+
+    world = load_world(args.world)
+    batch = WorldBatch(world, 1, seed=args.seed)
+    batch.reset()
+    obstacles = batch.obstacles_xy[0]
+    if args.out:
+        plot_world(world, obstacles=obstacles, out=args.out,
+                   title=f"{world.name} (obstacles: one spawn, seed {args.seed})")
+    if args.json:
+        _print_json({
+            "name": world.name, "width": world.width, "height": world.height,
+            "start": list(world.start), "rooms": {
+                lab: {"cells": len(world.room_cells(lab)), "area": list(world.room_bbox(lab)),
+                      "obstacles": world.obstacle_counts.get(lab, 0)}
+                for lab in world.room_labels},
+            "labelled_cells": [{"cell": list(c), "labels": list(labs),
+                                "room": world.room_of(c)}
+                               for c, labs in world.labelled_cells.items()],
+            "letters": sorted(sorted(lt) for lt in world.letters),
+            "obstacles": obstacles.tolist(),
+            "png": args.out})
+        return EXIT_OK
+    overlay = _room_overlay(world)
+    width = world.width
+    print(f"{'map (o = obstacle)':<{width}}   rooms (+ = door)")
+    from moprl.world.render import ascii_map
+
+    drawn = ascii_map(world, None, obstacles).split("\n")
+    for map_row, room_row in zip(drawn, overlay, strict=True):
+        print(f"{map_row}   {room_row}")
+    print()
+    print(describe(world))
+    if args.out:
+        print(f"\nwrote {args.out}")
+    return EXIT_OK
+
+
+# ---------------------------------------------------------------- the parser
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of the ``moprl`` command."""
+    parser = argparse.ArgumentParser(
+        prog="moprl",
+        description="Learn subtask policies in a grid world with moving obstacles, plan every "
+                    "Pareto-optimal (success, cost) subtask sequence for a finite-trace LTL "
+                    "task, run it and report PAC guarantees (the MOPRL method).",
+        epilog="Exit status: 0 ok, 1 no subtask sequence satisfies the task, 2 bad input.")
+    from moprl import __version__
+
+    parser.add_argument("--version", action="version", version=f"moprl {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+
+    p = sub.add_parser("worlds", help="list the built-in worlds",
+                       description="List the built-in worlds with their size, rooms, doors "
+                                   "and obstacles.")
+    p.add_argument("--json", action="store_true", help="print JSON on stdout")
+    p.set_defaults(func=cmd_worlds)
+
+    p = sub.add_parser("show", help="print a world's map and legend, optionally draw it",
+                       description="Print the ASCII map of WORLD next to its room map, a legend "
+                                   "of rooms, labelled cells and doors, and with --out draw it "
+                                   "as a PNG (walls, doors, coloured goals, start, rooms).")
+    p.add_argument("world", metavar="WORLD",
+                   help="a built-in world name (see 'moprl worlds') or a TOML file")
+    p.add_argument("--out", metavar="PNG", help="write a picture of the world to this PNG file")
+    p.add_argument("--seed", type=int, default=0,
+                   help="seed of the obstacle spawn drawn in the picture (default 0)")
+    p.add_argument("--json", action="store_true", help="print JSON on stdout")
+    p.set_defaults(func=cmd_show)
+
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``moprl`` command; returns the exit status."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        status: int = args.func(args)
+    except MoprlError as exc:
+        _report_error(exc)
+        return EXIT_BAD_INPUT
+    except _Unsat as exc:
+        print(f"moprl: {exc}", file=sys.stderr)
+        return EXIT_UNSAT
+    except OSError as exc:
+        print(f"moprl: error: {exc.strerror or exc}: {exc.filename or ''}".rstrip(": "),
+              file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print("moprl: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        return EXIT_OK
+    return status
+
+
+def _report_error(exc: MoprlError) -> None:
+    text = getattr(exc, "pretty", None)
+    message = text() if callable(text) else str(exc)
+    print(f"moprl: error: {message}", file=sys.stderr)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

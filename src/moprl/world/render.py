@@ -1,0 +1,189 @@
+"""Pictures of worlds: ASCII maps, RGB arrays and matplotlib figures.
+
+:func:`ascii_map` and :func:`rgb_array` are cheap (numpy only) and back the
+Gymnasium env's ``"ansi"`` and ``"rgb_array"`` render modes; :func:`plot_world`
+draws a figure in the style of the thesis's Figures 5.1/5.6 (walls, doors,
+coloured goal cells, start, room names, obstacles, optional subtask arrows and a
+highlighted path) and imports matplotlib only when called.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+if TYPE_CHECKING:
+    from moprl.world.spec import Cell, World
+
+_WALL_RGB = (60, 60, 60)
+_FLOOR_RGB = (245, 245, 245)
+_DOOR_RGB = (166, 118, 70)
+_LABEL_RGB = (120, 120, 220)
+_START_RGB = (255, 215, 120)
+_OBST_RGB = (220, 40, 40)
+_AGENT_RGB = (30, 30, 200)
+
+
+def ascii_map(world: World, agent: Cell | None = None,
+              obstacles: Sequence[Cell] | NDArray[np.int64] = ()) -> str:
+    """The grid as text; ``A`` marks the agent and ``o`` the obstacles."""
+    rows = [list(r) for r in world.rows]
+    for x, y in np.asarray(obstacles, dtype=np.int64).reshape(-1, 2):
+        rows[int(y)][int(x)] = "o"
+    if agent is not None:
+        rows[agent[1]][agent[0]] = "A"
+    return "\n".join("".join(r) for r in rows)
+
+
+def describe(world: World) -> str:
+    """A text legend: size, rooms (cells, obstacles, labelled cells) and doors."""
+    lines = [f"{world.name}: {world.width} x {world.height}, {world.num_rooms} rooms, "
+             f"{len(world.doors)} doors, {world.num_obstacles} moving obstacles"]
+    if world.description:
+        lines.append(world.description)
+    for label in world.room_labels:
+        cells = world.room_cells(label)
+        marks = [f"{world.cell_name(c)} {c}" for c in cells if world.cell_labels(c)]
+        x, y, w, h = world.room_bbox(label)
+        lines.append(f"  room {label:<4} {len(cells):>3} cells, area ({x},{y},{w},{h}), "
+                     f"{world.obstacle_counts.get(label, 0)} obstacle(s)"
+                     + (f"; {', '.join(marks)}" if marks else ""))
+    for door in world.doors:
+        rooms = sorted({r for dx, dy in ((0, -1), (1, 0), (0, 1), (-1, 0))
+                        if not world.is_wall((door[0] + dx, door[1] + dy))
+                        and (r := world.room_of((door[0] + dx, door[1] + dy))) is not None})
+        lines.append(f"  door {world.cell_name(door):<4} {door} joins {' and '.join(rooms)}")
+    return "\n".join(lines)
+
+
+def _color_rgb(color: str | None, default: tuple[int, int, int]) -> tuple[int, int, int]:
+    if color is None:
+        return default
+    try:
+        from matplotlib.colors import to_rgb
+    except ImportError:  # pragma: no cover - matplotlib is a dependency
+        return default
+    r, g, b = to_rgb(color)
+    return (int(r * 255), int(g * 255), int(b * 255))
+
+
+def cell_colors(world: World) -> NDArray[np.uint8]:
+    """Static RGB colour of every cell, shape (H, W, 3)."""
+    img = np.empty((world.height, world.width, 3), dtype=np.uint8)
+    img[:] = _FLOOR_RGB
+    img[world.wall] = _WALL_RGB
+    img[world.door] = _DOOR_RGB
+    for cell, labels in world.labelled_cells.items():
+        if world.door[cell[1], cell[0]]:
+            continue
+        if "start" in labels:
+            rgb = _START_RGB
+        else:
+            rgb = _LABEL_RGB
+            for lab in labels:
+                col = world.label_color(lab)
+                if col:
+                    rgb = _color_rgb(col, _LABEL_RGB)
+                    break
+        img[cell[1], cell[0]] = rgb
+    return img
+
+
+def rgb_array(world: World, agent: Cell | None = None,
+              obstacles: Sequence[Cell] | NDArray[np.int64] = (), cell_px: int = 16,
+              base: NDArray[np.uint8] | None = None) -> NDArray[np.uint8]:
+    """An RGB image (H*cell_px, W*cell_px, 3) of the world with agent and obstacles."""
+    img = (cell_colors(world) if base is None else base).copy()
+    obs = np.asarray(obstacles, dtype=np.int64).reshape(-1, 2)
+    img[obs[:, 1], obs[:, 0]] = _OBST_RGB
+    if agent is not None:
+        img[agent[1], agent[0]] = _AGENT_RGB
+    big = np.repeat(np.repeat(img, cell_px, axis=0), cell_px, axis=1)
+    if cell_px >= 4:  # thin grid lines
+        big[::cell_px, :, :] = (big[::cell_px, :, :] * 0.85).astype(np.uint8)
+        big[:, ::cell_px, :] = (big[:, ::cell_px, :] * 0.85).astype(np.uint8)
+    return big
+
+
+def plot_world(world: World, *, obstacles: Sequence[Cell] | NDArray[np.int64] = (),
+               agent: Cell | None = None,
+               subtasks: Sequence[tuple[Cell, Cell]] = (),
+               path: Sequence[tuple[Cell, Cell]] = (),
+               title: str | None = None, ax: Any = None, out: str | Path | None = None,
+               ) -> Any:
+    """Draw the world with matplotlib in the style of the thesis's figures.
+
+    :param world: the world.
+    :param obstacles: obstacle cells to draw (e.g. one spawn); none by default.
+    :param agent: an agent cell to draw.
+    :param subtasks: ``(start, goal)`` pairs drawn as thin grey arrows.
+    :param path: ``(start, goal)`` pairs of a chosen path, drawn as thick
+        numbered arrows.
+    :param title: figure title (default: the world's name).
+    :param ax: an existing matplotlib axes to draw into.
+    :param out: write a PNG there (atomically) and close the figure.
+    :return: the matplotlib axes.
+    """
+    import matplotlib
+
+    if ax is None and out is not None:
+        matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    fig = None
+    if ax is None:
+        scale = 0.42
+        fig, ax = plt.subplots(figsize=(max(4.0, world.width * scale),
+                                        max(4.0, world.height * scale)))
+    colors = cell_colors(world)
+    ax.imshow(colors, interpolation="nearest")
+    ax.set_xticks(np.arange(-0.5, world.width, 1), minor=True)
+    ax.set_yticks(np.arange(-0.5, world.height, 1), minor=True)
+    ax.grid(which="minor", color="#cccccc", linewidth=0.4)
+    ax.tick_params(which="minor", length=0)
+    ax.set_xticks(range(0, world.width, 2))
+    ax.set_yticks(range(0, world.height, 2))
+    ax.tick_params(labelsize=7)
+    for cell, labels in world.labelled_cells.items():
+        text = "S" if "start" in labels else ",".join(labels)
+        red, green, blue = (int(v) for v in colors[cell[1], cell[0]])
+        ink = "white" if 0.299 * red + 0.587 * green + 0.114 * blue < 110 else "black"
+        ax.text(cell[0], cell[1], text, ha="center", va="center",
+                fontsize=6 if len(text) > 2 else 8, color=ink, fontweight="bold")
+    for label in world.room_labels:
+        cells = np.array([c for c in world.room_cells(label) if not world.cell_labels(c)])
+        if cells.size == 0:
+            continue
+        centre = cells.mean(axis=0)
+        nearest = cells[np.argmin(((cells - centre) ** 2).sum(axis=1))]
+        ax.text(nearest[0], nearest[1], label, ha="center", va="center", fontsize=9,
+                color="#888888", style="italic")
+    obs = np.asarray(obstacles, dtype=np.int64).reshape(-1, 2)
+    if obs.size:
+        ax.scatter(obs[:, 0], obs[:, 1], s=90, c="#dc2828", marker="o", zorder=3,
+                   label="obstacle")
+    if agent is not None:
+        ax.scatter([agent[0]], [agent[1]], s=110, c="#1e1ec8", marker="^", zorder=4)
+    for a, b in subtasks:
+        ax.annotate("", xy=b, xytext=a, arrowprops={
+            "arrowstyle": "->", "color": "#777777", "lw": 0.8, "alpha": 0.7,
+            "shrinkA": 4, "shrinkB": 4, "connectionstyle": "arc3,rad=0.12"})
+    for i, (a, b) in enumerate(path):
+        ax.annotate("", xy=b, xytext=a, arrowprops={
+            "arrowstyle": "-|>", "color": "#e07000", "lw": 2.4, "shrinkA": 5, "shrinkB": 5,
+            "connectionstyle": "arc3,rad=0.12"}, zorder=5)
+        mx, my = (a[0] + b[0]) / 2, (a[1] + b[1]) / 2
+        ax.text(mx, my, str(i + 1), fontsize=8, color="white", ha="center", va="center",
+                bbox={"boxstyle": "circle,pad=0.2", "fc": "#e07000", "ec": "none"}, zorder=6)
+    ax.set_title(title if title is not None else world.name)
+    if out is not None:
+        from moprl.io import atomic_savefig
+
+        atomic_savefig(ax.figure, out)
+        if fig is not None:
+            plt.close(fig)
+    return ax

@@ -1,0 +1,149 @@
+"""Batched dynamics: the thesis's rules as properties over many random steps."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from moprl.world import WorldBatch, load_world
+
+
+@pytest.fixture(scope="module", params=["four-rooms", "nine-rooms", "l-shape"])
+def world_name(request: pytest.FixtureRequest) -> str:
+    return str(request.param)
+
+
+def test_rules_hold_over_random_steps(world_name: str) -> None:
+    w = load_world(world_name)
+    n = 32
+    b = WorldBatch(w, n, seed=7)
+    b.reset()
+    rng = np.random.default_rng(3)
+    room_of_obstacle = w.obstacle_rooms
+    free = np.zeros((w.height + 2) * (w.width + 2), dtype=bool)
+    free[[b.flat((x, y)) for y in range(w.height) for x in range(w.width)
+          if w.free_cells[y, x]]] = True
+    for _ in range(400):
+        before_agent = b.agent.copy()
+        actions = rng.integers(0, 4, n)
+        b.move_obstacles()
+        obs = b.obstacles.copy()
+        # obstacles: on free cells of their own room, distinct, never on the agent
+        assert free[obs].all()
+        oxy = b.xy(obs)
+        assert (w.room[oxy[..., 1], oxy[..., 0]] == room_of_obstacle[None, :]).all()
+        srt = np.sort(obs, axis=1)
+        assert not (srt[:, 1:] == srt[:, :-1]).any()
+        assert not (obs == before_agent[:, None]).any()
+        target = before_agent + b.offsets[actions]
+        blocked = ~b.is_open(target)
+        collided = b.move_agents(actions)
+        expect_collision = ~blocked & (target[:, None] == obs).any(axis=1)
+        np.testing.assert_array_equal(collided, expect_collision)
+        np.testing.assert_array_equal(b.agent[collided | blocked], before_agent[collided | blocked])
+        np.testing.assert_array_equal(b.agent[~collided & ~blocked], target[~collided & ~blocked])
+        if collided.any():
+            b.reset(indices=collided)
+
+
+def test_obstacle_steps_are_single_moves_and_uniform() -> None:
+    w = load_world("four-rooms")
+    b = WorldBatch(w, 4000, seed=1)
+    b.reset()
+    before = b.xy(b.obstacles)
+    b.move_obstacles()
+    after = b.xy(b.obstacles)
+    manhattan = np.abs(after - before).sum(axis=-1)
+    # forced moves: one cell unless boxed in (impossible at spawn with 5 obstacles)
+    assert set(np.unique(manhattan)) <= {0, 1}
+    assert (manhattan == 1).mean() > 0.99
+    # the r1 obstacle from a cell with 4 free neighbours picks each direction ~1/4
+    d = (after - before)[:, 0]
+    inner = (before[:, 0, 0] >= 2) & (before[:, 0, 0] <= 5) & (before[:, 0, 1] >= 2) & \
+        (before[:, 0, 1] <= 5)
+    moves = {tuple(v) for v in d[inner]}
+    assert moves == {(0, -1), (1, 0), (0, 1), (-1, 0)}
+    counts = [np.mean([tuple(v) == m for v in d[inner]]) for m in sorted(moves)]
+    assert all(0.2 < c < 0.3 for c in counts)
+
+
+def test_spawn_is_uniform_over_free_cells() -> None:
+    w = load_world("l-shape")
+    b = WorldBatch(w, 20000, seed=5)
+    b.reset()
+    xy = b.xy(b.obstacles[:, 2])  # the r3 obstacle
+    cells = {tuple(c) for c in xy}
+    free_r3 = {c for c in w.room_cells("r3") if not w.cell_labels(c)}
+    assert cells == free_r3
+    _, counts = np.unique(xy[:, 0] * 100 + xy[:, 1], return_counts=True)
+    assert counts.min() > 0.6 * counts.mean()
+
+
+def test_same_seed_same_trajectory() -> None:
+    w = load_world("nine-rooms")
+    runs = []
+    for _ in range(2):
+        b = WorldBatch(w, 8, seed=42)
+        b.reset()
+        rng = np.random.default_rng(0)
+        trace = []
+        for _ in range(50):
+            b.step(rng.integers(0, 4, 8))
+            trace.append(b.obstacles.copy())
+        runs.append(np.stack(trace))
+    np.testing.assert_array_equal(runs[0], runs[1])
+    b = WorldBatch(w, 8, seed=43)
+    b.reset()
+    assert not np.array_equal(b.obstacles, runs[0][0])
+
+
+def test_world_independent_of_batch() -> None:
+    w = load_world("four-rooms")
+    big = WorldBatch(w, 5)
+    big.reset(seed=[10, 11, 12, 13, 14])
+    one = WorldBatch(w, 1)
+    one.reset(seed=[12])
+    np.testing.assert_array_equal(big.obstacles[2], one.obstacles[0])
+    acts = np.random.default_rng(1).integers(0, 4, (30, 5))
+    for a in acts:
+        big.step(a)
+        one.step(a[2:3])
+        np.testing.assert_array_equal(big.obstacles[2], one.obstacles[0])
+        assert big.agent[2] == one.agent[0]
+
+
+def test_inactive_worlds_do_not_change() -> None:
+    w = load_world("four-rooms")
+    b = WorldBatch(w, 4, seed=0)
+    b.reset()
+    frozen = b.obstacles[1].copy(), b.agent[1]
+    active = np.array([True, False, True, True])
+    for _ in range(20):
+        b.step(np.ones(4, dtype=np.int64), active=active)
+    assert (b.obstacles[1] == frozen[0]).all() and b.agent[1] == frozen[1]
+    assert b.steps[1] == 0 and b.steps[0] == 20
+
+
+def test_collision_scripted() -> None:
+    """An agent told to walk into an obstacle collides and does not move."""
+    w = load_world("four-rooms")
+    b = WorldBatch(w, 1, seed=0)
+    b.reset()
+    # place the r1 obstacle right of the agent and box it in conceptually: we
+    # move only the agent (no obstacle step) to test the collision rule itself.
+    b.obstacles[0, 0] = b.flat((2, 1))
+    collided = b.move_agents(np.array([1]))
+    assert collided[0] and tuple(b.agent_xy[0]) == (1, 1)
+    collided = b.move_agents(np.array([0]))  # wall above: stays, no collision
+    assert not collided[0] and tuple(b.agent_xy[0]) == (1, 1)
+    collided = b.move_agents(np.array([2]))
+    assert not collided[0] and tuple(b.agent_xy[0]) == (1, 2)
+
+
+def test_bad_actions() -> None:
+    b = WorldBatch(load_world("four-rooms"), 2, seed=0)
+    b.reset()
+    with pytest.raises(ValueError):
+        b.step([0, 4])
+    with pytest.raises(ValueError):
+        b.step([0])
