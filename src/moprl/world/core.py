@@ -47,6 +47,8 @@ _M1 = np.uint64(0xBF58476D1CE4E5B9)
 _M2 = np.uint64(0x94D049BB133111EB)
 _SPAWN_SALT = np.uint64(0xD1B54A32D192ED03)
 _RESEED_SALT = np.uint64(0x8CB92BA72F3D8DD7)
+_MASK64 = (1 << 64) - 1
+_GOLDEN_INT, _M1_INT, _M2_INT = int(_GOLDEN), int(_M1), int(_M2)
 
 
 class CellCode(IntEnum):
@@ -68,11 +70,15 @@ def _mix(z: NDArray[np.uint64]) -> NDArray[np.uint64]:
     return z ^ (z >> np.uint64(31))
 
 
+def random_bits(keys: NDArray[np.uint64], counters: NDArray[np.uint64]) -> NDArray[np.uint64]:
+    """Uniform 53-bit integers from (key, counter) pairs, elementwise and reproducible."""
+    # uint64 array arithmetic wraps modulo 2**64 (numpy warns only for scalars)
+    return _mix(keys + (counters + np.uint64(1)) * _GOLDEN) >> np.uint64(11)
+
+
 def uniform(keys: NDArray[np.uint64], counters: NDArray[np.uint64]) -> NDArray[np.float64]:
     """Uniform numbers in [0, 1) from (key, counter) pairs, elementwise and reproducible."""
-    with np.errstate(over="ignore"):
-        z = _mix(keys + (counters + np.uint64(1)) * _GOLDEN)
-    return (z >> np.uint64(11)).astype(np.float64) * (1.0 / 9007199254740992.0)
+    return random_bits(keys, counters).astype(np.float64) * (1.0 / 9007199254740992.0)
 
 
 def key_from_generator(rng: np.random.Generator, size: int | None = None,
@@ -116,15 +122,60 @@ class WorldBatch:
         self.offsets = np.array([dy * self.pw + dx for dx, dy in MOVES], dtype=np.int64)
         self.obstacle_rooms = np.asarray(world.obstacle_rooms)
         self.k = int(self.obstacle_rooms.size)
-        self._room_cells = []
-        for r in range(world.num_rooms):
+        # spawn tables: the free cells of every room with obstacles, grouped by room
+        cells_all, group, take = [], [], []
+        offset = 0
+        for g, r in enumerate(np.unique(self.obstacle_rooms)):
             ys, xs = np.nonzero((world.room == r) & world.free_cells)
-            self._room_cells.append((ys + 1) * self.pw + xs + 1)
+            cells_all.append((ys + 1) * self.pw + xs + 1)
+            group.append(np.full(ys.size, 2.0 * g))
+            take.append(offset + np.arange(int(np.count_nonzero(self.obstacle_rooms == r))))
+            offset += ys.size
+        self._spawn_cells = np.concatenate(cells_all) if cells_all else np.zeros(0, np.int64)
+        self._spawn_group = np.concatenate(group) if group else np.zeros(0)
+        self._spawn_take = np.concatenate(take) if take else np.zeros(0, np.int64)
+        self._spawn_counter = np.arange(self._spawn_cells.size, dtype=np.uint64)
         base = np.full((h, w), int(CellCode.FLOOR), dtype=np.uint8)
         base[world.labelled] = int(CellCode.LABEL)
         base[world.door] = int(CellCode.DOOR)
         base[world.wall] = int(CellCode.WALL)
         self._base = base
+        # Lookup tables over flat padded cells: the cell each move leads to (index 4
+        # = stay), for obstacles (any neighbour) and for the agent (walls block).
+        p = (h + 2) * (w + 2)
+        cells = np.arange(p, dtype=np.int64)
+        inner = np.zeros((h + 2, w + 2), dtype=bool)
+        inner[1:-1, 1:-1] = True
+        inner_flat = inner.ravel()
+        nbr = np.empty((p, 5), dtype=np.int64)
+        for a, off in enumerate(self.offsets):
+            nbr[:, a] = np.where(inner_flat, cells + off, cells)
+        nbr[:, 4] = cells
+        self._nbr = nbr
+        self._agent_to = np.where(self._open[nbr[:, :4]], nbr[:, :4], cells[:, None])
+        # passes: obstacles of different rooms never interact, so the j-th obstacle
+        # of every room moves in pass j (same result as moving them one by one).
+        rank = np.zeros(self.k, dtype=np.int64)
+        for j in range(1, self.k):
+            if self.obstacle_rooms[j] == self.obstacle_rooms[j - 1]:
+                rank[j] = rank[j - 1] + 1
+        self._passes = [np.flatnonzero(rank == r) for r in range(int(rank.max(initial=-1)) + 1)]
+        # choice tables over the 16 masks of allowed moves (bit a = move a allowed)
+        masks = np.arange(16)
+        bits = (masks[:, None] >> np.arange(4)[None, :]) & 1
+        self._popcount = bits.sum(axis=1).astype(np.uint64)
+        sel = np.full((16, 5), 4, dtype=np.int64)
+        for m in range(16):
+            allowed = np.flatnonzero(bits[m])
+            sel[m, : allowed.size] = allowed
+        self._select = sel
+        self._nbr4 = np.ascontiguousarray(nbr[:, :4])
+        self._obstacle_counter = np.arange(self.k, dtype=np.uint64)
+        self._free_tiled = np.tile(self._free, n)
+        self._row_off = np.arange(0, n * p, p, dtype=np.int64)
+        # plain-Python copies for the single-world fast path
+        self._py_free_nbrs = [tuple(int(c) for c in row[:4] if self._free[c]) for row in nbr]
+        self._py_agent_to = [tuple(int(v) for v in row) for row in self._agent_to]
         self.agent = np.full(n, self.flat(world.start), dtype=np.int64)
         self.obstacles = np.zeros((n, self.k), dtype=np.int64)
         self.keys = np.zeros(n, dtype=np.uint64)
@@ -207,9 +258,7 @@ class WorldBatch:
                 self.rng = np.random.default_rng(int(seed))
             self.keys[idx] = key_from_generator(self.rng, m)
         else:
-            with np.errstate(over="ignore"):
-                self.keys[idx] = _mix(self.keys[idx] ^ _RESEED_SALT
-                                      ^ (self.episodes[idx] * _GOLDEN))
+            self.keys[idx] = _mix(self.keys[idx] ^ _RESEED_SALT ^ (self.episodes[idx] * _GOLDEN))
         self._seeded = True
         self.draws[idx] = 0
         self.steps[idx] = 0
@@ -225,64 +274,79 @@ class WorldBatch:
         self._spawn(idx)
 
     def _spawn(self, idx: NDArray[np.int64]) -> None:
-        """Spawn obstacles uniformly on the free cells of their rooms (distinct cells,
-        never on the agent)."""
+        """Spawn obstacles uniformly on the free cells of their rooms: distinct cells,
+        never the agent's (uniform sampling without replacement: the cells of each
+        room sorted by a random key, the agent's cell last, the first ones taken)."""
+        if self.k == 0:
+            return
         keys = self.keys[idx] ^ _SPAWN_SALT
-        agent = self.agent[idx]
-        placed = np.zeros((idx.size, self.k), dtype=np.int64)
-        for j in range(self.k):
-            cells = self._room_cells[int(self.obstacle_rooms[j])]
-            avail = cells[None, :] != agent[:, None]
-            if j:
-                avail &= ~(cells[None, :, None] == placed[:, None, :j]).any(axis=2)
-            count = avail.sum(axis=1)
-            if np.any(count == 0):
-                room = self.world.room_labels[int(self.obstacle_rooms[j])]
-                raise MoprlError(f"room {room} has no free cell left for obstacle {j}")
-            u = uniform(keys, np.full(idx.size, j, dtype=np.uint64))
-            pick = np.minimum((u * count).astype(np.int64), count - 1)
-            choice = np.argmax(np.cumsum(avail, axis=1) > pick[:, None], axis=1)
-            placed[:, j] = cells[choice]
-        self.obstacles[idx] = placed
+        u = uniform(keys[:, None], self._spawn_counter[None, :])
+        u += self._spawn_group[None, :]
+        u[self._spawn_cells[None, :] == self.agent[idx][:, None]] += 1.5
+        order = np.argsort(u, axis=1, kind="stable")
+        picked = self._spawn_cells[order[:, self._spawn_take]]
+        agent_taken = (picked == self.agent[idx][:, None]).any(axis=1)
+        if agent_taken.any():
+            j = int(np.argmax((picked == self.agent[idx][:, None]).any(axis=0)))
+            room = self.world.room_labels[int(self.obstacle_rooms[j])]
+            raise MoprlError(f"room {room} has no free cell left for obstacle {j} "
+                             "besides the agent's")
+        self.obstacles[idx] = picked
 
     # ------------------------------------------------------------------- step
     def move_obstacles(self, active: NDArray[np.bool_] | None = None) -> None:
         """Move every obstacle of the active worlds once (rule 1 of the module doc)."""
         if self.k == 0:
             return
-        idx = np.arange(self.n) if active is None else np.flatnonzero(active)
-        if idx.size == 0:
-            return
-        obs = self.obstacles[idx]
-        agent = self.agent[idx]
-        keys = self.keys[idx]
-        draws = self.draws[idx]
-        rows = np.arange(idx.size)
-        for j in range(self.k):
-            cand = obs[:, j, None] + self.offsets[None, :]
-            ok = self._free[cand] & (cand != agent[:, None])
-            ok &= ~(cand[:, :, None] == obs[:, None, :]).any(axis=2)
-            count = ok.sum(axis=1)
-            u = uniform(keys, draws + np.uint64(j))
-            pick = np.minimum((u * count).astype(np.int64), np.maximum(count - 1, 0))
-            choice = np.argmax(np.cumsum(ok, axis=1) > pick[:, None], axis=1)
-            obs[:, j] = np.where(count > 0, cand[rows, choice], obs[:, j])
-        self.obstacles[idx] = obs
-        self.draws[idx] = draws + np.uint64(self.k)
+        if active is None:
+            idx = None
+            obs, agent, keys, draws = self.obstacles, self.agent, self.keys, self.draws
+        else:
+            idx = np.flatnonzero(active)
+            if idx.size == 0:
+                return
+            obs, agent = self.obstacles[idx], self.agent[idx]
+            keys, draws = self.keys[idx], self.draws[idx]
+        m, p = obs.shape[0], self._free.size
+        bits = random_bits(keys[:, None], draws[:, None] + self._obstacle_counter)
+        # free[w * p + c]: cell c of world w may be entered (free and not occupied)
+        row_off = self._row_off[:m]
+        free = self._free_tiled[: m * p].copy()
+        free[obs + row_off[:, None]] = False
+        free[agent + row_off] = False
+        for sel in self._passes:
+            pos = obs[:, sel]
+            cand = self._nbr4[pos] + row_off[:, None, None]
+            ok = free[cand]
+            # the four allowed-move flags (bytes 0/1) as a 4-bit mask, in one multiply
+            mask = (ok.view(np.uint32)[..., 0] * np.uint32(0x01020408)) >> np.uint32(24)
+            # uniform choice among the allowed moves: floor(bits * count / 2**53), exact
+            r = (bits[:, sel] * self._popcount[mask]) >> np.uint64(53)
+            new = self._nbr[pos, self._select[mask, r]]
+            free[pos + row_off[:, None]] = True
+            free[new + row_off[:, None]] = False
+            obs[:, sel] = new
+        if idx is None:
+            self.draws = draws + np.uint64(self.k)
+        else:
+            self.obstacles[idx] = obs
+            self.draws[idx] = draws + np.uint64(self.k)
 
     def move_agents(self, actions: NDArray[np.int64],
                     active: NDArray[np.bool_] | None = None) -> NDArray[np.bool_]:
         """Move the agents (rule 2); returns which active worlds collided."""
-        actions = np.asarray(actions, dtype=np.int64)
-        target = self.agent + self.offsets[actions]
-        target = np.where(self._open[target], target, self.agent)
-        collided = (target[:, None] == self.obstacles).any(axis=1) if self.k else \
-            np.zeros(self.n, dtype=bool)
+        target = self._agent_to[self.agent, actions]
+        if self.k:
+            collided = (target[:, None] == self.obstacles).any(axis=1)
+        else:
+            collided = np.zeros(self.n, dtype=bool)
         if active is not None:
             collided &= active
             target = np.where(active, target, self.agent)
+            self.steps += active
+        else:
+            self.steps += 1
         self.agent = np.where(collided, self.agent, target)
-        self.steps += 1 if active is None else active.astype(np.int64)
         return collided
 
     def step(self, actions: NDArray[np.int64] | Sequence[int],
@@ -296,10 +360,39 @@ class WorldBatch:
         acts = np.asarray(actions, dtype=np.int64)
         if acts.shape != (self.n,):
             raise ValueError(f"expected {self.n} actions, got shape {acts.shape}")
-        if np.any((acts < 0) | (acts > 3)):
+        if acts.min() < 0 or acts.max() > 3:
             raise ValueError("actions must be 0 (up), 1 (right), 2 (down) or 3 (left)")
         self.move_obstacles(active)
         return self.move_agents(acts, active)
+
+    def step_one(self, i: int, action: int) -> bool:
+        """Step world ``i`` alone with plain Python scalars (same rules and random
+        numbers as :meth:`step`; much faster than numpy for a single world).
+
+        :return: whether the agent collided.
+        """
+        if not 0 <= action <= 3:
+            raise ValueError("actions must be 0 (up), 1 (right), 2 (down) or 3 (left)")
+        obs = self.obstacles[i].tolist()
+        agent = int(self.agent[i])
+        key = int(self.keys[i])
+        draw = int(self.draws[i])
+        free_nbrs = self._py_free_nbrs
+        for j, pos in enumerate(obs):
+            options = [c for c in free_nbrs[pos] if c != agent and c not in obs]
+            if options:
+                z = (key + (draw + j + 1) * _GOLDEN_INT) & _MASK64
+                z = ((z ^ (z >> 30)) * _M1_INT) & _MASK64
+                z = ((z ^ (z >> 27)) * _M2_INT) & _MASK64
+                obs[j] = options[(((z ^ (z >> 31)) >> 11) * len(options)) >> 53]
+        target = self._py_agent_to[agent][action]
+        collided = target in obs
+        self.obstacles[i] = obs
+        self.draws[i] = draw + self.k
+        self.steps[i] += 1
+        if not collided:
+            self.agent[i] = target
+        return collided
 
     # ---------------------------------------------------------- observations
     def grid_observation(self) -> NDArray[np.uint8]:

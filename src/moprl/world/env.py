@@ -75,19 +75,29 @@ class GridWorldEnv(gym.Env[NDArray[np.uint8], np.int64]):
         self._goal_mask = (np.isin(ids, np.flatnonzero(self._goal_letter))
                            if self._goal_letter is not None else None)
         self._colors = cell_colors(self.world)
+        self._sorted_letters = [tuple(sorted(lt)) for lt in letters]
+        static = self.batch._base.copy()
+        if self._goal_mask is not None:
+            static[self._goal_mask] = int(CellCode.GOAL)
+        self._static = static
 
     def _obs(self) -> NDArray[np.uint8]:
-        obs: NDArray[np.uint8] = self.batch.grid_observation()[0]
-        if self._goal_mask is not None:
-            keep = (obs == int(CellCode.LABEL)) | (obs == int(CellCode.DOOR))
-            obs[self._goal_mask & keep] = int(CellCode.GOAL)
+        obs = self._static.copy()
+        flat = obs.reshape(-1)
+        pw, w = self.batch.pw, self.world.width
+        for c in self.batch.obstacles[0].tolist():
+            flat[(c // pw - 1) * w + c % pw - 1] = int(CellCode.OBSTACLE)
+        a = int(self.batch.agent[0])
+        flat[(a // pw - 1) * w + a % pw - 1] = int(CellCode.AGENT)
         return obs
 
-    def _info(self, collision: bool = False) -> dict[str, Any]:
-        letters = self.world.letters
-        ax, ay = (int(v) for v in self.batch.agent_xy[0])
-        return {"letter": sorted(letters[int(self.batch.letter_ids()[0])]),
-                "collision": collision, "agent": (ax, ay)}
+    def _info(self, collision: bool = False, letter_id: int | None = None) -> dict[str, Any]:
+        if letter_id is None:
+            letter_id = int(self.batch.letter_ids()[0])
+        a = int(self.batch.agent[0])
+        pw = self.batch.pw
+        return {"letter": list(self._sorted_letters[letter_id]), "collision": collision,
+                "agent": (a % pw - 1, a // pw - 1)}
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None,
               ) -> tuple[NDArray[np.uint8], dict[str, Any]]:
@@ -101,11 +111,15 @@ class GridWorldEnv(gym.Env[NDArray[np.uint8], np.int64]):
     def step(self, action: np.int64 | int,
              ) -> tuple[NDArray[np.uint8], SupportsFloat, bool, bool, dict[str, Any]]:
         """Advance one step (obstacles, then the agent)."""
-        if not self.action_space.contains(action):
+        try:
+            act = int(action)
+        except (TypeError, ValueError):
+            raise ValueError(f"invalid action {action!r}; expected 0..3") from None
+        if not 0 <= act <= 3 or act != action:
             raise ValueError(f"invalid action {action!r}; expected 0..3")
-        collided = bool(self.batch.step(np.array([int(action)]))[0])
-        reached = bool(self._goal_letter is not None
-                       and self._goal_letter[int(self.batch.letter_ids()[0])])
+        collided = self.batch.step_one(0, act)
+        letter_id = int(self.batch._letter[int(self.batch.agent[0])])
+        reached = bool(self._goal_letter is not None and self._goal_letter[letter_id])
         if collided:
             reward = self.collision_reward
         elif reached:
@@ -114,7 +128,7 @@ class GridWorldEnv(gym.Env[NDArray[np.uint8], np.int64]):
             reward = self.step_reward
         terminated = collided or reached
         truncated = not terminated and int(self.batch.steps[0]) >= self.max_steps
-        return self._obs(), reward, terminated, truncated, self._info(collided)
+        return self._obs(), reward, terminated, truncated, self._info(collided, letter_id)
 
     def render(self) -> Any:
         """``"ansi"``: a text map; ``"rgb_array"``: an image; ``None``: nothing."""
