@@ -336,10 +336,9 @@ class WorldBatch:
                     active: NDArray[np.bool_] | None = None) -> NDArray[np.bool_]:
         """Move the agents (rule 2); returns which active worlds collided."""
         target = self._agent_to[self.agent, actions]
-        if self.k:
-            collided = (target[:, None] == self.obstacles).any(axis=1)
-        else:
-            collided = np.zeros(self.n, dtype=bool)
+        collided: NDArray[np.bool_] = (
+            (target[:, None] == self.obstacles).any(axis=1) if self.k
+            else np.zeros(self.n, dtype=bool))
         if active is not None:
             collided &= active
             target = np.where(active, target, self.agent)
