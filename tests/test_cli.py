@@ -48,3 +48,23 @@ def test_bad_map_exit_2_no_traceback(tmp_path: Path) -> None:
 def test_unknown_world_exit_2(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["show", "no-such-world"]) == 2
     assert "no such world" in capsys.readouterr().err
+
+
+def test_task_json(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    dot = tmp_path / "a.dot"
+    assert main(["task", "(!r4 U p) & (!r7 U g)", "--json", "--dot", str(dot)]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["states"] == 5 and doc["atoms"] == ["g", "p", "r4", "r7"]
+    assert doc["guarantee"] is True and doc["safety"] is False
+    assert dot.read_text().startswith("digraph")
+
+
+def test_task_parse_error_has_caret(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["task", "F (g & "]) == 2
+    err = capsys.readouterr().err
+    assert "expected an atom" in err and "  F (g & \n" in err and err.rstrip().endswith("^")
+
+
+def test_task_unknown_atom_warns(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["task", "F zz", "--world", "four-rooms"]) == 0
+    assert "never produced" in capsys.readouterr().err

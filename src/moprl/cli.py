@@ -107,6 +107,52 @@ def cmd_show(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_task(args: argparse.Namespace) -> int:
+    from moprl.io import atomic_write_text
+    from moprl.tasks import compile, parse
+
+    formula = parse(args.formula)
+    letters = None
+    unknown: list[str] = []
+    if args.world:
+        from moprl.world import load_world
+
+        world = load_world(args.world)
+        letters = world.letters
+        unknown = sorted(formula.atoms - world.atoms)
+    dfa = compile(formula, letters=letters)
+    if args.dot:
+        atomic_write_text(args.dot, dfa.to_dot())
+    kind = ("safety and guarantee" if dfa.is_safety and dfa.is_guarantee else
+            "safety" if dfa.is_safety else "guarantee" if dfa.is_guarantee else "mixed")
+    doc = {"formula": str(formula), "atoms": sorted(formula.atoms), "states": dfa.num_states,
+           "letters": len(dfa.alphabet), "safety": dfa.is_safety,
+           "guarantee": dfa.is_guarantee, "rejecting_sink": dfa.rejecting_sink,
+           "accepting_states": [int(q) for q in range(dfa.num_states) if dfa.is_accepting(q)],
+           "unknown_atoms": unknown, "dot": args.dot}
+    for atom in unknown:
+        print(f"moprl: warning: atom {atom!r} is never produced by world {args.world!r}",
+              file=sys.stderr)
+    if args.json:
+        _print_json(doc)
+        return EXIT_OK
+    print(f"formula   {formula}")
+    print(f"atoms     {', '.join(sorted(formula.atoms)) or '(none)'}")
+    alphabet = f"the letters of {args.world}" if args.world else "all subsets of the atoms"
+    print(f"automaton {dfa.num_states} states over {len(dfa.alphabet)} letters ({alphabet}), "
+          f"accepting {doc['accepting_states']}, rejecting sink "
+          f"{'none (cannot be violated)' if dfa.rejecting_sink is None else dfa.rejecting_sink}")
+    print(f"class     {kind}")
+    for q in range(min(dfa.num_states, 12)):
+        mark = "accepting" if dfa.is_accepting(q) else "rejecting" if dfa.is_rejecting(q) else ""
+        print(f"  q{q:<3} {mark:<10} {dfa.state_formulas[q]}")
+    if dfa.num_states > 12:
+        print(f"  ... {dfa.num_states - 12} more states")
+    if args.dot:
+        print(f"wrote {args.dot}")
+    return EXIT_OK
+
+
 # ---------------------------------------------------------------- the parser
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``moprl`` command."""
@@ -139,6 +185,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print JSON on stdout")
     p.set_defaults(func=cmd_show)
 
+    p = sub.add_parser("task", help="parse a finite-trace LTL task and build its automaton",
+                       description="Parse FORMULA (LTLf in Spot syntax: ! X X[!] F G U R W M & "
+                                   "xor | -> <->), print it fully parenthesised, its atoms, "
+                                   "the size of its minimal DFA and whether it is a pure "
+                                   "safety or guarantee task.")
+    p.add_argument("formula", metavar="FORMULA", help='e.g. "F g & G !r3"')
+    p.add_argument("--world", metavar="WORLD",
+                   help="build the automaton over the letters this world produces (and warn "
+                        "about atoms it never produces)")
+    p.add_argument("--dot", metavar="FILE", help="write the automaton in Graphviz dot")
+    p.add_argument("--json", action="store_true", help="print JSON on stdout")
+    p.set_defaults(func=cmd_task)
     return parser
 
 

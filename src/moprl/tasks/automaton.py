@@ -1,0 +1,510 @@
+"""Minimal complete DFAs for LTLf formulas, built by formula progression.
+
+Construction (no external tool):
+
+1. The formula is put in negation normal form (NNF) over ``true false a !a & |
+   X X[!] F G U R W M`` and every NNF subformula gets an integer id (hash-consing).
+2. An automaton state is a positive Boolean combination, kept in a canonical
+   disjunctive normal form (a set of clauses without subsumed ones), of
+   *obligations* on the rest of the trace: ``Xw f`` ("if there is a next step, f
+   holds there") or ``Xs f`` ("there is a next step and f holds there").
+3. Reading a letter progresses every obligation through the one-step expansion
+   laws (``F f = f | Xs F f``, ``G f = f & Xw G f``, ``f U g = g | (f & Xs(f U g))``,
+   ``f R g = g & (f | Xw(f R g))``, ``f W g = g | (f & Xw(f W g))``,
+   ``f M g = g & (f | Xs(f M g))``). A state accepts (the trace may end here) iff
+   some clause holds only weak obligations. The initial state is ``Xs f``: the
+   trace is non-empty.
+4. The reachable states are explored over the alphabet (all subsets of the
+   formula's atoms, or the given letters), each state only over the atoms it
+   still mentions, and the result is minimised by partition refinement (Moore),
+   with states numbered in breadth-first order from the initial one.
+
+The result is complete and deterministic, minimal for its alphabet, and has one
+explicit rejecting sink exactly when the task can be violated.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+from numpy.typing import NDArray
+
+from moprl.errors import MoprlError
+from moprl.tasks.syntax import Formula, parse
+
+#: Largest number of atoms for which the full alphabet (all subsets) is built.
+MAX_FULL_ALPHABET_ATOMS = 16
+
+Clause = frozenset[int]
+Dnf = frozenset[Clause]
+TRUE_DNF: Dnf = frozenset({frozenset()})
+FALSE_DNF: Dnf = frozenset()
+
+
+def _absorb(clauses: Iterable[Clause]) -> Dnf:
+    """Canonical DNF: drop clauses that contain another clause; ``Xs f`` subsumes ``Xw f``."""
+    cleaned = set()
+    for c in clauses:
+        strong = {o for o in c if o & 1}
+        cleaned.add(frozenset(o for o in c if o & 1 or (o | 1) not in strong))
+    ordered = sorted(cleaned, key=len)
+    kept: list[Clause] = []
+    for c in ordered:
+        if not any(k <= c for k in kept):
+            kept.append(c)
+    return frozenset(kept)
+
+
+def _and(a: Dnf, b: Dnf) -> Dnf:
+    if not a or not b:
+        return FALSE_DNF
+    if a == TRUE_DNF:
+        return b
+    if b == TRUE_DNF:
+        return a
+    return _absorb(x | y for x in a for y in b)
+
+
+def _or(a: Dnf, b: Dnf) -> Dnf:
+    if a == TRUE_DNF or b == TRUE_DNF:
+        return TRUE_DNF
+    if not a:
+        return b
+    if not b:
+        return a
+    return _absorb(a | b)
+
+
+class _Nnf:
+    """Hash-consed NNF nodes: ``kind[i]``, ``kids[i]``, ``atom_mask[i]``."""
+
+    def __init__(self, atoms: Sequence[str]) -> None:
+        self.atom_bit = {a: 1 << i for i, a in enumerate(atoms)}
+        self.kind: list[str] = []
+        self.kids: list[tuple[int, ...]] = []
+        self.bit: list[int] = []  # the atom's bit for "ap"/"nap"
+        self.atom_mask: list[int] = []
+        self.ids: dict[tuple[str, tuple[int, ...], int], int] = {}
+
+    def node(self, kind: str, kids: tuple[int, ...] = (), bit: int = 0) -> int:
+        key = (kind, kids, bit)
+        found = self.ids.get(key)
+        if found is not None:
+            return found
+        i = len(self.kind)
+        self.ids[key] = i
+        self.kind.append(kind)
+        self.kids.append(kids)
+        self.bit.append(bit)
+        mask = bit
+        for k in kids:
+            mask |= self.atom_mask[k]
+        self.atom_mask.append(mask)
+        return i
+
+    def build(self, f: Formula, neg: bool = False) -> int:
+        """NNF id of ``f`` (or of ``!f`` when ``neg``)."""
+        op, a = f.op, f.args
+        if op == "true" or op == "false":
+            return self.node("tt" if (op == "true") != neg else "ff")
+        if op == "ap":
+            return self.node("nap" if neg else "ap", (), self.atom_bit[f.name])
+        if op == "!":
+            return self.build(a[0], not neg)
+        if op == "X":
+            return self.node("Xs" if neg else "Xw", (self.build(a[0], neg),))
+        if op == "X[!]":
+            return self.node("Xw" if neg else "Xs", (self.build(a[0], neg),))
+        if op == "F":
+            return self.node("G" if neg else "F", (self.build(a[0], neg),))
+        if op == "G":
+            return self.node("F" if neg else "G", (self.build(a[0], neg),))
+        dual = {"U": "R", "R": "U", "W": "M", "M": "W", "&": "|", "|": "&"}
+        if op in dual:
+            kind = dual[op] if neg else op
+            return self.bool_or_temporal(kind, self.build(a[0], neg), self.build(a[1], neg))
+        if op == "->":  # a -> b == !a | b
+            return self.build(Formula("|", (Formula("!", (a[0],)), a[1])), neg)
+        if op == "<->":
+            both = Formula("&", (a[0], a[1]))
+            neither = Formula("&", (Formula("!", (a[0],)), Formula("!", (a[1],))))
+            return self.build(Formula("|", (both, neither)), neg)
+        if op == "xor":
+            return self.build(Formula("!", (Formula("<->", a),)), neg)
+        raise ValueError(f"unknown operator {op!r}")  # pragma: no cover
+
+    def bool_or_temporal(self, kind: str, x: int, y: int) -> int:
+        if kind in ("&", "|"):
+            x, y = min(x, y), max(x, y)
+            kind = "and" if kind == "&" else "or"
+        return self.node(kind, (x, y))
+
+    def describe(self, i: int, atoms: Sequence[str]) -> str:
+        """A readable formula for node ``i``."""
+        k, kids = self.kind[i], self.kids[i]
+        if k in ("tt", "ff"):
+            return "true" if k == "tt" else "false"
+        if k in ("ap", "nap"):
+            name = atoms[self.bit[i].bit_length() - 1]
+            return name if k == "ap" else f"!{name}"
+        if k in ("Xw", "Xs", "F", "G"):
+            op = {"Xw": "X", "Xs": "X[!]"}.get(k, k)
+            return f"{op} {self._wrap(kids[0], atoms)}"
+        op = {"and": "&", "or": "|"}.get(k, k)
+        return f"{self._wrap(kids[0], atoms)} {op} {self._wrap(kids[1], atoms)}"
+
+    def _wrap(self, i: int, atoms: Sequence[str]) -> str:
+        text = self.describe(i, atoms)
+        return f"({text})" if len(self.kids[i]) == 2 else text
+
+
+class _Progression:
+    """One-step progression of NNF nodes, memoised on (node, projected letter)."""
+
+    def __init__(self, nnf: _Nnf) -> None:
+        self.nnf = nnf
+        self.memo: dict[tuple[int, int], Dnf] = {}
+
+    def prog(self, i: int, letter: int) -> Dnf:
+        nnf = self.nnf
+        key = (i, letter & nnf.atom_mask[i])
+        hit = self.memo.get(key)
+        if hit is not None:
+            return hit
+        k, kids = nnf.kind[i], nnf.kids[i]
+        out: Dnf
+        if k == "tt":
+            out = TRUE_DNF
+        elif k == "ff":
+            out = FALSE_DNF
+        elif k == "ap":
+            out = TRUE_DNF if letter & nnf.bit[i] else FALSE_DNF
+        elif k == "nap":
+            out = FALSE_DNF if letter & nnf.bit[i] else TRUE_DNF
+        elif k == "and":
+            out = _and(self.prog(kids[0], letter), self.prog(kids[1], letter))
+        elif k == "or":
+            out = _or(self.prog(kids[0], letter), self.prog(kids[1], letter))
+        elif k == "Xw":
+            out = frozenset({frozenset({2 * kids[0]})})
+        elif k == "Xs":
+            out = frozenset({frozenset({2 * kids[0] + 1})})
+        elif k == "F":
+            out = _or(self.prog(kids[0], letter), frozenset({frozenset({2 * i + 1})}))
+        elif k == "G":
+            out = _and(self.prog(kids[0], letter), frozenset({frozenset({2 * i})}))
+        elif k == "U":
+            out = _or(self.prog(kids[1], letter),
+                      _and(self.prog(kids[0], letter), frozenset({frozenset({2 * i + 1})})))
+        elif k == "W":
+            out = _or(self.prog(kids[1], letter),
+                      _and(self.prog(kids[0], letter), frozenset({frozenset({2 * i})})))
+        elif k == "R":
+            out = _and(self.prog(kids[1], letter),
+                       _or(self.prog(kids[0], letter), frozenset({frozenset({2 * i})})))
+        elif k == "M":
+            out = _and(self.prog(kids[1], letter),
+                       _or(self.prog(kids[0], letter), frozenset({frozenset({2 * i + 1})})))
+        else:  # pragma: no cover
+            raise ValueError(k)
+        self.memo[key] = out
+        return out
+
+    def step(self, state: Dnf, letter: int) -> Dnf:
+        """The state after reading ``letter`` (every obligation's next step is now)."""
+        result = FALSE_DNF
+        for clause in state:
+            acc = TRUE_DNF
+            for o in clause:
+                acc = _and(acc, self.prog(o >> 1, letter))
+                if not acc:
+                    break
+            result = _or(result, acc)
+            if result == TRUE_DNF:
+                break
+        return result
+
+    def state_mask(self, state: Dnf) -> int:
+        mask = 0
+        for clause in state:
+            for o in clause:
+                mask |= self.nnf.atom_mask[o >> 1]
+        return mask
+
+
+def _accepting(state: Dnf) -> bool:
+    """The trace may end here: some clause has only weak obligations."""
+    return any(all(not (o & 1) for o in clause) for clause in state)
+
+
+@dataclass(frozen=True, eq=False)
+class Dfa:
+    """A complete deterministic finite automaton over letters (sets of atoms).
+
+    States are ``0 .. num_states-1``. A letter is any iterable of atom names;
+    atoms outside :attr:`atoms` are ignored.
+
+    :param atoms: the atoms the automaton reads, in bit order.
+    :param alphabet: the letters it is built over, as bit masks over ``atoms``
+        (column order of ``table``).
+    :param table: ``table[q, c]`` = successor of state ``q`` on ``alphabet[c]``.
+    :param initial: the initial state (before any letter; LTLf traces are
+        non-empty, so it never accepts).
+    :param accepting: ``accepting[q]``: a trace ending in ``q`` satisfies the task.
+    :param formula: the formula it was built from.
+    :param state_formulas: for each state, the residual obligation it stands for.
+    """
+
+    atoms: tuple[str, ...]
+    alphabet: tuple[int, ...]
+    table: NDArray[np.int64]
+    initial: int
+    accepting: NDArray[np.bool_]
+    formula: Formula | None = None
+    state_formulas: tuple[str, ...] = ()
+    _column: dict[int, int] = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_column", {m: c for c, m in enumerate(self.alphabet)})
+
+    # ---------------------------------------------------------------- letters
+    @cached_property
+    def _bit(self) -> dict[str, int]:
+        return {a: 1 << i for i, a in enumerate(self.atoms)}
+
+    def mask(self, letter: Iterable[str]) -> int:
+        """The bit mask of a letter over :attr:`atoms` (other atoms ignored)."""
+        bit = self._bit
+        m = 0
+        for a in letter:
+            m |= bit.get(a, 0)
+        return m
+
+    def column(self, letter: Iterable[str] | int) -> int:
+        """Column of ``table`` for a letter (or a mask)."""
+        m = letter if isinstance(letter, int) else self.mask(letter)
+        col = self._column.get(m)
+        if col is None:
+            names = sorted(a for a, b in self._bit.items() if m & b)
+            raise MoprlError(f"letter {{{', '.join(names)}}} is not in the alphabet this "
+                             "automaton was built over")
+        return col
+
+    def letter(self, column: int) -> frozenset[str]:
+        """The atoms of the alphabet letter in ``column``."""
+        m = self.alphabet[column]
+        return frozenset(a for i, a in enumerate(self.atoms) if m >> i & 1)
+
+    # ---------------------------------------------------------------- running
+    @property
+    def num_states(self) -> int:
+        """Number of states (the rejecting sink included)."""
+        return int(self.table.shape[0])
+
+    def step(self, state: int, letter: Iterable[str] | int) -> int:
+        """The successor of ``state`` on ``letter``."""
+        return int(self.table[state, self.column(letter)])
+
+    def run(self, trace: Iterable[Iterable[str]], state: int | None = None) -> int:
+        """The state reached after reading ``trace`` from ``state`` (default: initial)."""
+        q = self.initial if state is None else state
+        for letter in trace:
+            q = int(self.table[q, self.column(letter)])
+        return q
+
+    def accepts(self, trace: Sequence[Iterable[str]]) -> bool:
+        """Whether the non-empty finite ``trace`` satisfies the task."""
+        if len(trace) == 0:
+            raise ValueError("LTLf is defined on non-empty traces")
+        return self.is_accepting(self.run(trace))
+
+    def is_accepting(self, state: int) -> bool:
+        """A trace ending in ``state`` satisfies the task."""
+        return bool(self.accepting[state])
+
+    @cached_property
+    def _can_accept(self) -> NDArray[np.bool_]:
+        """States from which some continuation (possibly empty) is accepted."""
+        good = self.accepting.copy()
+        while True:
+            nxt = good | good[self.table].any(axis=1)
+            if (nxt == good).all():
+                return nxt
+            good = nxt
+
+    @cached_property
+    def _always_accept(self) -> NDArray[np.bool_]:
+        """States from which every continuation (the empty one included) is accepted."""
+        bad = ~self.accepting
+        while True:
+            nxt = bad | bad[self.table].any(axis=1)
+            if (nxt == bad).all():
+                return ~nxt
+            bad = nxt
+
+    def is_rejecting(self, state: int) -> bool:
+        """No continuation from ``state`` satisfies the task (the rejecting sink)."""
+        return not bool(self._can_accept[state])
+
+    def is_final(self, state: int) -> bool:
+        """Every continuation from ``state`` satisfies the task (accepted for good)."""
+        return bool(self._always_accept[state])
+
+    @property
+    def rejecting(self) -> NDArray[np.bool_]:
+        """Mask of rejecting states."""
+        return ~self._can_accept
+
+    @property
+    def rejecting_sink(self) -> int | None:
+        """The rejecting sink, or ``None`` if the task cannot be violated."""
+        found = np.flatnonzero(~self._can_accept)
+        return int(found[0]) if found.size else None
+
+    # ------------------------------------------------------------- properties
+    def _reachable_after_letter(self) -> NDArray[np.bool_]:
+        seen = np.zeros(self.num_states, dtype=bool)
+        frontier = np.unique(self.table[self.initial])
+        seen[frontier] = True
+        while frontier.size:
+            nxt = np.unique(self.table[frontier])
+            nxt = nxt[~seen[nxt]]
+            seen[nxt] = True
+            frontier = nxt
+        return seen
+
+    @cached_property
+    def is_safety(self) -> bool:
+        """Every prefix of an accepted trace is accepted (only violations can end it)."""
+        reach = self._reachable_after_letter()
+        return bool(np.all(self.accepting[reach] | ~self._can_accept[reach]))
+
+    @cached_property
+    def is_guarantee(self) -> bool:
+        """Every extension of an accepted trace is accepted (once done, done for good)."""
+        reach = self._reachable_after_letter()
+        return bool(np.all(~self.accepting[reach] | self._always_accept[reach]))
+
+    def to_dot(self, name: str = "task") -> str:
+        """The automaton in Graphviz dot (edges labelled with their letters)."""
+        lines = [f'digraph "{name}" {{', "  rankdir=LR;", '  node [shape=circle];',
+                 '  init [shape=point];', f"  init -> q{self.initial};"]
+        for q in range(self.num_states):
+            shape = "doublecircle" if self.accepting[q] else "circle"
+            style = ', style=filled, fillcolor="#f4cccc"' if self.is_rejecting(q) else ""
+            tip = self.state_formulas[q] if q < len(self.state_formulas) else ""
+            tip = tip.replace('"', "'")
+            lines.append(f'  q{q} [shape={shape}{style}, tooltip="{tip}"];')
+        for q in range(self.num_states):
+            by_dst: dict[int, list[str]] = {}
+            for c in range(len(self.alphabet)):
+                letter = self.letter(c)
+                by_dst.setdefault(int(self.table[q, c]), []).append(
+                    "{" + ",".join(sorted(letter)) + "}")
+            for dst, letters in sorted(by_dst.items()):
+                label = " ".join(letters) if len(letters) <= 6 else f"{len(letters)} letters"
+                lines.append(f'  q{q} -> q{dst} [label="{label}"];')
+        lines.append("}")
+        return "\n".join(lines) + "\n"
+
+
+def _minimise(table: NDArray[np.int64], accepting: NDArray[np.bool_],
+              ) -> NDArray[np.int64]:
+    """Moore partition refinement: the class of every state (0-based, arbitrary order)."""
+    classes = accepting.astype(np.int64)
+    count = len(np.unique(classes))
+    while True:
+        sig = np.concatenate([classes[:, None], classes[table]], axis=1)
+        _, new = np.unique(sig, axis=0, return_inverse=True)
+        new = new.reshape(-1)
+        n_new = int(new.max()) + 1 if new.size else 0
+        if n_new == count:
+            return new
+        classes, count = new, n_new
+
+
+def compile(formula: str | Formula, letters: Iterable[Iterable[str]] | None = None,
+            ) -> Dfa:
+    """The minimal complete DFA of an LTLf task.
+
+    :param formula: the formula (text in Spot syntax, or a parsed :class:`Formula`).
+    :param letters: the alphabet: the letters (sets of atoms) that can occur, e.g.
+        a world's letters. Default: every subset of the formula's atoms. Atoms the
+        formula does not mention are ignored.
+    :raises ParseError: if the text does not parse.
+    :raises MoprlError: if the full alphabet would be too large.
+    """
+    f = parse(formula) if isinstance(formula, str) else formula
+    atoms = tuple(sorted(f.atoms))
+    bit = {a: 1 << i for i, a in enumerate(atoms)}
+    if letters is None:
+        if len(atoms) > MAX_FULL_ALPHABET_ATOMS:
+            raise MoprlError(f"the formula has {len(atoms)} atoms: give the letters that can "
+                             f"occur (the full alphabet has 2^{len(atoms)} letters)")
+        alphabet = np.arange(1 << len(atoms), dtype=np.int64)
+    else:
+        masks = {sum(bit.get(a, 0) for a in set(letter)) for letter in letters}
+        if not masks:
+            raise MoprlError("the alphabet is empty")
+        alphabet = np.array(sorted(masks), dtype=np.int64)
+    nnf = _Nnf(atoms)
+    root = nnf.build(f)
+    prog = _Progression(nnf)
+    init: Dnf = frozenset({frozenset({2 * root + 1})})
+    index: dict[Dnf, int] = {init: 0}
+    states: list[Dnf] = [init]
+    rows: list[NDArray[np.int64]] = []
+    q = 0
+    while q < len(states):
+        s = states[q]
+        smask = prog.state_mask(s)
+        proj, inverse = np.unique(alphabet & smask, return_inverse=True)
+        succ = np.empty(proj.size, dtype=np.int64)
+        for j, m in enumerate(proj.tolist()):
+            t = prog.step(s, m)
+            k = index.get(t)
+            if k is None:
+                k = index[t] = len(states)
+                states.append(t)
+            succ[j] = k
+        rows.append(succ[inverse.reshape(-1)])
+        q += 1
+    table = np.stack(rows)
+    accepting = np.array([_accepting(s) for s in states], dtype=bool)
+    classes = _minimise(table, accepting)
+    # renumber classes breadth-first from the initial state, columns in order
+    n_cls = int(classes.max()) + 1
+    rep = np.full(n_cls, -1, dtype=np.int64)
+    for k in range(len(states) - 1, -1, -1):
+        rep[classes[k]] = k  # smallest state index per class (explored first)
+    order: list[int] = [int(classes[0])]
+    pos = {int(classes[0]): 0}
+    i = 0
+    while i < len(order):
+        for c in classes[table[rep[order[i]]]].tolist():
+            if c not in pos:
+                pos[c] = len(order)
+                order.append(c)
+        i += 1
+    remap = np.array([pos[int(c)] for c in range(n_cls)], dtype=np.int64)
+    min_table = remap[classes[table[rep[order]]]]
+    min_accepting = accepting[rep[order]]
+    descriptions = tuple(_describe(states[int(rep[c])], nnf, atoms) for c in order)
+    return Dfa(atoms, tuple(int(m) for m in alphabet), min_table, 0, min_accepting, f,
+               descriptions)
+
+
+def _describe(state: Dnf, nnf: _Nnf, atoms: Sequence[str]) -> str:
+    if state == TRUE_DNF:
+        return "true"
+    if not state:
+        return "false"
+    parts = []
+    for clause in sorted(state, key=lambda c: sorted(c)):
+        obligations = [("X[!] " if o & 1 else "X ") + nnf._wrap(o >> 1, atoms)
+                       for o in sorted(clause)]
+        parts.append(" & ".join(obligations) if obligations else "true")
+    return " | ".join(f"({p})" if len(state) > 1 and " & " in p else p for p in parts)

@@ -1,0 +1,159 @@
+"""DFAs: equal to the direct semantics, minimal, with the expected sizes."""
+
+from __future__ import annotations
+
+import itertools
+import time
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+
+from moprl.errors import MoprlError
+from moprl.tasks import Dfa, Formula, Monitor, compile
+from tests.tasks.strategies import formulas, traces
+
+THESIS_FORMULAS = [
+    "F g | F p", "F (g & F p)", "F g", "F g & G !r3", "F (g & F (p & F (g & F start)))",
+    "F g | F y", "(!R4 U p) & (!R7 U g)", "F y & F c & F p & F g",
+    "F (p & F g)", "F g & F start & F p & F d1 & F d2",
+    "F g & F start & F p & F d1 & F d2 & F d3 & F d4", "F g & F p & G !R5",
+    "F (g & F (p & F (g & F start))) | (F y & (F (g & F y & (F p & (F c & (F g & (F p & "
+    "F start)))))))",
+    "F y & F c & F p & F g & F d3", "F y & F c & F p & F g & F d3 & F d7",
+]
+
+
+@given(formulas(), traces())
+def test_dfa_equals_semantics(f: Formula, trace: list[frozenset[str]]) -> None:
+    dfa = compile(f)
+    assert dfa.accepts(trace) == f.holds(trace)
+
+
+@settings(max_examples=40)
+@given(formulas())
+def test_dfa_exhaustive_short_traces(f: Formula) -> None:
+    dfa = compile(f)
+    letters = [frozenset(s) for r in range(3) for s in itertools.combinations("abc", r)]
+    for n in range(1, 4):
+        for trace in itertools.product(letters, repeat=n):
+            assert dfa.accepts(list(trace)) == f.holds(list(trace)), (str(f), trace)
+
+
+def assert_minimal(dfa: Dfa) -> None:
+    """No two states accept the same continuations (pairwise product exploration)."""
+    n = dfa.num_states
+    for p in range(n):
+        for q in range(p + 1, n):
+            seen = {(p, q)}
+            stack = [(p, q)]
+            distinct = False
+            while stack and not distinct:
+                x, y = stack.pop()
+                if dfa.accepting[x] != dfa.accepting[y]:
+                    distinct = True
+                    break
+                for c in range(len(dfa.alphabet)):
+                    nxt = (int(dfa.table[x, c]), int(dfa.table[y, c]))
+                    if nxt not in seen:
+                        seen.add(nxt)
+                        stack.append(nxt)
+            assert distinct, f"states {p} and {q} are equivalent"
+
+
+@settings(max_examples=60)
+@given(formulas())
+def test_minimal_random(f: Formula) -> None:
+    assert_minimal(compile(f))
+
+
+@pytest.mark.parametrize(("text", "states"), [
+    ("F g", 2), ("F g & G !r3", 3), ("F (g & F p)", 3), ("(!r4 U p) & (!r7 U g)", 5),
+    ("F a & F b & F c & F d & F e & F f", 64),
+    ("F g & F start & F p & F d1 & F d2 & F d3 & F d4", 128),
+    ("G a", 3), ("true", 2), ("false", 1),
+])
+def test_state_counts(text: str, states: int) -> None:
+    dfa = compile(text)
+    assert dfa.num_states == states
+    assert_minimal(dfa)
+
+
+def test_sink_exactly_when_violable() -> None:
+    assert compile("F g").rejecting_sink is None
+    dfa = compile("F g & G !r3")
+    sink = dfa.rejecting_sink
+    assert sink is not None and not dfa.is_accepting(sink)
+    assert all(dfa.step(sink, set(s)) == sink for s in [(), ("g",), ("r3",)])
+    assert dfa.step(dfa.step(dfa.initial, {"r1"}), {"r3"}) == sink
+
+
+def test_seven_f_is_fast() -> None:
+    t = time.perf_counter()
+    dfa = compile("F g & F start & F p & F d1 & F d2 & F d3 & F d4")
+    assert time.perf_counter() - t < 0.5
+    assert dfa.num_states == 128
+
+
+def test_given_letters_alphabet() -> None:
+    letters = [{"r1", "start"}, {"r1"}, {"d1"}, {"r2"}, {"r2", "p"}, {"r3"}, {"r4", "g"}]
+    dfa = compile("F g & G !r3", letters=letters)
+    assert dfa.num_states == 3
+    assert dfa.accepts([{"r1", "start"}, {"d1"}, {"r4", "g"}])
+    assert not dfa.accepts([{"r1", "start"}, {"r3"}, {"r4", "g"}])
+    # letters only differ in atoms the formula ignores: one column each
+    assert len(dfa.alphabet) == 3
+    # a letter outside the alphabet is refused
+    with pytest.raises(MoprlError):
+        dfa.step(0, {"g", "r3"})
+
+
+def test_letters_restrict_minimality() -> None:
+    """Over letters where a and b never hold together, F(a & b) can never accept."""
+    dfa = compile("F (a & b) | G c", letters=[{"a"}, {"b"}, {"c"}, set()])
+    assert_minimal(dfa)
+    assert not dfa.accepts([{"a"}, {"b"}])
+
+
+def test_unknown_atoms_ignored() -> None:
+    dfa = compile("F g")
+    assert dfa.accepts([{"r1", "zzz"}, {"g", "r4"}])
+
+
+def test_safety_guarantee_flags() -> None:
+    assert compile("G !r3").is_safety and not compile("G !r3").is_guarantee
+    assert compile("F g").is_guarantee and not compile("F g").is_safety
+    both = compile("F g & G !r3")
+    assert not both.is_safety and not both.is_guarantee
+
+
+def test_monitor_verdicts() -> None:
+    m = Monitor(compile("F g & G !r3"))
+    assert m.verdict == "pending"
+    assert m.step({"r1"}) == "pending"
+    assert m.step({"g", "r4"}) == "accepted"
+    m.reset()
+    assert m.step({"r3"}) == "rejected"
+    assert m.step({"g"}) == "rejected"
+
+
+def test_dot_output() -> None:
+    dot = compile("F g & G !r3").to_dot()
+    assert dot.startswith('digraph "task"') and "doublecircle" in dot and "q2" in dot
+
+
+def test_too_many_atoms_needs_letters() -> None:
+    text = " | ".join(f"F a{i}" for i in range(17))
+    with pytest.raises(MoprlError, match="give the letters"):
+        compile(text)
+    dfa = compile(text, letters=[{f"a{i}"} for i in range(17)] + [set()])
+    assert dfa.num_states == 2 and len(dfa.alphabet) == 18
+
+
+def test_thesis_formulas_compile_quickly() -> None:
+    for text in THESIS_FORMULAS:
+        t = time.perf_counter()
+        dfa = compile(text)
+        assert time.perf_counter() - t < 1.0, text
+        assert dfa.num_states >= 2
+        assert np.all(dfa.table < dfa.num_states)
