@@ -68,3 +68,92 @@ def test_task_parse_error_has_caret(capsys: pytest.CaptureFixture[str]) -> None:
 def test_task_unknown_atom_warns(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["task", "F zz", "--world", "four-rooms"]) == 0
     assert "never produced" in capsys.readouterr().err
+
+
+HLM = {"start": "s0", "start_labels": ["start"], "subtasks": [
+    {"name": "a", "from": "s0", "to": "s1", "labels": ["d1"], "possible": ["r1"],
+     "success": 0.93, "cost": 7.5},
+    {"name": "b", "from": "s1", "to": "s2", "labels": ["g"], "possible": ["r2"],
+     "success": 0.9, "cost": 5},
+    {"name": "c", "from": "s0", "to": "s2", "labels": ["g"], "possible": ["r3"],
+     "success": 0.7, "cost": 6}]}
+
+
+def _hlm_file(tmp_path: Path, doc: object = HLM) -> str:
+    path = tmp_path / "hlm.json"
+    path.write_text(json.dumps(doc))
+    return str(path)
+
+
+def test_plan_json_exact_shape(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["plan", "--hlm", _hlm_file(tmp_path), "F g", "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert set(doc) == {"task", "pareto"} and doc["task"] == "F g"
+    assert [set(p) for p in doc["pareto"]] == [{"success", "cost", "subtasks"}] * 2
+    assert [(p["cost"], p["subtasks"]) for p in doc["pareto"]] == [(6.0, ["c"]),
+                                                                   (12.5, ["a", "b"])]
+    assert doc["pareto"][1]["success"] == pytest.approx(0.93 * 0.9)
+
+
+def test_plan_martins_same(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    f = _hlm_file(tmp_path)
+    main(["plan", "--hlm", f, "F g", "--json"])
+    boa = json.loads(capsys.readouterr().out)
+    main(["plan", "--hlm", f, "F g", "--json", "--algorithm", "martins"])
+    assert json.loads(capsys.readouterr().out) == boa
+
+
+def test_plan_unsat_exit_1(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["plan", "--hlm", _hlm_file(tmp_path), "F g & G !r2 & G !r3"]) == 1
+    assert "no subtask sequence satisfies" in capsys.readouterr().err
+
+
+def test_plan_unknown_atom_warns(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["plan", "--hlm", _hlm_file(tmp_path), "F zz"]) == 1
+    err = capsys.readouterr().err
+    assert "atom 'zz' is never produced" in err and "never produced by any subtask" in err
+
+
+@pytest.mark.parametrize("content", ["{oops", '{"start": "s0"}', "[]"])
+def test_plan_bad_hlm_exit_2(tmp_path: Path, content: str,
+                             capsys: pytest.CaptureFixture[str]) -> None:
+    path = tmp_path / "bad.json"
+    path.write_text(content)
+    assert main(["plan", "--hlm", str(path), "F g"]) == 2
+    assert "bad.json" in capsys.readouterr().err
+
+
+def test_plan_bad_task_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["plan", "--hlm", _hlm_file(tmp_path), "F (g"]) == 2
+    assert "^" in capsys.readouterr().err
+
+
+def _synthetic_run(tmp_path: Path) -> Path:
+    from moprl.learning.store import new_manifest, write_manifest
+    from moprl.subtasks import generate
+    from moprl.world import load_world
+
+    world = load_world("four-rooms")
+    subs = generate(world)
+    manifest = new_manifest(world, subs)
+    manifest["statistics"] = {s.name: {"success": 0.9 if "r2" not in s.name else 0.8,
+                                       "cost": 8.0, "episodes": 600} for s in subs}
+    run = tmp_path / "run"
+    run.mkdir()
+    write_manifest(run, manifest)
+    return run
+
+
+def test_plan_from_run_with_plots(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    run = _synthetic_run(tmp_path)
+    front, drawn = tmp_path / "front.png", tmp_path / "path.png"
+    assert main(["plan", str(run), "F g & G !r3", "--plot", str(front), "--draw",
+                 str(drawn), "--pick", "cheapest"]) == 0
+    out = capsys.readouterr().out
+    assert "start -> d1 -> d3 -> g" in out
+    assert front.read_bytes()[:4] == b"\x89PNG" and drawn.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_plan_missing_run_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["plan", str(tmp_path / "nope"), "F g"]) == 2
+    assert "not a run directory" in capsys.readouterr().err

@@ -153,6 +153,85 @@ def cmd_task(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _pick(result: Any, pick: str) -> Any:
+    """A Pareto path by choice: ``safest``, ``cheapest`` or a 1-based rank."""
+    if pick == "safest":
+        return result.safest()
+    if pick == "cheapest":
+        return result.cheapest()
+    try:
+        k = int(pick)
+    except ValueError:
+        raise MoprlError(f"--pick must be safest, cheapest or a rank, not {pick!r}") from None
+    if not 1 <= k <= len(result.paths):
+        raise MoprlError(f"--pick {k}: the front has {len(result.paths)} path(s)")
+    return result.paths[k - 1]
+
+
+def _load_hlm_source(args: argparse.Namespace) -> tuple[Any, str]:
+    """The HLM and task from ``plan``'s positional arguments."""
+    from moprl.planning import hlm_from_world, load_hlm
+
+    if args.hlm:
+        if len(args.args) != 1:
+            raise MoprlError("with --hlm FILE give exactly one TASK")
+        return load_hlm(args.hlm), args.args[0]
+    if len(args.args) != 2:
+        raise MoprlError("give RUN TASK (a run directory and a task), or --hlm FILE TASK")
+    from moprl.learning.store import load_run
+
+    run = load_run(args.args[0])
+    return hlm_from_world(run.world, run.subtasks, run.stats_pairs()), args.args[1]
+
+
+def cmd_plan(args: argparse.Namespace) -> int:
+    from moprl.planning import plan
+    from moprl.tasks import parse
+
+    hlm, task = _load_hlm_source(args)
+    formula = parse(task)
+    for atom in sorted(formula.atoms - hlm.atoms):
+        print(f"moprl: warning: atom {atom!r} is never produced by any subtask",
+              file=sys.stderr)
+    result = plan(hlm, task, args.algorithm)
+    if not result.satisfiable:
+        if args.json:
+            _print_json(result.to_json())
+        raise _Unsat(result.explain())
+    if args.plot:
+        from moprl.planning.plots import plot_plan_front
+
+        plot_plan_front(result, args.plot)
+    if args.draw:
+        if hlm.world is None:
+            raise MoprlError("--draw needs a world: plan from a RUN, not --hlm")
+        from moprl.planning.plots import draw_path
+
+        draw_path(result, _pick(result, args.pick), args.draw)
+    if args.json:
+        _print_json(result.to_json())
+        return EXIT_OK
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title=f"Pareto-optimal subtask sequences for {task}")
+    for col in ("rank", "success", "cost", "subtasks", "sequence"):
+        table.add_column(col, justify="right" if col in ("rank", "success", "cost",
+                                                         "subtasks") else "left")
+    for k, p in enumerate(result.paths, start=1):
+        table.add_row(str(k), f"{p.success:.4f}", f"{p.cost:.2f}", str(len(p.subtasks)),
+                      " -> ".join(p.vertices))
+    console = Console()
+    console.print(table)
+    console.print(f"automaton {result.dfa.num_states} states; product {result.product.size} "
+                  f"(vertices x edges); build {result.build_seconds * 1e3:.1f} ms, "
+                  f"{result.algorithm} search {result.search_seconds * 1e3:.1f} ms")
+    for what, path in (("plot", args.plot), ("draw", args.draw)):
+        if path:
+            console.print(f"wrote {path} ({what})")
+    return EXIT_OK
+
+
 # ---------------------------------------------------------------- the parser
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``moprl`` command."""
@@ -197,6 +276,26 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--dot", metavar="FILE", help="write the automaton in Graphviz dot")
     p.add_argument("--json", action="store_true", help="print JSON on stdout")
     p.set_defaults(func=cmd_task)
+
+    p = sub.add_parser(
+        "plan", help="every Pareto-optimal (success, cost) subtask sequence for a task",
+        description="Build the product of the subtask graph (from a trained RUN directory, or "
+                    "an abstract --hlm JSON file) and the task's automaton, and find every "
+                    "Pareto-optimal subtask sequence for (success probability, cost). "
+                    "Exit 1 if no subtask sequence satisfies the task.",
+        usage="moprl plan (RUN | --hlm FILE) TASK [options]")
+    p.add_argument("args", nargs="+", metavar="RUN TASK",
+                   help="a run directory and a task, or just the task with --hlm")
+    p.add_argument("--hlm", metavar="FILE", help="an abstract high-level model (JSON)")
+    p.add_argument("--algorithm", choices=["boa", "martins"], default="boa",
+                   help="Pareto search: BOA* (default) or Martins' label setting")
+    p.add_argument("--plot", metavar="PNG", help="plot the Pareto front to this PNG")
+    p.add_argument("--draw", metavar="PNG", help="draw the picked path on the map (RUN only)")
+    p.add_argument("--pick", default="safest",
+                   help="path to --draw: safest (default), cheapest or a rank 1..N")
+    p.add_argument("--json", action="store_true",
+                   help='print {"task": ..., "pareto": [{"success", "cost", "subtasks"}]}')
+    p.set_defaults(func=cmd_plan)
     return parser
 
 

@@ -1,0 +1,166 @@
+"""Run directories: the manifest and per-subtask artifacts (no torch needed to read).
+
+A run directory holds ``manifest.json``::
+
+    {"format": "moprl-run", "version": 1,
+     "world": {"name": "four-rooms", "toml": "<the world file>"},
+     "subtasks": [{"name": ..., "start": [x, y], "goal": [x, y], "area": [x, y, w, h]}, ...],
+     "statistics": {"<subtask>": {"success": p, "cost": c, "cost_std": s,
+                                  "episodes": n, "successes": k}, ...},
+     "weights": {"<subtask>": {"file": "...", "sha256": "..."}, ...},
+     "hyperparameters": {...}, "seeds": {...}, "versions": {...}}
+
+The world is stored as TOML text so a run is self-contained. The manifest is
+written atomically; readers validate what they use.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from moprl.errors import MoprlError
+from moprl.io import atomic_write_text
+from moprl.subtasks.spec import Subtask, subtasks_from_records
+from moprl.world.spec import World, loads_world
+
+MANIFEST = "manifest.json"
+FORMAT = "moprl-run"
+VERSION = 1
+
+
+class RunError(MoprlError):
+    """A run directory that cannot be used."""
+
+
+@dataclass(frozen=True)
+class SubtaskStats:
+    """Estimated performance of one subtask's policy.
+
+    :param success: estimated success probability (successes / episodes).
+    :param cost: mean steps of the successful episodes (``nan`` if none).
+    :param cost_std: standard deviation of those steps.
+    :param episodes: number of evaluation episodes.
+    :param successes: number of successful episodes.
+    """
+
+    success: float
+    cost: float
+    cost_std: float = 0.0
+    episodes: int = 0
+    successes: int = 0
+
+    def to_json(self) -> dict[str, Any]:
+        """JSON-ready dict (NaN costs become ``null``)."""
+        return {"success": self.success,
+                "cost": None if self.cost != self.cost else self.cost,
+                "cost_std": None if self.cost_std != self.cost_std else self.cost_std,
+                "episodes": self.episodes, "successes": self.successes}
+
+
+@dataclass
+class Run:
+    """A loaded run directory.
+
+    :param path: the directory.
+    :param world: the world it was trained in.
+    :param subtasks: the subtask specs.
+    :param statistics: per-subtask estimates (only for finished subtasks).
+    :param manifest: the raw manifest.
+    """
+
+    path: Path
+    world: World
+    subtasks: list[Subtask]
+    statistics: dict[str, SubtaskStats] = field(default_factory=dict)
+    manifest: dict[str, Any] = field(default_factory=dict)
+
+    def stats_pairs(self) -> dict[str, tuple[float, float]]:
+        """name -> (success, cost) for planning (subtasks never completed: cost 0,
+        success 0; planning leaves them out)."""
+        out = {}
+        for name, st in self.statistics.items():
+            cost = st.cost if st.cost == st.cost else 0.0
+            out[name] = (st.success, cost)
+        return out
+
+
+def manifest_path(run: str | Path) -> Path:
+    """Path of a run's manifest."""
+    return Path(run) / MANIFEST
+
+
+def write_manifest(run: str | Path, manifest: dict[str, Any]) -> None:
+    """Write ``manifest.json`` atomically."""
+    atomic_write_text(manifest_path(run), json.dumps(manifest, indent=2, sort_keys=False) + "\n")
+
+
+def read_manifest(run: str | Path) -> dict[str, Any]:
+    """Read and check a run's manifest."""
+    path = manifest_path(run)
+    if not Path(run).is_dir():
+        raise RunError(f"{run}: not a run directory (train one with 'moprl train')")
+    if not path.is_file():
+        raise RunError(f"{run}: no {MANIFEST} (train one with 'moprl train')")
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError) as exc:
+        raise RunError(f"{path}: cannot read: {exc}") from None
+    except json.JSONDecodeError as exc:
+        raise RunError(f"{path}:{exc.lineno}:{exc.colno}: invalid JSON: {exc.msg}") from None
+    if not isinstance(doc, dict) or doc.get("format") != FORMAT:
+        raise RunError(f"{path}: not a moprl run manifest (format != {FORMAT!r})")
+    if doc.get("version") != VERSION:
+        raise RunError(f"{path}: manifest version {doc.get('version')!r} is not supported "
+                       f"(expected {VERSION})")
+    return doc
+
+
+def _stats(name: str, rec: Any, where: str) -> SubtaskStats:
+    if not isinstance(rec, dict):
+        raise RunError(f"{where}: statistics of {name!r} must be an object")
+    try:
+        success = float(rec["success"])
+        cost = float("nan") if rec.get("cost") is None else float(rec["cost"])
+        std = float("nan") if rec.get("cost_std") is None else float(rec["cost_std"])
+        episodes = int(rec.get("episodes", 0))
+        successes = int(rec.get("successes", round(success * episodes)))
+    except (KeyError, TypeError, ValueError):
+        raise RunError(f"{where}: statistics of {name!r} need numeric success and cost"
+                       ) from None
+    if not 0.0 <= success <= 1.0:
+        raise RunError(f"{where}: success of {name!r} is outside [0, 1]")
+    return SubtaskStats(success, cost, std, episodes, successes)
+
+
+def load_run(run: str | Path) -> Run:
+    """Load a run directory's world, subtasks and statistics."""
+    doc = read_manifest(run)
+    where = str(manifest_path(run))
+    world_doc = doc.get("world")
+    if not isinstance(world_doc, dict) or not isinstance(world_doc.get("toml"), str):
+        raise RunError(f"{where}: missing world.toml")
+    world = loads_world(world_doc["toml"], f"{where} (world)")
+    records = doc.get("subtasks")
+    if not isinstance(records, list):
+        raise RunError(f"{where}: missing subtasks")
+    subtasks = subtasks_from_records(records, world, where)
+    names = {s.name for s in subtasks}
+    raw = doc.get("statistics", {})
+    if not isinstance(raw, dict):
+        raise RunError(f"{where}: statistics must be an object")
+    stats = {}
+    for name, rec in raw.items():
+        if name not in names:
+            raise RunError(f"{where}: statistics for unknown subtask {name!r}")
+        stats[name] = _stats(name, rec, where)
+    return Run(Path(run), world, subtasks, stats, doc)
+
+
+def new_manifest(world: World, subtasks: list[Subtask]) -> dict[str, Any]:
+    """A fresh manifest for a world and its subtasks (no statistics yet)."""
+    return {"format": FORMAT, "version": VERSION,
+            "world": {"name": world.name, "toml": world.to_toml()},
+            "subtasks": [s.to_dict() for s in subtasks], "statistics": {}, "weights": {}}

@@ -1,0 +1,290 @@
+"""Subtask specifications: ``start cell -> goal cell`` inside an operation area.
+
+A subtask's policy sees only its operation area ``(x, y, w, h)`` (a rectangle of
+cells, walls included). Semantics (DESIGN.md, "Subtasks"):
+
+- *completion letter*: the goal cell's letter (or the explicit ``labels``);
+- *letters before completion*: the letters of the other non-wall cells of its
+  area, its start cell included (or, with an explicit ``possible`` list, every
+  subset of ``possible``, as in the abstract high-level-model format);
+- leaving the area, colliding or running out of steps is a failure.
+
+Subtask files are TOML::
+
+    [[subtask]]
+    name = "start->d1"          # optional; default "<start name>-><goal name>"
+    start = [1, 1]
+    goal = [7, 3]
+    area = [0, 0, 8, 8]         # x, y, width, height
+    labels = ["d1"]             # optional: override the completion letter
+    possible = ["r1"]           # optional: override the letters before completion
+
+:func:`generate` writes one subtask for every ordered pair of *waypoints* of each
+room (its start and labelled cells, and the doors next to it) with the room's
+bounding box (walls included) as area.
+"""
+
+from __future__ import annotations
+
+import itertools
+import tomllib
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from moprl.errors import MoprlError
+from moprl.world.spec import Cell, Letter, World
+
+Area = tuple[int, int, int, int]
+
+#: Built-in subtask sets by name: ``world/set``.
+BUILTIN_SETS: tuple[str, ...] = ("four-rooms/small", "four-rooms/big", "nine-rooms/all")
+
+
+class SubtaskError(MoprlError):
+    """A subtask specification that does not fit its world."""
+
+
+@dataclass(frozen=True)
+class Subtask:
+    """One subtask: reach ``goal`` from ``start`` without leaving ``area``.
+
+    :param name: unique name within its set.
+    :param start: ``(x, y)`` start cell.
+    :param goal: ``(x, y)`` goal cell.
+    :param area: operation area ``(x, y, width, height)`` in cells.
+    :param labels: explicit completion letter (overrides the goal cell's letter).
+    :param possible: explicit atoms that may hold before completion (the letters
+        before completion are then every subset of them).
+    """
+
+    name: str
+    start: Cell
+    goal: Cell
+    area: Area
+    labels: frozenset[str] | None = None
+    possible: frozenset[str] | None = None
+
+    def in_area(self, cell: Cell) -> bool:
+        """Whether ``cell`` lies inside the operation area."""
+        x, y, w, h = self.area
+        return x <= cell[0] < x + w and y <= cell[1] < y + h
+
+    def area_cells(self, world: World) -> list[Cell]:
+        """The non-wall cells of the area, row-major."""
+        x0, y0, w, h = self.area
+        return [(x, y) for y in range(y0, y0 + h) for x in range(x0, x0 + w)
+                if not world.is_wall((x, y))]
+
+    def completion_letter(self, world: World) -> Letter:
+        """The letter observed on reaching the goal."""
+        return self.labels if self.labels is not None else world.letter(self.goal)
+
+    def letters_before(self, world: World) -> tuple[Letter, ...] | None:
+        """Distinct letters that may occur before completion (sorted), or ``None``
+        when an explicit ``possible`` list stands for all its subsets."""
+        if self.possible is not None:
+            return None
+        letters = {world.letter(c) for c in self.area_cells(world) if c != self.goal}
+        return tuple(sorted(letters, key=lambda lt: sorted(lt)))
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON/TOML-ready description."""
+        out: dict[str, Any] = {"name": self.name, "start": list(self.start),
+                               "goal": list(self.goal), "area": list(self.area)}
+        if self.labels is not None:
+            out["labels"] = sorted(self.labels)
+        if self.possible is not None:
+            out["possible"] = sorted(self.possible)
+        return out
+
+
+def validate(subtasks: Sequence[Subtask], world: World, source: str = "<subtasks>") -> None:
+    """Check every subtask against the world.
+
+    :raises SubtaskError: start/goal outside the area or on a wall, area outside
+        the grid, start == goal, duplicate names or duplicate (start, goal, area).
+    """
+    names: set[str] = set()
+    seen: dict[tuple[Cell, Cell, Area], str] = {}
+    for i, s in enumerate(subtasks):
+        where = f"{source}: subtask {i + 1} ({s.name!r})"
+        x, y, w, h = s.area
+        if w < 1 or h < 1 or x < 0 or y < 0 or x + w > world.width or y + h > world.height:
+            raise SubtaskError(f"{where}: area {list(s.area)} is not inside the "
+                               f"{world.width} x {world.height} grid")
+        for what, cell in (("start", s.start), ("goal", s.goal)):
+            if not world.in_grid(cell):
+                raise SubtaskError(f"{where}: {what} {list(cell)} is outside the grid")
+            if world.is_wall(cell):
+                raise SubtaskError(f"{where}: {what} {list(cell)} is a wall")
+            if not s.in_area(cell):
+                raise SubtaskError(f"{where}: {what} {list(cell)} is outside its area "
+                                   f"{list(s.area)}")
+        if s.start == s.goal:
+            raise SubtaskError(f"{where}: start and goal are the same cell")
+        if s.name in names:
+            raise SubtaskError(f"{where}: duplicate name {s.name!r}")
+        names.add(s.name)
+        key = (s.start, s.goal, s.area)
+        if key in seen:
+            raise SubtaskError(f"{where}: duplicate of subtask {seen[key]!r} (same start, goal "
+                               "and area)")
+        seen[key] = s.name
+
+
+def default_name(world: World, start: Cell, goal: Cell) -> str:
+    """``"<start>-><goal>"`` from the cells' labels (or coordinates)."""
+    return f"{world.cell_name(start)}->{world.cell_name(goal)}"
+
+
+def waypoints(world: World, room: str) -> list[Cell]:
+    """A room's waypoints: its labelled cells and the doors next to it, row-major."""
+    idx = world.room_labels.index(room)
+    points = {c for c, _ in world.labelled_cells.items() if world.room[c[1], c[0]] == idx}
+    for door in world.doors:
+        for dx, dy in ((0, -1), (1, 0), (0, 1), (-1, 0)):
+            nb = (door[0] + dx, door[1] + dy)
+            if world.in_grid(nb) and world.room[nb[1], nb[0]] == idx:
+                points.add(door)
+    return sorted(points, key=lambda c: (c[1], c[0]))
+
+
+def generate(world: World) -> list[Subtask]:
+    """One subtask per ordered pair of waypoints of each room (area: the room's
+    bounding box, walls included), rooms in order."""
+    out: list[Subtask] = []
+    names: set[str] = set()
+    for room in world.room_labels:
+        area = world.room_bbox(room)
+        for a, b in itertools.permutations(waypoints(world, room), 2):
+            name = default_name(world, a, b)
+            if name in names:  # the same pair through another room: qualify it
+                name = f"{name}@{room}"
+            names.add(name)
+            out.append(Subtask(name, a, b, area))
+    return out
+
+
+def whole_grid(world: World, pairs: Iterable[tuple[Cell, Cell]]) -> list[Subtask]:
+    """Subtasks between the given cells with the whole grid as area."""
+    area = (0, 0, world.width, world.height)
+    return [Subtask(default_name(world, a, b), a, b, area) for a, b in pairs]
+
+
+# ------------------------------------------------------------------- files
+def _cell(value: Any, what: str, where: str) -> Cell:
+    if (not isinstance(value, list) or len(value) != 2
+            or not all(isinstance(v, int) and not isinstance(v, bool) for v in value)):
+        raise SubtaskError(f"{where}: {what} must be [x, y] (two integers)")
+    return (int(value[0]), int(value[1]))
+
+
+def _labels(value: Any, what: str, where: str) -> frozenset[str] | None:
+    if value is None:
+        return None
+    if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
+        raise SubtaskError(f"{where}: {what} must be a list of strings")
+    return frozenset(value)
+
+
+def subtasks_from_records(records: Sequence[Any], world: World, source: str) -> list[Subtask]:
+    """Subtasks from parsed TOML/JSON records (dicts), validated."""
+    out: list[Subtask] = []
+    for i, rec in enumerate(records):
+        where = f"{source}: subtask {i + 1}"
+        if not isinstance(rec, dict):
+            raise SubtaskError(f"{where}: expected a table")
+        unknown = set(rec) - {"name", "start", "goal", "area", "labels", "possible"}
+        if unknown:
+            raise SubtaskError(f"{where}: unknown key(s) {', '.join(sorted(unknown))}")
+        for key in ("start", "goal", "area"):
+            if key not in rec:
+                raise SubtaskError(f"{where}: missing {key!r}")
+        start = _cell(rec["start"], "start", where)
+        goal = _cell(rec["goal"], "goal", where)
+        area = rec["area"]
+        if (not isinstance(area, list) or len(area) != 4
+                or not all(isinstance(v, int) and not isinstance(v, bool) for v in area)):
+            raise SubtaskError(f"{where}: area must be [x, y, width, height] (four integers)")
+        name = rec.get("name", default_name(world, start, goal))
+        if not isinstance(name, str) or not name:
+            raise SubtaskError(f"{where}: name must be a non-empty string")
+        out.append(Subtask(name, start, goal, (area[0], area[1], area[2], area[3]),
+                           _labels(rec.get("labels"), "labels", where),
+                           _labels(rec.get("possible"), "possible", where)))
+    validate(out, world, source)
+    return out
+
+
+def loads_subtasks(text: str, world: World, source: str = "<string>") -> list[Subtask]:
+    """Parse and validate a TOML subtask file."""
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise SubtaskError(f"{source}: invalid TOML: {exc}") from None
+    records = doc.get("subtask")
+    if not isinstance(records, list) or not records:
+        raise SubtaskError(f"{source}: expected [[subtask]] tables")
+    return subtasks_from_records(records, world, source)
+
+
+def dumps_subtasks(subtasks: Sequence[Subtask], world: World | None = None) -> str:
+    """Subtasks as a TOML file that :func:`loads_subtasks` reads back."""
+    lines = []
+    if world is not None:
+        lines.append(f"# {len(subtasks)} subtasks for world {world.name!r}")
+    for s in subtasks:
+        lines.append("")
+        lines.append("[[subtask]]")
+        lines.append(f'name = "{s.name}"')
+        lines.append(f"start = [{s.start[0]}, {s.start[1]}]")
+        lines.append(f"goal = [{s.goal[0]}, {s.goal[1]}]")
+        lines.append(f"area = [{', '.join(str(v) for v in s.area)}]")
+        if s.labels is not None:
+            lines.append(f"labels = [{', '.join(repr(v) for v in sorted(s.labels))}]"
+                         .replace("'", '"'))
+        if s.possible is not None:
+            lines.append(f"possible = [{', '.join(repr(v) for v in sorted(s.possible))}]"
+                         .replace("'", '"'))
+    return "\n".join(lines) + "\n"
+
+
+def builtin_set(name: str, world: World) -> list[Subtask]:
+    """A built-in subtask set (see :data:`BUILTIN_SETS`) for its world."""
+    if name in ("four-rooms/small", "nine-rooms/all"):
+        expected = name.split("/")[0]
+        if world.name != expected:
+            raise SubtaskError(f"subtask set {name!r} belongs to world {expected!r}")
+        return generate(world)
+    if name == "four-rooms/big":
+        if world.name != "four-rooms":
+            raise SubtaskError("subtask set 'four-rooms/big' belongs to world 'four-rooms'")
+        s, p, g = (1, 1), (13, 1), (13, 13)
+        return whole_grid(world, [(s, p), (p, s), (s, g), (g, s), (p, g), (g, p)])
+    raise SubtaskError(f"no built-in subtask set {name!r} (built-in: {', '.join(BUILTIN_SETS)})")
+
+
+def load_subtasks(spec: str | Path | None, world: World) -> list[Subtask]:
+    """Subtasks by built-in set name, by file path, or (``None``, ``"all"``,
+    ``"generated"``) generated from the world.
+
+    Short set names are accepted relative to the world (``small``, ``big``).
+    """
+    if spec is None or str(spec) in ("all", "generated"):
+        return generate(world)
+    text = str(spec)
+    if text in BUILTIN_SETS:
+        return builtin_set(text, world)
+    if f"{world.name}/{text}" in BUILTIN_SETS:
+        return builtin_set(f"{world.name}/{text}", world)
+    path = Path(text)
+    if not path.is_file():
+        raise SubtaskError(f"no such subtask set or file: {text!r} (built-in sets: "
+                           f"{', '.join(BUILTIN_SETS)})")
+    try:
+        content = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise SubtaskError(f"{text}: cannot read: {exc}") from None
+    return loads_subtasks(content, world, text)
