@@ -232,6 +232,93 @@ def cmd_plan(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_subtasks_generate(args: argparse.Namespace) -> int:
+    from moprl.io import atomic_write_text
+    from moprl.subtasks import dumps_subtasks, generate
+    from moprl.world import load_world
+
+    world = load_world(args.world)
+    subs = generate(world)
+    text = dumps_subtasks(subs, world)
+    if args.output:
+        from pathlib import Path
+
+        if Path(args.output).exists() and not args.force:
+            raise MoprlError(f"{args.output} exists; pass --force to overwrite it")
+        atomic_write_text(args.output, text)
+        print(f"wrote {len(subs)} subtasks to {args.output}", file=sys.stderr)
+    elif args.json:
+        _print_json({"world": world.name, "subtasks": [x.to_dict() for x in subs]})
+    else:
+        sys.stdout.write(text)
+    return EXIT_OK
+
+
+def _default_run_dir(world: Any, subtasks_arg: str | None, seed: int) -> str:
+    from pathlib import Path
+
+    tag = Path(subtasks_arg).stem if subtasks_arg else "all"
+    tag = tag.split("/")[-1]
+    return str(Path("runs") / f"{world.name}-{tag}-seed{seed}")
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    from moprl.learning.train import default_steps, train_run
+    from moprl.subtasks import load_subtasks
+    from moprl.world import load_world
+
+    world = load_world(args.world)
+    subtasks = load_subtasks(args.subtasks, world)
+    steps = args.steps if args.steps is not None else default_steps(world)
+    out = args.out or _default_run_dir(world, args.subtasks, args.seed)
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
+
+    console = Console(stderr=True)
+    progress = Progress(TextColumn("{task.description:<14}"), BarColumn(), MofNCompleteColumn(),
+                        TextColumn("{task.fields[info]}"), console=console,
+                        disable=args.json or not console.is_terminal)
+    rows = {s.name: progress.add_task(s.name, total=steps, info="waiting", visible=True)
+            for s in subtasks}
+
+    def on_progress(name: str, done: int, episodes: int, successes: int) -> None:
+        row = rows[name]
+        if episodes < 0:
+            progress.update(row, completed=steps, info="trained and estimated")
+        else:
+            rate = successes / episodes if episodes else 0.0
+            progress.update(row, completed=done,
+                            info=f"{episodes} episodes, success {rate:.2f}")
+
+    with progress:
+        summary = train_run(world, subtasks, out, steps, args.episodes, args.workers,
+                            args.backend, args.seed, args.force,
+                            on_progress=on_progress, ray_address=args.ray_address)
+    stats = summary.statistics
+    if args.json:
+        _print_json({"run": str(summary.out), "world": world.name, "steps": steps,
+                     "trained": summary.trained, "skipped": summary.skipped,
+                     "seconds": summary.seconds,
+                     "statistics": {k: v.to_json() for k, v in stats.items()}})
+        return EXIT_OK
+    from rich.table import Table
+
+    table = Table(title=f"{len(stats)} subtasks in {summary.out} ({steps} steps each, "
+                        f"{args.episodes} evaluation episodes)")
+    for col in ("subtask", "success", "cost", "cost std"):
+        table.add_column(col, justify="left" if col == "subtask" else "right")
+    for s in subtasks:
+        st = stats.get(s.name)
+        if st is None:
+            continue
+        table.add_row(s.name, f"{st.success:.3f}", f"{st.cost:.1f}", f"{st.cost_std:.1f}")
+    Console().print(table)
+    mean = sum(v.success for v in stats.values()) / max(1, len(stats))
+    print(f"trained {len(summary.trained)}, reused {len(summary.skipped)} in "
+          f"{summary.seconds:.1f} s; mean success {mean:.3f}")
+    return EXIT_OK
+
+
 # ---------------------------------------------------------------- the parser
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``moprl`` command."""
@@ -276,6 +363,48 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--dot", metavar="FILE", help="write the automaton in Graphviz dot")
     p.add_argument("--json", action="store_true", help="print JSON on stdout")
     p.set_defaults(func=cmd_task)
+
+    p = sub.add_parser("subtasks", help="subtask sets: generate one from a world",
+                       description="Subtask sets. 'generate' writes one subtask for every "
+                                   "ordered pair of waypoints (start, doors, labelled cells) "
+                                   "of each room, with the room's bounding box as area.")
+    ssub = p.add_subparsers(dest="subcommand", metavar="SUBCOMMAND", required=True)
+    g = ssub.add_parser("generate", help="generate every waypoint-pair subtask of a world",
+                        description="Print (or write with -o) the generated subtasks of WORLD "
+                                    "as a TOML subtask file.")
+    g.add_argument("world", metavar="WORLD", help="a built-in world name or a TOML file")
+    g.add_argument("-o", "--output", metavar="FILE", help="write the TOML file here")
+    g.add_argument("--force", action="store_true", help="overwrite FILE if it exists")
+    g.add_argument("--json", action="store_true", help="print JSON on stdout")
+    g.set_defaults(func=cmd_subtasks_generate)
+
+    p = sub.add_parser(
+        "train", help="learn one PPO policy per subtask and estimate it",
+        description="Train one PPO policy per subtask (stable-baselines3) in parallel "
+                    "workers, estimate each with --episodes batched episodes (success rate, "
+                    "mean cost of successes) and store weights (safetensors) and a manifest "
+                    "in the run directory. Rerunning the same command resumes: finished "
+                    "subtasks are not retrained.")
+    p.add_argument("world", metavar="WORLD", help="a built-in world name or a TOML file")
+    p.add_argument("--subtasks", metavar="SET|FILE",
+                   help="a built-in set (four-rooms/small, four-rooms/big, nine-rooms/all, or "
+                        "small/big for short), a TOML subtask file; default: generated")
+    p.add_argument("--steps", type=int, metavar="N",
+                   help="training steps per subtask (default: the thesis's budget, 5000 for "
+                        "four-rooms, 40000 for nine-rooms, 10000 otherwise)")
+    p.add_argument("--episodes", type=int, default=600, metavar="N",
+                   help="evaluation episodes per subtask (default 600)")
+    p.add_argument("--workers", type=int, metavar="K", help="worker processes (default: cores)")
+    p.add_argument("--backend", choices=["local", "ray"], default="local",
+                   help="local worker processes (default) or Ray tasks")
+    p.add_argument("--ray-address", metavar="ADDR", help="Ray cluster address (default: local)")
+    p.add_argument("--seed", type=int, default=0, help="run seed (default 0)")
+    p.add_argument("--out", metavar="RUN",
+                   help="run directory (default runs/WORLD-SET-seedS)")
+    p.add_argument("--force", action="store_true",
+                   help="retrain subtasks whose stored weights are missing or fail their hash")
+    p.add_argument("--json", action="store_true", help="print JSON on stdout")
+    p.set_defaults(func=cmd_train)
 
     p = sub.add_parser(
         "plan", help="every Pareto-optimal (success, cost) subtask sequence for a task",

@@ -17,6 +17,7 @@ written atomically; readers validate what they use.
 from __future__ import annotations
 
 import json
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -159,8 +160,48 @@ def load_run(run: str | Path) -> Run:
     return Run(Path(run), world, subtasks, stats, doc)
 
 
-def new_manifest(world: World, subtasks: list[Subtask]) -> dict[str, Any]:
+def new_manifest(world: World, subtasks: Sequence[Subtask]) -> dict[str, Any]:
     """A fresh manifest for a world and its subtasks (no statistics yet)."""
     return {"format": FORMAT, "version": VERSION,
             "world": {"name": world.name, "toml": world.to_toml()},
             "subtasks": [s.to_dict() for s in subtasks], "statistics": {}, "weights": {}}
+
+
+# ------------------------------------------------------------------ weights
+def sha256_file(path: str | Path) -> str:
+    """Hex SHA-256 of a file."""
+    import hashlib
+
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def weights_file(name: str) -> str:
+    """File name of a subtask's weights (safe for any subtask name)."""
+    import hashlib
+
+    safe = "".join(c if c.isalnum() or c in "-_." else "_" for c in name)[:60]
+    return f"policies/{safe}-{hashlib.sha1(name.encode()).hexdigest()[:8]}.safetensors"
+
+
+def verify_weights(run: str | Path, name: str, manifest: dict[str, Any]) -> Path:
+    """The weights path of subtask ``name`` after checking its recorded hash.
+
+    :raises RunError: if the file is missing or its SHA-256 differs from the
+        manifest's (corrupted or tampered: it is never loaded).
+    """
+    entry = manifest.get("weights", {}).get(name)
+    if not isinstance(entry, dict) or "file" not in entry or "sha256" not in entry:
+        raise RunError(f"{run}: no weights recorded for subtask {name!r}")
+    path = Path(run) / str(entry["file"])
+    if not path.is_file():
+        raise RunError(f"{path}: weights of subtask {name!r} are missing (retrain with --force)")
+    digest = sha256_file(path)
+    if digest != entry["sha256"]:
+        raise RunError(f"{path}: weights of subtask {name!r} do not match their recorded "
+                       f"SHA-256 (corrupted or changed); they were not loaded. Retrain with "
+                       "--force")
+    return path

@@ -1,0 +1,286 @@
+"""``moprl train``: one PPO policy per subtask, in parallel, resumable.
+
+Each subtask is an independent job (train, estimate, save weights) with its own
+seed derived from the run seed and the subtask's name, so results do not depend
+on how jobs are spread over workers. Jobs run in local worker processes (default:
+one per core) or as Ray tasks (``backend="ray"``). After each finished job the
+manifest is rewritten atomically; a rerun of the same command skips every
+subtask whose statistics and (hash-verified) weights are stored.
+"""
+
+from __future__ import annotations
+
+import os
+import queue
+import time
+import zlib
+from collections.abc import Callable, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from moprl.errors import MoprlError
+from moprl.learning.store import (
+    SubtaskStats,
+    load_run,
+    manifest_path,
+    new_manifest,
+    read_manifest,
+    verify_weights,
+    weights_file,
+    write_manifest,
+)
+from moprl.subtasks.spec import Subtask
+from moprl.world.spec import World, loads_world
+
+#: The thesis's per-subtask budgets (steps) by world name; others get DEFAULT_STEPS.
+THESIS_STEPS = {"four-rooms": 5_000, "nine-rooms": 40_000}
+DEFAULT_STEPS = 10_000
+
+
+def default_steps(world: World) -> int:
+    """The thesis's budget for its worlds, :data:`DEFAULT_STEPS` otherwise."""
+    return THESIS_STEPS.get(world.name, DEFAULT_STEPS)
+
+
+def subtask_seed(seed: int, name: str) -> int:
+    """A subtask's seed: independent of the order and placement of jobs."""
+    return (seed * 1_000_003 + zlib.crc32(name.encode())) % (2**31 - 1)
+
+
+@dataclass(frozen=True)
+class Job:
+    """One subtask to train (picklable, sent to workers).
+
+    :param world_toml: the world as TOML text.
+    :param subtask: the subtask's spec as a dict.
+    :param steps: training budget (environment steps).
+    :param episodes: evaluation episodes.
+    :param seed: the subtask's seed.
+    :param config: PPO hyper-parameters as a dict.
+    :param out: the run directory.
+    """
+
+    world_toml: str
+    subtask: dict[str, Any]
+    steps: int
+    episodes: int
+    seed: int
+    config: dict[str, Any]
+    out: str
+
+
+def run_job(job: Job, progress: Any = None) -> dict[str, Any]:
+    """Train, estimate and save one subtask; returns its manifest entries."""
+    import torch
+    from safetensors.torch import save
+
+    from moprl.io import atomic_write_bytes
+    from moprl.learning.ppo import PpoConfig, estimate, train_policy
+    from moprl.learning.store import sha256_file
+    from moprl.subtasks.spec import subtasks_from_records
+
+    torch.set_num_threads(1)
+    world = loads_world(job.world_toml, "<run world>")
+    subtask = subtasks_from_records([job.subtask], world, "<job>")[0]
+    config = PpoConfig.from_json(job.config)
+    t0 = time.perf_counter()
+
+    def report(steps: int, episodes: int, successes: int) -> None:
+        if progress is not None:
+            progress.put((subtask.name, steps, episodes, successes))
+
+    policy = train_policy(world, subtask, job.steps, job.seed, config, report)
+    t1 = time.perf_counter()
+    stats = estimate(policy, world, subtask, job.episodes, job.seed + 1,
+                     max_steps=config.max_steps)
+    t2 = time.perf_counter()
+    rel = weights_file(subtask.name)
+    path = Path(job.out) / rel
+    state = {k: v.detach().contiguous() for k, v in policy.state_dict().items()}
+    atomic_write_bytes(path, save(state, metadata={"subtask": subtask.name}))
+    if progress is not None:
+        progress.put((subtask.name, job.steps, -1, -1))
+    return {"name": subtask.name, "statistics": stats.to_json(),
+            "weights": {"file": rel, "sha256": sha256_file(path)},
+            "seconds": {"train": round(t1 - t0, 3), "estimate": round(t2 - t1, 3)}}
+
+
+def _versions() -> dict[str, str]:
+    from importlib.metadata import PackageNotFoundError, version
+
+    out = {}
+    for pkg in ("moprl", "numpy", "gymnasium", "stable-baselines3", "torch", "safetensors"):
+        try:
+            out[pkg] = version(pkg)
+        except PackageNotFoundError:
+            out[pkg] = "not installed"
+    return out
+
+
+@dataclass
+class TrainSummary:
+    """What a call of :func:`train_run` did."""
+
+    out: Path
+    trained: list[str]
+    skipped: list[str]
+    statistics: dict[str, SubtaskStats]
+    seconds: float
+
+
+def _check_compatible(out: Path, manifest: dict[str, Any], world: World,
+                      subtasks: Sequence[Subtask], config: dict[str, Any]) -> None:
+    old = manifest.get("config", {})
+    if manifest.get("world", {}).get("toml") != world.to_toml():
+        raise MoprlError(f"{out} holds a run of another world; choose another --out")
+    if manifest.get("subtasks") != [s.to_dict() for s in subtasks]:
+        raise MoprlError(f"{out} holds a run with other subtasks; choose another --out")
+    if old and old != config:
+        diff = sorted(k for k in set(old) | set(config) if old.get(k) != config.get(k))
+        raise MoprlError(f"{out} was trained with other settings ({', '.join(diff)}); rerun "
+                         "with the same settings to resume, or choose another --out")
+
+
+def train_run(world: World, subtasks: Sequence[Subtask], out: str | Path, steps: int,
+              episodes: int = 600, workers: int | None = None, backend: str = "local",
+              seed: int = 0, force: bool = False, config: Any = None,
+              on_progress: Callable[[str, int, int, int], None] | None = None,
+              ray_address: str | None = None) -> TrainSummary:
+    """Train every pending subtask into run directory ``out``.
+
+    :param world: the world.
+    :param subtasks: the subtasks.
+    :param out: the run directory (created; resumed if it holds the same run).
+    :param steps: training steps per subtask.
+    :param episodes: evaluation episodes per subtask.
+    :param workers: parallel worker processes (default: number of cores).
+    :param backend: ``"local"`` (worker processes) or ``"ray"``.
+    :param seed: the run's seed.
+    :param force: retrain subtasks whose weights are missing or fail their hash.
+    :param config: a :class:`~moprl.learning.ppo.PpoConfig` (default hyper-parameters).
+    :param on_progress: called with (subtask, steps, episodes, successes) updates;
+        ``episodes == -1`` marks a finished subtask.
+    :param ray_address: a Ray cluster address (default: a local ``ray.init()``).
+    """
+    from moprl.learning.ppo import PpoConfig
+
+    cfg = config if config is not None else PpoConfig()
+    if steps < 0 or episodes < 1:
+        raise MoprlError("--steps must be >= 0 and --episodes >= 1")
+    out = Path(out)
+    settings = {"steps": steps, "episodes": episodes, "seed": seed, "ppo": cfg.to_json()}
+    if manifest_path(out).is_file():
+        manifest = read_manifest(out)
+        _check_compatible(out, manifest, world, subtasks, settings)
+    elif out.exists() and any(out.iterdir()):
+        raise MoprlError(f"{out} exists and is not a moprl run; choose another --out")
+    else:
+        manifest = new_manifest(world, subtasks)
+    manifest["config"] = settings
+    manifest["seeds"] = {"run": seed, "subtasks": {s.name: subtask_seed(seed, s.name)
+                                                    for s in subtasks}}
+    manifest["hyperparameters"] = cfg.to_json()
+    manifest["versions"] = _versions()
+    out.mkdir(parents=True, exist_ok=True)
+    pending, skipped = [], []
+    for s in subtasks:
+        if s.name in manifest.get("statistics", {}):
+            try:
+                verify_weights(out, s.name, manifest)
+                skipped.append(s.name)
+                continue
+            except MoprlError:
+                if not force:
+                    raise
+            manifest["statistics"].pop(s.name, None)
+            manifest["weights"].pop(s.name, None)
+        pending.append(s)
+    write_manifest(out, manifest)
+    t0 = time.perf_counter()
+    jobs = [Job(world.to_toml(), s.to_dict(), steps, episodes, subtask_seed(seed, s.name),
+                cfg.to_json(), str(out)) for s in pending]
+
+    def record(result: dict[str, Any]) -> None:
+        manifest["statistics"][result["name"]] = result["statistics"]
+        manifest["weights"][result["name"]] = result["weights"]
+        manifest.setdefault("timing", {})[result["name"]] = result["seconds"]
+        write_manifest(out, manifest)
+
+    n_workers = max(1, workers or os.cpu_count() or 1)
+    if backend == "ray":
+        _run_ray(jobs, record, ray_address, on_progress)
+    elif backend != "local":
+        raise MoprlError(f"unknown backend {backend!r} (local or ray)")
+    elif n_workers == 1 or len(jobs) <= 1:
+        q: queue.SimpleQueue[tuple[str, int, int, int]] = queue.SimpleQueue()
+        for job in jobs:
+            result = run_job(job, q)
+            _drain(q, on_progress)
+            record(result)
+    else:
+        _run_local(jobs, record, n_workers, on_progress)
+    stats = load_run(out).statistics
+    return TrainSummary(out, [s.name for s in pending], skipped, stats,
+                        time.perf_counter() - t0)
+
+
+def _drain(q: Any, on_progress: Callable[[str, int, int, int], None] | None) -> None:
+    while True:
+        try:
+            item = q.get_nowait()
+        except queue.Empty:
+            return
+        if on_progress is not None:
+            on_progress(*item)
+
+
+def _run_local(jobs: list[Job], record: Callable[[dict[str, Any]], None], n_workers: int,
+               on_progress: Callable[[str, int, int, int], None] | None) -> None:
+    import multiprocessing as mp
+
+    ctx = mp.get_context("spawn")
+    with ctx.Manager() as manager:
+        q = manager.Queue()
+        with ProcessPoolExecutor(max_workers=min(n_workers, len(jobs)), mp_context=ctx) as ex:
+            futures: set[Future[dict[str, Any]]] = {ex.submit(run_job, j, q) for j in jobs}
+            try:
+                while futures:
+                    done, futures = wait(futures, timeout=0.2, return_when=FIRST_COMPLETED)
+                    _drain(q, on_progress)
+                    for f in done:
+                        record(f.result())
+                _drain(q, on_progress)
+            except BaseException:
+                for f in futures:
+                    f.cancel()
+                raise
+
+
+def _run_ray(jobs: list[Job], record: Callable[[dict[str, Any]], None],
+             address: str | None,
+             on_progress: Callable[[str, int, int, int], None] | None) -> None:
+    try:
+        import ray
+    except ImportError:
+        raise MoprlError("--backend ray needs Ray: pip install 'moprl[ray]'") from None
+    started = False
+    if not ray.is_initialized():
+        ray.init(address=address, include_dashboard=False, log_to_driver=False,
+                 ignore_reinit_error=True)
+        started = True
+    try:
+        remote = ray.remote(num_cpus=1)(run_job)
+        pending = {remote.remote(j): j for j in jobs}
+        while pending:
+            done, _ = ray.wait(list(pending), num_returns=1, timeout=1.0)
+            for ref in done:
+                job = pending.pop(ref)
+                result = ray.get(ref)
+                if on_progress is not None:
+                    on_progress(result["name"], job.steps, -1, -1)
+                record(result)
+    finally:
+        if started:
+            ray.shutdown()

@@ -1,0 +1,220 @@
+"""Subtask episodes over the batched world core (numpy only, no torch).
+
+:class:`SubtaskBatch` runs N episodes of one subtask at once: every episode
+starts at the subtask's start cell with freshly spawned obstacles.
+
+- **Observation**: the operation-area crop ``(h, w)`` of ``uint8`` codes
+  (:class:`~moprl.world.core.CellCode`): floor 0, wall 1, door 2, other labelled
+  cell 3, obstacle 4, agent 5, this subtask's goal 6, in the area's *local*
+  coordinates (cell ``(x, y)`` of the world is ``[y - area_y, x - area_x]``).
+  Obstacles outside the area are not visible.
+- **Reward** (thesis section 3.2.1, configurable): reaching the goal +1,
+  colliding -1, leaving the area -1 (each replaces the step's reward and ends the
+  episode at once), every other step -0.03.
+- **Termination**: goal, collision, leaving the area. **Truncation**: after
+  ``max_steps`` steps (default 100).
+
+:class:`SubtaskEnv` is the single-episode Gymnasium view of the same rules.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, SupportsFloat
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from numpy.typing import NDArray
+
+from moprl.subtasks.spec import Subtask
+from moprl.world.core import CellCode, WorldBatch
+from moprl.world.spec import World
+
+NUM_CODES = len(CellCode)
+
+
+@dataclass(frozen=True)
+class Rewards:
+    """Reward of each event (thesis defaults).
+
+    :param goal: reaching the goal cell.
+    :param collision: moving into an obstacle.
+    :param leave: leaving the operation area.
+    :param step: every other step.
+    """
+
+    goal: float = 1.0
+    collision: float = -1.0
+    leave: float = -1.0
+    step: float = -0.03
+
+
+@dataclass(frozen=True)
+class StepResult:
+    """Per-episode outcome of one batched step (arrays of shape (N,))."""
+
+    reward: NDArray[np.float32]
+    reached: NDArray[np.bool_]
+    collided: NDArray[np.bool_]
+    left: NDArray[np.bool_]
+    truncated: NDArray[np.bool_]
+
+    @property
+    def terminated(self) -> NDArray[np.bool_]:
+        """Goal, collision or leaving the area."""
+        out: NDArray[np.bool_] = self.reached | self.collided | self.left
+        return out
+
+    @property
+    def done(self) -> NDArray[np.bool_]:
+        """Terminated or truncated."""
+        out: NDArray[np.bool_] = self.terminated | self.truncated
+        return out
+
+
+def area_static_codes(world: World, subtask: Subtask) -> NDArray[np.uint8]:
+    """The crop's static codes: walls, floor, doors, labelled cells and the goal."""
+    x0, y0, w, h = subtask.area
+    codes = np.full((h, w), int(CellCode.FLOOR), dtype=np.uint8)
+    region = (slice(y0, y0 + h), slice(x0, x0 + w))
+    codes[world.labelled[region]] = int(CellCode.LABEL)
+    codes[world.door[region]] = int(CellCode.DOOR)
+    codes[world.wall[region]] = int(CellCode.WALL)
+    codes[subtask.goal[1] - y0, subtask.goal[0] - x0] = int(CellCode.GOAL)
+    return codes
+
+
+#: The thesis's rewards (section 3.2.1).
+THESIS_REWARDS = Rewards()
+
+
+class SubtaskBatch:
+    """N simultaneous episodes of one subtask.
+
+    :param world: the world.
+    :param subtask: the subtask.
+    :param n: number of parallel episodes.
+    :param seed: seed of the world keys (see :class:`~moprl.world.core.WorldBatch`).
+    :param max_steps: truncation cap.
+    :param rewards: the reward of each event.
+    """
+
+    def __init__(self, world: World, subtask: Subtask, n: int,
+                 seed: int | np.random.Generator | None = None, max_steps: int = 100,
+                 rewards: Rewards = THESIS_REWARDS) -> None:
+        self.world = world
+        self.subtask = subtask
+        self.n = n
+        self.max_steps = int(max_steps)
+        self.rewards = rewards
+        self.core = WorldBatch(world, n, seed)
+        x0, y0, w, h = subtask.area
+        self.shape = (h, w)
+        self._static = area_static_codes(world, subtask).ravel()
+        pw = self.core.pw
+        # in_area[flat padded cell] and local index of that cell in the crop
+        in_area = np.zeros((world.height + 2) * pw, dtype=bool)
+        local = np.full(in_area.size, -1, dtype=np.int64)
+        ys, xs = np.mgrid[y0:y0 + h, x0:x0 + w]
+        flat = (ys + 1) * pw + xs + 1
+        in_area[flat.ravel()] = True
+        local[flat.ravel()] = ((ys - y0) * w + (xs - x0)).ravel()
+        self._in_area = in_area
+        self._local = local
+        self._goal = self.core.flat(subtask.goal)
+        self._start = np.asarray(subtask.start, dtype=np.int64)
+
+    def reset(self, indices: NDArray[np.bool_] | None = None,
+              seed: int | list[int] | None = None) -> None:
+        """Start new episodes (all, or the masked ones) at the subtask's start."""
+        idx = None if indices is None else np.flatnonzero(indices)
+        if idx is not None and idx.size == 0:
+            return
+        m = self.n if idx is None else idx.size
+        self.core.reset(seed=seed, indices=idx, start=np.broadcast_to(self._start, (m, 2)))
+
+    def observe(self) -> NDArray[np.uint8]:
+        """Observation crops, shape (N, h, w)."""
+        h, w = self.shape
+        out = np.broadcast_to(self._static, (self.n, h * w)).copy()
+        rows = np.arange(self.n)
+        if self.core.k:
+            loc = self._local[self.core.obstacles]
+            vis = loc >= 0
+            r, c = np.nonzero(vis)
+            out[r, loc[r, c]] = int(CellCode.OBSTACLE)
+        aloc = self._local[self.core.agent]
+        inside = aloc >= 0
+        out[rows[inside], aloc[inside]] = int(CellCode.AGENT)
+        return out.reshape(self.n, h, w)
+
+    def step(self, actions: NDArray[np.int64], active: NDArray[np.bool_] | None = None,
+             ) -> StepResult:
+        """Step every (active) episode; inactive ones do not change."""
+        if self.n == 1 and active is None:  # plain-Python fast path for one episode
+            collided = np.array([self.core.step_one(0, int(actions[0]))])
+        else:
+            collided = self.core.step(actions, active)
+        agent = self.core.agent
+        left = ~self._in_area[agent] & ~collided
+        reached = (agent == self._goal) & ~collided
+        truncated = (self.core.steps >= self.max_steps) & ~(left | reached | collided)
+        if active is not None:
+            left &= active
+            reached &= active
+            truncated &= active
+        rw = self.rewards
+        reward = np.full(self.n, rw.step, dtype=np.float32)
+        reward[reached] = rw.goal
+        reward[collided] = rw.collision
+        reward[left] = rw.leave
+        if active is not None:
+            reward[~active] = 0.0
+        return StepResult(reward, reached, collided, left, truncated)
+
+
+class SubtaskEnv(gym.Env[NDArray[np.uint8], np.int64]):
+    """One subtask as a Gymnasium environment (a view over :class:`SubtaskBatch`).
+
+    :param world: the world.
+    :param subtask: the subtask.
+    :param max_steps: truncation cap (default 100).
+    :param rewards: the reward of each event.
+    """
+
+    metadata = {"render_modes": ["ansi"]}  # noqa: RUF012
+
+    def __init__(self, world: World, subtask: Subtask, max_steps: int = 100,
+                 rewards: Rewards = THESIS_REWARDS, render_mode: str | None = None) -> None:
+        self.batch = SubtaskBatch(world, subtask, 1, max_steps=max_steps, rewards=rewards)
+        self.render_mode = render_mode
+        h, w = self.batch.shape
+        self.observation_space = spaces.Box(0, NUM_CODES - 1, (h, w), dtype=np.uint8)
+        self.action_space = spaces.Discrete(4)
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None,
+              ) -> tuple[NDArray[np.uint8], dict[str, Any]]:
+        super().reset(seed=seed)
+        from moprl.world.core import key_from_generator
+
+        self.batch.core.reset(keys=key_from_generator(self.np_random),
+                              start=self.batch._start[None, :])
+        return self.batch.observe()[0], {}
+
+    def step(self, action: np.int64 | int,
+             ) -> tuple[NDArray[np.uint8], SupportsFloat, bool, bool, dict[str, Any]]:
+        res = self.batch.step(np.array([int(action)], dtype=np.int64))
+        info = {"is_success": bool(res.reached[0]), "collision": bool(res.collided[0]),
+                "left_area": bool(res.left[0])}
+        return (self.batch.observe()[0], float(res.reward[0]), bool(res.terminated[0]),
+                bool(res.truncated[0]), info)
+
+    def render(self) -> str | None:
+        if self.render_mode != "ansi":
+            return None
+        from moprl.world.render import ascii_map
+
+        core = self.batch.core
+        ax, ay = (int(v) for v in core.agent_xy[0])
+        return ascii_map(self.batch.world, (ax, ay), core.obstacles_xy[0]) + "\n"
