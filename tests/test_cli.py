@@ -157,3 +157,41 @@ def test_plan_from_run_with_plots(tmp_path: Path, capsys: pytest.CaptureFixture[
 def test_plan_missing_run_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["plan", str(tmp_path / "nope"), "F g"]) == 2
     assert "not a run directory" in capsys.readouterr().err
+
+
+def test_subtasks_generate(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "s.toml"
+    assert main(["subtasks", "generate", "nine-rooms", "-o", str(out)]) == 0
+    assert out.read_text().count("[[subtask]]") == 68
+    assert main(["subtasks", "generate", "nine-rooms", "-o", str(out)]) == 2  # no overwrite
+    assert "exists" in capsys.readouterr().err
+    assert main(["subtasks", "generate", "four-rooms", "--json"]) == 0
+    assert len(json.loads(capsys.readouterr().out)["subtasks"]) == 20
+
+
+def test_train_json_and_plan(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    pytest.importorskip("stable_baselines3")
+    subs = tmp_path / "subs.toml"
+    from moprl.subtasks import dumps_subtasks, generate
+    from moprl.world import load_world
+
+    world = load_world("four-rooms")
+    keep = [s for s in generate(world) if s.name in ("start->d1", "d1->p")]
+    subs.write_text(dumps_subtasks(keep, world))
+    run = tmp_path / "run"
+    assert main(["train", "four-rooms", "--subtasks", str(subs), "--steps", "256",
+                 "--episodes", "30", "--workers", "1", "--out", str(run), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert sorted(doc["trained"]) == ["d1->p", "start->d1"] and doc["steps"] == 256
+    assert all(0 <= v["success"] <= 1 for v in doc["statistics"].values())
+    status = main(["plan", str(run), "F p", "--json"])
+    out = json.loads(capsys.readouterr().out)
+    if status == 0:
+        assert out["pareto"][0]["subtasks"] == ["start->d1", "d1->p"]
+    else:  # a tiny budget may leave a subtask that never succeeds
+        assert status == 1 and out["pareto"] == []
+
+
+def test_train_bad_subtasks_exit_2(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["train", "four-rooms", "--subtasks", "nope"]) == 2
+    assert "no such subtask set" in capsys.readouterr().err

@@ -70,7 +70,7 @@ class SubtaskVecEnv(VecEnv):
             self.episodes_done += int(done.sum())
             self.episode_successes += int(res.reached.sum())
             self.batch.reset(indices=done)
-        return self.batch.observe(), res.reward.copy(), done.copy(), infos
+        return self.batch.observe(), res.reward.astype(np.float32), done.copy(), infos
 
     def close(self) -> None:
         return None

@@ -54,7 +54,7 @@ class Rewards:
 class StepResult:
     """Per-episode outcome of one batched step (arrays of shape (N,))."""
 
-    reward: NDArray[np.float32]
+    reward: NDArray[np.float64]
     reached: NDArray[np.bool_]
     collided: NDArray[np.bool_]
     left: NDArray[np.bool_]
@@ -165,7 +165,7 @@ class SubtaskBatch:
             reached &= active
             truncated &= active
         rw = self.rewards
-        reward = np.full(self.n, rw.step, dtype=np.float32)
+        reward = np.full(self.n, rw.step, dtype=np.float64)
         reward[reached] = rw.goal
         reward[collided] = rw.collision
         reward[left] = rw.leave

@@ -136,7 +136,10 @@ def validate(subtasks: Sequence[Subtask], world: World, source: str = "<subtasks
 
 def default_name(world: World, start: Cell, goal: Cell) -> str:
     """``"<start>-><goal>"`` from the cells' labels (or coordinates)."""
-    return f"{world.cell_name(start)}->{world.cell_name(goal)}"
+    def name(c: Cell) -> str:
+        return world.cell_name(c) if world.in_grid(c) else f"({c[0]},{c[1]})"
+
+    return f"{name(start)}->{name(goal)}"
 
 
 def waypoints(world: World, room: str) -> list[Cell]:

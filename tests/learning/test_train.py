@@ -1,0 +1,162 @@
+"""Training, estimation, artifacts: determinism, resume, tamper detection, progress."""
+
+from __future__ import annotations
+
+import json
+import os
+import pickle
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+from moprl.errors import MoprlError
+from moprl.learning.ppo import PpoConfig, estimate, make_policy, train_policy
+from moprl.learning.store import load_run, read_manifest, verify_weights
+from moprl.learning.train import train_run
+from moprl.learning.vecenv import SubtaskVecEnv
+from moprl.subtasks import generate
+from moprl.world import load_world
+
+WORLD = load_world("four-rooms")
+SUBS = generate(WORLD)
+TINY = [s for s in SUBS if s.name in ("d3->d4", "d4->d3", "start->d1")]
+
+
+def test_vecenv_auto_reset_and_infos() -> None:
+    env = SubtaskVecEnv(WORLD, TINY[0], 6, seed=0, max_steps=3)
+    obs = env.reset()
+    assert obs.shape == (6, 8, 8)
+    for _ in range(3):
+        obs, rew, done, infos = env.step(np.zeros(6, dtype=np.int64))
+    assert done.all() and rew.dtype == np.float32
+    assert all("terminal_observation" in i for i in infos)
+    assert all(i["TimeLimit.truncated"] for i in infos if not i["is_success"])
+
+
+def test_same_seed_same_statistics(tmp_path: Path) -> None:
+    a = train_run(WORLD, TINY[:2], tmp_path / "a", steps=512, episodes=50, workers=1, seed=3)
+    b = train_run(WORLD, TINY[:2], tmp_path / "b", steps=512, episodes=50, workers=1, seed=3)
+    assert a.statistics == b.statistics
+    ma, mb = read_manifest(tmp_path / "a"), read_manifest(tmp_path / "b")
+    assert ma["weights"] == mb["weights"]  # identical weights files (same hashes)
+    c = train_run(WORLD, TINY[:2], tmp_path / "c", steps=512, episodes=50, workers=1, seed=4)
+    assert c.statistics != a.statistics
+
+
+def test_learning_beats_untrained() -> None:
+    sub = next(s for s in SUBS if s.name == "d3->d4")
+    cfg = PpoConfig()
+    trained = train_policy(WORLD, sub, 5000, seed=1, config=cfg)
+    untrained = train_policy(WORLD, sub, 0, seed=1, config=cfg)
+    p_trained = estimate(trained, WORLD, sub, 300, seed=2).success
+    p_untrained = estimate(untrained, WORLD, sub, 300, seed=2).success
+    assert p_trained > p_untrained + 0.4, (p_trained, p_untrained)
+
+
+def test_estimate_counts() -> None:
+    sub = TINY[0]
+    st = estimate(make_policy(sub, PpoConfig()), WORLD, sub, 64, seed=0)
+    assert st.episodes == 64 and st.successes == round(st.success * 64)
+    assert 0.0 <= st.success <= 1.0
+
+
+def test_manifest_contents_and_reuse(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    first = train_run(WORLD, TINY[:2], out, steps=256, episodes=20, workers=1, seed=0)
+    assert sorted(first.trained) == sorted(s.name for s in TINY[:2])
+    m = read_manifest(out)
+    for key in ("world", "subtasks", "hyperparameters", "seeds", "versions", "statistics",
+                "weights"):
+        assert key in m
+    for name, w in m["weights"].items():
+        assert verify_weights(out, name, m).is_file() and len(w["sha256"]) == 64
+    again = train_run(WORLD, TINY[:2], out, steps=256, episodes=20, workers=1, seed=0)
+    assert again.trained == [] and sorted(again.skipped) == sorted(first.trained)
+    with pytest.raises(MoprlError, match="other settings"):
+        train_run(WORLD, TINY[:2], out, steps=512, episodes=20, workers=1, seed=0)
+    with pytest.raises(MoprlError, match="other subtasks"):
+        train_run(WORLD, TINY, out, steps=256, episodes=20, workers=1, seed=0)
+    run = load_run(out)
+    assert set(run.statistics) == {s.name for s in TINY[:2]}
+
+
+def test_tampered_weights_detected_and_pickle_never_runs(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    train_run(WORLD, TINY[:1], out, steps=128, episodes=10, workers=1, seed=0)
+    m = read_manifest(out)
+    name = TINY[0].name
+    path = out / m["weights"][name]["file"]
+    marker = tmp_path / "pwned"
+
+    class Payload:
+        def __reduce__(self) -> tuple[object, tuple[str]]:
+            return (os.system, (f"touch {marker}",))
+
+    path.write_bytes(pickle.dumps(Payload()))
+    with pytest.raises(MoprlError, match="do not match their recorded SHA-256"):
+        verify_weights(out, name, m)
+    with pytest.raises(MoprlError, match="retrain with --force|Retrain with --force"):
+        train_run(WORLD, TINY[:1], out, steps=128, episodes=10, workers=1, seed=0)
+    # even bypassing the hash, the safetensors loader refuses a pickle
+    from safetensors.torch import load_file
+
+    with pytest.raises(Exception):  # noqa: B017 - any parse error will do
+        load_file(str(path))
+    assert not marker.exists()
+    fixed = train_run(WORLD, TINY[:1], out, steps=128, episodes=10, workers=1, seed=0,
+                      force=True)
+    assert fixed.trained == [name]
+    verify_weights(out, name, read_manifest(out))
+
+
+def test_parallel_equals_sequential(tmp_path: Path) -> None:
+    seq = train_run(WORLD, TINY, tmp_path / "s", steps=256, episodes=20, workers=1, seed=5)
+    par = train_run(WORLD, TINY, tmp_path / "p", steps=256, episodes=20, workers=2, seed=5)
+    assert seq.statistics == par.statistics
+
+
+def _moprl(*args: str) -> list[str]:
+    return [sys.executable, "-m", "moprl.cli", *args]
+
+
+def test_resume_after_kill(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    subs = tmp_path / "subs.toml"
+    from moprl.subtasks import dumps_subtasks
+
+    subs.write_text(dumps_subtasks(TINY, WORLD))
+    cmd = _moprl("train", "four-rooms", "--subtasks", str(subs), "--steps", "2048",
+                 "--episodes", "20", "--workers", "1", "--out", str(out), "--json")
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True)
+    first = None
+    deadline = time.time() + 120
+    while time.time() < deadline:
+        try:
+            m = json.loads((out / "manifest.json").read_text())
+        except (OSError, ValueError):
+            m = {}
+        if m.get("statistics"):
+            first = next(iter(m["statistics"]))
+            break
+        time.sleep(0.05)
+    assert first is not None, "no subtask finished in time"
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    m = read_manifest(out)
+    assert len(m["statistics"]) < len(TINY), "killed too late to test resume"
+    weights = out / m["weights"][first]["file"]
+    before = (weights.read_bytes(), weights.stat().st_mtime_ns)
+    done = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    assert done.returncode == 0, done.stderr
+    doc = json.loads(done.stdout)
+    assert first in doc["skipped"] and first not in doc["trained"]
+    assert (weights.read_bytes(), weights.stat().st_mtime_ns) == before
+    assert set(doc["statistics"]) == {s.name for s in TINY}
