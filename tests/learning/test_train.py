@@ -102,7 +102,7 @@ def test_tampered_weights_detected_and_pickle_never_runs(tmp_path: Path) -> None
     path.write_bytes(pickle.dumps(Payload()))
     with pytest.raises(MoprlError, match="do not match their recorded SHA-256"):
         verify_weights(out, name, m)
-    with pytest.raises(MoprlError, match="retrain with --force|Retrain with --force"):
+    with pytest.raises(MoprlError, match=r"[Rr]etrain with --force"):
         train_run(WORLD, TINY[:1], out, steps=128, episodes=10, workers=1, seed=0)
     # even bypassing the hash, the safetensors loader refuses a pickle
     from safetensors.torch import load_file
