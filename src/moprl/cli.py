@@ -319,6 +319,170 @@ def cmd_train(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _simulate_path(run: Any, result: Any, path: Any, episodes: int, seed: int,
+                   deterministic: bool, max_steps: int, record: bool = False) -> Any:
+    from moprl.control import load_path_policies, simulate
+    from moprl.tasks import compile
+
+    world = run.world
+    subs = [result.product.hlm.subtasks[n] for n in path.subtasks]
+    policies = load_path_policies(run.path, run.manifest, subs, seed)
+    dfa = compile(result.formula, letters=world.letters)
+    sim = simulate(world, subs, policies, dfa, episodes, seed, max_steps, deterministic,
+                   record=record)
+    return sim, dfa
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from moprl.control import path_report
+    from moprl.learning.store import load_run
+    from moprl.planning import hlm_from_world, plan
+
+    run = load_run(args.run)
+    hlm = hlm_from_world(run.world, run.subtasks, run.stats_pairs())
+    result = plan(hlm, args.task)
+    if not result.satisfiable:
+        raise _Unsat(result.explain())
+    chosen = list(result.paths) if args.all else [_pick(result, args.pick)]
+    reports = []
+    for path in chosen:
+        sim, dfa = _simulate_path(run, result, path, args.episodes, args.seed,
+                                  args.deterministic, args.max_steps, record=bool(args.gif))
+        rep = path_report(args.task, list(path.subtasks), (path.success, path.cost),
+                          run.world, dfa, sim)
+        reports.append(rep)
+        if args.gif and len(chosen) == 1:
+            _write_gif(run.world, sim, args.gif)
+    if args.plot:
+        from moprl.planning.plots import plot_front
+
+        plot_front([("estimated", [(r["estimated"]["cost"], r["estimated"]["success"])
+                                   for r in reports]),
+                    ("measured", [(r["measured"]["cost"] or 0.0, r["measured"]["success"])
+                                  for r in reports])], args.plot,
+                   title=f"estimated vs measured: {args.task}")
+    if args.json:
+        _print_json(reports[0] if len(reports) == 1 else {"task": args.task, "paths": reports})
+        return EXIT_OK
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title=f"{args.task}: {args.episodes} episodes per path "
+                        f"({'deterministic' if args.deterministic else 'stochastic'} actions)")
+    for col in ("path", "est. p", "meas. p", "diff", "est. cost", "meas. cost", "diff",
+                "Hoeffding (eps, conf)", "Clopper-Pearson 95%", "cost bound", "failures"):
+        table.add_column(col)
+    for r in reports:
+        m, e, cb = r["measured"], r["estimated"], r["cost_bound"]
+        mc = m["cost"]
+        fails = ", ".join(f"{k} {v}" for k, v in m["failures"].items() if v) or "none"
+        bound = (f"[{cb['lower']}, {cb['upper']:.0f}] eps {cb['epsilon']:.1f} "
+                 f"conf {1 - cb['delta']:.3f}" if cb.get("delta") is not None else "n/a")
+        table.add_row(" ".join(r["path"]), f"{e['success']:.3f}", f"{m['success']:.3f}",
+                      f"{m['success'] - e['success']:+.3f}", f"{e['cost']:.1f}",
+                      "n/a" if mc is None else f"{mc:.1f} ± {m['cost_std']:.1f}",
+                      "" if mc is None else f"{mc - e['cost']:+.1f}",
+                      f"±{r['hoeffding']['epsilon']} @ {r['hoeffding']['confidence']:.3f}",
+                      f"[{r['clopper_pearson']['low']:.3f}, {r['clopper_pearson']['high']:.3f}]",
+                      bound, fails)
+    Console().print(table)
+    return EXIT_OK
+
+
+def _write_gif(world: Any, sim: Any, out: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    from matplotlib import animation
+    from matplotlib import pyplot as plt
+
+    from moprl.world.render import rgb_array
+
+    frames = [rgb_array(world, a, o, cell_px=12) for a, o in sim.trajectories]
+    fig, ax = plt.subplots(figsize=(4, 4))
+    ax.axis("off")
+    img = ax.imshow(frames[0])
+
+    def update(i: int) -> Any:
+        img.set_data(frames[i])
+        return (img,)
+
+    anim = animation.FuncAnimation(fig, update, frames=len(frames), interval=120)
+    anim.save(out, writer=animation.PillowWriter(fps=8))
+    plt.close(fig)
+
+
+DEMO_TASKS = ("F g | F p", "F (g & F p)", "F g", "F g & G !r3",
+              "F (g & F (p & F (g & F start)))")
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from moprl.control import path_report
+    from moprl.learning.store import load_run
+    from moprl.learning.train import train_run
+    from moprl.planning import hlm_from_world, plan
+    from moprl.planning.plots import draw_path, plot_front
+    from moprl.subtasks import load_subtasks
+    from moprl.world import load_world
+
+    world = load_world("four-rooms")
+    subtasks = load_subtasks("four-rooms/small", world)
+    out = Path(args.out)
+    print(f"training the 20 small four-room subtasks (5,000 steps each) into {out / 'run'} "
+          "(reused if present)...", file=sys.stderr)
+    train_run(world, subtasks, out / "run", 5000, 600, args.workers, seed=args.seed)
+    run = load_run(out / "run")
+    hlm = hlm_from_world(run.world, run.subtasks, run.stats_pairs())
+    rows: list[dict[str, Any]] = []
+    for i, task in enumerate(DEMO_TASKS, start=1):
+        result = plan(hlm, task)
+        if not result.satisfiable:
+            rows.append({"task": task, "choice": "-", "unsat": result.explain()})
+            continue
+        picks = [("cheapest", result.cheapest()), ("safest", result.safest())]
+        if result.cheapest() is result.safest():
+            picks = picks[:1]
+        plot_front([("estimated", [(p.cost, p.success) for p in result.paths])],
+                   out / f"task{i}-front.png", title=f"Pareto front: {task}")
+        for choice, path in picks:
+            draw_path(result, path, out / f"task{i}-{choice}.png")
+            sim, dfa = _simulate_path(run, result, path, args.episodes, args.seed, False, 300)
+            rep = path_report(task, list(path.subtasks), (path.success, path.cost), world,
+                              dfa, sim)
+            rep["choice"] = choice
+            rows.append(rep)
+    if args.json:
+        _print_json({"run": str(out / "run"), "results": rows})
+        return EXIT_OK
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title=f"moprl demo: four rooms, small subtasks, {args.episodes} episodes")
+    for col in ("task", "path", "est. p / cost", "meas. p / cost", "Hoeffding", "CP 95%",
+                "cost bound"):
+        table.add_column(col)
+    for r in rows:
+        if "unsat" in r:
+            table.add_row(r["task"], "no plan", "", "", "", "", "")
+            continue
+        m, e, cb = r["measured"], r["estimated"], r["cost_bound"]
+        mc = "n/a" if m["cost"] is None else f"{m['cost']:.1f}"
+        bound = (f"[{cb['lower']}, {cb['upper']:.0f}] @ {1 - cb['delta']:.2f}"
+                 if cb.get("delta") is not None else "n/a")
+        table.add_row(r["task"], f"{r['choice']}: {len(r['path'])} subtasks",
+                      f"{e['success']:.3f} / {e['cost']:.1f}", f"{m['success']:.3f} / {mc}",
+                      f"±0.05 @ {r['hoeffding']['confidence']:.3f}",
+                      f"[{r['clopper_pearson']['low']:.3f}, {r['clopper_pearson']['high']:.3f}]",
+                      bound)
+    Console().print(table)
+    inside = [r["estimate_inside_clopper_pearson"] for r in rows if "unsat" not in r]
+    print(f"estimate inside the measured Clopper-Pearson interval: {sum(inside)} of "
+          f"{len(inside)} paths; plots in {out}/")
+    return EXIT_OK
+
+
 # ---------------------------------------------------------------- the parser
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``moprl`` command."""
@@ -405,6 +569,41 @@ def build_parser() -> argparse.ArgumentParser:
                    help="retrain subtasks whose stored weights are missing or fail their hash")
     p.add_argument("--json", action="store_true", help="print JSON on stdout")
     p.set_defaults(func=cmd_train)
+
+    p = sub.add_parser(
+        "run", help="simulate a planned path as a controller and report PAC guarantees",
+        description="Plan TASK over a trained RUN, pick a Pareto path, run its subtask "
+                    "policies as a controller (the task's automaton monitors every step) for "
+                    "--episodes batched episodes and report estimated vs measured success and "
+                    "cost, failure causes, Hoeffding and Clopper-Pearson intervals and the "
+                    "thesis's cost bound.")
+    p.add_argument("run", metavar="RUN", help="a run directory from 'moprl train'")
+    p.add_argument("task", metavar="TASK", help='e.g. "F g & G !r3"')
+    p.add_argument("--pick", default="safest",
+                   help="safest (default), cheapest or a rank 1..N of the Pareto front")
+    p.add_argument("--all", action="store_true", help="simulate every Pareto path")
+    p.add_argument("--episodes", type=int, default=600, help="episodes (default 600)")
+    p.add_argument("--max-steps", type=int, default=300, help="step cap (default 300)")
+    p.add_argument("--seed", type=int, default=0, help="simulation seed (default 0)")
+    p.add_argument("--deterministic", action="store_true",
+                   help="greedy actions (default: sampled, as in the thesis)")
+    p.add_argument("--plot", metavar="PNG", help="plot estimated and measured fronts")
+    p.add_argument("--gif", metavar="GIF", help="animate episode 0 of the picked path")
+    p.add_argument("--json", action="store_true", help="print JSON on stdout")
+    p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser(
+        "demo", help="the main job end to end on four rooms (a few minutes)",
+        description="Train the 20 small four-room subtasks at the thesis's budget (reused on "
+                    "a second call), plan the thesis's five four-room tasks, simulate the "
+                    "cheapest and the safest path of each and print one table with "
+                    "estimated and measured performance and guarantees; writes plots.")
+    p.add_argument("--out", default="runs/demo", help="output directory (default runs/demo)")
+    p.add_argument("--episodes", type=int, default=600, help="episodes per path (default 600)")
+    p.add_argument("--workers", type=int, help="training worker processes (default: cores)")
+    p.add_argument("--seed", type=int, default=0, help="seed (default 0)")
+    p.add_argument("--json", action="store_true", help="print JSON on stdout")
+    p.set_defaults(func=cmd_demo)
 
     p = sub.add_parser(
         "plan", help="every Pareto-optimal (success, cost) subtask sequence for a task",

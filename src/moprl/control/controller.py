@@ -1,0 +1,246 @@
+"""The controller: run a Pareto path's subtask policies in order, monitored by the task.
+
+Per episode the controller acts with the current subtask's policy on that
+subtask's operation-area crop and switches to the next subtask when the current
+goal cell is reached. Every step's true letter (the agent's cell) goes to the
+task's DFA, which is authoritative:
+
+- **success**: the DFA accepts (the episode stops at once, even before the last
+  subtask);
+- **failure**, by cause: ``collision``; ``left area`` (the agent left the
+  current subtask's operation area; checked before rejection, since the plan's
+  guarantee covers only letters inside the area); ``task violated`` (the DFA
+  rejects inside the area: must never happen on a plan from the planner, so it
+  is counted and reported);
+  ``step cap`` (default 300 steps, the thesis's); ``path ended`` (every subtask
+  completed but the task not accepted: impossible for a sound plan).
+
+Simulation is batched: all episodes step together through one
+:class:`~moprl.world.core.WorldBatch`; per step there is one policy call per
+path stage that some episode is in (a loop over the path, never over episodes).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from moprl.subtasks.env import area_static_codes
+from moprl.subtasks.spec import Subtask
+from moprl.tasks.automaton import Dfa
+from moprl.world.core import CellCode, WorldBatch
+from moprl.world.spec import World
+
+CAUSES = ("collision", "task violated", "left area", "step cap", "path ended")
+Policy = Callable[[NDArray[np.uint8], bool], NDArray[np.int64]]
+
+
+@dataclass
+class _Stage:
+    subtask: Subtask
+    static: NDArray[np.uint8]
+    local: NDArray[np.int64]  # flat padded cell -> index in the crop, -1 outside
+    goal: int
+    shape: tuple[int, int]
+
+
+def _stage(world: World, core: WorldBatch, subtask: Subtask) -> _Stage:
+    x0, y0, w, h = subtask.area
+    local = np.full((world.height + 2) * core.pw, -1, dtype=np.int64)
+    ys, xs = np.mgrid[y0:y0 + h, x0:x0 + w]
+    local[((ys + 1) * core.pw + xs + 1).ravel()] = ((ys - y0) * w + (xs - x0)).ravel()
+    return _Stage(subtask, area_static_codes(world, subtask).ravel(), local,
+                  core.flat(subtask.goal), (h, w))
+
+
+def _observe(core: WorldBatch, stage: _Stage, idx: NDArray[np.int64]) -> NDArray[np.uint8]:
+    h, w = stage.shape
+    out = np.broadcast_to(stage.static, (idx.size, h * w)).copy()
+    if core.k:
+        loc = stage.local[core.obstacles[idx]]
+        r, c = np.nonzero(loc >= 0)
+        out[r, loc[r, c]] = int(CellCode.OBSTACLE)
+    aloc = stage.local[core.agent[idx]]
+    inside = aloc >= 0
+    out[np.flatnonzero(inside), aloc[inside]] = int(CellCode.AGENT)
+    return out.reshape(idx.size, h, w)
+
+
+@dataclass
+class Simulation:
+    """Outcome of simulating a controller.
+
+    :param episodes: number of episodes.
+    :param success: per-episode success.
+    :param steps: per-episode steps taken.
+    :param cause: per-episode failure cause (``""`` for successes).
+    :param deterministic: whether actions were greedy.
+    :param max_steps: the step cap.
+    :param trajectories: optional agent/obstacle cells per step of episode 0.
+    """
+
+    episodes: int
+    success: NDArray[np.bool_]
+    steps: NDArray[np.int64]
+    cause: list[str]
+    deterministic: bool
+    max_steps: int
+    trajectories: list[tuple[tuple[int, int], list[tuple[int, int]]]] = field(
+        default_factory=list)
+
+    @property
+    def successes(self) -> int:
+        """Number of successful episodes."""
+        return int(self.success.sum())
+
+    @property
+    def success_rate(self) -> float:
+        """Measured success probability."""
+        return self.successes / self.episodes
+
+    @property
+    def costs(self) -> NDArray[np.float64]:
+        """Steps of the successful episodes."""
+        out: NDArray[np.float64] = self.steps[self.success].astype(np.float64)
+        return out
+
+    @property
+    def cost(self) -> float:
+        """Mean steps of the successful episodes (``nan`` if none)."""
+        return float(self.costs.mean()) if self.successes else math.nan
+
+    @property
+    def cost_std(self) -> float:
+        """Standard deviation of the successful episodes' steps."""
+        return float(self.costs.std()) if self.successes else math.nan
+
+    def failures(self) -> dict[str, int]:
+        """Failure counts by cause (every cause listed)."""
+        return {c: sum(1 for x in self.cause if x == c) for c in CAUSES}
+
+
+def simulate(world: World, path: Sequence[Subtask], policies: Sequence[Policy], dfa: Dfa,
+             episodes: int = 600, seed: int = 0, max_steps: int = 300,
+             deterministic: bool = False, record: bool = False,
+             on_step: Callable[[int, int], None] | None = None) -> Simulation:
+    """Run the controller of ``path`` for ``episodes`` episodes at once.
+
+    :param world: the world.
+    :param path: the subtasks in execution order.
+    :param policies: one action function per subtask: ``(crops, deterministic) -> actions``.
+    :param dfa: the task's automaton (over the world's letters).
+    :param episodes: number of episodes.
+    :param seed: seed of the world's randomness (and, via the policies, sampling).
+    :param max_steps: step cap per episode (the thesis: 300).
+    :param deterministic: greedy instead of sampled actions.
+    :param record: keep episode 0's trajectory (for animations).
+    :param on_step: called with (step, active episodes) after every step.
+    """
+    core = WorldBatch(world, episodes, seed)
+    core.reset()
+    stages = [_stage(world, core, s) for s in path]
+    letters, _ = world.letter_table
+    col = np.array([dfa.column(dfa.mask(lt)) for lt in letters], dtype=np.int64)
+    table, accepting, rejecting = dfa.table, dfa.accepting, dfa.rejecting
+    q = np.full(episodes, dfa.initial, dtype=np.int64)
+    q = table[q, col[core.letter_ids()]]
+    stage = np.zeros(episodes, dtype=np.int64)
+    success = accepting[q].copy()
+    cause = ["" for _ in range(episodes)]
+    active = ~success & ~rejecting[q]
+    for i in np.flatnonzero(rejecting[q]).tolist():
+        cause[i] = "task violated"
+    steps = np.zeros(episodes, dtype=np.int64)
+    if not stages:
+        for i in np.flatnonzero(active).tolist():
+            cause[i] = "path ended"
+        active[:] = False
+    traj: list[tuple[tuple[int, int], list[tuple[int, int]]]] = []
+    goals = np.array([s.goal for s in stages] or [0], dtype=np.int64)
+    locals_ = np.stack([s.local for s in stages]) if stages else np.zeros((1, 1), np.int64)
+    last = max(len(stages) - 1, 0)
+
+    def snapshot() -> None:
+        if record:
+            ax, ay = (int(v) for v in core.agent_xy[0])
+            traj.append(((ax, ay), [(int(c[0]), int(c[1])) for c in core.obstacles_xy[0]]))
+
+    snapshot()
+    t = 0
+    while active.any():
+        actions = np.zeros(episodes, dtype=np.int64)
+        for k in np.unique(stage[active]).tolist():
+            idx = np.flatnonzero(active & (stage == k))
+            actions[idx] = policies[k](_observe(core, stages[k], idx), deterministic)
+        collided = core.step(actions, active)
+        t += 1
+        steps[active] += 1
+        snapshot()
+        newly: dict[str, NDArray[np.bool_]] = {}
+        newly["collision"] = collided & active
+        live = active & ~collided
+        q = np.where(live, table[q, col[core.letter_ids()]], q)
+        accepted = live & accepting[q]
+        success |= accepted
+        live &= ~accepted
+        cur = np.minimum(stage, last)
+        goal = goals[cur]
+        in_area = locals_[cur, core.agent] >= 0
+        newly["left area"] = live & ~in_area
+        live &= in_area
+        newly["task violated"] = live & rejecting[q]
+        live &= ~rejecting[q]
+        reached = live & (core.agent == goal)
+        stage = np.where(reached, stage + 1, stage)
+        newly["path ended"] = live & (stage >= len(stages))
+        live &= stage < len(stages)
+        newly["step cap"] = live & (steps >= max_steps)
+        live &= steps < max_steps
+        for name, mask in newly.items():
+            for i in np.flatnonzero(mask).tolist():
+                cause[i] = name
+        active = live
+        if on_step is not None:
+            on_step(t, int(active.sum()))
+    return Simulation(episodes, success, steps, cause, deterministic, max_steps, traj)
+
+
+def torch_policy(policy: Any) -> Policy:
+    """Wrap an SB3 policy as a controller action function."""
+    from moprl.learning.ppo import policy_actions
+
+    def act(obs: NDArray[np.uint8], deterministic: bool) -> NDArray[np.int64]:
+        return policy_actions(policy, obs, deterministic)
+
+    return act
+
+
+def load_path_policies(run: str | Path, manifest: dict[str, Any], path: Sequence[Subtask],
+                       seed: int = 0) -> list[Policy]:
+    """Load (hash-verified, safetensors) the policies of a path's subtasks."""
+    import torch
+    from safetensors.torch import load_file
+
+    from moprl.learning.ppo import PpoConfig, make_policy
+    from moprl.learning.store import verify_weights
+
+    torch.manual_seed(seed)
+    torch.set_num_threads(1)
+    config = PpoConfig.from_json(manifest.get("hyperparameters", {}))
+    cache: dict[str, Policy] = {}
+    out = []
+    for sub in path:
+        if sub.name not in cache:
+            weights = verify_weights(run, sub.name, manifest)
+            policy = make_policy(sub, config)
+            policy.load_state_dict(load_file(str(weights)))
+            policy.set_training_mode(False)
+            cache[sub.name] = torch_policy(policy)
+        out.append(cache[sub.name])
+    return out

@@ -1,0 +1,108 @@
+"""The controller: the monitor is authoritative; determinism; batched == single."""
+
+from __future__ import annotations
+
+from typing import ClassVar
+
+import numpy as np
+from numpy.typing import NDArray
+
+from moprl.control import simulate
+from moprl.subtasks import generate
+from moprl.tasks import compile
+from moprl.world import CellCode, load_world, loads_world
+
+WORLD = load_world("four-rooms")
+SUBS = {s.name: s for s in generate(WORLD)}
+
+
+def scripted(moves: list[int]) -> object:
+    """A policy that replays a fixed action list, indexed by the agent's step count."""
+    state = {"t": 0}
+
+    def act(obs: NDArray[np.uint8], deterministic: bool) -> NDArray[np.int64]:
+        t = state["t"]
+        state["t"] += 1
+        return np.full(obs.shape[0], moves[min(t, len(moves) - 1)], dtype=np.int64)
+
+    return act
+
+
+def greedy_to_goal(obs: NDArray[np.uint8], deterministic: bool) -> NDArray[np.int64]:
+    """Move toward the goal marker in the crop (no obstacle avoidance)."""
+    out = np.zeros(obs.shape[0], dtype=np.int64)
+    for i, crop in enumerate(obs):
+        ay, ax = np.argwhere(crop == CellCode.AGENT)[0]
+        gy, gx = np.argwhere(crop == CellCode.GOAL)[0]
+        if ay != gy and crop[ay + np.sign(gy - ay), ax] != CellCode.WALL:
+            out[i] = 2 if gy > ay else 0
+        else:
+            out[i] = 1 if gx > ax else 3
+    return out
+
+
+NO_OBSTACLES = loads_world(WORLD.to_toml().split("[obstacles]")[0] + "[obstacles]\n")
+
+
+def test_leaving_the_area_is_counted_before_violation() -> None:
+    """Walking from the start down through d2 into r3 with the r1 subtask start->d1:
+    the agent leaves r1's area as it enters r3, a 'left area' failure."""
+    dfa = compile("F g & G !r3", letters=WORLD.letters)
+    moves = [1, 1] + [2] * 7  # (3, 1), then down through d2 (3, 7) to (3, 8) in r3
+    sim = simulate(NO_OBSTACLES, [SUBS["start->d1"]], [scripted(moves)], dfa, episodes=1)
+    assert sim.cause == ["left area"]
+
+
+def test_violation_inside_area_is_task_violated() -> None:
+    """With an area that holds r3 cells, the monitor catches the violation."""
+    from moprl.subtasks.spec import Subtask
+
+    dfa = compile("F g & G !r3", letters=WORLD.letters)
+    sub = Subtask("wide", (1, 1), (13, 13), (0, 0, 15, 15))
+    moves = [1, 1] + [2] * 7
+    sim = simulate(NO_OBSTACLES, [sub], [scripted(moves)], dfa, episodes=1)
+    assert sim.cause == ["task violated"] and sim.steps[0] == 9
+    assert sim.failures()["task violated"] == 1
+
+
+def test_early_acceptance_stops_at_once() -> None:
+    dfa = compile("F d1", letters=WORLD.letters)
+    path = [SUBS["start->d1"], SUBS["d1->p"]]
+    sim = simulate(WORLD, path, [greedy_to_goal, greedy_to_goal], dfa, episodes=50, seed=0)
+    ok = sim.success
+    assert ok.any()
+    assert (sim.steps[ok] == 8).all()  # stops on d1, never runs d1->p
+
+
+def test_same_seed_same_results_and_batch_matches_single() -> None:
+    dfa = compile("F g", letters=WORLD.letters)
+    path = [SUBS["start->d2"], SUBS["d2->d4"], SUBS["d4->g"]]
+    pol = [greedy_to_goal] * 3
+    a = simulate(WORLD, path, pol, dfa, episodes=64, seed=7)
+    b = simulate(WORLD, path, pol, dfa, episodes=64, seed=7)
+    assert (a.success == b.success).all() and (a.steps == b.steps).all() and a.cause == b.cause
+    assert a.successes > 0
+    # episode i of a batch depends only on its key: a batch seeded with explicit
+    # per-episode seeds equals single-episode runs with those seeds
+    from moprl.control import controller as ctl
+    from moprl.world import WorldBatch
+
+    class Seeded(WorldBatch):
+        seeds: ClassVar[list[int]] = []
+
+        def reset(self, *args: object, **kwargs: object) -> None:  # type: ignore[override]
+            super().reset(seed=list(self.seeds))
+
+    Seeded.seeds = [11, 12, 13, 14]
+    orig = ctl.WorldBatch
+    ctl.WorldBatch = Seeded  # type: ignore[misc]
+    try:
+        batch = simulate(WORLD, path, pol, dfa, episodes=4, seed=0)
+        singles = []
+        for s in [11, 12, 13, 14]:
+            Seeded.seeds = [s]
+            singles.append(simulate(WORLD, path, pol, dfa, episodes=1, seed=0))
+    finally:
+        ctl.WorldBatch = orig  # type: ignore[misc]
+    assert list(batch.success) == [bool(x.success[0]) for x in singles]
+    assert list(batch.steps) == [int(x.steps[0]) for x in singles]
