@@ -36,7 +36,8 @@ def ppo_steps_per_second(env: object, steps: int, cfg: PpoConfig) -> float:
                 n_epochs=cfg.n_epochs, learning_rate=cfg.learning_rate, gamma=cfg.gamma,
                 seed=0, device="cpu", verbose=0,
                 policy_kwargs={"net_arch": list(cfg.net_arch),
-                               "features_extractor_class": OneHotCrop})
+                               "features_extractor_class": OneHotCrop,
+                               "features_extractor_kwargs": {"radius": cfg.window}})
     t0 = time.perf_counter()
     model.learn(total_timesteps=steps)
     return steps / (time.perf_counter() - t0)
@@ -56,7 +57,7 @@ def main() -> None:
     ours = ppo_steps_per_second(SubtaskVecEnv(world, sub, cfg.n_envs, seed=0), args.steps, cfg)
     dummy = DummyVecEnv([lambda: SubtaskEnv(world, sub) for _ in range(cfg.n_envs)])
     ref = ppo_steps_per_second(dummy, args.steps, cfg)
-    print("| PPO on subtask d1->p (8 envs) | env steps/s | ratio |")
+    print("| PPO on subtask d1->p (16 envs) | env steps/s | ratio |")
     print("|---|---:|---:|")
     print(f"| SB3 DummyVecEnv over SubtaskEnv (reference) | {ref:,.0f} | 1.00 |")
     print(f"| moprl SubtaskVecEnv (batched core) | {ours:,.0f} | {ours / ref:.2f} |")

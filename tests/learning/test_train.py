@@ -29,6 +29,11 @@ SUBS = generate(WORLD)
 TINY = [s for s in SUBS if s.name in ("d3->d4", "d4->d3", "start->d1")]
 
 
+def js(stats: dict[str, object]) -> dict[str, object]:
+    """Statistics as JSON (NaN costs of never-successful subtasks become None)."""
+    return {k: v.to_json() for k, v in stats.items()}  # type: ignore[attr-defined]
+
+
 def test_vecenv_auto_reset_and_infos() -> None:
     env = SubtaskVecEnv(WORLD, TINY[0], 6, seed=0, max_steps=3)
     obs = env.reset()
@@ -41,13 +46,14 @@ def test_vecenv_auto_reset_and_infos() -> None:
 
 
 def test_same_seed_same_statistics(tmp_path: Path) -> None:
-    a = train_run(WORLD, TINY[:2], tmp_path / "a", steps=512, episodes=50, workers=1, seed=3)
-    b = train_run(WORLD, TINY[:2], tmp_path / "b", steps=512, episodes=50, workers=1, seed=3)
-    assert a.statistics == b.statistics
+    a = train_run(WORLD, TINY[:2], tmp_path / "a", steps=1024, episodes=50, workers=1, seed=3)
+    b = train_run(WORLD, TINY[:2], tmp_path / "b", steps=1024, episodes=50, workers=1, seed=3)
+    assert js(a.statistics) == js(b.statistics)
     ma, mb = read_manifest(tmp_path / "a"), read_manifest(tmp_path / "b")
     assert ma["weights"] == mb["weights"]  # identical weights files (same hashes)
-    c = train_run(WORLD, TINY[:2], tmp_path / "c", steps=512, episodes=50, workers=1, seed=4)
-    assert c.statistics != a.statistics
+    train_run(WORLD, TINY[:2], tmp_path / "c", steps=1024, episodes=50, workers=1, seed=4)
+    mc = read_manifest(tmp_path / "c")
+    assert all(mc["weights"][k]["sha256"] != ma["weights"][k]["sha256"] for k in ma["weights"])
 
 
 def test_learning_beats_untrained() -> None:
@@ -119,7 +125,7 @@ def test_tampered_weights_detected_and_pickle_never_runs(tmp_path: Path) -> None
 def test_parallel_equals_sequential(tmp_path: Path) -> None:
     seq = train_run(WORLD, TINY, tmp_path / "s", steps=256, episodes=20, workers=1, seed=5)
     par = train_run(WORLD, TINY, tmp_path / "p", steps=256, episodes=20, workers=2, seed=5)
-    assert seq.statistics == par.statistics
+    assert js(seq.statistics) == js(par.statistics)
 
 
 def _moprl(*args: str) -> list[str]:

@@ -5,12 +5,15 @@ per cell by :class:`OneHotCrop` (the crop's integer codes are categories, not
 magnitudes), then an MLP. Training runs on :class:`~moprl.learning.vecenv.SubtaskVecEnv`.
 
 Hyper-parameters (:class:`PpoConfig`) are chosen for CPU throughput at the
-thesis's small budgets (5,000 steps): 8 parallel episodes and 32-step rollouts
+thesis's small budgets (5,000 steps): 16 parallel episodes and 16-step rollouts
 (256 samples per update, about 20 updates in 5,000 steps) instead of SB3's
 1 x 2,048 (two updates), minibatches of 64 with 10 epochs, a larger learning rate
-(2e-3) and a shorter horizon (gamma 0.97: 8 x 8 rooms, 100-step episodes). On the
-four-room subtasks this beat the other settings we measured (16 x 16, 4 x 64,
-wider nets, gamma 0.95). Torch uses one thread per worker process.
+(2e-3) and a shorter horizon (gamma 0.97: 8 x 8 rooms, 100-step episodes), and an
+agent-centred 5 x 5 window in the features. Measured on six four-room subtasks at
+5,000 steps (mean estimated success, 600 episodes): 0.83 without the window,
+0.84 / 0.89 / 0.75 with radius 1 / 2 / 3, 0.92 with these rollouts (8 x 32: 0.89;
+32 x 8: 0.92; wider nets: 0.92 at 1.5x the time). Torch uses one thread per
+worker process.
 
 Reference: Schulman et al., "Proximal Policy Optimization Algorithms", 2017;
 Raffin et al., "Stable-Baselines3", JMLR 2021.
@@ -35,26 +38,45 @@ from torch import nn
 from moprl.learning.store import SubtaskStats
 from moprl.learning.vecenv import SubtaskVecEnv
 from moprl.subtasks.env import NUM_CODES, Rewards, SubtaskBatch
+from moprl.world.core import CellCode
 from moprl.subtasks.spec import Subtask
 from moprl.world.spec import World
 
 
 class OneHotCrop(BaseFeaturesExtractor):
-    """One-hot encodes every cell of an ``(h, w)`` crop of integer codes.
+    """One-hot codes of every crop cell, plus an agent-centred window.
+
+    Features: the one-hot crop (where things are in the area) and the one-hot
+    ``(2r+1) x (2r+1)`` window around the agent, walls beyond the crop (what is
+    next to the agent, the same pattern wherever it stands). Both are fixed
+    functions of the observation; the window lets a small network learn obstacle
+    avoidance once instead of once per cell.
 
     :param observation_space: the crop's Box space.
     :param num_codes: number of cell codes.
+    :param radius: window radius ``r`` (0 disables the window).
     """
 
-    def __init__(self, observation_space: spaces.Box, num_codes: int = NUM_CODES) -> None:
+    def __init__(self, observation_space: spaces.Box, num_codes: int = NUM_CODES,
+                 radius: int = 2) -> None:
         h, w = observation_space.shape
-        super().__init__(observation_space, features_dim=h * w * num_codes)
+        window = (2 * radius + 1) ** 2 if radius > 0 else 0
+        super().__init__(observation_space, features_dim=(h * w + window) * num_codes)
         self.num_codes = num_codes
+        self.radius = radius
 
     def forward(self, observations: torch.Tensor) -> torch.Tensor:
         idx = observations.long().clamp_(0, self.num_codes - 1)
-        out: torch.Tensor = nn.functional.one_hot(idx, self.num_codes).flatten(1).float()
-        return out
+        feats = [nn.functional.one_hot(idx, self.num_codes).flatten(1).float()]
+        if self.radius > 0:
+            r = self.radius
+            b, h, w = idx.shape
+            padded = nn.functional.pad(idx, (r, r, r, r), value=int(CellCode.WALL))
+            patches = padded.unfold(1, 2 * r + 1, 1).unfold(2, 2 * r + 1, 1)  # b,h,w,k,k
+            agent = (idx == int(CellCode.AGENT)).flatten(1).float().argmax(dim=1)
+            window = patches.reshape(b, h * w, -1)[torch.arange(b), agent]
+            feats.append(nn.functional.one_hot(window, self.num_codes).flatten(1).float())
+        return torch.cat(feats, dim=1)
 
 
 @dataclass(frozen=True)
@@ -72,10 +94,12 @@ class PpoConfig:
     :param clip_range: PPO clipping.
     :param net_arch: hidden layers of the policy and value MLPs.
     :param max_steps: episode cap during training and estimation.
+    :param window: radius of the agent-centred window of :class:`OneHotCrop`.
+    :param rewards: the reward of each event.
     """
 
-    n_envs: int = 8
-    n_steps: int = 32
+    n_envs: int = 16
+    n_steps: int = 16
     batch_size: int = 64
     n_epochs: int = 10
     learning_rate: float = 2e-3
@@ -85,6 +109,7 @@ class PpoConfig:
     clip_range: float = 0.2
     net_arch: tuple[int, ...] = (64, 64)
     max_steps: int = 100
+    window: int = 2
     rewards: Rewards = field(default_factory=Rewards)
 
     def to_json(self) -> dict[str, Any]:
@@ -113,7 +138,8 @@ def make_policy(subtask: Subtask, config: PpoConfig) -> ActorCriticPolicy:
     return ActorCriticPolicy(observation_space(subtask), spaces.Discrete(4),
                              lr_schedule=lambda _: config.learning_rate,
                              net_arch=list(config.net_arch),
-                             features_extractor_class=OneHotCrop)
+                             features_extractor_class=OneHotCrop,
+                             features_extractor_kwargs={"radius": config.window})
 
 
 class _Progress(BaseCallback):
@@ -154,7 +180,8 @@ def train_policy(world: World, subtask: Subtask, steps: int, seed: int,
                 gae_lambda=config.gae_lambda, ent_coef=config.ent_coef,
                 clip_range=config.clip_range, seed=seed, device="cpu", verbose=0,
                 policy_kwargs={"net_arch": list(config.net_arch),
-                               "features_extractor_class": OneHotCrop})
+                               "features_extractor_class": OneHotCrop,
+                               "features_extractor_kwargs": {"radius": config.window}})
     if steps > 0:
         model.learn(total_timesteps=steps, callback=_Progress(report))
     policy: ActorCriticPolicy = model.policy
