@@ -38,8 +38,8 @@ from torch import nn
 from moprl.learning.store import SubtaskStats
 from moprl.learning.vecenv import SubtaskVecEnv
 from moprl.subtasks.env import NUM_CODES, Rewards, SubtaskBatch
-from moprl.world.core import CellCode
 from moprl.subtasks.spec import Subtask
+from moprl.world.core import CellCode
 from moprl.world.spec import World
 
 
