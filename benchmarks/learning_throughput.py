@@ -43,6 +43,21 @@ def ppo_steps_per_second(env: object, steps: int, cfg: PpoConfig) -> float:
     return steps / (time.perf_counter() - t0)
 
 
+def raw_steps_per_second(env: object, seconds: float = 2.0) -> float:
+    """VecEnv steps/s with random actions (no policy, no learning)."""
+    import numpy as np
+
+    env.reset()  # type: ignore[attr-defined]
+    n = env.num_envs  # type: ignore[attr-defined]
+    acts = np.random.default_rng(0).integers(0, 4, (256, n))
+    steps, t0 = 0, time.perf_counter()
+    while time.perf_counter() - t0 < seconds:
+        for a in acts:
+            env.step(a)  # type: ignore[attr-defined]
+        steps += 256 * n
+    return steps / (time.perf_counter() - t0)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=20_000, help="PPO steps per measurement")
@@ -57,10 +72,15 @@ def main() -> None:
     ours = ppo_steps_per_second(SubtaskVecEnv(world, sub, cfg.n_envs, seed=0), args.steps, cfg)
     dummy = DummyVecEnv([lambda: SubtaskEnv(world, sub) for _ in range(cfg.n_envs)])
     ref = ppo_steps_per_second(dummy, args.steps, cfg)
-    print("| PPO on subtask d1->p (16 envs) | env steps/s | ratio |")
+    raw_ours = raw_steps_per_second(SubtaskVecEnv(world, sub, cfg.n_envs, seed=0))
+    raw_ref = raw_steps_per_second(
+        DummyVecEnv([lambda: SubtaskEnv(world, sub) for _ in range(cfg.n_envs)]))
+    print("| subtask d1->p, 16 envs | env steps/s | ratio |")
     print("|---|---:|---:|")
-    print(f"| SB3 DummyVecEnv over SubtaskEnv (reference) | {ref:,.0f} | 1.00 |")
-    print(f"| moprl SubtaskVecEnv (batched core) | {ours:,.0f} | {ours / ref:.2f} |")
+    print(f"| PPO, SB3 DummyVecEnv over SubtaskEnv (reference) | {ref:,.0f} | 1.00 |")
+    print(f"| PPO, moprl SubtaskVecEnv (batched core) | {ours:,.0f} | {ours / ref:.2f} |")
+    print(f"| random actions, DummyVecEnv (reference) | {raw_ref:,.0f} | 1.00 |")
+    print(f"| random actions, SubtaskVecEnv | {raw_ours:,.0f} | {raw_ours / raw_ref:.2f} |")
     if args.skip_train:
         return
     with tempfile.TemporaryDirectory() as tmp:
