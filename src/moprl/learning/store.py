@@ -53,6 +53,15 @@ class SubtaskStats:
     episodes: int = 0
     successes: int = 0
 
+    def __eq__(self, other: object) -> bool:
+        """Equal when every field is (NaN costs of never-successful policies compare equal)."""
+        if not isinstance(other, SubtaskStats):
+            return NotImplemented
+        return self.to_json() == other.to_json()
+
+    def __hash__(self) -> int:
+        return hash(tuple(self.to_json().values()))
+
     def to_json(self) -> dict[str, Any]:
         """JSON-ready dict (NaN costs become ``null``)."""
         return {"success": self.success,
