@@ -8,11 +8,12 @@ Hyper-parameters (:class:`PpoConfig`) are chosen for CPU throughput at the
 thesis's small budgets (5,000 steps): 16 parallel episodes and 16-step rollouts
 (256 samples per update, about 20 updates in 5,000 steps) instead of SB3's
 1 x 2,048 (two updates), minibatches of 64 with 10 epochs, a larger learning rate
-(2e-3) and a shorter horizon (gamma 0.97: 8 x 8 rooms, 100-step episodes), and an
-agent-centred 5 x 5 window in the features. Measured on six four-room subtasks at
-5,000 steps (mean estimated success, 600 episodes): 0.83 without the window,
-0.84 / 0.89 / 0.75 with radius 1 / 2 / 3, 0.92 with these rollouts (8 x 32: 0.89;
-32 x 8: 0.92; wider nets: 0.92 at 1.5x the time). Torch uses one thread per
+(2e-3), gamma 0.99, and an agent-centred 5 x 5 window in the features. Measured
+on six four-room subtasks at 5,000 steps (mean estimated success over 600
+episodes; one seed unless noted): 0.83 without the window, 0.84 / 0.89 / 0.75 with
+radius 1 / 2 / 3; 0.92 with these rollouts (8 x 32: 0.89; 32 x 8: 0.92; wider nets:
+0.92 at 1.5x the time); over four seeds gamma 0.99 gave 0.90 (worst subtask 0.78)
+where gamma 0.97 gave 0.88 with one collapsed run (0.04). Torch uses one thread per
 worker process.
 
 Reference: Schulman et al., "Proximal Policy Optimization Algorithms", 2017;
@@ -103,7 +104,7 @@ class PpoConfig:
     batch_size: int = 64
     n_epochs: int = 10
     learning_rate: float = 2e-3
-    gamma: float = 0.97
+    gamma: float = 0.99
     gae_lambda: float = 0.95
     ent_coef: float = 0.01
     clip_range: float = 0.2
