@@ -31,45 +31,14 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from moprl.subtasks.env import area_static_codes
+from moprl.subtasks.env import CropView
 from moprl.subtasks.spec import Subtask
 from moprl.tasks.automaton import Dfa
-from moprl.world.core import CellCode, WorldBatch
+from moprl.world.core import WorldBatch
 from moprl.world.spec import World
 
 CAUSES = ("collision", "task violated", "left area", "step cap", "path ended")
 Policy = Callable[[NDArray[np.uint8], bool], NDArray[np.int64]]
-
-
-@dataclass
-class _Stage:
-    subtask: Subtask
-    static: NDArray[np.uint8]
-    local: NDArray[np.int64]  # flat padded cell -> index in the crop, -1 outside
-    goal: int
-    shape: tuple[int, int]
-
-
-def _stage(world: World, core: WorldBatch, subtask: Subtask) -> _Stage:
-    x0, y0, w, h = subtask.area
-    local = np.full((world.height + 2) * core.pw, -1, dtype=np.int64)
-    ys, xs = np.mgrid[y0:y0 + h, x0:x0 + w]
-    local[((ys + 1) * core.pw + xs + 1).ravel()] = ((ys - y0) * w + (xs - x0)).ravel()
-    return _Stage(subtask, area_static_codes(world, subtask).ravel(), local,
-                  core.flat(subtask.goal), (h, w))
-
-
-def _observe(core: WorldBatch, stage: _Stage, idx: NDArray[np.int64]) -> NDArray[np.uint8]:
-    h, w = stage.shape
-    out = np.broadcast_to(stage.static, (idx.size, h * w)).copy()
-    if core.k:
-        loc = stage.local[core.obstacles[idx]]
-        r, c = np.nonzero(loc >= 0)
-        out[r, loc[r, c]] = int(CellCode.OBSTACLE)
-    aloc = stage.local[core.agent[idx]]
-    inside = aloc >= 0
-    out[np.flatnonzero(inside), aloc[inside]] = int(CellCode.AGENT)
-    return out.reshape(idx.size, h, w)
 
 
 @dataclass
@@ -144,7 +113,7 @@ def simulate(world: World, path: Sequence[Subtask], policies: Sequence[Policy], 
     """
     core = WorldBatch(world, episodes, seed)
     core.reset()
-    stages = [_stage(world, core, s) for s in path]
+    stages = [CropView(world, core, s) for s in path]
     letters, _ = world.letter_table
     col = np.array([dfa.column(dfa.mask(lt)) for lt in letters], dtype=np.int64)
     table, accepting, rejecting = dfa.table, dfa.accepting, dfa.rejecting
@@ -177,7 +146,7 @@ def simulate(world: World, path: Sequence[Subtask], policies: Sequence[Policy], 
         actions = np.zeros(episodes, dtype=np.int64)
         for k in np.unique(stage[active]).tolist():
             idx = np.flatnonzero(active & (stage == k))
-            actions[idx] = policies[k](_observe(core, stages[k], idx), deterministic)
+            actions[idx] = policies[k](stages[k].observe(core, idx), deterministic)
         collided = core.step(actions, active)
         t += 1
         steps[active] += 1

@@ -117,6 +117,13 @@ def _reverse_distances(product: Product, weights: NDArray[np.float64]) -> list[f
     return dist
 
 
+def _lists(product: Product) -> tuple[list[int], list[int], list[float], list[float],
+                                     list[bool]]:
+    """The product's arrays as Python lists (fast scalar access in the searches)."""
+    return (product.offsets.tolist(), product.targets.tolist(), product.cost.tolist(),
+            product.neglogp.tolist(), product.goal.tolist())
+
+
 def _unwind(pred: list[int], edge: list[int], label: int) -> tuple[int, ...]:
     path = []
     while pred[label] >= 0:
@@ -136,11 +143,7 @@ def boa_star(product: Product, heuristic: bool = True) -> list[Solution]:
     if trivial is not None:
         return trivial
     n = product.num_vertices
-    offsets = product.offsets.tolist()
-    targets = product.targets.tolist()
-    cost = product.cost.tolist()
-    nlp = product.neglogp.tolist()
-    goal = product.goal.tolist()
+    offsets, targets, cost, nlp, goal = _lists(product)
     if heuristic:
         h1 = _reverse_distances(product, product.cost)
         h2 = _reverse_distances(product, product.neglogp)
@@ -202,11 +205,7 @@ def martins(product: Product) -> list[Solution]:
     if trivial is not None:
         return trivial
     n = product.num_vertices
-    offsets = product.offsets.tolist()
-    targets = product.targets.tolist()
-    cost = product.cost.tolist()
-    nlp = product.neglogp.tolist()
-    goal = product.goal.tolist()
+    offsets, targets, cost, nlp, goal = _lists(product)
     pred: list[int] = [-1]
     edge: list[int] = [-1]
     vals: list[tuple[float, float]] = [(0.0, 0.0)]

@@ -89,6 +89,45 @@ def area_static_codes(world: World, subtask: Subtask) -> NDArray[np.uint8]:
 THESIS_REWARDS = Rewards()
 
 
+class CropView:
+    """The operation-area crop of a subtask over a :class:`WorldBatch`'s state.
+
+    :param world: the world.
+    :param core: the batched core whose agents and obstacles are observed.
+    :param subtask: the subtask whose area is cropped.
+    """
+
+    def __init__(self, world: World, core: WorldBatch, subtask: Subtask) -> None:
+        x0, y0, w, h = subtask.area
+        self.subtask = subtask
+        self.shape = (h, w)
+        self.static = area_static_codes(world, subtask).ravel()
+        local = np.full((world.height + 2) * core.pw, -1, dtype=np.int64)
+        ys, xs = np.mgrid[y0:y0 + h, x0:x0 + w]
+        local[((ys + 1) * core.pw + xs + 1).ravel()] = ((ys - y0) * w + (xs - x0)).ravel()
+        #: flat padded cell -> index in the crop (-1 outside the area)
+        self.local = local
+        #: flat padded index of the goal cell
+        self.goal = core.flat(subtask.goal)
+
+    def observe(self, core: WorldBatch, idx: NDArray[np.int64] | None = None,
+                ) -> NDArray[np.uint8]:
+        """Crops ``(len(idx), h, w)`` of the given worlds (all by default)."""
+        agent = core.agent if idx is None else core.agent[idx]
+        obstacles = core.obstacles if idx is None else core.obstacles[idx]
+        m = agent.size
+        h, w = self.shape
+        out = np.broadcast_to(self.static, (m, h * w)).copy()
+        if core.k:
+            loc = self.local[obstacles]
+            r, c = np.nonzero(loc >= 0)
+            out[r, loc[r, c]] = int(CellCode.OBSTACLE)
+        aloc = self.local[agent]
+        inside = aloc >= 0
+        out[np.flatnonzero(inside), aloc[inside]] = int(CellCode.AGENT)
+        return out.reshape(m, h, w)
+
+
 class SubtaskBatch:
     """N simultaneous episodes of one subtask.
 
@@ -109,20 +148,10 @@ class SubtaskBatch:
         self.max_steps = int(max_steps)
         self.rewards = rewards
         self.core = WorldBatch(world, n, seed)
-        x0, y0, w, h = subtask.area
-        self.shape = (h, w)
-        self._static = area_static_codes(world, subtask).ravel()
-        pw = self.core.pw
-        # in_area[flat padded cell] and local index of that cell in the crop
-        in_area = np.zeros((world.height + 2) * pw, dtype=bool)
-        local = np.full(in_area.size, -1, dtype=np.int64)
-        ys, xs = np.mgrid[y0:y0 + h, x0:x0 + w]
-        flat = (ys + 1) * pw + xs + 1
-        in_area[flat.ravel()] = True
-        local[flat.ravel()] = ((ys - y0) * w + (xs - x0)).ravel()
-        self._in_area = in_area
-        self._local = local
-        self._goal = self.core.flat(subtask.goal)
+        self.view = CropView(world, self.core, subtask)
+        self.shape = self.view.shape
+        self._in_area = self.view.local >= 0
+        self._goal = self.view.goal
         self._start = np.asarray(subtask.start, dtype=np.int64)
 
     def reset(self, indices: NDArray[np.bool_] | None = None,
@@ -136,18 +165,7 @@ class SubtaskBatch:
 
     def observe(self) -> NDArray[np.uint8]:
         """Observation crops, shape (N, h, w)."""
-        h, w = self.shape
-        out = np.broadcast_to(self._static, (self.n, h * w)).copy()
-        rows = np.arange(self.n)
-        if self.core.k:
-            loc = self._local[self.core.obstacles]
-            vis = loc >= 0
-            r, c = np.nonzero(vis)
-            out[r, loc[r, c]] = int(CellCode.OBSTACLE)
-        aloc = self._local[self.core.agent]
-        inside = aloc >= 0
-        out[rows[inside], aloc[inside]] = int(CellCode.AGENT)
-        return out.reshape(self.n, h, w)
+        return self.view.observe(self.core)
 
     def step(self, actions: NDArray[np.int64], active: NDArray[np.bool_] | None = None,
              ) -> StepResult:
