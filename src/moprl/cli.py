@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import time
 from collections.abc import Sequence
 from typing import Any
 
@@ -483,6 +484,37 @@ def cmd_demo(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_reproduce(args: argparse.Namespace) -> int:
+    from moprl.experiments.reproduce import FULL, QUICK, SECTIONS, TINY, reproduce
+
+    budget = TINY if args.tiny else QUICK if args.quick else FULL
+    if args.seeds is not None:
+        from dataclasses import replace
+
+        budget = replace(budget, seeds=args.seeds)
+    sections = tuple(args.only.split(",")) if args.only else SECTIONS
+    bad = [s for s in sections if s not in SECTIONS]
+    if bad:
+        raise MoprlError(f"--only: unknown section(s) {', '.join(bad)} "
+                         f"(choose from {', '.join(SECTIONS)})")
+    from rich.console import Console
+
+    console = Console(stderr=True)
+    t0 = time.time()
+
+    def log(msg: str) -> None:
+        console.print(f"[{time.time() - t0:7.1f} s] {msg}")
+
+    command = "moprl reproduce " + " ".join(sys.argv[2:]) if len(sys.argv) > 2 else \
+        "moprl reproduce"
+    results = reproduce(args.out, budget, sections, args.workers or 2, log, command)
+    if args.json:
+        _print_json(results)
+    else:
+        print(f"wrote {args.out}/report.md and results.json in {results['seconds']} s")
+    return EXIT_OK
+
+
 # ---------------------------------------------------------------- the parser
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``moprl`` command."""
@@ -604,6 +636,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="seed (default 0)")
     p.add_argument("--json", action="store_true", help="print JSON on stdout")
     p.set_defaults(func=cmd_demo)
+
+    p = sub.add_parser(
+        "reproduce", help="the thesis's experiments and a report",
+        description="Run the thesis's experiments (comparison with DiRL-style, "
+                    "SPECTRL-style and flat PPO baselines; nine-room Pareto paths; planning "
+                    "scalability; PAC guarantees) and write DIR/report.md, DIR/results.json "
+                    "and figures. The full run uses the thesis's budgets; --quick reduced ones "
+                    "(under 15 minutes on 2 cores) and says so in the report.")
+    p.add_argument("--quick", action="store_true", help="reduced budgets (about 10 minutes)")
+    p.add_argument("--tiny", action="store_true", help=argparse.SUPPRESS)
+    p.add_argument("--seeds", type=int, help="seeds to average over (default 3; quick 1)")
+    p.add_argument("--only", metavar="SECTIONS",
+                   help="comma-separated subset of comparison,pareto,scalability,pac")
+    p.add_argument("--out", default="reproduction", help="output directory")
+    p.add_argument("--workers", type=int, help="parallel workers (default 2)")
+    p.add_argument("--json", action="store_true", help="print results JSON on stdout")
+    p.set_defaults(func=cmd_reproduce)
 
     p = sub.add_parser(
         "plan", help="every Pareto-optimal (success, cost) subtask sequence for a task",

@@ -41,7 +41,7 @@ from moprl.learning.vecenv import SubtaskVecEnv
 from moprl.subtasks.env import NUM_CODES, Rewards, SubtaskBatch
 from moprl.subtasks.spec import Subtask
 from moprl.world.core import CellCode
-from moprl.world.spec import World
+from moprl.world.spec import Cell, World
 
 
 class OneHotCrop(BaseFeaturesExtractor):
@@ -160,7 +160,8 @@ class _Progress(BaseCallback):
 
 def train_policy(world: World, subtask: Subtask, steps: int, seed: int,
                  config: PpoConfig = PpoConfig(),
-                 report: Callable[[int, int, int], None] | None = None) -> ActorCriticPolicy:
+                 report: Callable[[int, int, int], None] | None = None,
+                 avoid: frozenset[Cell] = frozenset()) -> ActorCriticPolicy:
     """Train a PPO policy for ``subtask`` for ``steps`` environment steps.
 
     :param world: the world.
@@ -169,11 +170,12 @@ def train_policy(world: World, subtask: Subtask, steps: int, seed: int,
     :param seed: seed of PPO and of the environments.
     :param config: hyper-parameters.
     :param report: called after each rollout with (steps, episodes, successes).
+    :param avoid: cells that end a training episode as a failure.
     :return: the trained policy.
     """
     torch.set_num_threads(1)
     env = SubtaskVecEnv(world, subtask, config.n_envs, seed=seed, max_steps=config.max_steps,
-                        rewards=config.rewards)
+                        rewards=config.rewards, avoid=avoid)
     n_steps = config.n_steps
     batch = min(config.batch_size, n_steps * config.n_envs)
     model = PPO("MlpPolicy", env, n_steps=n_steps, batch_size=batch, n_epochs=config.n_epochs,
@@ -201,7 +203,8 @@ def policy_actions(policy: ActorCriticPolicy, obs: np.ndarray, deterministic: bo
 
 
 def estimate(policy: ActorCriticPolicy, world: World, subtask: Subtask, episodes: int,
-             seed: int, max_steps: int = 100, deterministic: bool = False) -> SubtaskStats:
+             seed: int, max_steps: int = 100, deterministic: bool = False,
+             avoid: frozenset[Cell] = frozenset()) -> SubtaskStats:
     """Run ``episodes`` episodes of the policy at once and estimate its performance.
 
     Success = the goal is reached; p̂ = successes / episodes; cost = mean steps of
@@ -214,9 +217,11 @@ def estimate(policy: ActorCriticPolicy, world: World, subtask: Subtask, episodes
     :param seed: seed of the episodes and of the action sampling.
     :param max_steps: episode cap (the thesis: 100).
     :param deterministic: greedy actions instead of sampling.
+    :param avoid: cells that end an episode as a failure.
     """
     torch.manual_seed(seed)
-    batch = SubtaskBatch(world, subtask, episodes, seed=seed, max_steps=max_steps)
+    batch = SubtaskBatch(world, subtask, episodes, seed=seed, max_steps=max_steps,
+                         avoid=avoid)
     batch.reset()
     active = np.ones(episodes, dtype=bool)
     success = np.zeros(episodes, dtype=bool)

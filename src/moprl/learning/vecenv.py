@@ -24,7 +24,7 @@ from stable_baselines3.common.vec_env.base_vec_env import (
 
 from moprl.subtasks.env import NUM_CODES, THESIS_REWARDS, Rewards, SubtaskBatch
 from moprl.subtasks.spec import Subtask
-from moprl.world.spec import World
+from moprl.world.spec import Cell, World
 
 
 class SubtaskVecEnv(VecEnv):
@@ -36,12 +36,14 @@ class SubtaskVecEnv(VecEnv):
     :param seed: seed of the episodes' randomness.
     :param max_steps: truncation cap (default 100).
     :param rewards: reward of each event (thesis defaults).
+    :param avoid: cells that end an episode as a failure.
     """
 
     def __init__(self, world: World, subtask: Subtask, n_envs: int, seed: int | None = None,
-                 max_steps: int = 100, rewards: Rewards = THESIS_REWARDS) -> None:
+                 max_steps: int = 100, rewards: Rewards = THESIS_REWARDS,
+                 avoid: frozenset[Cell] = frozenset()) -> None:
         self.batch = SubtaskBatch(world, subtask, n_envs, seed=seed, max_steps=max_steps,
-                                  rewards=rewards)
+                                  rewards=rewards, avoid=avoid)
         h, w = self.batch.shape
         self.render_mode = None
         super().__init__(n_envs, spaces.Box(0, NUM_CODES - 1, (h, w), dtype=np.uint8),

@@ -29,7 +29,7 @@ from numpy.typing import NDArray
 
 from moprl.subtasks.spec import Subtask
 from moprl.world.core import CellCode, WorldBatch
-from moprl.world.spec import World
+from moprl.world.spec import Cell, World
 
 NUM_CODES = len(CellCode)
 
@@ -137,11 +137,14 @@ class SubtaskBatch:
     :param seed: seed of the world keys (see :class:`~moprl.world.core.WorldBatch`).
     :param max_steps: truncation cap.
     :param rewards: the reward of each event.
+    :param avoid: cells that end an episode as a failure like leaving the area
+        (used by the DiRL-style baseline for the avoid part of a task).
     """
 
     def __init__(self, world: World, subtask: Subtask, n: int,
                  seed: int | np.random.Generator | None = None, max_steps: int = 100,
-                 rewards: Rewards = THESIS_REWARDS) -> None:
+                 rewards: Rewards = THESIS_REWARDS, avoid: frozenset[Cell] = frozenset(),
+                 ) -> None:
         self.world = world
         self.subtask = subtask
         self.n = n
@@ -151,6 +154,8 @@ class SubtaskBatch:
         self.view = CropView(world, self.core, subtask)
         self.shape = self.view.shape
         self._in_area = self.view.local >= 0
+        for cell in avoid:
+            self._in_area[self.core.flat(cell)] = False
         self._goal = self.view.goal
         self._start = np.asarray(subtask.start, dtype=np.int64)
 

@@ -1,0 +1,260 @@
+"""Flat-PPO and SPECTRL-style baselines: one policy on the world x task-DFA product.
+
+Both learn a single PPO policy whose observation is the whole grid (integer cell
+codes, as :class:`~moprl.world.env.GridWorldEnv`) plus the task DFA's state, on
+episodes that start at the world's start cell (300-step cap, the controller's).
+
+- **flat**: reward 1 when the task is accepted, 0 otherwise (the sparse-reward
+  problem MOPRL addresses);
+- **spectrl** (SPECTRL-style shaping, Jothimurugan et al., NeurIPS 2019, as the
+  thesis adapted it): reward +1 whenever the monitor's progress increases (the
+  DFA state's distance to acceptance decreases; acceptance included), -1 on a
+  collision or a task violation, -0.01 per step.
+
+An episode ends on acceptance, violation (the DFA rejects) or collision.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import torch
+from gymnasium import spaces
+from numpy.typing import NDArray
+from stable_baselines3 import PPO
+from stable_baselines3.common.policies import ActorCriticPolicy
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
+from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices
+from torch import nn
+
+from moprl.control.controller import CAUSES, Simulation
+from moprl.learning.ppo import OneHotCrop, PpoConfig
+from moprl.subtasks.env import NUM_CODES
+from moprl.tasks.automaton import Dfa
+from moprl.world.core import WorldBatch
+from moprl.world.spec import World
+
+MODES = ("flat", "spectrl")
+
+
+def dfa_distances(dfa: Dfa) -> NDArray[np.int64]:
+    """Fewest letters from each DFA state to acceptance (large for rejecting states)."""
+    n = dfa.num_states
+    dist = np.where(dfa.accepting, 0, n + 1).astype(np.int64)
+    for _ in range(n):
+        nxt = np.minimum(dist, dist[dfa.table].min(axis=1) + 1)
+        nxt[dfa.accepting] = 0
+        if (nxt == dist).all():
+            break
+        dist = nxt
+    return dist
+
+
+@dataclass(frozen=True)
+class ProductStep:
+    """Outcome of one batched product step."""
+
+    reward: NDArray[np.float64]
+    accepted: NDArray[np.bool_]
+    violated: NDArray[np.bool_]
+    collided: NDArray[np.bool_]
+    truncated: NDArray[np.bool_]
+
+    @property
+    def done(self) -> NDArray[np.bool_]:
+        out: NDArray[np.bool_] = (self.accepted | self.violated | self.collided
+                                  | self.truncated)
+        return out
+
+
+class ProductBatch:
+    """N episodes of the world x DFA product.
+
+    :param world: the world.
+    :param dfa: the task's DFA over the world's letters.
+    :param n: parallel episodes.
+    :param mode: ``"flat"`` or ``"spectrl"`` (the reward).
+    :param seed: world seed.
+    :param max_steps: step cap (default 300).
+    """
+
+    def __init__(self, world: World, dfa: Dfa, n: int, mode: str = "flat",
+                 seed: int | None = None, max_steps: int = 300) -> None:
+        if mode not in MODES:
+            raise ValueError(f"mode must be one of {MODES}")
+        self.world, self.dfa, self.n, self.mode = world, dfa, n, mode
+        self.max_steps = max_steps
+        self.core = WorldBatch(world, n, seed)
+        letters, _ = world.letter_table
+        self.col = np.array([dfa.column(dfa.mask(lt)) for lt in letters], dtype=np.int64)
+        self.dist = dfa_distances(dfa)
+        self.q = np.zeros(n, dtype=np.int64)
+
+    def _start_states(self, idx: NDArray[np.int64]) -> None:
+        self.q[idx] = self.dfa.table[self.dfa.initial, self.col[self.core.letter_ids()[idx]]]
+
+    def reset(self, indices: NDArray[np.bool_] | None = None) -> None:
+        idx = np.arange(self.n) if indices is None else np.flatnonzero(indices)
+        if idx.size == 0:
+            return
+        self.core.reset(indices=idx)
+        self._start_states(idx)
+
+    def observe(self) -> NDArray[np.int64]:
+        """Grid codes (N, H*W) with the DFA state appended: (N, H*W + 1)."""
+        grid = self.core.grid_observation().reshape(self.n, -1).astype(np.int64)
+        return np.concatenate([grid, self.q[:, None]], axis=1)
+
+    def step(self, actions: NDArray[np.int64], active: NDArray[np.bool_] | None = None,
+             ) -> ProductStep:
+        collided = self.core.step(actions, active)
+        live = ~collided if active is None else active & ~collided
+        before = self.dist[self.q]
+        q2 = self.dfa.table[self.q, self.col[self.core.letter_ids()]]
+        self.q = np.where(live, q2, self.q)
+        accepted = live & self.dfa.accepting[self.q]
+        violated = live & self.dfa.rejecting[self.q]
+        steps = self.core.steps
+        truncated = live & ~accepted & ~violated & (steps >= self.max_steps)
+        reward = np.zeros(self.n, dtype=np.float64)
+        if self.mode == "flat":
+            reward[accepted] = 1.0
+        else:
+            reward -= 0.01
+            progress = live & ~violated & (self.dist[self.q] < before)
+            reward[progress] += 1.0
+            reward[collided | violated] = -1.0
+        if active is not None:
+            reward[~active] = 0.0
+        return ProductStep(reward, accepted, violated, collided, truncated)
+
+
+class ProductFeatures(BaseFeaturesExtractor):
+    """One-hot grid (with the agent-centred window) plus the one-hot DFA state.
+
+    :param observation_space: Box of shape (H*W + 1,).
+    :param height: grid height.
+    :param width: grid width.
+    :param num_states: DFA states.
+    """
+
+    def __init__(self, observation_space: spaces.Box, height: int, width: int,
+                 num_states: int) -> None:
+        grid = OneHotCrop(spaces.Box(0, NUM_CODES - 1, (height, width), dtype=np.uint8))
+        super().__init__(observation_space, grid.features_dim + num_states)
+        self.grid = grid
+        self.hw = (height, width)
+        self.num_states = num_states
+
+    def forward(self, observations: torch.Tensor) -> torch.Tensor:
+        h, w = self.hw
+        grid = observations[:, :-1].reshape(-1, h, w)
+        q = observations[:, -1].long().clamp(0, self.num_states - 1)
+        return torch.cat([self.grid(grid),
+                          nn.functional.one_hot(q, self.num_states).float()], dim=1)
+
+
+class ProductVecEnv(VecEnv):
+    """SB3 VecEnv over :class:`ProductBatch` (auto-reset, SB3 info conventions)."""
+
+    def __init__(self, batch: ProductBatch) -> None:
+        self.batch = batch
+        self.render_mode = None
+        w = batch.world
+        high = np.full(w.height * w.width + 1, NUM_CODES - 1, dtype=np.int64)
+        high[-1] = batch.dfa.num_states - 1
+        super().__init__(batch.n, spaces.Box(0, high, dtype=np.int64), spaces.Discrete(4))
+        self._actions = np.zeros(batch.n, dtype=np.int64)
+
+    def reset(self) -> Any:
+        self.batch.reset()
+        return self.batch.observe()
+
+    def step_async(self, actions: NDArray[Any]) -> None:
+        self._actions = np.asarray(actions, dtype=np.int64).reshape(self.num_envs)
+
+    def step_wait(self) -> Any:
+        res = self.batch.step(self._actions)
+        done = res.done
+        infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
+        if done.any():
+            terminal = self.batch.observe()
+            for i in np.flatnonzero(done).tolist():
+                infos[i] = {"terminal_observation": terminal[i],
+                            "TimeLimit.truncated": bool(res.truncated[i]),
+                            "is_success": bool(res.accepted[i])}
+            self.batch.reset(done)
+        return self.batch.observe(), res.reward.astype(np.float32), done.copy(), infos
+
+    def close(self) -> None:
+        return None
+
+    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
+        return [getattr(self, attr_name)] * self.num_envs
+
+    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
+        setattr(self, attr_name, value)
+
+    def env_method(self, method_name: str, *method_args: Any, indices: VecEnvIndices = None,
+                   **method_kwargs: Any) -> list[Any]:
+        return [getattr(self, method_name)(*method_args, **method_kwargs)] * self.num_envs
+
+    def env_is_wrapped(self, wrapper_class: type, indices: VecEnvIndices = None) -> list[bool]:
+        return [False] * self.num_envs
+
+    def seed(self, seed: int | None = None) -> Sequence[int | None]:
+        return [seed] * self.num_envs
+
+
+def train_product_policy(world: World, dfa: Dfa, steps: int, seed: int, mode: str,
+                         config: PpoConfig | None = None) -> ActorCriticPolicy:
+    """Train the flat or SPECTRL-style policy for ``steps`` environment steps."""
+    config = config if config is not None else PpoConfig()
+    torch.set_num_threads(1)
+    env = ProductVecEnv(ProductBatch(world, dfa, config.n_envs, mode, seed))
+    model = PPO("MlpPolicy", env, n_steps=config.n_steps,
+                batch_size=min(config.batch_size, config.n_steps * config.n_envs),
+                n_epochs=config.n_epochs, learning_rate=config.learning_rate,
+                gamma=config.gamma, gae_lambda=config.gae_lambda, ent_coef=config.ent_coef,
+                seed=seed, device="cpu", verbose=0,
+                policy_kwargs={"net_arch": list(config.net_arch),
+                               "features_extractor_class": ProductFeatures,
+                               "features_extractor_kwargs": {
+                                   "height": world.height, "width": world.width,
+                                   "num_states": dfa.num_states}})
+    if steps > 0:
+        model.learn(total_timesteps=steps)
+    policy: ActorCriticPolicy = model.policy
+    policy.set_training_mode(False)
+    return policy
+
+
+@torch.no_grad()
+def simulate_product(world: World, dfa: Dfa, policy: ActorCriticPolicy, episodes: int = 600,
+                     seed: int = 0, max_steps: int = 300, deterministic: bool = False,
+                     ) -> Simulation:
+    """Run the product policy as a controller (same outcome semantics as
+    :func:`moprl.control.simulate`)."""
+    torch.manual_seed(seed)
+    batch = ProductBatch(world, dfa, episodes, "flat", seed, max_steps)
+    batch.reset()
+    success = dfa.accepting[batch.q].copy()
+    active = ~success & ~dfa.rejecting[batch.q]
+    cause = ["" if s else ("task violated" if not a else "") for s, a in zip(success, active,
+                                                                               strict=True)]
+    while active.any():
+        obs = torch.as_tensor(batch.observe(), dtype=torch.float32)
+        actions = policy.get_distribution(obs).get_actions(deterministic=deterministic)
+        res = batch.step(actions.numpy().astype(np.int64), active)
+        success |= res.accepted
+        for name, mask in (("collision", res.collided & active), ("task violated", res.violated),
+                           ("step cap", res.truncated)):
+            for i in np.flatnonzero(mask).tolist():
+                cause[i] = name
+        active &= ~res.done
+    assert set(cause) <= {"", *CAUSES}
+    return Simulation(episodes, success, batch.core.steps.copy(), cause, deterministic,
+                      max_steps)

@@ -1,0 +1,429 @@
+"""``moprl reproduce``: the thesis's experiments, our numbers next to the thesis's.
+
+Sections (``--only`` picks a subset):
+
+- ``comparison`` — thesis Figures 5.3/5.4, Table A.1: the five four-room tasks x
+  {MOPRL small, MOPRL big, DiRL-style, SPECTRL-style, flat PPO}, success and cost of
+  600 controller episodes, averaged over seeds, with the same per-task budget for
+  every method (thesis: 100,000 steps);
+- ``pareto`` — thesis Tables 5.3-5.5, Figure 5.7: nine rooms, every Pareto path of
+  three tasks, estimated vs measured;
+- ``scalability`` — thesis Table 5.6, Figures 5.8/5.9: product sizes and planning
+  times of the ten tests;
+- ``pac`` — thesis Tables 5.9-5.12: Hoeffding and Clopper-Pearson intervals and
+  the cost bound for the eight tasks (safest paths).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import statistics
+import time
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from moprl.io import atomic_write_text
+
+FOUR_TASKS = ("F g | F p", "F (g & F p)", "F g", "F g & G !r3",
+              "F (g & F (p & F (g & F start)))")
+NINE_TASKS = ("F g | F y", "(!R4 U p) & (!R7 U g)", "F y & F c & F p & F g")
+METHODS = ("moprl-small", "moprl-big", "dirl", "spectrl", "flat")
+SECTIONS = ("comparison", "pareto", "scalability", "pac")
+
+#: Thesis Table A.1 (success, cost); None where the method never succeeded.
+THESIS_A1: dict[str, tuple[tuple[float, float | None], ...]] = {
+    "spectrl": ((0.70, 23.3), (0.0, None), (0.56, 36.9), (0.0, None), (0.0, None)),
+    "dirl": ((0.65, 17.3), (0.37, 43.6), (0.57, 24.2), (0.54, 24.8), (0.0, None)),
+    "moprl-small": ((0.87, 26.1), (0.65, 46.5), (0.87, 25.9), (0.82, 29.1), (0.41, 96.3)),
+    "moprl-big": ((0.72, 19.3), (0.31, 58.3), (0.62, 29.3), (0.56, 37.6), (0.13, 119.5)),
+    "flat": ((math.nan, None),) * 5,
+}
+THESIS_SIZES = ("7x18", "13x36", "25x72", "143x422", "449x1282", "46x128", "227x796",
+                "276x1033", "452x1596", "885x3118")
+
+
+@dataclass(frozen=True)
+class Budget:
+    """Budgets of one reproduction.
+
+    :param task_steps: training steps per task and method (thesis: 100,000).
+    :param nine_steps: steps per nine-room subtask (thesis: 40,000).
+    :param episodes: controller episodes (thesis: 600).
+    :param seeds: seeds averaged over (thesis: 3).
+    :param label: how the report names this budget.
+    """
+
+    task_steps: int
+    nine_steps: int
+    episodes: int
+    seeds: int
+    label: str
+
+
+FULL = Budget(100_000, 40_000, 600, 3, "the thesis's budgets")
+QUICK = Budget(20_000, 2_000, 600, 1, "QUICK: reduced budgets (20,000 steps per task and "
+                                      "method, 2,000 per nine-room subtask, 1 seed)")
+TINY = Budget(512, 256, 40, 1, "TINY: smoke-test budgets, numbers are meaningless")
+
+
+def _simulate_run_path(run: Any, task: str, episodes: int, seed: int,
+                       pick: str = "safest") -> dict[str, Any]:
+    from moprl.control import load_path_policies, path_report, simulate
+    from moprl.planning import hlm_from_world, plan
+    from moprl.tasks import compile
+
+    world = run.world
+    hlm = hlm_from_world(world, run.subtasks, run.stats_pairs())
+    result = plan(hlm, task)
+    dfa = compile(result.formula, letters=world.letters)
+    if not result.satisfiable:
+        return {"success": 0.0, "cost": None, "path": [], "unsat": True}
+    path = result.safest() if pick == "safest" else result.cheapest()
+    subs = [hlm.subtasks[n] for n in path.subtasks]
+    sim = simulate(world, subs, load_path_policies(run.path, run.manifest, subs, seed), dfa,
+                   episodes, seed)
+    rep = path_report(task, list(path.subtasks), (path.success, path.cost), world, dfa, sim)
+    return {"success": sim.success_rate, "cost": rep["measured"]["cost"],
+            "path": list(path.subtasks), "report": rep}
+
+
+def _baseline_job(method: str, task: str, seed: int, steps: int, episodes: int,
+                  ) -> dict[str, Any]:
+    """One (method, task, seed) cell of the comparison for DiRL, SPECTRL, flat PPO."""
+    import math as m
+
+    from moprl.control import simulate
+    from moprl.control.controller import torch_policy
+    from moprl.control.report import path_report
+    from moprl.learning.ppo import PpoConfig, estimate, train_policy
+    from moprl.tasks import compile
+    from moprl.world import load_world
+
+    world = load_world("four-rooms")
+    dfa = compile(task, letters=world.letters)
+    t0 = time.perf_counter()
+    if method in ("spectrl", "flat"):
+        from moprl.baselines.product import simulate_product, train_product_policy
+
+        policy = train_product_policy(world, dfa, steps, seed, method)
+        sim = simulate_product(world, dfa, policy, episodes, seed + 1000)
+        names = [method]
+    elif method == "dirl":
+        from moprl.baselines.dirl import DIRL_REWARDS, decompose, dijkstra
+
+        start, edges = decompose(world, dfa)
+        cfg = PpoConfig(rewards=DIRL_REWARDS, max_steps=150)
+        per_edge = max(1, steps // max(1, len(edges)))
+        policies, success = [], []
+        for i, e in enumerate(edges):
+            sub = e.subtask(world)
+            pol = train_policy(world, sub, per_edge, seed * 100 + i, cfg, avoid=e.avoid)
+            st = estimate(pol, world, sub, min(episodes, 200), seed + i, 150, avoid=e.avoid)
+            policies.append(pol)
+            success.append(st.success)
+        # an edge never completed in estimation still gets a tiny probability, so the
+        # controller always has a path to run (its measured success tells the truth)
+        chosen = dijkstra(start, edges, [max(p, 1e-6) for p in success], dfa)
+        if chosen is None:
+            return {"method": method, "task": task, "seed": seed, "success": 0.0,
+                    "cost": None, "train_steps": steps, "path": []}
+        subs = [edges[i].subtask(world) for i in chosen]
+        sim = simulate(world, subs, [torch_policy(policies[i]) for i in chosen], dfa,
+                       episodes, seed + 1000)
+        names = [s.name for s in subs]
+    else:
+        raise ValueError(method)
+    rep = path_report(task, names, (m.nan, m.nan), world, dfa, sim)
+    return {"method": method, "task": task, "seed": seed, "success": sim.success_rate,
+            "cost": rep["measured"]["cost"], "train_steps": steps, "path": names,
+            "seconds": round(time.perf_counter() - t0, 1)}
+
+
+def comparison(out: Path, budget: Budget, workers: int,
+               log: Callable[[str], None]) -> list[dict[str, Any]]:
+    """Thesis Table A.1 with our numbers."""
+    from moprl.learning.store import load_run
+    from moprl.learning.train import train_run
+    from moprl.subtasks import load_subtasks
+    from moprl.world import load_world
+
+    world = load_world("four-rooms")
+    records: list[dict[str, Any]] = []
+    for seed in range(budget.seeds):
+        for method, set_name, n_subs in (("moprl-small", "four-rooms/small", 20),
+                                         ("moprl-big", "four-rooms/big", 6)):
+            log(f"comparison: {method}, seed {seed}: training")
+            run_dir = out / "runs" / f"{method}-seed{seed}"
+            steps = budget.task_steps // n_subs
+            train_run(world, load_subtasks(set_name, world), run_dir, steps,
+                      min(600, budget.episodes), workers, seed=seed)
+            run = load_run(run_dir)
+            for task in FOUR_TASKS:
+                log(f"comparison: {method}, seed {seed}: {task}")
+                res = _simulate_run_path(run, task, budget.episodes, seed)
+                records.append({"method": method, "task": task, "seed": seed,
+                                "success": res["success"], "cost": res["cost"],
+                                "train_steps": budget.task_steps, "path": res["path"]})
+    jobs = [(m, t, s) for s in range(budget.seeds) for m in ("dirl", "spectrl", "flat")
+            for t in FOUR_TASKS]
+    log(f"comparison: {len(jobs)} baseline trainings on {workers} workers")
+    import multiprocessing as mp
+
+    with ProcessPoolExecutor(max_workers=max(1, workers),
+                             mp_context=mp.get_context("spawn")) as ex:
+        futures = [ex.submit(_baseline_job, m, t, s, budget.task_steps, budget.episodes)
+                   for m, t, s in jobs]
+        for k, f in enumerate(futures):
+            records.append(f.result())
+            log(f"comparison: baseline {k + 1}/{len(jobs)} done")
+    return records
+
+
+def pareto(out: Path, budget: Budget, workers: int,
+           log: Callable[[str], None]) -> list[dict[str, Any]]:
+    """Thesis Tables 5.3-5.5: every nine-room Pareto path, estimated vs measured."""
+    from moprl.control import load_path_policies, path_report, simulate
+    from moprl.learning.store import load_run
+    from moprl.learning.train import train_run
+    from moprl.planning import hlm_from_world, plan
+    from moprl.subtasks import load_subtasks
+    from moprl.tasks import compile
+    from moprl.world import load_world
+
+    world = load_world("nine-rooms")
+    run_dir = out / "runs" / "nine-rooms-seed0"
+    log("pareto: training the 68 nine-room subtasks")
+    train_run(world, load_subtasks("nine-rooms/all", world), run_dir, budget.nine_steps,
+              min(600, budget.episodes), workers, seed=0)
+    run = load_run(run_dir)
+    hlm = hlm_from_world(world, run.subtasks, run.stats_pairs())
+    records = []
+    for task in NINE_TASKS:
+        result = plan(hlm, task)
+        dfa = compile(result.formula, letters=world.letters)
+        for rank, path in enumerate(result.paths, start=1):
+            log(f"pareto: {task}: path {rank}/{len(result.paths)}")
+            subs = [hlm.subtasks[n] for n in path.subtasks]
+            sim = simulate(world, subs, load_path_policies(run.path, run.manifest, subs, 0),
+                           dfa, budget.episodes, 0)
+            rep = path_report(task, list(path.subtasks), (path.success, path.cost), world,
+                              dfa, sim)
+            records.append({"task": task, "rank": rank, "estimated": rep["estimated"],
+                            "measured": rep["measured"], "path": list(path.subtasks)})
+        if not result.paths:
+            records.append({"task": task, "rank": 0, "unsat": result.explain()})
+    return records
+
+
+def scalability(log: Callable[[str], None], runs: int = 20) -> list[dict[str, Any]]:
+    """Thesis Table 5.6 with moprl's product and timings (synthetic statistics)."""
+    import numpy as np
+
+    from moprl.planning import hlm_from_world, plan
+    from moprl.subtasks import generate
+    from moprl.world import load_world
+
+    tests = [("four-rooms", t) for t in (
+        "F g", "F (p & F g)", "F (g & F (p & F (g & F start)))",
+        "F g & F start & F p & F d1 & F d2",
+        "F g & F start & F p & F d1 & F d2 & F d3 & F d4")] + [("nine-rooms", t) for t in (
+            "F g & F p & G !R5", "F y & F c & F p & F g",
+            "F (g & F (p & F (g & F start))) | (F y & (F (g & F y & (F p & (F c & (F g & "
+            "(F p & F start)))))))",
+            "F y & F c & F p & F g & F d3", "F y & F c & F p & F g & F d3 & F d7")]
+    hlms = {}
+    for name in ("four-rooms", "nine-rooms"):
+        world = load_world(name)
+        subs = generate(world)
+        rng = np.random.default_rng(0)
+        hlms[name] = hlm_from_world(world, subs, {
+            s.name: (float(rng.uniform(0.75, 1.0)), float(rng.uniform(4, 14))) for s in subs})
+    records = []
+    for i, (name, task) in enumerate(tests):
+        log(f"scalability: test {i + 1}")
+        builds, searches = [], []
+        for _ in range(runs):
+            r = plan(hlms[name], task)
+            builds.append(r.build_seconds)
+            searches.append(r.search_seconds)
+        records.append({"test": i + 1, "world": name, "task": task,
+                        "dfa_states": r.dfa.num_states, "product": r.product.size,
+                        "thesis_product": THESIS_SIZES[i],
+                        "build_ms": statistics.median(builds) * 1e3,
+                        "search_ms": statistics.median(searches) * 1e3,
+                        "paths": len(r.paths)})
+    return records
+
+
+def pac(out: Path, budget: Budget, log: Callable[[str], None]) -> list[dict[str, Any]]:
+    """Thesis Tables 5.9-5.12: guarantees for the safest path of the eight tasks."""
+    from moprl.learning.store import load_run
+
+    records = []
+    for world_name, tasks, run_name in (("four-rooms", FOUR_TASKS, "moprl-small-seed0"),
+                                        ("nine-rooms", NINE_TASKS, "nine-rooms-seed0")):
+        run_dir = out / "runs" / run_name
+        if not (run_dir / "manifest.json").is_file():
+            log(f"pac: no run {run_dir} (run the comparison/pareto sections first)")
+            continue
+        run = load_run(run_dir)
+        for task in tasks:
+            log(f"pac: {task}")
+            res = _simulate_run_path(run, task, budget.episodes, 1)
+            rep = res.get("report")
+            if rep is None:
+                continue
+            records.append({"world": world_name, "task": task, "measured": rep["measured"],
+                            "hoeffding": rep["hoeffding"],
+                            "clopper_pearson": rep["clopper_pearson"],
+                            "cost_bound": rep["cost_bound"]})
+    return records
+
+
+def _md(text: str) -> str:
+    """Code-formatted table cell text (``|`` escaped for Markdown tables)."""
+    return "`" + text.replace("|", "\\|") + "`"
+
+
+def _fmt(x: Any, digits: int = 2) -> str:
+    if x is None or (isinstance(x, float) and math.isnan(x)):
+        return "–"
+    return f"{x:.{digits}f}" if isinstance(x, float) else str(x)
+
+
+def report_markdown(results: dict[str, Any], budget: Budget, command: str) -> str:
+    """The report: every table, our numbers next to the thesis's."""
+    lines = ["# moprl reproduction of the MOPRL thesis", "",
+             f"Budgets: {budget.label}. Command: `{command}`.", ""]
+    if "comparison" in results:
+        recs = results["comparison"]
+        lines += ["## Comparison (thesis Table A.1, Figures 5.3/5.4)", "",
+                  f"Success / cost of {budget.episodes} controller episodes, mean over "
+                  f"{budget.seeds} seed(s); the thesis's Table A.1 in parentheses (flat PPO: "
+                  "not in the thesis).", "",
+                  "| method | " + " | ".join(_md(t) for t in FOUR_TASKS) + " |",
+                  "|---|" + "---|" * len(FOUR_TASKS)]
+        for method in METHODS:
+            cells = []
+            for i, task in enumerate(FOUR_TASKS):
+                rs = [r for r in recs if r["method"] == method and r["task"] == task]
+                if not rs:
+                    cells.append("–")
+                    continue
+                p = statistics.mean(r["success"] for r in rs)
+                costs = [r["cost"] for r in rs if r["cost"] is not None]
+                c = statistics.mean(costs) if costs else None
+                tp, tc = THESIS_A1[method][i]
+                thesis = "" if isinstance(tp, float) and math.isnan(tp) else \
+                    f" ({tp:.2f} / {_fmt(tc, 1)})"
+                cells.append(f"{p:.2f} / {_fmt(c, 1)}{thesis}")
+            lines.append(f"| {method} | " + " | ".join(cells) + " |")
+        lines.append("")
+    if "pareto" in results:
+        lines += ["## Nine rooms: every Pareto path (thesis Tables 5.3-5.5)", "",
+                  "| task | rank | est. p | meas. p | diff | est. cost | meas. cost | diff |",
+                  "|---|---:|---:|---:|---:|---:|---:|---:|"]
+        gaps_p, gaps_c = [], []
+        for r in results["pareto"]:
+            if r.get("unsat"):
+                lines.append(f"| {_md(r['task'])} | – | no plan | – | – | – | – | – |")
+                continue
+            e, m = r["estimated"], r["measured"]
+            dp = m["success"] - e["success"]
+            dc = None if m["cost"] is None else m["cost"] - e["cost"]
+            gaps_p.append(abs(dp))
+            if dc is not None:
+                gaps_c.append(abs(dc))
+            lines.append(f"| {_md(r['task'])} | {r['rank']} | {e['success']:.3f} | "
+                         f"{m['success']:.3f} | {dp:+.3f} | {e['cost']:.1f} | "
+                         f"{_fmt(m['cost'], 1)} | {_fmt(dc, 1)} |")
+        lines += ["", f"Largest gaps: {max(gaps_p, default=0):.3f} in probability, "
+                      f"{max(gaps_c, default=0):.1f} in cost (thesis: 0.05 and 5.5).", ""]
+    if "scalability" in results:
+        lines += ["## Planning scalability (thesis Table 5.6, Figures 5.8/5.9)", "",
+                  "| test | DFA states | product | thesis product | build ms | search ms | "
+                  "paths |", "|---:|---:|---:|---:|---:|---:|---:|"]
+        for r in results["scalability"]:
+            lines.append(f"| {r['test']} | {r['dfa_states']} | {r['product']} | "
+                         f"{r['thesis_product']} | {r['build_ms']:.2f} | {r['search_ms']:.2f} "
+                         f"| {r['paths']} |")
+        lines += ["", "Thesis: every product built in < 1 s, every search < 0.15 s.", ""]
+    if "pac" in results:
+        lines += ["## PAC guarantees (thesis Tables 5.9-5.12)", "",
+                  "| task | episodes | p̂ | Hoeffding ±eps @ conf | Clopper-Pearson 95% | "
+                  "a | b | cost eps | cost conf | n |",
+                  "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+        for r in results["pac"]:
+            m, h, cp, cb = r["measured"], r["hoeffding"], r["clopper_pearson"], r["cost_bound"]
+            conf = None if cb.get("delta") is None else 1 - cb["delta"]
+            lines.append(f"| {_md(r['task'])} | {m['episodes']} | {m['success']:.3f} | "
+                         f"±{h['epsilon']} @ {h['confidence']:.3f} | "
+                         f"[{cp['low']:.3f}, {cp['high']:.3f}] | {_fmt(cb['lower'])} | "
+                         f"{_fmt(cb.get('upper'), 0)} | {_fmt(cb.get('epsilon'), 1)} | "
+                         f"{_fmt(conf, 3)} | {cb.get('n')} |")
+        lines += ["", "Thesis: n = 600, eps = 0.05 -> confidence 0.90 for success; cost "
+                      "bounds with a = obstacle-free shortest cost, b = 3a, eps = 0.05 b.", ""]
+    return "\n".join(lines) + "\n"
+
+
+def plot_comparison(records: list[dict[str, Any]], out: Path) -> None:
+    """Bar chart of success per task and method (thesis Figure 5.3 style)."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from moprl.io import atomic_savefig
+
+    fig, ax = plt.subplots(figsize=(8, 3.8))
+    width = 0.16
+    for k, method in enumerate(METHODS):
+        vals = []
+        for task in FOUR_TASKS:
+            rs = [r["success"] for r in records if r["method"] == method and r["task"] == task]
+            vals.append(statistics.mean(rs) if rs else 0.0)
+        ax.bar(np.arange(len(FOUR_TASKS)) + (k - 2) * width, vals, width, label=method)
+    ax.set_xticks(range(len(FOUR_TASKS)), [f"task {i + 1}" for i in range(len(FOUR_TASKS))])
+    ax.set_ylabel("success probability")
+    ax.set_ylim(0, 1)
+    ax.legend(fontsize=7, ncol=5)
+    atomic_savefig(fig, out)
+    plt.close(fig)
+
+
+def reproduce(out: str | Path, budget: Budget, sections: tuple[str, ...] = SECTIONS,
+              workers: int = 2, log: Callable[[str], None] = print,
+              command: str = "moprl reproduce") -> dict[str, Any]:
+    """Run the chosen sections and write ``report.md``, ``results.json`` and figures."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    results: dict[str, Any] = {"budget": budget.__dict__, "sections": list(sections)}
+    t0 = time.perf_counter()
+    if "comparison" in sections:
+        results["comparison"] = comparison(out, budget, workers, log)
+        plot_comparison(results["comparison"], out / "comparison.png")
+    if "pareto" in sections:
+        results["pareto"] = pareto(out, budget, workers, log)
+        from moprl.planning.plots import plot_front
+
+        for i, task in enumerate(NINE_TASKS, start=1):
+            rs = [r for r in results["pareto"] if r["task"] == task and not r.get("unsat")]
+            if rs:
+                plot_front([("estimated", [(r["estimated"]["cost"], r["estimated"]["success"])
+                                           for r in rs]),
+                            ("measured", [(r["measured"]["cost"] or 0.0,
+                                           r["measured"]["success"]) for r in rs])],
+                           out / f"pareto-task{i}.png", title=task)
+    if "scalability" in sections:
+        results["scalability"] = scalability(log)
+    if "pac" in sections:
+        results["pac"] = pac(out, budget, log)
+    results["seconds"] = round(time.perf_counter() - t0, 1)
+    atomic_write_text(out / "results.json", json.dumps(results, indent=2, default=str) + "\n")
+    atomic_write_text(out / "report.md", report_markdown(results, budget, command))
+    return results

@@ -1,0 +1,49 @@
+"""``moprl reproduce`` with smoke-test budgets writes a complete report."""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import pytest
+
+from moprl.cli import main
+
+
+def test_scalability_section_fast(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["reproduce", "--quick", "--only", "scalability", "--out", str(tmp_path)]) == 0
+    report = (tmp_path / "report.md").read_text()
+    assert "## Planning scalability (thesis Table 5.6" in report
+    assert "QUICK: reduced budgets" in report
+    doc = json.loads((tmp_path / "results.json").read_text())
+    assert [r["test"] for r in doc["scalability"]] == list(range(1, 11))
+    assert doc["scalability"][0]["product"] == "7x18"
+
+
+def test_bad_section_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["reproduce", "--only", "nope", "--out", str(tmp_path)]) == 2
+
+
+@pytest.mark.slow
+def test_tiny_reproduction_complete(tmp_path: Path) -> None:
+    pytest.importorskip("stable_baselines3")
+    assert main(["reproduce", "--tiny", "--out", str(tmp_path)]) == 0
+    report = (tmp_path / "report.md").read_text()
+    for header in ("## Comparison (thesis Table A.1", "## Nine rooms: every Pareto path",
+                   "## Planning scalability", "## PAC guarantees"):
+        assert header in report
+    # every comparison cell starts with a measured success value
+    rows = [ln for ln in report.splitlines() if ln.startswith("| moprl") or
+            ln.startswith("| dirl") or ln.startswith("| spectrl") or ln.startswith("| flat")]
+    assert len(rows) == 5
+    for row in rows:
+        cells = [c.strip() for c in re.split(r"(?<!\\)\|", row)[2:-1]]
+        assert len(cells) == 5 and all(re.match(r"\d\.\d\d / ", c) for c in cells), row
+    doc = json.loads((tmp_path / "results.json").read_text())
+    assert {r["method"] for r in doc["comparison"]} == {"moprl-small", "moprl-big", "dirl",
+                                                        "spectrl", "flat"}
+    assert all(0 <= r["success"] <= 1 for r in doc["comparison"])
+    assert len(doc["pac"]) == 8 and doc["pac"][0]["cost_bound"]["lower"] == 16
+    for name in ("comparison.png", "pareto-task1.png"):
+        assert (tmp_path / name).read_bytes()[:4] == b"\x89PNG"
