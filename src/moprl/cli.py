@@ -23,6 +23,17 @@ class _Unsat(Exception):
     """Raised by a command to exit with status 1 and a message."""
 
 
+def _console() -> Any:
+    """A rich console for tables: full width in a terminal, 200 columns in a pipe."""
+    import shutil
+
+    from rich.console import Console
+
+    if sys.stdout.isatty():
+        return Console()
+    return Console(width=max(200, shutil.get_terminal_size().columns))
+
+
 def _print_json(doc: Any) -> None:
     sys.stdout.write(json.dumps(doc, indent=2) + "\n")
 
@@ -38,7 +49,6 @@ def cmd_worlds(args: argparse.Namespace) -> int:
             "doors": len(w.doors), "obstacles": w.num_obstacles, "atoms": sorted(w.atoms),
             "description": w.description} for w in worlds]})
         return EXIT_OK
-    from rich.console import Console
     from rich.table import Table
 
     table = Table(title="built-in worlds")
@@ -47,7 +57,7 @@ def cmd_worlds(args: argparse.Namespace) -> int:
     for w in worlds:
         table.add_row(w.name, f"{w.width}x{w.height}", str(w.num_rooms), str(len(w.doors)),
                       str(w.num_obstacles), w.description)
-    Console().print(table)
+    _console().print(table)
     return EXIT_OK
 
 
@@ -212,7 +222,6 @@ def cmd_plan(args: argparse.Namespace) -> int:
     if args.json:
         _print_json(result.to_json())
         return EXIT_OK
-    from rich.console import Console
     from rich.table import Table
 
     table = Table(title=f"Pareto-optimal subtask sequences for {task}")
@@ -222,7 +231,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
     for k, p in enumerate(result.paths, start=1):
         table.add_row(str(k), f"{p.success:.4f}", f"{p.cost:.2f}", str(len(p.subtasks)),
                       " -> ".join(p.vertices))
-    console = Console()
+    console = _console()
     console.print(table)
     console.print(f"automaton {result.dfa.num_states} states; product {result.product.size} "
                   f"(vertices x edges); build {result.build_seconds * 1e3:.1f} ms, "
@@ -313,7 +322,7 @@ def cmd_train(args: argparse.Namespace) -> int:
         if st is None:
             continue
         table.add_row(s.name, f"{st.success:.3f}", f"{st.cost:.1f}", f"{st.cost_std:.1f}")
-    Console().print(table)
+    _console().print(table)
     mean = sum(v.success for v in stats.values()) / max(1, len(stats))
     print(f"trained {len(summary.trained)}, reused {len(summary.skipped)} in "
           f"{summary.seconds:.1f} s; mean success {mean:.3f}")
@@ -365,7 +374,6 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.json:
         _print_json(reports[0] if len(reports) == 1 else {"task": args.task, "paths": reports})
         return EXIT_OK
-    from rich.console import Console
     from rich.table import Table
 
     table = Table(title=f"{args.task}: {args.episodes} episodes per path "
@@ -386,7 +394,7 @@ def cmd_run(args: argparse.Namespace) -> int:
                       f"±{r['hoeffding']['epsilon']} @ {r['hoeffding']['confidence']:.3f}",
                       f"[{r['clopper_pearson']['low']:.3f}, {r['clopper_pearson']['high']:.3f}]",
                       bound, fails)
-    Console().print(table)
+    _console().print(table)
     return EXIT_OK
 
 
@@ -457,7 +465,6 @@ def cmd_demo(args: argparse.Namespace) -> int:
     if args.json:
         _print_json({"run": str(out / "run"), "results": rows})
         return EXIT_OK
-    from rich.console import Console
     from rich.table import Table
 
     table = Table(title=f"moprl demo: four rooms, small subtasks, {args.episodes} episodes")
@@ -477,7 +484,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
                       f"±0.05 @ {r['hoeffding']['confidence']:.3f}",
                       f"[{r['clopper_pearson']['low']:.3f}, {r['clopper_pearson']['high']:.3f}]",
                       bound)
-    Console().print(table)
+    _console().print(table)
     inside = [r["estimate_inside_clopper_pearson"] for r in rows if "unsat" not in r]
     print(f"estimate inside the measured Clopper-Pearson interval: {sum(inside)} of "
           f"{len(inside)} paths; plots in {out}/")
@@ -603,6 +610,26 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_train)
 
     p = sub.add_parser(
+        "plan", help="every Pareto-optimal (success, cost) subtask sequence for a task",
+        description="Build the product of the subtask graph (from a trained RUN directory, or "
+                    "an abstract --hlm JSON file) and the task's automaton, and find every "
+                    "Pareto-optimal subtask sequence for (success probability, cost). "
+                    "Exit 1 if no subtask sequence satisfies the task.",
+        usage="moprl plan (RUN | --hlm FILE) TASK [options]")
+    p.add_argument("args", nargs="+", metavar="RUN TASK",
+                   help="a run directory and a task, or just the task with --hlm")
+    p.add_argument("--hlm", metavar="FILE", help="an abstract high-level model (JSON)")
+    p.add_argument("--algorithm", choices=["boa", "martins"], default="boa",
+                   help="Pareto search: BOA* (default) or Martins' label setting")
+    p.add_argument("--plot", metavar="PNG", help="plot the Pareto front to this PNG")
+    p.add_argument("--draw", metavar="PNG", help="draw the picked path on the map (RUN only)")
+    p.add_argument("--pick", default="safest",
+                   help="path to --draw: safest (default), cheapest or a rank 1..N")
+    p.add_argument("--json", action="store_true",
+                   help='print {"task": ..., "pareto": [{"success", "cost", "subtasks"}]}')
+    p.set_defaults(func=cmd_plan)
+
+    p = sub.add_parser(
         "run", help="simulate a planned path as a controller and report PAC guarantees",
         description="Plan TASK over a trained RUN, pick a Pareto path, run its subtask "
                     "policies as a controller (the task's automaton monitors every step) for "
@@ -654,25 +681,6 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print results JSON on stdout")
     p.set_defaults(func=cmd_reproduce)
 
-    p = sub.add_parser(
-        "plan", help="every Pareto-optimal (success, cost) subtask sequence for a task",
-        description="Build the product of the subtask graph (from a trained RUN directory, or "
-                    "an abstract --hlm JSON file) and the task's automaton, and find every "
-                    "Pareto-optimal subtask sequence for (success probability, cost). "
-                    "Exit 1 if no subtask sequence satisfies the task.",
-        usage="moprl plan (RUN | --hlm FILE) TASK [options]")
-    p.add_argument("args", nargs="+", metavar="RUN TASK",
-                   help="a run directory and a task, or just the task with --hlm")
-    p.add_argument("--hlm", metavar="FILE", help="an abstract high-level model (JSON)")
-    p.add_argument("--algorithm", choices=["boa", "martins"], default="boa",
-                   help="Pareto search: BOA* (default) or Martins' label setting")
-    p.add_argument("--plot", metavar="PNG", help="plot the Pareto front to this PNG")
-    p.add_argument("--draw", metavar="PNG", help="draw the picked path on the map (RUN only)")
-    p.add_argument("--pick", default="safest",
-                   help="path to --draw: safest (default), cheapest or a rank 1..N")
-    p.add_argument("--json", action="store_true",
-                   help='print {"task": ..., "pareto": [{"success", "cost", "subtasks"}]}')
-    p.set_defaults(func=cmd_plan)
     return parser
 
 
