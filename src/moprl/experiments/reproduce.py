@@ -403,6 +403,17 @@ def reproduce(out: str | Path, budget: Budget, sections: tuple[str, ...] = SECTI
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     results: dict[str, Any] = {"budget": budget.__dict__, "sections": list(sections)}
+    previous = out / "results.json"
+    if previous.is_file():  # sections run earlier with the same budget are kept
+        try:
+            old = json.loads(previous.read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            old = {}
+        if old.get("budget") == budget.__dict__:
+            for name in SECTIONS:
+                if name not in sections and name in old:
+                    results[name] = old[name]
+            results["sections"] = [n for n in SECTIONS if n in results or n in sections]
     t0 = time.perf_counter()
     if "comparison" in sections:
         results["comparison"] = comparison(out, budget, workers, log)
