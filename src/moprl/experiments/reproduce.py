@@ -399,7 +399,11 @@ def plot_comparison(records: list[dict[str, Any]], out: Path) -> None:
 def reproduce(out: str | Path, budget: Budget, sections: tuple[str, ...] = SECTIONS,
               workers: int = 2, log: Callable[[str], None] = print,
               command: str = "moprl reproduce") -> dict[str, Any]:
-    """Run the chosen sections and write ``report.md``, ``results.json`` and figures."""
+    """Run the chosen sections and write ``report.md``, ``results.json`` and figures.
+
+    Sections not run now but present in ``out/results.json`` from an earlier run
+    with the same budget are kept, so a reproduction can be done in parts.
+    """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     results: dict[str, Any] = {"budget": budget.__dict__, "sections": list(sections)}
