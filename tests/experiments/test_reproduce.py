@@ -47,3 +47,17 @@ def test_tiny_reproduction_complete(tmp_path: Path) -> None:
     assert len(doc["pac"]) == 8 and doc["pac"][0]["cost_bound"]["lower"] == 16
     for name in ("comparison.png", "pareto-task1.png"):
         assert (tmp_path / name).read_bytes()[:4] == b"\x89PNG"
+
+
+def test_sections_merge_across_runs(tmp_path: Path) -> None:
+    from moprl.experiments.reproduce import QUICK, reproduce
+
+    reproduce(tmp_path, QUICK, ("scalability",), log=lambda _: None)
+    doc = json.loads((tmp_path / "results.json").read_text())
+    earlier = [{"method": "flat", "task": "F g", "seed": 0, "success": 0.5, "cost": 30.0,
+                "train_steps": 1}]
+    doc["comparison"] = earlier  # as if an earlier run had produced it
+    (tmp_path / "results.json").write_text(json.dumps(doc))
+    again = reproduce(tmp_path, QUICK, ("scalability",), log=lambda _: None)
+    assert again["comparison"] == earlier and "scalability" in again
+    assert "0.50 / 30.0" in (tmp_path / "report.md").read_text()
