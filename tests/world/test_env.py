@@ -93,3 +93,9 @@ def test_second_episode_differs() -> None:
     first = env.batch.obstacles[0].copy()
     env.reset()
     assert not np.array_equal(first, env.batch.obstacles[0])
+
+
+def test_make_with_module_prefix() -> None:
+    env = gym.make("moprl.world:moprl/LShape-v0")
+    _, info = env.reset(seed=0)
+    assert info["letter"] == ["r1", "start"]
