@@ -65,8 +65,8 @@ class Budget:
 
 
 FULL = Budget(100_000, 40_000, 600, 3, "the thesis's budgets")
-QUICK = Budget(20_000, 2_000, 600, 1, "QUICK: reduced budgets (20,000 steps per task and "
-                                      "method, 2,000 per nine-room subtask, 1 seed)")
+QUICK = Budget(40_000, 4_000, 600, 1, "QUICK: reduced budgets (40,000 steps per task and "
+                                      "method, 4,000 per nine-room subtask, 1 seed)")
 TINY = Budget(512, 256, 40, 1, "TINY: smoke-test budgets, numbers are meaningless")
 
 
