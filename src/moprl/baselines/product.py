@@ -16,7 +16,6 @@ An episode ends on acceptance, violation (the DFA rejects) or collision.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -27,11 +26,11 @@ from numpy.typing import NDArray
 from stable_baselines3 import PPO
 from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
-from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices
 from torch import nn
 
 from moprl.control.controller import CAUSES, Simulation
 from moprl.learning.ppo import OneHotCrop, PpoConfig
+from moprl.learning.vecenv import BatchVecEnv
 from moprl.subtasks.env import NUM_CODES
 from moprl.tasks.automaton import Dfa
 from moprl.world.core import WorldBatch
@@ -157,56 +156,27 @@ class ProductFeatures(BaseFeaturesExtractor):
                           nn.functional.one_hot(q, self.num_states).float()], dim=1)
 
 
-class ProductVecEnv(VecEnv):
-    """SB3 VecEnv over :class:`ProductBatch` (auto-reset, SB3 info conventions)."""
+class ProductVecEnv(BatchVecEnv):
+    """SB3 VecEnv over :class:`ProductBatch`."""
 
     def __init__(self, batch: ProductBatch) -> None:
         self.batch = batch
-        self.render_mode = None
         w = batch.world
         high = np.full(w.height * w.width + 1, NUM_CODES - 1, dtype=np.int64)
         high[-1] = batch.dfa.num_states - 1
-        super().__init__(batch.n, spaces.Box(0, high, dtype=np.int64), spaces.Discrete(4))
-        self._actions = np.zeros(batch.n, dtype=np.int64)
+        super().__init__(batch.n, spaces.Box(0, high, dtype=np.int64))
 
-    def reset(self) -> Any:
-        self.batch.reset()
+    def observe(self) -> NDArray[Any]:
         return self.batch.observe()
 
-    def step_async(self, actions: NDArray[Any]) -> None:
-        self._actions = np.asarray(actions, dtype=np.int64).reshape(self.num_envs)
+    def reset_batch(self, mask: NDArray[np.bool_] | None) -> None:
+        self.batch.reset(mask)
 
-    def step_wait(self) -> Any:
-        res = self.batch.step(self._actions)
-        done = res.done
-        infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
-        if done.any():
-            terminal = self.batch.observe()
-            for i in np.flatnonzero(done).tolist():
-                infos[i] = {"terminal_observation": terminal[i],
-                            "TimeLimit.truncated": bool(res.truncated[i]),
-                            "is_success": bool(res.accepted[i])}
-            self.batch.reset(done)
-        return self.batch.observe(), res.reward.astype(np.float32), done.copy(), infos
-
-    def close(self) -> None:
-        return None
-
-    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
-        return [getattr(self, attr_name)] * self.num_envs
-
-    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
-        setattr(self, attr_name, value)
-
-    def env_method(self, method_name: str, *method_args: Any, indices: VecEnvIndices = None,
-                   **method_kwargs: Any) -> list[Any]:
-        return [getattr(self, method_name)(*method_args, **method_kwargs)] * self.num_envs
-
-    def env_is_wrapped(self, wrapper_class: type, indices: VecEnvIndices = None) -> list[bool]:
-        return [False] * self.num_envs
-
-    def seed(self, seed: int | None = None) -> Sequence[int | None]:
-        return [seed] * self.num_envs
+    def step_batch(self, actions: NDArray[np.int64],
+                   ) -> tuple[NDArray[np.float64], NDArray[np.bool_], NDArray[np.bool_],
+                              NDArray[np.bool_]]:
+        res = self.batch.step(actions)
+        return res.reward, res.done, res.truncated, res.accepted
 
 
 def train_product_policy(world: World, dfa: Dfa, steps: int, seed: int, mode: str,

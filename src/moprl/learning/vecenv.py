@@ -27,52 +27,56 @@ from moprl.subtasks.spec import Subtask
 from moprl.world.spec import Cell, World
 
 
-class SubtaskVecEnv(VecEnv):
-    """``n_envs`` episodes of one subtask, stepped together.
+class BatchVecEnv(VecEnv):
+    """SB3 VecEnv plumbing over a batch of episodes stepped together.
 
-    :param world: the world.
-    :param subtask: the subtask.
+    Subclasses give ``observe()``, ``reset_batch(mask | None)`` and
+    ``step_batch(actions) -> (reward, done, truncated, success)``; this class
+    auto-resets finished episodes with SB3's info conventions and counts
+    finished and successful episodes (``episodes_done``, ``episode_successes``).
+
     :param n_envs: number of parallel episodes.
-    :param seed: seed of the episodes' randomness.
-    :param max_steps: truncation cap (default 100).
-    :param rewards: reward of each event (thesis defaults).
-    :param avoid: cells that end an episode as a failure.
+    :param observation_space: the space of one observation.
     """
 
-    def __init__(self, world: World, subtask: Subtask, n_envs: int, seed: int | None = None,
-                 max_steps: int = 100, rewards: Rewards = THESIS_REWARDS,
-                 avoid: frozenset[Cell] = frozenset()) -> None:
-        self.batch = SubtaskBatch(world, subtask, n_envs, seed=seed, max_steps=max_steps,
-                                  rewards=rewards, avoid=avoid)
-        h, w = self.batch.shape
+    def __init__(self, n_envs: int, observation_space: spaces.Space[Any]) -> None:
         self.render_mode = None
-        super().__init__(n_envs, spaces.Box(0, NUM_CODES - 1, (h, w), dtype=np.uint8),
-                         spaces.Discrete(4))
+        super().__init__(n_envs, observation_space, spaces.Discrete(4))
         self._actions = np.zeros(n_envs, dtype=np.int64)
         self.episode_successes = 0
         self.episodes_done = 0
 
+    def observe(self) -> NDArray[Any]:
+        raise NotImplementedError
+
+    def reset_batch(self, mask: NDArray[np.bool_] | None) -> None:
+        raise NotImplementedError
+
+    def step_batch(self, actions: NDArray[np.int64],
+                   ) -> tuple[NDArray[np.float64], NDArray[np.bool_], NDArray[np.bool_],
+                              NDArray[np.bool_]]:
+        raise NotImplementedError
+
     def reset(self) -> VecEnvObs:
-        self.batch.reset()
-        return self.batch.observe()
+        self.reset_batch(None)
+        return self.observe()
 
     def step_async(self, actions: NDArray[Any]) -> None:
         self._actions = np.asarray(actions, dtype=np.int64).reshape(self.num_envs)
 
     def step_wait(self) -> VecEnvStepReturn:
-        res = self.batch.step(self._actions)
-        done = res.done
+        reward, done, truncated, success = self.step_batch(self._actions)
         infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
         if done.any():
-            terminal = self.batch.observe()
+            terminal = self.observe()
             for i in np.flatnonzero(done).tolist():
                 infos[i] = {"terminal_observation": terminal[i],
-                            "TimeLimit.truncated": bool(res.truncated[i]),
-                            "is_success": bool(res.reached[i])}
+                            "TimeLimit.truncated": bool(truncated[i]),
+                            "is_success": bool(success[i])}
             self.episodes_done += int(done.sum())
-            self.episode_successes += int(res.reached.sum())
-            self.batch.reset(indices=done)
-        return self.batch.observe(), res.reward.astype(np.float32), done.copy(), infos
+            self.episode_successes += int(success.sum())
+            self.reset_batch(done)
+        return self.observe(), reward.astype(np.float32), done.copy(), infos
 
     def close(self) -> None:
         return None
@@ -100,12 +104,46 @@ class SubtaskVecEnv(VecEnv):
         return [False for _ in self._indices(indices)]
 
     def seed(self, seed: int | None = None) -> Sequence[int | None]:
-        if seed is not None:
-            self.batch.core.rng = np.random.default_rng(seed)
-            self.batch.core._seeded = False
         return [seed for _ in range(self.num_envs)]
 
     def get_images(self) -> Sequence[NDArray[Any] | None]:
         return [None for _ in range(self.num_envs)]
 
 
+class SubtaskVecEnv(BatchVecEnv):
+    """``n_envs`` episodes of one subtask, stepped together.
+
+    :param world: the world.
+    :param subtask: the subtask.
+    :param n_envs: number of parallel episodes.
+    :param seed: seed of the episodes' randomness.
+    :param max_steps: truncation cap (default 100).
+    :param rewards: reward of each event (thesis defaults).
+    :param avoid: cells that end an episode as a failure.
+    """
+
+    def __init__(self, world: World, subtask: Subtask, n_envs: int, seed: int | None = None,
+                 max_steps: int = 100, rewards: Rewards = THESIS_REWARDS,
+                 avoid: frozenset[Cell] = frozenset()) -> None:
+        self.batch = SubtaskBatch(world, subtask, n_envs, seed=seed, max_steps=max_steps,
+                                  rewards=rewards, avoid=avoid)
+        h, w = self.batch.shape
+        super().__init__(n_envs, spaces.Box(0, NUM_CODES - 1, (h, w), dtype=np.uint8))
+
+    def observe(self) -> NDArray[Any]:
+        return self.batch.observe()
+
+    def reset_batch(self, mask: NDArray[np.bool_] | None) -> None:
+        self.batch.reset(indices=mask)
+
+    def step_batch(self, actions: NDArray[np.int64],
+                   ) -> tuple[NDArray[np.float64], NDArray[np.bool_], NDArray[np.bool_],
+                              NDArray[np.bool_]]:
+        res = self.batch.step(actions)
+        return res.reward, res.done, res.truncated, res.reached
+
+    def seed(self, seed: int | None = None) -> Sequence[int | None]:
+        if seed is not None:
+            self.batch.core.rng = np.random.default_rng(seed)
+            self.batch.core._seeded = False
+        return [seed for _ in range(self.num_envs)]
