@@ -195,3 +195,13 @@ def test_train_json_and_plan(tmp_path: Path, capsys: pytest.CaptureFixture[str])
 def test_train_bad_subtasks_exit_2(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["train", "four-rooms", "--subtasks", "nope"]) == 2
     assert "no such subtask set" in capsys.readouterr().err
+
+
+def test_show_with_subtasks(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "m.png"
+    assert main(["show", "four-rooms", "--subtasks", "small", "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "20 subtasks:" in text and "start->d1" in text
+    assert out.read_bytes()[:4] == b"\x89PNG"
+    assert main(["show", "four-rooms", "--subtasks", "small", "--json"]) == 0
+    assert len(json.loads(capsys.readouterr().out)["subtasks"]) == 20

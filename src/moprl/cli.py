@@ -83,11 +83,17 @@ def cmd_show(args: argparse.Namespace) -> int:
     from moprl.world.render import describe, plot_world
 
     world = load_world(args.world)
+    subtasks = []
+    if args.subtasks:
+        from moprl.subtasks import load_subtasks
+
+        subtasks = load_subtasks(args.subtasks, world)
     batch = WorldBatch(world, 1, seed=args.seed)
     batch.reset()
     obstacles = batch.obstacles_xy[0]
     if args.out:
         plot_world(world, obstacles=obstacles, out=args.out,
+                   subtasks=[(s.start, s.goal) for s in subtasks],
                    title=f"{world.name} (obstacles: one spawn, seed {args.seed})")
     if args.json:
         _print_json({
@@ -101,6 +107,7 @@ def cmd_show(args: argparse.Namespace) -> int:
                                for c, labs in world.labelled_cells.items()],
             "letters": sorted(sorted(lt) for lt in world.letters),
             "obstacles": obstacles.tolist(),
+            "subtasks": [s.to_dict() for s in subtasks],
             "png": args.out})
         return EXIT_OK
     overlay = _room_overlay(world)
@@ -113,6 +120,10 @@ def cmd_show(args: argparse.Namespace) -> int:
         print(f"{map_row}   {room_row}")
     print()
     print(describe(world))
+    if subtasks:
+        print(f"\n{len(subtasks)} subtasks:")
+        for s in subtasks:
+            print(f"  {s.name:<16} {s.start} -> {s.goal}  area {list(s.area)}")
     if args.out:
         print(f"\nwrote {args.out}")
     return EXIT_OK
@@ -551,6 +562,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", metavar="PNG", help="write a picture of the world to this PNG file")
     p.add_argument("--seed", type=int, default=0,
                    help="seed of the obstacle spawn drawn in the picture (default 0)")
+    p.add_argument("--subtasks", metavar="SET|FILE",
+                   help="also list and draw a subtask set (built-in name or TOML file)")
     p.add_argument("--json", action="store_true", help="print JSON on stdout")
     p.set_defaults(func=cmd_show)
 
