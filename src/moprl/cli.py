@@ -340,22 +340,8 @@ def cmd_train(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _simulate_path(run: Any, result: Any, path: Any, episodes: int, seed: int,
-                   deterministic: bool, max_steps: int, record: bool = False) -> Any:
-    from moprl.control import load_path_policies, simulate
-    from moprl.tasks import compile
-
-    world = run.world
-    subs = [result.product.hlm.subtasks[n] for n in path.subtasks]
-    policies = load_path_policies(run.path, run.manifest, subs, seed)
-    dfa = compile(result.formula, letters=world.letters)
-    sim = simulate(world, subs, policies, dfa, episodes, seed, max_steps, deterministic,
-                   record=record)
-    return sim, dfa
-
-
 def cmd_run(args: argparse.Namespace) -> int:
-    from moprl.control import path_report
+    from moprl.control import path_report, simulate_path
     from moprl.learning.store import load_run
     from moprl.planning import hlm_from_world, plan
 
@@ -367,8 +353,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     chosen = list(result.paths) if args.all else [_pick(result, args.pick)]
     reports = []
     for path in chosen:
-        sim, dfa = _simulate_path(run, result, path, args.episodes, args.seed,
-                                  args.deterministic, args.max_steps, record=bool(args.gif))
+        sim, dfa = simulate_path(run, result, path, args.episodes, args.seed,
+                                 args.deterministic, args.max_steps, record=bool(args.gif))
         rep = path_report(args.task, list(path.subtasks), (path.success, path.cost),
                           run.world, dfa, sim)
         reports.append(rep)
@@ -439,7 +425,7 @@ DEMO_TASKS = ("F g | F p", "F (g & F p)", "F g", "F g & G !r3",
 def cmd_demo(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from moprl.control import path_report
+    from moprl.control import path_report, simulate_path
     from moprl.learning.store import load_run
     from moprl.learning.train import train_run
     from moprl.planning import hlm_from_world, plan
@@ -468,7 +454,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
                    out / f"task{i}-front.png", title=f"Pareto front: {task}")
         for choice, path in picks:
             draw_path(result, path, out / f"task{i}-{choice}.png")
-            sim, dfa = _simulate_path(run, result, path, args.episodes, args.seed, False, 300)
+            sim, dfa = simulate_path(run, result, path, args.episodes, args.seed)
             rep = path_report(task, list(path.subtasks), (path.success, path.cost), world,
                               dfa, sim)
             rep["choice"] = choice

@@ -10,6 +10,7 @@ from moprl.planning.thesis import (
     thesis_four_rooms_small,
     thesis_nine_rooms,
     thesis_product_size,
+    thesis_reachable_size,
 )
 from moprl.world import load_world
 
@@ -43,3 +44,10 @@ def test_nine_room_test_8_vertices() -> None:
          "(F p & F start)))))))")
     v, e = thesis_product_size(thesis_nine_rooms(load_world("nine-rooms")), "1,1", f)
     assert v == 276 and 950 <= e <= 1033
+
+
+def test_thesis_pruning_keeps_unreachable_vertices() -> None:
+    """The thesis's 885x3118 for test 10 holds vertices the start cannot reach."""
+    subs = thesis_nine_rooms(load_world("nine-rooms"))
+    f = "F y & F c & F p & F g & F d3 & F d7"
+    assert thesis_reachable_size(subs, "1,1", f) == (673, 2461)

@@ -213,3 +213,23 @@ def load_path_policies(run: str | Path, manifest: dict[str, Any], path: Sequence
             cache[sub.name] = torch_policy(policy)
         out.append(cache[sub.name])
     return out
+
+
+def simulate_path(run: Any, result: Any, path: Any, episodes: int = 600, seed: int = 0,
+                  deterministic: bool = False, max_steps: int = 300,
+                  record: bool = False) -> tuple[Simulation, Dfa]:
+    """Simulate one Pareto path of a plan made over a trained run.
+
+    :param run: a :class:`moprl.learning.store.Run` (world, manifest, weights).
+    :param result: the :class:`moprl.planning.Plan` the path belongs to.
+    :param path: one of ``result.paths``.
+    :return: the simulation and the task's DFA over the world's letters.
+    """
+    from moprl.tasks import compile
+
+    world = run.world
+    subs = [result.product.hlm.subtasks[n] for n in path.subtasks]
+    policies = load_path_policies(run.path, run.manifest, subs, seed)
+    dfa = compile(result.formula, letters=world.letters)
+    return simulate(world, subs, policies, dfa, episodes, seed, max_steps, deterministic,
+                    record=record), dfa

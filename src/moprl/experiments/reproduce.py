@@ -72,21 +72,16 @@ TINY = Budget(512, 256, 40, 1, "TINY: smoke-test budgets, numbers are meaningles
 
 def _simulate_run_path(run: Any, task: str, episodes: int, seed: int,
                        pick: str = "safest") -> dict[str, Any]:
-    from moprl.control import load_path_policies, path_report, simulate
+    from moprl.control import path_report, simulate_path
     from moprl.planning import hlm_from_world, plan
-    from moprl.tasks import compile
 
-    world = run.world
-    hlm = hlm_from_world(world, run.subtasks, run.stats_pairs())
-    result = plan(hlm, task)
-    dfa = compile(result.formula, letters=world.letters)
+    result = plan(hlm_from_world(run.world, run.subtasks, run.stats_pairs()), task)
     if not result.satisfiable:
         return {"success": 0.0, "cost": None, "path": [], "unsat": True}
     path = result.safest() if pick == "safest" else result.cheapest()
-    subs = [hlm.subtasks[n] for n in path.subtasks]
-    sim = simulate(world, subs, load_path_policies(run.path, run.manifest, subs, seed), dfa,
-                   episodes, seed)
-    rep = path_report(task, list(path.subtasks), (path.success, path.cost), world, dfa, sim)
+    sim, dfa = simulate_path(run, result, path, episodes, seed)
+    rep = path_report(task, list(path.subtasks), (path.success, path.cost), run.world, dfa,
+                      sim)
     return {"success": sim.success_rate, "cost": rep["measured"]["cost"],
             "path": list(path.subtasks), "report": rep}
 
@@ -186,12 +181,11 @@ def comparison(out: Path, budget: Budget, workers: int,
 def pareto(out: Path, budget: Budget, workers: int,
            log: Callable[[str], None]) -> list[dict[str, Any]]:
     """Thesis Tables 5.3-5.5: every nine-room Pareto path, estimated vs measured."""
-    from moprl.control import load_path_policies, path_report, simulate
+    from moprl.control import path_report, simulate_path
     from moprl.learning.store import load_run
     from moprl.learning.train import train_run
     from moprl.planning import hlm_from_world, plan
     from moprl.subtasks import load_subtasks
-    from moprl.tasks import compile
     from moprl.world import load_world
 
     world = load_world("nine-rooms")
@@ -204,12 +198,9 @@ def pareto(out: Path, budget: Budget, workers: int,
     records = []
     for task in NINE_TASKS:
         result = plan(hlm, task)
-        dfa = compile(result.formula, letters=world.letters)
         for rank, path in enumerate(result.paths, start=1):
             log(f"pareto: {task}: path {rank}/{len(result.paths)}")
-            subs = [hlm.subtasks[n] for n in path.subtasks]
-            sim = simulate(world, subs, load_path_policies(run.path, run.manifest, subs, 0),
-                           dfa, budget.episodes, 0)
+            sim, dfa = simulate_path(run, result, path, budget.episodes, 0)
             rep = path_report(task, list(path.subtasks), (path.success, path.cost), world,
                               dfa, sim)
             records.append({"task": task, "rank": rank, "estimated": rep["estimated"],

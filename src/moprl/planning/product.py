@@ -17,7 +17,6 @@ so every execution that completes the path's subtasks satisfies the task.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -158,10 +157,3 @@ def task_automaton(task: str | Formula, hlm: Hlm) -> Dfa:
 
     formula = parse(task) if isinstance(task, str) else task
     return compile(formula, letters=hlm.letters(formula.atoms))
-
-
-def path_letters(hlm: Hlm, edges: Sequence[int]) -> list[str]:
-    """Names of the HLM vertices a path of HLM edges visits (start first)."""
-    names = [hlm.start]
-    names.extend(hlm.edges[e].target for e in edges)
-    return names

@@ -171,8 +171,7 @@ def thesis_nine_rooms(world: Any, original_bugs: bool = True) -> list[ThesisSubt
     out = []
     for s in generate(world):
         room = next(r for r in world.room_labels if world.room_bbox(r) == s.area)
-        goal_labels = set(world.cell_labels(s.goal)) - {"start"} if False else \
-            set(world.cell_labels(s.goal))
+        goal_labels = set(world.cell_labels(s.goal))
         goal_letters = {lab for c in world.room_cells(room) for lab in world.cell_labels(c)
                         if lab != "start"}
         sub = ThesisSubtask(name(s.start), name(s.goal), frozenset(goal_labels | {room}),

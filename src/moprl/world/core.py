@@ -213,10 +213,6 @@ class WorldBatch:
         """Index into ``world.letters`` of the letter under each agent, shape (N,)."""
         return self._letter[self.agent]
 
-    def letter_ids_at(self, flat: NDArray[np.int64]) -> NDArray[np.int64]:
-        """Letter indices of flat padded cells."""
-        return self._letter[flat]
-
     def is_open(self, flat: NDArray[np.int64]) -> NDArray[np.bool_]:
         """Whether flat padded cells are not walls."""
         return self._open[flat]

@@ -36,7 +36,7 @@ from __future__ import annotations
 
 import re
 import tomllib
-from collections.abc import Iterable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import cached_property
 from importlib import resources
@@ -538,8 +538,3 @@ def load_world(world: str | Path) -> World:
     except (OSError, UnicodeDecodeError) as exc:
         raise WorldError(f"cannot read: {exc}", name) from None
     return loads_world(text, name)
-
-
-def builtin_worlds() -> Iterable[World]:
-    """Every built-in world, loaded."""
-    return (load_world(n) for n in BUILTIN_WORLDS)
