@@ -340,6 +340,53 @@ def cmd_train(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_optimal(args: argparse.Namespace) -> int:
+    from rich.console import Console
+    from rich.progress import Progress
+
+    from moprl.subtasks import load_subtasks
+    from moprl.subtasks.optimal import TooLargeError, optimum
+    from moprl.world import load_world
+
+    world = load_world(args.world)
+    subtasks = load_subtasks(args.subtasks, world)
+    if args.max_steps < 1:
+        raise MoprlError("--max-steps must be at least 1")
+    rows: list[dict[str, Any]] = []
+    console = Console(stderr=True)
+    with Progress(console=console, disable=args.json or not console.is_terminal,
+                  transient=True) as progress:
+        bar = progress.add_task("solving", total=len(subtasks))
+        for s in subtasks:
+            try:
+                rows.append(optimum(world, s, args.max_steps, max_states=args.max_states)
+                            .to_json())
+            except TooLargeError as exc:
+                rows.append({**s.to_dict(), "max_steps": args.max_steps, "success": None,
+                             "cost": None, "error": str(exc)})
+            progress.advance(bar)
+    if args.json:
+        _print_json(rows)
+        return EXIT_OK
+    from rich.table import Table
+
+    table = Table(title=f"exact optimum of {len(subtasks)} subtasks of {world.name} within "
+                        f"{args.max_steps} steps")
+    for col in ("subtask", "start", "goal", "area", "success", "cost", "states"):
+        table.add_column(col, justify="left" if col == "subtask" else "right")
+    for r in rows:
+        ok = r["success"] is not None
+        table.add_row(r["name"], str(tuple(r["start"])), str(tuple(r["goal"])),
+                      str(tuple(r["area"])), f"{r['success']:.4f}" if ok else "too large",
+                      f"{r['cost']:.2f}" if r["cost"] is not None else "-",
+                      f"{r['states']:,}" if ok else "-")
+    _console().print(table)
+    for r in rows:
+        if r["success"] is None:
+            print(f"moprl: {r['error']}", file=sys.stderr)
+    return EXIT_OK
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     from moprl.control import path_report, simulate_path
     from moprl.learning.store import load_run
@@ -607,6 +654,25 @@ def build_parser() -> argparse.ArgumentParser:
                    help="retrain subtasks whose stored weights are missing or fail their hash")
     p.add_argument("--json", action="store_true", help="print JSON on stdout")
     p.set_defaults(func=cmd_train)
+
+    p = sub.add_parser(
+        "optimal", help="the exact optimum of each subtask (success, cost)",
+        description="Solve each subtask's MDP exactly (backward induction over the agent's "
+                    "cell and the cells of the obstacles of the area's rooms, with the world's "
+                    "dynamics) and print the best achievable success probability within "
+                    "--max-steps steps and the expected steps of the successful episodes of a "
+                    "success-optimal policy. Subtasks whose state space exceeds --max-states "
+                    "are reported as too large.")
+    p.add_argument("world", metavar="WORLD", help="a built-in world name or a TOML file")
+    p.add_argument("--subtasks", metavar="SET|FILE",
+                   help="a built-in set or a TOML subtask file (default: generated)")
+    p.add_argument("--max-steps", type=int, default=100, metavar="N",
+                   help="step cap per episode (default 100, the estimation cap)")
+    p.add_argument("--max-states", type=int, default=3_000_000, metavar="N",
+                   help="refuse subtasks with more states than this (default 3,000,000)")
+    p.add_argument("--json", action="store_true",
+                   help="print a JSON list of {name, start, goal, area, success, cost, ...}")
+    p.set_defaults(func=cmd_optimal)
 
     p = sub.add_parser(
         "plan", help="every Pareto-optimal (success, cost) subtask sequence for a task",

@@ -85,6 +85,20 @@ def area_static_codes(world: World, subtask: Subtask) -> NDArray[np.uint8]:
     return codes
 
 
+def in_area_mask(world: World, core: WorldBatch, subtask: Subtask,
+                 avoid: frozenset[Cell] = frozenset()) -> NDArray[np.bool_]:
+    """Flat padded cells (of ``core``'s layout) where an episode of ``subtask`` may be:
+    inside its operation area and not an avoided cell. Stepping anywhere else is
+    leaving the area."""
+    x0, y0, w, h = subtask.area
+    inside = np.zeros((world.height + 2) * core.pw, dtype=bool)
+    ys, xs = np.mgrid[y0:y0 + h, x0:x0 + w]
+    inside[((ys + 1) * core.pw + xs + 1).ravel()] = True
+    for cell in avoid:
+        inside[core.flat(cell)] = False
+    return inside
+
+
 #: The thesis's rewards (section 3.2.1).
 THESIS_REWARDS = Rewards()
 
@@ -153,9 +167,7 @@ class SubtaskBatch:
         self.core = WorldBatch(world, n, seed)
         self.view = CropView(world, self.core, subtask)
         self.shape = self.view.shape
-        self._in_area = self.view.local >= 0
-        for cell in avoid:
-            self._in_area[self.core.flat(cell)] = False
+        self._in_area = in_area_mask(world, self.core, subtask, avoid)
         self._goal = self.view.goal
         self._start = np.asarray(subtask.start, dtype=np.int64)
 

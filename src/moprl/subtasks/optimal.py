@@ -1,0 +1,349 @@
+"""The exact optimum of a subtask: backward induction over agent x obstacle cells.
+
+A subtask episode is a finite Markov decision process: the state is the agent's
+cell and the cells of the obstacles that can matter (those of every room with a
+cell inside the operation area; an obstacle of any other room can only be met
+after leaving the area, which fails anyway). The dynamics are exactly the world
+core's (:mod:`moprl.world.core`): each step the obstacles of a room move one
+after another (obstacle 0 first), each uniformly among its free neighbour cells
+not taken by another obstacle or the agent, staying put with none; then the
+agent moves (walls block). Moving into an obstacle is a collision, moving onto a
+cell outside the area (or onto an avoided cell) is leaving it; both fail, and
+reaching the goal succeeds. Obstacles spawn uniformly, in order, on distinct free
+cells of their room other than the agent's.
+
+:func:`solve` runs finite-horizon backward induction with sparse transition
+matrices (scipy): ``V_t(s) = max_a sum_{s'} P(s' | s, a) R_{t-1}(s')`` with
+``t`` steps left, ``V_0 = 0``. The policy observes the state *before* the
+obstacles move, as a learned policy does. Among the actions whose success is
+within a relative ``1e-9`` of the best (ties), the one with the fewest expected
+steps is taken: ``G_t(s) = E[steps * 1{success}]`` is propagated alongside, so
+``cost = E[G] / E[V]`` over the spawn distribution is the mean steps of the
+successful episodes of that success-optimal policy, the quantity a trained
+policy's estimate reports.
+
+The state space (agent cells x ordered obstacle placements) is checked against
+``max_states`` (default :data:`MAX_STATES`) before anything is built; larger
+subtasks (e.g. whole-grid areas with many obstacles) are refused with a message.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import scipy.sparse as sp
+from numpy.typing import NDArray
+
+from moprl.errors import MoprlError
+from moprl.subtasks.env import in_area_mask
+from moprl.subtasks.spec import Subtask
+from moprl.world.core import WorldBatch
+from moprl.world.spec import Cell, World
+
+#: Default bound on the number of states (agent cells x obstacle placements).
+MAX_STATES = 3_000_000
+#: Relative tolerance under which two actions' success probabilities are a tie.
+TIE_TOLERANCE = 1e-9
+
+
+class TooLargeError(MoprlError):
+    """The subtask's state space exceeds the bound."""
+
+
+@dataclass(frozen=True)
+class Optimum:
+    """The best achievable performance of one subtask.
+
+    :param subtask: the subtask.
+    :param max_steps: the step cap the optimum is computed for.
+    :param success: the best success probability within ``max_steps`` steps,
+        averaged over the obstacles' spawn.
+    :param cost: expected steps of the successful episodes of a success-optimal
+        policy that breaks ties by fewer steps (``nan`` when success is 0).
+    :param states: number of non-terminal states of the MDP.
+    :param obstacles: number of obstacles in the model.
+    """
+
+    subtask: Subtask
+    max_steps: int
+    success: float
+    cost: float
+    states: int
+    obstacles: int
+
+    def to_json(self) -> dict[str, Any]:
+        """JSON-ready dict: the subtask's spec plus the optimum."""
+        out = self.subtask.to_dict()
+        out.update({"max_steps": self.max_steps, "success": self.success,
+                    "cost": None if math.isnan(self.cost) else self.cost,
+                    "states": self.states, "obstacles": self.obstacles})
+        return out
+
+
+@dataclass
+class OptimalPolicy:
+    """A success-optimal policy as a table: ``actions[t - 1, state]`` is the action
+    with ``t`` steps left. :meth:`act` maps core states to actions, batched.
+
+    :param actions: ``(max_steps, states)`` int8 action table.
+    :param agent_index: flat padded cell -> agent index (-1 outside the model).
+    :param obstacle_slots: which obstacles of the core are modelled, in order.
+    :param local: per modelled obstacle, flat padded cell -> index in its room.
+    :param radix: per modelled obstacle, its place value in the placement code.
+    :param placement_index: placement code -> placement index (-1 impossible).
+    :param placements: number of obstacle placements.
+    """
+
+    actions: NDArray[np.int8]
+    agent_index: NDArray[np.int64]
+    obstacle_slots: NDArray[np.int64]
+    local: list[NDArray[np.int64]] = field(default_factory=list)
+    radix: list[int] = field(default_factory=list)
+    placement_index: NDArray[np.int64] = field(default_factory=lambda: np.zeros(1, np.int64))
+    placements: int = 1
+
+    def state(self, agent: NDArray[np.int64], obstacles: NDArray[np.int64]) -> NDArray[np.int64]:
+        """State indices of core states (``agent`` (N,), ``obstacles`` (N, K) flat cells)."""
+        code = np.zeros(agent.shape[0], dtype=np.int64)
+        for j, slot in enumerate(self.obstacle_slots.tolist()):
+            code += self.local[j][obstacles[:, slot]] * self.radix[j]
+        placement = self.placement_index[code]
+        a = self.agent_index[agent]
+        if np.any(a < 0) or np.any(placement < 0):
+            raise ValueError("a state outside the model")
+        return a * self.placements + placement
+
+    def act(self, steps_left: int | NDArray[np.int64], agent: NDArray[np.int64],
+            obstacles: NDArray[np.int64]) -> NDArray[np.int64]:
+        """Actions with ``steps_left`` (1..max_steps, one or one per state) steps to go."""
+        left = np.asarray(steps_left, dtype=np.int64)
+        if np.any(left < 1) or np.any(left > self.actions.shape[0]):
+            raise ValueError(f"steps left must be in 1..{self.actions.shape[0]}")
+        return self.actions[left - 1, self.state(agent, obstacles)].astype(np.int64)
+
+
+def _room_placements(cells: int, k: int) -> NDArray[np.int64]:
+    """Every ordered placement of ``k`` obstacles on distinct cells 0..cells-1."""
+    if k == 0:
+        return np.zeros((1, 0), dtype=np.int64)
+    return np.array(list(itertools.permutations(range(cells), k)), dtype=np.int64)
+
+
+@dataclass(frozen=True)
+class _Room:
+    """The obstacles of one room: ``k`` of them on its free cells ``flat``."""
+
+    flat: NDArray[np.int64]  # flat padded free cells
+    k: int
+    local: NDArray[np.int64]  # flat padded cell -> index in flat (-1 elsewhere)
+    nbr: NDArray[np.int64]  # (cells, 4) local neighbour per move (-1: not free)
+    place: NDArray[np.int64]  # (P, k) ordered placements
+    code: NDArray[np.int64]  # placement code (radix = number of cells) -> index
+
+    @staticmethod
+    def build(core: WorldBatch, flat: NDArray[np.int64], k: int) -> _Room:
+        local = np.full(core._open.size, -1, dtype=np.int64)
+        local[flat] = np.arange(flat.size)
+        place = _room_placements(flat.size, k)
+        radix = flat.size ** np.arange(k - 1, -1, -1, dtype=np.int64)
+        code = np.full(flat.size ** k, -1, dtype=np.int64)
+        code[place @ radix] = np.arange(place.shape[0])
+        return _Room(flat, k, local, local[core._nbr4[flat]], place, code)
+
+    def transition(self, blocked: int) -> sp.csr_matrix:
+        """The room's obstacle move as a sparse ``(P, P)`` matrix over placements,
+        with the agent on local cell ``blocked`` (-1: not in the room)."""
+        return _room_transition(self.place, self.nbr, self.flat.size, blocked, self.code)
+
+
+def _room_transition(place: NDArray[np.int64], nbr: NDArray[np.int64], cells: int,
+                     blocked: int, code: NDArray[np.int64]) -> sp.csr_matrix:
+    """Obstacle move of one room (see :meth:`_Room.transition`)."""
+    n, k = place.shape
+    rows = np.arange(n, dtype=np.int64)
+    cur = place.copy()
+    prob = np.ones(n)
+    for j in range(k):
+        cand = nbr[cur[:, j]]  # (m, 4)
+        ok = cand >= 0
+        if blocked >= 0:
+            ok &= cand != blocked
+        for other in range(k):
+            if other != j:
+                ok &= cand != cur[:, other:other + 1]
+        count = ok.sum(axis=1)
+        stay = np.flatnonzero(count == 0)
+        r, c = np.nonzero(ok)
+        moved = cur[r].copy()
+        moved[:, j] = cand[r, c]
+        cur = np.concatenate([cur[stay], moved])
+        prob = np.concatenate([prob[stay], prob[r] / count[r]])
+        rows = np.concatenate([rows[stay], rows[r]])
+    radix = cells ** np.arange(k - 1, -1, -1, dtype=np.int64)
+    cols = code[cur @ radix] if k else np.zeros(rows.size, dtype=np.int64)
+    return sp.csr_matrix((prob, (rows, cols)), shape=(n, n))
+
+
+def solve(world: World, subtask: Subtask, max_steps: int = 100,
+          avoid: frozenset[Cell] = frozenset(), max_states: int = MAX_STATES,
+          keep_policy: bool = False) -> tuple[Optimum, OptimalPolicy | None]:
+    """The exact optimum of ``subtask`` within ``max_steps`` steps.
+
+    :param world: the world.
+    :param subtask: the subtask.
+    :param max_steps: the step cap (the thesis: 100).
+    :param avoid: cells that end an episode as a failure, as in training.
+    :param max_states: refuse when the MDP has more states than this.
+    :param keep_policy: also return the optimal policy's action table.
+    :raises TooLargeError: when the state space exceeds ``max_states``.
+    """
+    if max_steps < 1:
+        raise MoprlError("--max-steps must be at least 1")
+    core = WorldBatch(world, 1, 0)
+    inside = in_area_mask(world, core, subtask, avoid)
+    goal = core.flat(subtask.goal)
+    start = core.flat(subtask.start)
+    agent_cells = np.flatnonzero(inside & core._open)
+    agent_cells = agent_cells[agent_cells != goal]
+    if start not in agent_cells:
+        raise MoprlError(f"subtask {subtask.name!r}: its start is not inside its area")
+    # rooms whose obstacles matter: those with a cell inside the area
+    rooms = sorted({int(r) for r in np.unique(world.room[_area_rows(world, subtask)])
+                    if r >= 0})
+    slots = [j for j, r in enumerate(world.obstacle_rooms.tolist()) if r in rooms]
+    room_models = []  # (room, flat free cells, k, placements)
+    total = 1
+    for r in rooms:
+        k = int(np.count_nonzero(world.obstacle_rooms == r))
+        if k == 0:
+            continue
+        ys, xs = np.nonzero((world.room == r) & world.free_cells)
+        flat = (ys + 1) * core.pw + xs + 1
+        total *= math.perm(flat.size, k)
+        room_models.append((r, flat, k))
+    n_states = agent_cells.size * total
+    if n_states > max_states:
+        raise TooLargeError(
+            f"subtask {subtask.name!r}: {n_states:,} states ({agent_cells.size} agent cells x "
+            f"{total:,} obstacle placements) exceed the limit of {max_states:,}; the exact "
+            "optimum is only computed for smaller areas or fewer obstacles")
+    a_index = np.full(core._open.size, -1, dtype=np.int64)
+    a_index[agent_cells] = np.arange(agent_cells.size)
+    n_agent = agent_cells.size
+
+    per_room = [_Room.build(core, flat, k) for _r, flat, k in room_models]
+    # joint placements: mixed radix over rooms (room 0 most significant); the
+    # room-local cell of every modelled obstacle in every joint placement
+    n_place = int(np.prod([r.place.shape[0] for r in per_room])) if per_room else 1
+    digits: list[tuple[_Room, NDArray[np.int64]]] = []
+    stride = n_place
+    for room in per_room:
+        stride //= room.place.shape[0]
+        pid = (np.arange(n_place) // stride) % room.place.shape[0]
+        digits.extend((room, room.place[pid, j]) for j in range(room.k))
+    occupied = np.zeros((n_agent, n_place), dtype=bool)
+    for room, d in digits:
+        ai = a_index[room.flat[d]]
+        ok = ai >= 0
+        occupied[ai[ok], np.flatnonzero(ok)] = True
+
+    # obstacle transition given the agent's cell: kron over rooms, cached per blocker
+    cache: dict[tuple[int, ...], sp.csr_matrix] = {}
+    blocks = []
+    for c in agent_cells.tolist():
+        key = tuple(int(r.local[c]) for r in per_room)
+        if key not in cache:
+            m: sp.csr_matrix = sp.identity(1, format="csr")
+            for room, b in zip(per_room, key, strict=True):
+                m = sp.kron(m, room.transition(b), format="csr")
+            cache[key] = m
+        blocks.append(cache[key])
+    trans = sp.block_diag(blocks, format="csr")  # (S, S): obstacles move, agent stays
+
+    # the agent's move: target cell per (agent cell, action) and its outcome
+    target = core._agent_to[agent_cells]  # (A, 4) flat cells
+    t_index = a_index[target]  # -1: goal or outside the model
+    reach = target == goal
+    cont = t_index >= 0
+    n_s = n_agent * n_place
+    v = np.zeros(n_s)
+    g = np.zeros(n_s)
+    policy = np.zeros((max_steps, n_s), dtype=np.int8) if keep_policy else None
+    safe_t = np.where(cont, t_index, 0)
+    for t in range(1, max_steps + 1):
+        vv = v.reshape(n_agent, n_place)
+        gg = g.reshape(n_agent, n_place)
+        qv = np.empty((n_s, 4))
+        qg = np.empty((n_s, 4))
+        for a in range(4):
+            nxt_v = np.where(cont[:, a:a + 1], vv[safe_t[:, a]], 0.0)
+            nxt_g = np.where(cont[:, a:a + 1], gg[safe_t[:, a]], 0.0)
+            nxt_v = np.where(reach[:, a:a + 1], 1.0, nxt_v)
+            free = ~occupied[safe_t[:, a]] | ~cont[:, a:a + 1]
+            # collision: the target cell holds an obstacle after the obstacles moved
+            hit = np.zeros((n_agent, n_place), dtype=bool)
+            hit[cont[:, a]] = ~free[cont[:, a]]
+            nxt_v = np.where(hit, 0.0, nxt_v)
+            nxt_g = np.where(hit, 0.0, nxt_g)
+            qv[:, a] = nxt_v.ravel()
+            qg[:, a] = nxt_g.ravel()
+        ev = trans @ qv
+        eg = trans @ qg + ev  # E[(1 + T') 1{success}]
+        best = ev.max(axis=1, keepdims=True)
+        tie = ev >= best * (1.0 - TIE_TOLERANCE) - 1e-300
+        choice = np.where(tie, eg, np.inf).argmin(axis=1)
+        rows = np.arange(n_s)
+        v = ev[rows, choice]
+        g = eg[rows, choice]
+        if policy is not None:
+            policy[t - 1] = choice
+    # the spawn: uniform over placements with no obstacle on the start cell
+    s_idx = a_index[start]
+    init = ~occupied[s_idx]
+    v0 = v.reshape(n_agent, n_place)[s_idx][init]
+    g0 = g.reshape(n_agent, n_place)[s_idx][init]
+    success = float(v0.mean())
+    cost = float(g0.mean() / v0.mean()) if success > 0 else math.nan
+    opt = Optimum(subtask, max_steps, success, cost, n_s, len(slots))
+    if policy is None:
+        return opt, None
+    # placement code over all modelled obstacles -> joint placement index
+    radix: list[int] = []
+    code_full = np.zeros(n_place, dtype=np.int64)
+    mult = 1
+    for room, d in reversed(digits):
+        code_full += d * mult
+        radix.insert(0, mult)
+        mult *= room.flat.size
+    place_index = np.full(mult, -1, dtype=np.int64)
+    place_index[code_full] = np.arange(n_place)
+    return opt, OptimalPolicy(policy, a_index, np.asarray(slots, dtype=np.int64),
+                              [room.local for room, _ in digits], radix, place_index, n_place)
+
+
+def _area_rows(world: World, subtask: Subtask) -> tuple[slice, slice]:
+    x, y, w, h = subtask.area
+    return (slice(y, y + h), slice(x, x + w))
+
+
+def optimum(world: World, subtask: Subtask, max_steps: int = 100,
+            avoid: frozenset[Cell] = frozenset(), max_states: int = MAX_STATES) -> Optimum:
+    """The exact optimum of one subtask (see :func:`solve`)."""
+    return solve(world, subtask, max_steps, avoid, max_states)[0]
+
+
+def optima(world: World, subtasks: Sequence[Subtask], max_steps: int = 100,
+           max_states: int = MAX_STATES) -> dict[str, Optimum | None]:
+    """The optimum of every subtask that is small enough (``None`` for the others)."""
+    out: dict[str, Optimum | None] = {}
+    for s in subtasks:
+        try:
+            out[s.name] = optimum(world, s, max_steps, max_states=max_states)
+        except TooLargeError:
+            out[s.name] = None
+    return out

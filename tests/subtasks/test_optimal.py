@@ -1,0 +1,115 @@
+"""The exact optimum of a subtask: a hand-computed case and Monte-Carlo agreement."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.stats import binomtest
+
+from moprl.errors import MoprlError
+from moprl.subtasks import Subtask, builtin_set
+from moprl.subtasks.env import SubtaskBatch
+from moprl.subtasks.optimal import OptimalPolicy, TooLargeError, optimum, solve
+from moprl.world import load_world
+from moprl.world.spec import World, loads_world
+
+# S and g are labelled (obstacles never enter them); the obstacle lives on the two
+# free cells (2,1) and (2,2) and, unless the agent blocks it, must swap between them.
+TINY = '''name = "tiny"
+grid = """
+#####
+#S.g#
+##.##
+#####
+"""
+[symbols]
+S = { labels = ["start"] }
+g = { labels = ["g"] }
+[obstacles]
+r1 = 1
+'''
+
+
+def tiny() -> tuple[World, Subtask]:
+    world = loads_world(TINY)
+    return world, Subtask("S->g", (1, 1), (3, 1), (0, 0, 5, 4))
+
+
+@pytest.mark.parametrize(("max_steps", "success", "cost"), [
+    # obstacle spawns on (2,1) w.p. 1/2: it moves down, the agent goes right twice
+    # (the agent on (2,1) blocks its only move); on (2,2): the agent first bumps the
+    # wall once while it comes up, then the same, 3 steps.
+    (1, 0.0, math.nan), (2, 0.5, 2.0), (3, 1.0, 2.5), (50, 1.0, 2.5)])
+def test_tiny_world_by_hand(max_steps: int, success: float, cost: float) -> None:
+    world, sub = tiny()
+    opt = optimum(world, sub, max_steps)
+    assert opt.success == pytest.approx(success, abs=1e-12)
+    if math.isnan(cost):
+        assert math.isnan(opt.cost)
+    else:
+        assert opt.cost == pytest.approx(cost, abs=1e-12)
+    assert opt.states == 2 * 3  # agent on S, (2,1), (2,2) x two placements
+    assert opt.to_json()["success"] == opt.success
+
+
+def _run_policy(world: World, sub: Subtask, policy: OptimalPolicy, max_steps: int, n: int,
+                seed: int) -> tuple[int, float]:
+    batch = SubtaskBatch(world, sub, n, seed=seed, max_steps=max_steps)
+    batch.reset()
+    active = np.ones(n, dtype=bool)
+    success = np.zeros(n, dtype=bool)
+    steps = np.zeros(n)
+    while active.any():
+        idx = np.flatnonzero(active)
+        actions = np.zeros(n, dtype=np.int64)
+        actions[idx] = policy.act(max_steps - batch.core.steps[idx], batch.core.agent[idx],
+                                  batch.core.obstacles[idx])
+        res = batch.step(actions, active)
+        done = res.done & active
+        success |= res.reached & active
+        steps[done] = batch.core.steps[done]
+        active &= ~done
+    return int(success.sum()), float(steps[success].mean())
+
+
+@pytest.mark.parametrize(("name", "max_steps"), [("p->d3", 10), ("d3->p", 11), ("d2->d4", 7)])
+def test_monte_carlo_agrees_with_the_optimum(name: str, max_steps: int) -> None:
+    """The optimal policy run in the real core (two obstacles in r2: order matters)
+    succeeds as often as computed, within a 99.9% binomial interval."""
+    world = load_world("four-rooms")
+    sub = next(s for s in builtin_set("four-rooms/small", world) if s.name == name)
+    opt, policy = solve(world, sub, max_steps, keep_policy=True)
+    assert policy is not None
+    assert 0.5 < opt.success < 1.0  # tight caps: a real trade-off between speed and risk
+    n = 6000
+    k, cost = _run_policy(world, sub, policy, max_steps, n, seed=3)
+    ci = binomtest(k, n).proportion_ci(0.999)
+    assert ci.low <= opt.success <= ci.high
+    assert cost == pytest.approx(opt.cost, abs=0.1)
+
+
+def test_four_room_subtasks_are_solvable_with_certainty() -> None:
+    world = load_world("four-rooms")
+    for sub in builtin_set("four-rooms/small", world):
+        opt = optimum(world, sub, 100)
+        assert opt.success > 1 - 1e-9, sub.name
+        # never faster than the obstacle-free shortest path
+        dx, dy = abs(sub.goal[0] - sub.start[0]), abs(sub.goal[1] - sub.start[1])
+        assert opt.cost >= dx + dy - 1e-9
+
+
+def test_avoided_cells_count() -> None:
+    world, sub = tiny()
+    # avoiding the only way to the goal makes it unreachable
+    assert optimum(world, sub, 10, avoid=frozenset({(2, 1)})).success == 0.0
+
+
+def test_too_large_is_refused() -> None:
+    world = load_world("four-rooms")
+    big = builtin_set("four-rooms/big", world)[0]
+    with pytest.raises(TooLargeError, match="exceed the limit"):
+        optimum(world, big, 100)
+    with pytest.raises(MoprlError, match="at least 1"):
+        optimum(world, big, 0)
