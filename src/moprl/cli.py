@@ -311,28 +311,39 @@ def cmd_train(args: argparse.Namespace) -> int:
             progress.update(row, completed=done,
                             info=f"{episodes} episodes, success {rate:.2f}")
 
+    from moprl.learning.ppo import PpoConfig
+    from moprl.learning.store import run_optima
+
+    config = PpoConfig.preset(args.preset)
     with progress:
         summary = train_run(world, subtasks, out, steps, args.episodes, args.workers,
-                            args.backend, args.seed, args.force,
+                            args.backend, args.seed, args.force, config=config,
                             on_progress=on_progress, ray_address=args.ray_address)
     stats = summary.statistics
+    optima = run_optima(summary.out) if not args.no_optimum else {}
     if args.json:
         _print_json({"run": str(summary.out), "world": world.name, "steps": steps,
                      "trained": summary.trained, "skipped": summary.skipped,
                      "seconds": summary.seconds,
-                     "statistics": {k: v.to_json() for k, v in stats.items()}})
+                     "statistics": {k: v.to_json() for k, v in stats.items()},
+                     "optimum": optima})
         return EXIT_OK
     from rich.table import Table
 
     table = Table(title=f"{len(stats)} subtasks in {summary.out} ({steps} steps each, "
                         f"{args.episodes} evaluation episodes)")
-    for col in ("subtask", "success", "cost", "cost std"):
+    for col in ("subtask", "success", "optimum", "mode", "cost", "optimal cost", "cost std"):
         table.add_column(col, justify="left" if col == "subtask" else "right")
     for s in subtasks:
         st = stats.get(s.name)
         if st is None:
             continue
-        table.add_row(s.name, f"{st.success:.3f}", f"{st.cost:.1f}", f"{st.cost_std:.1f}")
+        opt = optima.get(s.name)
+        table.add_row(s.name, f"{st.success:.3f}",
+                      "-" if opt is None else f"{opt['success']:.3f}",
+                      "greedy" if st.deterministic else "sampled", f"{st.cost:.1f}",
+                      "-" if opt is None or opt["cost"] is None else f"{opt['cost']:.1f}",
+                      f"{st.cost_std:.1f}")
     _console().print(table)
     mean = sum(v.success for v in stats.values()) / max(1, len(stats))
     print(f"trained {len(summary.trained)}, reused {len(summary.skipped)} in "
@@ -652,6 +663,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help="run directory (default runs/WORLD-SET-seedS)")
     p.add_argument("--force", action="store_true",
                    help="retrain subtasks whose stored weights are missing or fail their hash")
+    p.add_argument("--preset", choices=["default", "thesis"], default="default",
+                   help="learner: default (distance shaping, per-action risk/progress "
+                        "features, greedy or sampled execution picked per subtask) or thesis "
+                        "(the thesis's rewards +1/-1/-1/-0.03, one-hot crop, sampled)")
+    p.add_argument("--no-optimum", action="store_true",
+                   help="do not compute the exact optimum of each subtask for the summary")
     p.add_argument("--json", action="store_true", help="print JSON on stdout")
     p.set_defaults(func=cmd_train)
 

@@ -68,7 +68,7 @@ def test_learning_beats_untrained() -> None:
 
 def test_estimate_counts() -> None:
     sub = TINY[0]
-    st = estimate(make_policy(sub, PpoConfig()), WORLD, sub, 64, seed=0)
+    st = estimate(make_policy(WORLD, sub, PpoConfig()), WORLD, sub, 64, seed=0)
     assert st.episodes == 64 and st.successes == round(st.success * 64)
     assert 0.0 <= st.success <= 1.0
 

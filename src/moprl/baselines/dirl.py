@@ -29,7 +29,9 @@ from moprl.subtasks.spec import Subtask
 from moprl.tasks.automaton import Dfa
 from moprl.world.spec import Cell, World
 
-DIRL_REWARDS = Rewards(goal=0.5, collision=-0.5, leave=-0.5, step=-0.015)
+#: The DiRL-style edge reward: half the subtask learner's (events and the
+#: potential-based distance shaping), as the thesis's adaptation halves it.
+DIRL_REWARDS = Rewards(goal=0.5, collision=-0.5, leave=-0.5, step=-0.015, shaping=0.05)
 
 
 @dataclass(frozen=True)

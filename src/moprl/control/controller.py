@@ -12,7 +12,8 @@ task's DFA, which is authoritative:
   guarantee covers only letters inside the area); ``task violated`` (the DFA
   rejects inside the area: must never happen on a plan from the planner, so it
   is counted and reported);
-  ``step cap`` (default 300 steps, the thesis's); ``path ended`` (every subtask
+  ``step cap`` (default 300 steps for the whole episode, the thesis's, and
+  for each subtask the cap it was estimated with); ``path ended`` (every subtask
   completed but the task not accepted: impossible for a sound plan).
 
 Simulation is batched: all episodes step together through one
@@ -25,12 +26,12 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from moprl.learning.store import Run
 from moprl.subtasks.env import CropView
 from moprl.subtasks.spec import Subtask
 from moprl.tasks.automaton import Dfa
@@ -97,7 +98,8 @@ class Simulation:
 def simulate(world: World, path: Sequence[Subtask], policies: Sequence[Policy], dfa: Dfa,
              episodes: int = 600, seed: int = 0, max_steps: int = 300,
              deterministic: bool = False, record: bool = False,
-             on_step: Callable[[int, int], None] | None = None) -> Simulation:
+             on_step: Callable[[int, int], None] | None = None,
+             subtask_caps: Sequence[int | None] | None = None) -> Simulation:
     """Run the controller of ``path`` for ``episodes`` episodes at once.
 
     :param world: the world.
@@ -110,6 +112,9 @@ def simulate(world: World, path: Sequence[Subtask], policies: Sequence[Policy], 
     :param deterministic: greedy instead of sampled actions.
     :param record: keep episode 0's trajectory (for animations).
     :param on_step: called with (step, active episodes) after every step.
+    :param subtask_caps: per subtask of the path, the most steps it may take (the
+        cap it was estimated with; ``None``: only the overall cap), so that the
+        plan's estimate describes what the controller does.
     """
     core = WorldBatch(world, episodes, seed)
     core.reset()
@@ -134,6 +139,13 @@ def simulate(world: World, path: Sequence[Subtask], policies: Sequence[Policy], 
     goals = np.array([s.goal for s in stages] or [0], dtype=np.int64)
     locals_ = np.stack([s.local for s in stages]) if stages else np.zeros((1, 1), np.int64)
     last = max(len(stages) - 1, 0)
+    no_cap = np.iinfo(np.int64).max
+    caps = np.array([no_cap if c is None else int(c)
+                     for c in (subtask_caps or [None] * len(stages))] or [no_cap],
+                    dtype=np.int64)
+    if caps.size != max(len(stages), 1):
+        raise ValueError(f"{caps.size} subtask caps for a path of {len(stages)} subtasks")
+    stage_steps = np.zeros(episodes, dtype=np.int64)
 
     def snapshot() -> None:
         if record:
@@ -150,6 +162,7 @@ def simulate(world: World, path: Sequence[Subtask], policies: Sequence[Policy], 
         collided = core.step(actions, active)
         t += 1
         steps[active] += 1
+        stage_steps[active] += 1
         snapshot()
         newly: dict[str, NDArray[np.bool_]] = {}
         newly["collision"] = collided & active
@@ -167,10 +180,12 @@ def simulate(world: World, path: Sequence[Subtask], policies: Sequence[Policy], 
         live &= ~rejecting[q]
         reached = live & (core.agent == goal)
         stage = np.where(reached, stage + 1, stage)
+        stage_steps[reached] = 0
         newly["path ended"] = live & (stage >= len(stages))
         live &= stage < len(stages)
-        newly["step cap"] = live & (steps >= max_steps)
-        live &= steps < max_steps
+        capped = (steps >= max_steps) | (stage_steps >= caps[np.minimum(stage, last)])
+        newly["step cap"] = live & capped
+        live &= ~capped
         for name, mask in newly.items():
             for i in np.flatnonzero(mask).tolist():
                 cause[i] = name
@@ -180,19 +195,24 @@ def simulate(world: World, path: Sequence[Subtask], policies: Sequence[Policy], 
     return Simulation(episodes, success, steps, cause, deterministic, max_steps, traj)
 
 
-def torch_policy(policy: Any) -> Policy:
-    """Wrap an SB3 policy as a controller action function."""
+def torch_policy(policy: Any, greedy: bool = False) -> Policy:
+    """Wrap an SB3 policy as a controller action function.
+
+    :param policy: the SB3 policy.
+    :param greedy: always act greedily (the subtask's estimated execution mode);
+        otherwise greedy only when the controller asks for it.
+    """
     from moprl.learning.ppo import policy_actions
 
     def act(obs: NDArray[np.uint8], deterministic: bool) -> NDArray[np.int64]:
-        return policy_actions(policy, obs, deterministic)
+        return policy_actions(policy, obs, deterministic or greedy)
 
     return act
 
 
-def load_path_policies(run: str | Path, manifest: dict[str, Any], path: Sequence[Subtask],
-                       seed: int = 0) -> list[Policy]:
-    """Load (hash-verified, safetensors) the policies of a path's subtasks."""
+def load_path_policies(run: Run, path: Sequence[Subtask], seed: int = 0) -> list[Policy]:
+    """Load (hash-verified, safetensors) the policies of a path's subtasks, each
+    acting in the execution mode (greedy or sampled) it was estimated with."""
     import torch
     from safetensors.torch import load_file
 
@@ -201,21 +221,22 @@ def load_path_policies(run: str | Path, manifest: dict[str, Any], path: Sequence
 
     torch.manual_seed(seed)
     torch.set_num_threads(1)
-    config = PpoConfig.from_json(manifest.get("hyperparameters", {}))
+    config = PpoConfig.from_json(run.manifest.get("hyperparameters", {}))
     cache: dict[str, Policy] = {}
     out = []
     for sub in path:
         if sub.name not in cache:
-            weights = verify_weights(run, sub.name, manifest)
-            policy = make_policy(sub, config)
+            weights = verify_weights(run.path, sub.name, run.manifest)
+            policy = make_policy(run.world, sub, config)
             policy.load_state_dict(load_file(str(weights)))
             policy.set_training_mode(False)
-            cache[sub.name] = torch_policy(policy)
+            stats = run.statistics.get(sub.name)
+            cache[sub.name] = torch_policy(policy, stats is not None and stats.deterministic)
         out.append(cache[sub.name])
     return out
 
 
-def simulate_path(run: Any, result: Any, path: Any, episodes: int = 600, seed: int = 0,
+def simulate_path(run: Run, result: Any, path: Any, episodes: int = 600, seed: int = 0,
                   deterministic: bool = False, max_steps: int = 300,
                   record: bool = False) -> tuple[Simulation, Dfa]:
     """Simulate one Pareto path of a plan made over a trained run.
@@ -229,7 +250,9 @@ def simulate_path(run: Any, result: Any, path: Any, episodes: int = 600, seed: i
 
     world = run.world
     subs = [result.product.hlm.subtasks[n] for n in path.subtasks]
-    policies = load_path_policies(run.path, run.manifest, subs, seed)
+    policies = load_path_policies(run, subs, seed)
+    caps = [run.statistics[s.name].max_steps if s.name in run.statistics else None
+            for s in subs]
     dfa = compile(result.formula, letters=world.letters)
     return simulate(world, subs, policies, dfa, episodes, seed, max_steps, deterministic,
-                    record=record), dfa
+                    record=record, subtask_caps=caps), dfa

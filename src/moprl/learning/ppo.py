@@ -1,30 +1,59 @@
 """PPO for one subtask (stable-baselines3) and batched estimation of its policy.
 
-Policy: SB3's ``ActorCriticPolicy`` on the operation-area crop, one-hot encoded
-per cell by :class:`OneHotCrop` (the crop's integer codes are categories, not
-magnitudes), then an MLP. Training runs on :class:`~moprl.learning.vecenv.SubtaskVecEnv`.
+Policy (default, :class:`ActionScorerPolicy`): SB3's actor-critic on the features
+of :class:`OneHotCrop`: the one-hot agent-centred 5 x 5 window and, per action,
+four numbers computed from the crop and the subtask's static map (risk of meeting
+an obstacle, progress in obstacle-free distance to the goal, blocked by a wall,
+leaving the area). The action head adds to the MLP's logits one score per action
+from that action's features with weights shared by the four actions. Training
+runs on :class:`~moprl.learning.vecenv.SubtaskVecEnv` with the reward
+:data:`DEFAULT_REWARDS` (goal +1, collision -1, leaving -1, step -0.01, plus
+potential-based shaping 0.3 x (gamma phi(s') - phi(s)), phi = -distance to the
+goal, zero after terminal transitions: Ng, Harada & Russell, ICML 1999, which
+keeps the optimal policies). After training, greedy and sampled execution are
+compared on 300 held-apart episodes each and the better one is estimated and
+used by the controller (:func:`pick_mode`).
 
-Hyper-parameters (:class:`PpoConfig`) are chosen for CPU throughput at the
-thesis's small budgets (5,000 steps): 16 parallel episodes and 16-step rollouts
-(256 samples per update, about 20 updates in 5,000 steps) instead of SB3's
-1 x 2,048 (two updates), minibatches of 64 with 10 epochs, a larger learning rate
-(2e-3), gamma 0.99, and an agent-centred 5 x 5 window in the features. Measured
-on six four-room subtasks at 5,000 steps (mean estimated success over 600
-episodes; one seed unless noted): 0.83 without the window, 0.84 / 0.89 / 0.75 with
-radius 1 / 2 / 3; 0.92 with these rollouts (8 x 32: 0.89; 32 x 8: 0.92; wider nets:
-0.92 at 1.5x the time); over four seeds gamma 0.99 gave 0.90 (worst subtask 0.78)
-where gamma 0.97 gave 0.88 with one collapsed run (0.04). Torch uses one thread per
-worker process.
+Rollouts: 16 parallel episodes x 16 steps (256 samples per update, about 20
+updates in 5,000 steps), minibatches of 64, 10 epochs, learning rate 2e-3,
+gamma 0.99. Torch uses one thread per worker process.
+
+What each lever gave (four-room small set, 5,000 steps, 600 estimation episodes;
+"mean/worst" = mean and worst subtask success; seeds as noted):
+
+- earlier learner (one-hot crop + window, thesis rewards, sampled): 0.77-0.91,
+  about 8% of runs collapsed to <= 0.1;
+- the rollouts above instead of SB3's 1 x 2,048: 0.83 -> 0.92 (six subtasks);
+  window radius 1 / 2 / 3: 0.84 / 0.89 / 0.75; gamma 0.99 over 0.97;
+- shaping 0.1 with the crop: no collapse in 60 runs, 0.90-0.92 (worst 0.81);
+- + the per-action features in the MLP input only (seeds 0-2): 0.918-0.926
+  sampled, 0.941-0.949 greedy, worst 0.80;
+- + the shared action scorer, gain 1 / 5 / 20 (r2's six subtasks, seeds 0-2):
+  worst 0.84 / 0.84 / 0.89; larger collision penalties (-3, -5) taught waiting
+  at walls (collapses to 0); clip 0.4 or 8-step rollouts: collapses; no entropy
+  bonus: worse;
+- + dropping the one-hot crop (window and action features only): r2 subtasks
+  0.963-0.976 (worst 0.91); all 20, seeds 0-4: 0.961-0.976 best-of-modes,
+  one subtask 0.57 (seed 0) and one 0.89 (seed 4); gain 40: collapses (0.03);
+- shaping 0.3 (the default): 0.973-0.980 best-of-modes, worst 0.858 (seed 0),
+  0.915-0.950 on seeds 1-4. Greedy alone can loop (0.00 seen), which the
+  per-subtask mode choice catches.
+
+The thesis's setup stays available as ``PpoConfig.preset("thesis")``
+(``moprl train --preset thesis``): the text's rewards (+1 / -1 / -1 / -0.03), the
+one-hot crop and window, no action features, sampled execution.
 
 Reference: Schulman et al., "Proximal Policy Optimization Algorithms", 2017;
-Raffin et al., "Stable-Baselines3", JMLR 2021.
+Raffin et al., "Stable-Baselines3", JMLR 2021; Ng, Harada & Russell, "Policy
+invariance under reward transformations", ICML 1999.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field, replace
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -33,51 +62,208 @@ from gymnasium import spaces
 from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.policies import ActorCriticPolicy
-from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, MlpExtractor
 from torch import nn
 
+from moprl.errors import MoprlError
 from moprl.learning.store import SubtaskStats
 from moprl.learning.vecenv import SubtaskVecEnv
-from moprl.subtasks.env import NUM_CODES, Rewards, SubtaskBatch
+from moprl.subtasks.env import (
+    NUM_CODES,
+    THESIS_REWARDS,
+    Rewards,
+    SubtaskBatch,
+    goal_distances,
+    in_area_mask,
+)
 from moprl.subtasks.spec import Subtask
-from moprl.world.core import CellCode
+from moprl.world.core import MOVES, CellCode, WorldBatch
 from moprl.world.spec import Cell, World
+
+#: The default learner's rewards: the thesis's events, a smaller step penalty and
+#: potential-based shaping by the distance to the goal (see the module doc).
+DEFAULT_REWARDS = Rewards(goal=1.0, collision=-1.0, leave=-1.0, step=-0.01, shaping=0.3)
 
 
 class OneHotCrop(BaseFeaturesExtractor):
-    """One-hot codes of every crop cell, plus an agent-centred window.
+    """One-hot codes of every crop cell, an agent-centred window and, optionally,
+    four features per action.
 
     Features: the one-hot crop (where things are in the area) and the one-hot
     ``(2r+1) x (2r+1)`` window around the agent, walls beyond the crop (what is
-    next to the agent, the same pattern wherever it stands). Both are fixed
-    functions of the observation; the window lets a small network learn obstacle
-    avoidance once instead of once per cell.
+    next to the agent, the same pattern wherever it stands). With ``distance``
+    (the obstacle-free distance of every crop cell to the goal), per action
+    (up, right, down, left) also: the *risk*, the probability that the target
+    cell holds an obstacle after the obstacles' move (an obstacle there with no
+    free neighbour stays; one next to it enters with 1 / its number of free
+    neighbours; summed, capped at 1); the *progress*, the target's distance
+    decrease, clipped to [-1, 1]; *blocked* (a wall: the agent stays); *leave*
+    (the target is outside the crop: the episode fails). All are fixed
+    functions of the observation and of the subtask's static map, so a small
+    network learns obstacle avoidance and the way to the goal once instead of
+    once per cell.
 
     :param observation_space: the crop's Box space.
     :param num_codes: number of cell codes.
     :param radius: window radius ``r`` (0 disables the window).
+    :param distance: row-major distances to the goal of the crop's cells
+        (``inf`` where unreachable), or ``None`` for no action features.
+    :param crop: include the one-hot crop (``False``: only the window and the
+        action features).
     """
 
     def __init__(self, observation_space: spaces.Box, num_codes: int = NUM_CODES,
-                 radius: int = 2) -> None:
+                 radius: int = 2, distance: Sequence[float] | None = None,
+                 crop: bool = True) -> None:
         h, w = observation_space.shape
         window = (2 * radius + 1) ** 2 if radius > 0 else 0
-        super().__init__(observation_space, features_dim=(h * w + window) * num_codes)
+        extra = 4 * ACTION_FEATURES if distance is not None else 0
+        cells = h * w if crop else 0
+        super().__init__(observation_space, features_dim=(cells + window) * num_codes + extra)
+        self.crop = crop
         self.num_codes = num_codes
         self.radius = radius
+        self.action_features = distance is not None
+        if distance is not None:
+            d = torch.as_tensor(np.asarray(distance, dtype=np.float32).reshape(h, w))
+            far = float(d[torch.isfinite(d)].max()) + 1.0 if torch.isfinite(d).any() else 1.0
+            d = torch.where(torch.isfinite(d), d, torch.full_like(d, far))
+            self.register_buffer("distance", nn.functional.pad(d, (1, 1, 1, 1), value=far + 1))
 
     def forward(self, observations: torch.Tensor) -> torch.Tensor:
         idx = observations.long().clamp_(0, self.num_codes - 1)
-        feats = [nn.functional.one_hot(idx, self.num_codes).flatten(1).float()]
+        feats = [nn.functional.one_hot(idx, self.num_codes).flatten(1).float()] \
+            if self.crop else []
+        b, h, w = idx.shape
+        agent = (idx == int(CellCode.AGENT)).flatten(1).float().argmax(dim=1)
         if self.radius > 0:
             r = self.radius
-            b, h, w = idx.shape
             padded = nn.functional.pad(idx, (r, r, r, r), value=int(CellCode.WALL))
             patches = padded.unfold(1, 2 * r + 1, 1).unfold(2, 2 * r + 1, 1)  # b,h,w,k,k
-            agent = (idx == int(CellCode.AGENT)).flatten(1).float().argmax(dim=1)
             window = patches.reshape(b, h * w, -1)[torch.arange(b), agent]
             feats.append(nn.functional.one_hot(window, self.num_codes).flatten(1).float())
+        if self.action_features:
+            feats.append(self._action_features(idx, agent))
         return torch.cat(feats, dim=1)
+
+    def _action_features(self, idx: torch.Tensor, agent: torch.Tensor) -> torch.Tensor:
+        b, _, w = idx.shape
+
+        def cross(x: torch.Tensor) -> torch.Tensor:  # sum over the 4 neighbours, padded
+            p = nn.functional.pad(x, (1, 1, 1, 1))
+            return p[:, :-2, 1:-1] + p[:, 2:, 1:-1] + p[:, 1:-1, :-2] + p[:, 1:-1, 2:]
+
+        obstacle = (idx == int(CellCode.OBSTACLE)).float()
+        enterable = (idx == int(CellCode.FLOOR)).float()
+        free_nbrs = cross(enterable)
+        moves_in = torch.where(free_nbrs > 0, obstacle / free_nbrs.clamp(min=1.0), 0.0)
+        stays = obstacle * (free_nbrs == 0).float()
+        risk = (enterable * cross(moves_in) + stays).clamp(max=1.0)
+        risk = nn.functional.pad(risk, (1, 1, 1, 1))
+        wall = nn.functional.pad((idx == int(CellCode.WALL)).float(), (1, 1, 1, 1))
+        outside = nn.functional.pad(torch.zeros_like(obstacle), (1, 1, 1, 1), value=1.0)
+        dist: torch.Tensor = self.distance  # type: ignore[assignment]
+        ay, ax = agent // w + 1, agent % w + 1
+        rows = torch.arange(b)
+        here = dist[ay, ax]
+        out = []
+        for dx, dy in MOVES:
+            ty, tx = ay + dy, ax + dx
+            blocked = wall[rows, ty, tx]
+            leave = outside[rows, ty, tx]
+            there = torch.where(blocked > 0, here, dist[ty, tx])
+            progress = (here - there).clamp(-1.0, 1.0) * (1.0 - leave) - leave
+            out.append(torch.stack([risk[rows, ty, tx], progress, blocked, leave], dim=1))
+        return torch.cat(out, dim=1)
+
+
+#: Features per action appended by :class:`OneHotCrop` (risk, progress, blocked, leave).
+ACTION_FEATURES = 4
+#: Gain of the shared per-action score weights: Adam moves a weight by about the
+#: learning rate per update whatever its scale, so the gain sets how fast the
+#: per-action features can become decisive.
+SCORE_GAIN = 20.0
+
+
+class _SkipMlpExtractor(nn.Module):
+    """SB3's MLP extractor whose actor latent also carries the last ``skip`` input
+    features unchanged (the per-action features, for :class:`_ActionScorer`)."""
+
+    def __init__(self, feature_dim: int, net_arch: Any, activation_fn: type[nn.Module],
+                 skip: int, device: torch.device | str) -> None:
+        super().__init__()
+        self.inner = MlpExtractor(feature_dim, net_arch, activation_fn, device)
+        self.skip = skip
+        self.latent_dim_pi = self.inner.latent_dim_pi + skip
+        self.latent_dim_vf = self.inner.latent_dim_vf
+
+    def forward(self, features: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        return self.forward_actor(features), self.forward_critic(features)
+
+    def forward_actor(self, features: torch.Tensor) -> torch.Tensor:
+        return torch.cat([self.inner.forward_actor(features), features[:, -self.skip:]], dim=1)
+
+    def forward_critic(self, features: torch.Tensor) -> torch.Tensor:
+        out: torch.Tensor = self.inner.forward_critic(features)
+        return out
+
+
+class _ActionScorer(nn.Module):
+    """Action logits: a linear map of the MLP latent plus one score per action from
+    that action's own features, with weights shared by the four actions (moving
+    up next to an obstacle is as bad as moving left next to one)."""
+
+    def __init__(self, latent: int, per_action: int, n_actions: int = 4,
+                 gain: float = SCORE_GAIN) -> None:
+        super().__init__()
+        self.gain = gain
+        self.latent = latent
+        self.shape = (n_actions, per_action)
+        self.linear = nn.Linear(latent, n_actions)
+        self.score = nn.Parameter(torch.zeros(per_action))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        feats = x[:, self.latent:].reshape(-1, *self.shape)
+        out: torch.Tensor = self.linear(x[:, :self.latent]) + feats @ (self.gain * self.score)
+        return out
+
+
+class ActionScorerPolicy(ActorCriticPolicy):
+    """SB3's actor-critic policy with :class:`_ActionScorer` as the action head: the
+    per-action features at the end of :class:`OneHotCrop`'s output score each
+    action directly, next to the MLP (same PPO, same value network).
+
+    :param args: as :class:`~stable_baselines3.common.policies.ActorCriticPolicy`.
+    :param kwargs: as :class:`~stable_baselines3.common.policies.ActorCriticPolicy`.
+    """
+
+    def _build_mlp_extractor(self) -> None:
+        self.mlp_extractor = _SkipMlpExtractor(self.features_dim, self.net_arch,
+                                               self.activation_fn, 4 * ACTION_FEATURES,
+                                               self.device)
+
+    def _build(self, lr_schedule: Callable[[float], float]) -> None:
+        super()._build(lr_schedule)
+        extractor = self.mlp_extractor
+        assert isinstance(extractor, _SkipMlpExtractor)
+        self.action_net = _ActionScorer(extractor.inner.latent_dim_pi, ACTION_FEATURES)
+        if self.ortho_init:
+            self.action_net.linear.apply(partial(self.init_weights, gain=0.01))
+        self.optimizer = self.optimizer_class(  # type: ignore[call-arg]
+            self.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)
+
+
+def crop_distances(world: World, subtask: Subtask, avoid: frozenset[Cell] = frozenset(),
+                   ) -> list[float]:
+    """Obstacle-free distance to the goal of every cell of the subtask's crop
+    (row-major; ``inf`` where the goal cannot be reached inside the area)."""
+    core = WorldBatch(world, 1, 0)
+    inside = in_area_mask(world, core, subtask, avoid)
+    dist = goal_distances(inside, core._open, core._nbr4, core.flat(subtask.goal))
+    x0, y0, w, h = subtask.area
+    ys, xs = np.mgrid[y0:y0 + h, x0:x0 + w]
+    flat = ((ys + 1) * core.pw + xs + 1).ravel()
+    return [float(v) for v in dist[flat]]
 
 
 @dataclass(frozen=True)
@@ -96,7 +282,12 @@ class PpoConfig:
     :param net_arch: hidden layers of the policy and value MLPs.
     :param max_steps: episode cap during training and estimation.
     :param window: radius of the agent-centred window of :class:`OneHotCrop`.
-    :param rewards: the reward of each event.
+    :param action_features: the per-action risk/progress/blocked/leave features of
+        :class:`OneHotCrop`, scored by :class:`ActionScorerPolicy`'s head.
+    :param crop_features: the one-hot crop in :class:`OneHotCrop`'s features.
+    :param rewards: the reward of each event and the shaping weight.
+    :param pick_mode: choose greedy or sampled execution per subtask on
+        held-apart episodes (see :func:`pick_mode`); ``False``: always sampled.
     """
 
     n_envs: int = 16
@@ -111,7 +302,10 @@ class PpoConfig:
     net_arch: tuple[int, ...] = (64, 64)
     max_steps: int = 100
     window: int = 2
-    rewards: Rewards = field(default_factory=Rewards)
+    action_features: bool = True
+    crop_features: bool = False
+    rewards: Rewards = field(default_factory=lambda: DEFAULT_REWARDS)
+    pick_mode: bool = True
 
     def to_json(self) -> dict[str, Any]:
         """JSON-ready dict."""
@@ -124,8 +318,24 @@ class PpoConfig:
         """Inverse of :meth:`to_json`."""
         d = dict(d)
         d["net_arch"] = tuple(d.get("net_arch", (64, 64)))
+        # runs written before these settings existed used the thesis's setup
         d["rewards"] = Rewards(**d.get("rewards", {}))
+        d.setdefault("action_features", False)
+        d.setdefault("crop_features", True)
+        d.setdefault("pick_mode", False)
         return PpoConfig(**d)
+
+    @staticmethod
+    def preset(name: str) -> PpoConfig:
+        """A named configuration: ``"default"`` (this module's learner) or
+        ``"thesis"`` (the thesis's rewards, no shaping, no action features, always
+        sampled execution: the setup its numbers come from, with our rollouts)."""
+        if name == "default":
+            return PpoConfig()
+        if name == "thesis":
+            return PpoConfig(action_features=False, crop_features=True, rewards=THESIS_REWARDS,
+                             pick_mode=False)
+        raise MoprlError(f"unknown learner preset {name!r} (default or thesis)")
 
 
 def observation_space(subtask: Subtask) -> spaces.Box:
@@ -134,13 +344,23 @@ def observation_space(subtask: Subtask) -> spaces.Box:
     return spaces.Box(0, NUM_CODES - 1, (h, w), dtype=np.uint8)
 
 
-def make_policy(subtask: Subtask, config: PpoConfig) -> ActorCriticPolicy:
+def extractor_kwargs(world: World, subtask: Subtask, config: PpoConfig,
+                     avoid: frozenset[Cell] = frozenset()) -> dict[str, Any]:
+    """Keyword arguments of :class:`OneHotCrop` for a subtask under ``config``."""
+    out: dict[str, Any] = {"radius": config.window, "crop": config.crop_features}
+    if config.action_features:
+        out["distance"] = crop_distances(world, subtask, avoid)
+    return out
+
+
+def make_policy(world: World, subtask: Subtask, config: PpoConfig) -> ActorCriticPolicy:
     """A fresh policy network of the architecture PPO trains (for loading weights)."""
-    return ActorCriticPolicy(observation_space(subtask), spaces.Discrete(4),
+    cls = ActionScorerPolicy if config.action_features else ActorCriticPolicy
+    return cls(observation_space(subtask), spaces.Discrete(4),
                              lr_schedule=lambda _: config.learning_rate,
                              net_arch=list(config.net_arch),
                              features_extractor_class=OneHotCrop,
-                             features_extractor_kwargs={"radius": config.window})
+                             features_extractor_kwargs=extractor_kwargs(world, subtask, config))
 
 
 class _Progress(BaseCallback):
@@ -174,17 +394,20 @@ def train_policy(world: World, subtask: Subtask, steps: int, seed: int,
     :return: the trained policy.
     """
     torch.set_num_threads(1)
+    rewards = replace(config.rewards, gamma=config.gamma)
     env = SubtaskVecEnv(world, subtask, config.n_envs, seed=seed, max_steps=config.max_steps,
-                        rewards=config.rewards, avoid=avoid)
+                        rewards=rewards, avoid=avoid)
     n_steps = config.n_steps
     batch = min(config.batch_size, n_steps * config.n_envs)
-    model = PPO("MlpPolicy", env, n_steps=n_steps, batch_size=batch, n_epochs=config.n_epochs,
+    policy_class = ActionScorerPolicy if config.action_features else ActorCriticPolicy
+    model = PPO(policy_class, env, n_steps=n_steps, batch_size=batch, n_epochs=config.n_epochs,
                 learning_rate=config.learning_rate, gamma=config.gamma,
                 gae_lambda=config.gae_lambda, ent_coef=config.ent_coef,
                 clip_range=config.clip_range, seed=seed, device="cpu", verbose=0,
                 policy_kwargs={"net_arch": list(config.net_arch),
                                "features_extractor_class": OneHotCrop,
-                               "features_extractor_kwargs": {"radius": config.window}})
+                               "features_extractor_kwargs": extractor_kwargs(
+                                   world, subtask, config, avoid)})
     if steps > 0:
         model.learn(total_timesteps=steps, callback=_Progress(report))
     policy: ActorCriticPolicy = model.policy
@@ -237,4 +460,16 @@ def estimate(policy: ActorCriticPolicy, world: World, subtask: Subtask, episodes
     costs = steps[success].astype(np.float64)
     cost = float(costs.mean()) if k else math.nan
     std = float(costs.std()) if k else math.nan
-    return SubtaskStats(k / episodes, cost, std, episodes, k)
+    return SubtaskStats(k / episodes, cost, std, episodes, k, deterministic, max_steps)
+
+
+def pick_mode(policy: ActorCriticPolicy, world: World, subtask: Subtask, episodes: int,
+              seed: int, max_steps: int = 100, avoid: frozenset[Cell] = frozenset()) -> bool:
+    """Whether greedy execution beats sampling for this policy, on ``episodes``
+    episodes of each kept apart from the estimate (another seed): greedy when its
+    success is higher, or equal at a lower mean cost."""
+    greedy = estimate(policy, world, subtask, episodes, seed, max_steps, True, avoid)
+    sampled = estimate(policy, world, subtask, episodes, seed, max_steps, False, avoid)
+    if greedy.success != sampled.success:
+        return greedy.success > sampled.success
+    return bool(greedy.successes) and greedy.cost < sampled.cost

@@ -45,6 +45,10 @@ class SubtaskStats:
     :param cost_std: standard deviation of those steps.
     :param episodes: number of evaluation episodes.
     :param successes: number of successful episodes.
+    :param deterministic: whether the policy is executed greedily (argmax) rather
+        than by sampling; the estimate and the controller use this mode.
+    :param max_steps: the step cap of each estimation episode (the controller
+        gives the subtask the same cap).
     """
 
     success: float
@@ -52,6 +56,8 @@ class SubtaskStats:
     cost_std: float = 0.0
     episodes: int = 0
     successes: int = 0
+    deterministic: bool = False
+    max_steps: int = 100
 
     def __eq__(self, other: object) -> bool:
         """Equal when every field is (NaN costs of never-successful policies compare equal)."""
@@ -67,7 +73,8 @@ class SubtaskStats:
         return {"success": self.success,
                 "cost": None if self.cost != self.cost else self.cost,
                 "cost_std": None if self.cost_std != self.cost_std else self.cost_std,
-                "episodes": self.episodes, "successes": self.successes}
+                "episodes": self.episodes, "successes": self.successes,
+                "deterministic": self.deterministic, "max_steps": self.max_steps}
 
 
 @dataclass
@@ -137,12 +144,16 @@ def _stats(name: str, rec: Any, where: str) -> SubtaskStats:
         std = float("nan") if rec.get("cost_std") is None else float(rec["cost_std"])
         episodes = int(rec.get("episodes", 0))
         successes = int(rec.get("successes", round(success * episodes)))
+        deterministic = rec.get("deterministic", False)
+        max_steps = int(rec.get("max_steps", 100))
+        if not isinstance(deterministic, bool) or max_steps < 1:
+            raise ValueError
     except (KeyError, TypeError, ValueError):
-        raise RunError(f"{where}: statistics of {name!r} need numeric success and cost"
-                       ) from None
+        raise RunError(f"{where}: statistics of {name!r} need numeric success and cost, a "
+                       "boolean deterministic and a positive max_steps") from None
     if not 0.0 <= success <= 1.0:
         raise RunError(f"{where}: success of {name!r} is outside [0, 1]")
-    return SubtaskStats(success, cost, std, episodes, successes)
+    return SubtaskStats(success, cost, std, episodes, successes, deterministic, max_steps)
 
 
 def load_run(run: str | Path) -> Run:
@@ -214,3 +225,32 @@ def verify_weights(run: str | Path, name: str, manifest: dict[str, Any]) -> Path
                        f"SHA-256 (corrupted or changed); they were not loaded. Retrain with "
                        "--force")
     return path
+
+
+def run_optima(run: str | Path) -> dict[str, dict[str, Any] | None]:
+    """The exact optimum of every subtask of a run at its estimation cap (see
+    :mod:`moprl.subtasks.optimal`), ``None`` where too large. Computed once and
+    kept in the manifest under ``"optimum"`` (recomputed if the cap changed)."""
+    from moprl.subtasks.optimal import TooLargeError, optimum
+
+    loaded = load_run(run)
+    doc = loaded.manifest
+    cap = int(doc.get("hyperparameters", {}).get("max_steps", 100))
+    kept = doc.get("optimum")
+    if isinstance(kept, dict) and kept.get("max_steps") == cap \
+            and isinstance(kept.get("subtasks"), dict) \
+            and set(kept["subtasks"]) == {s.name for s in loaded.subtasks}:
+        out: dict[str, dict[str, Any] | None] = kept["subtasks"]
+        return out
+    out = {}
+    for s in loaded.subtasks:
+        try:
+            opt = optimum(loaded.world, s, cap)
+            out[s.name] = {"success": opt.success,
+                           "cost": None if opt.cost != opt.cost else opt.cost}
+        except TooLargeError:
+            out[s.name] = None
+    doc = read_manifest(run)  # the latest copy, changed only by this key
+    doc["optimum"] = {"max_steps": cap, "subtasks": out}
+    write_manifest(run, doc)
+    return out

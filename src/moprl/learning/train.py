@@ -37,6 +37,9 @@ from moprl.world.spec import World, loads_world
 #: The thesis's per-subtask budgets (steps) by world name; others get DEFAULT_STEPS.
 THESIS_STEPS = {"four-rooms": 5_000, "nine-rooms": 40_000}
 DEFAULT_STEPS = 10_000
+#: Episodes per execution mode on which greedy vs sampled is chosen (kept apart
+#: from the estimate's episodes).
+PICK_EPISODES = 300
 
 
 def default_steps(world: World) -> int:
@@ -77,7 +80,7 @@ def run_job(job: Job, progress: Any = None) -> dict[str, Any]:
     from safetensors.torch import save
 
     from moprl.io import atomic_write_bytes
-    from moprl.learning.ppo import PpoConfig, estimate, train_policy
+    from moprl.learning.ppo import PpoConfig, estimate, pick_mode, train_policy
     from moprl.learning.store import sha256_file
     from moprl.subtasks.spec import subtasks_from_records
 
@@ -93,12 +96,14 @@ def run_job(job: Job, progress: Any = None) -> dict[str, Any]:
 
     policy = train_policy(world, subtask, job.steps, job.seed, config, report)
     t1 = time.perf_counter()
+    greedy = config.pick_mode and pick_mode(policy, world, subtask, PICK_EPISODES,
+                                            job.seed + 2, config.max_steps)
     stats = estimate(policy, world, subtask, job.episodes, job.seed + 1,
-                     max_steps=config.max_steps)
+                     max_steps=config.max_steps, deterministic=greedy)
     t2 = time.perf_counter()
     rel = weights_file(subtask.name)
     path = Path(job.out) / rel
-    state = {k: v.detach().contiguous() for k, v in policy.state_dict().items()}
+    state = {k: v.detach().clone().contiguous() for k, v in policy.state_dict().items()}
     atomic_write_bytes(path, save(state, metadata={"subtask": subtask.name}))
     if progress is not None:
         progress.put((subtask.name, job.steps, -1, -1))

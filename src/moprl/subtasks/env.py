@@ -8,9 +8,16 @@ starts at the subtask's start cell with freshly spawned obstacles.
   cell 3, obstacle 4, agent 5, this subtask's goal 6, in the area's *local*
   coordinates (cell ``(x, y)`` of the world is ``[y - area_y, x - area_x]``).
   Obstacles outside the area are not visible.
-- **Reward** (thesis section 3.2.1, configurable): reaching the goal +1,
-  colliding -1, leaving the area -1 (each replaces the step's reward and ends the
-  episode at once), every other step -0.03.
+- **Reward** (configurable, :class:`Rewards`; the thesis's section 3.2.1 is
+  :data:`THESIS_REWARDS`): reaching the goal, colliding and leaving the area each
+  replace the step's reward and end the episode at once; every other step gets the
+  step reward. Optionally plus potential-based shaping (Ng, Harada & Russell,
+  ICML 1999) ``shaping * (gamma * phi(s') - phi(s))`` with ``phi = -d``, ``d`` the
+  obstacle-free distance to the goal inside the area (:func:`goal_distances`) and
+  ``phi = 0`` after a terminal transition (goal, collision, leaving): every
+  episode's discounted shaping sums to ``-phi(s_0)``, so the optimal policies do
+  not change. Truncation is not terminal (the value bootstraps), so there the
+  shaping uses the real next state.
 - **Termination**: goal, collision, leaving the area. **Truncation**: after
   ``max_steps`` steps (default 100).
 
@@ -42,12 +49,16 @@ class Rewards:
     :param collision: moving into an obstacle.
     :param leave: leaving the operation area.
     :param step: every other step.
+    :param shaping: weight of the potential-based shaping term (0: none).
+    :param gamma: discount of the shaping term (must be the learner's discount).
     """
 
     goal: float = 1.0
     collision: float = -1.0
     leave: float = -1.0
     step: float = -0.03
+    shaping: float = 0.0
+    gamma: float = 0.99
 
 
 @dataclass(frozen=True)
@@ -97,6 +108,30 @@ def in_area_mask(world: World, core: WorldBatch, subtask: Subtask,
     for cell in avoid:
         inside[core.flat(cell)] = False
     return inside
+
+
+def goal_distances(inside: NDArray[np.bool_], open_: NDArray[np.bool_], nbr4: NDArray[np.int64],
+                   goal: int) -> NDArray[np.float64]:
+    """Obstacle-free steps from every flat cell to ``goal`` moving only through cells
+    that are ``inside`` and ``open_`` (``inf`` where the goal cannot be reached).
+
+    :param inside: flat padded cells inside the area (:func:`in_area_mask`).
+    :param open_: flat padded non-wall cells.
+    :param nbr4: ``(P, 4)`` neighbour of each flat cell per move.
+    :param goal: flat padded goal cell.
+    """
+    passable = inside & open_
+    dist = np.full(passable.size, np.inf)
+    dist[goal] = 0.0
+    frontier = np.array([goal], dtype=np.int64)
+    d = 0
+    while frontier.size:
+        d += 1
+        cand = np.unique(nbr4[frontier].ravel())
+        cand = cand[passable[cand] & np.isinf(dist[cand])]
+        dist[cand] = d
+        frontier = cand
+    return dist
 
 
 #: The thesis's rewards (section 3.2.1).
@@ -169,6 +204,11 @@ class SubtaskBatch:
         self.shape = self.view.shape
         self._in_area = in_area_mask(world, self.core, subtask, avoid)
         self._goal = self.view.goal
+        dist = goal_distances(self._in_area, self.core._open, self.core._nbr4, self._goal)
+        finite = dist[np.isfinite(dist)]
+        #: the shaping potential of every flat cell: -distance (cells that cannot
+        #: reach the goal get the largest distance plus one)
+        self.potential = -np.where(np.isfinite(dist), dist, finite.max() + 1.0)
         self._start = np.asarray(subtask.start, dtype=np.int64)
 
     def reset(self, indices: NDArray[np.bool_] | None = None,
@@ -187,6 +227,7 @@ class SubtaskBatch:
     def step(self, actions: NDArray[np.int64], active: NDArray[np.bool_] | None = None,
              ) -> StepResult:
         """Step every (active) episode; inactive ones do not change."""
+        before = self.core.agent.copy()
         if self.n == 1 and active is None:  # plain-Python fast path for one episode
             collided = np.array([self.core.step_one(0, int(actions[0]))])
         else:
@@ -204,6 +245,10 @@ class SubtaskBatch:
         reward[reached] = rw.goal
         reward[collided] = rw.collision
         reward[left] = rw.leave
+        if rw.shaping:
+            terminal = reached | collided | left
+            after = np.where(terminal, 0.0, rw.gamma * self.potential[agent])
+            reward += rw.shaping * (after - self.potential[before])
         if active is not None:
             reward[~active] = 0.0
         return StepResult(reward, reached, collided, left, truncated)
