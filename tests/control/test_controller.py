@@ -106,3 +106,34 @@ def test_same_seed_same_results_and_batch_matches_single() -> None:
         ctl.WorldBatch = orig  # type: ignore[misc]
     assert list(batch.success) == [bool(x.success[0]) for x in singles]
     assert list(batch.steps) == [int(x.steps[0]) for x in singles]
+
+
+def test_each_subtask_stops_at_its_estimation_cap() -> None:
+    """A subtask gets the cap it was estimated with, not just the overall one: a
+    policy that keeps bumping into the wall ends at the subtask's cap as "step cap"."""
+    dfa = compile("F g", letters=WORLD.letters)
+    sim = simulate(WORLD, [SUBS["start->d1"]], [scripted([0])], dfa, episodes=20, seed=0,
+                   max_steps=300, subtask_caps=[7])
+    assert sim.successes == 0
+    assert set(sim.cause) == {"step cap"}
+    assert np.all(sim.steps == 7)
+    # without a subtask cap only the overall one applies
+    sim = simulate(WORLD, [SUBS["start->d1"]], [scripted([0])], dfa, episodes=5, seed=0,
+                   max_steps=30)
+    assert np.all(sim.steps == 30)
+
+
+def test_subtask_cap_restarts_at_each_switch() -> None:
+    """The cap counts the steps of the current subtask: a path of two subtasks that
+    each take 8 steps succeeds under per-subtask caps of 8 although it takes 16."""
+    world = loads_world('name = "corridor"\ngrid = """\n###########\n#S...1...g#\n'
+                        '###########\n"""\n[symbols]\nS = { labels = ["start"] }\n'
+                        'g = { labels = ["g"] }\n1 = { labels = ["d1"], door = true }\n')
+    subs = {s.name: s for s in generate(world)}
+    dfa = compile("F g", letters=world.letters)
+    path = [subs["start->d1"], subs["d1->g"]]
+    moves = scripted([1])
+    sim = simulate(world, path, [moves, moves], dfa, episodes=3, seed=0, subtask_caps=[4, 4])
+    assert sim.successes == 3 and np.all(sim.steps == 8)
+    sim = simulate(world, path, [moves, moves], dfa, episodes=3, seed=0, subtask_caps=[4, 3])
+    assert sim.successes == 0 and set(sim.cause) == {"step cap"} and np.all(sim.steps == 7)

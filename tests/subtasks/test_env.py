@@ -94,3 +94,61 @@ def test_check_env() -> None:
 
     world, sub = _sub("d1->p")
     check_env(SubtaskEnv(world, sub))  # type: ignore[arg-type]
+
+
+def test_shaping_keeps_terminals_and_telescopes() -> None:
+    """Potential-based shaping: the same episodes end at the same steps with and
+    without it, the shaping is -phi(s) (phi after a terminal transition is 0) on
+    terminal steps, and over a terminated episode its discounted sum is exactly the
+    start's distance to the goal, whatever the policy did (so it cannot change which
+    policy is optimal)."""
+    import dataclasses
+
+    from moprl.subtasks.env import THESIS_REWARDS, Rewards, SubtaskBatch
+
+    world = load_world("four-rooms")
+    sub = next(s for s in generate(world) if s.name == "p->d3")
+    gamma = 0.9
+    only_shaping = Rewards(goal=0.0, collision=0.0, leave=0.0, step=0.0, shaping=1.0,
+                           gamma=gamma)
+    plain = SubtaskBatch(world, sub, 64, seed=5, rewards=THESIS_REWARDS)
+    shaped = SubtaskBatch(world, sub, 64, seed=5, rewards=only_shaping)
+    with_events = SubtaskBatch(world, sub, 64, seed=5,
+                               rewards=dataclasses.replace(THESIS_REWARDS, shaping=1.0,
+                                                           gamma=gamma))
+    for b in (plain, shaped, with_events):
+        b.reset()
+    rng = np.random.default_rng(0)
+    active = np.ones(64, dtype=bool)
+    total = np.zeros(64)
+    terminated = np.zeros(64, dtype=bool)
+    t = 0
+    start_distance = -shaped.potential[shaped.core.agent[0]]
+    assert start_distance == 9  # (13,1) -> (10,7): obstacle-free steps inside r2
+    while active.any() and t < 100:
+        actions = rng.integers(0, 4, 64)
+        r0 = plain.step(actions, active)
+        before = shaped.core.agent.copy()
+        r1 = shaped.step(actions, active)
+        r2 = with_events.step(actions, active)
+        assert np.array_equal(r0.done, r1.done) and np.array_equal(r0.reached, r1.reached)
+        # events keep their rewards; the shaping is added on top
+        np.testing.assert_allclose(r2.reward, r0.reward + r1.reward)
+        ended = r1.terminated & active
+        np.testing.assert_allclose(r1.reward[ended], -shaped.potential[before[ended]])
+        total[active] += gamma ** t * r1.reward[active]
+        terminated |= ended
+        active &= ~r1.done
+        t += 1
+    assert terminated.sum() > 30  # truncated episodes (not terminal) are left out
+    np.testing.assert_allclose(total[terminated], start_distance)
+
+
+def test_goal_distances_stay_inside_the_area() -> None:
+    from moprl.subtasks.env import SubtaskBatch
+
+    world = load_world("four-rooms")
+    sub = next(s for s in generate(world) if s.name == "d1->d2")
+    b = SubtaskBatch(world, sub, 1, seed=0)
+    assert -b.potential[b.core.flat((7, 3))] == 8  # d1 -> d2 through r1 only
+    assert -b.potential[b.core.flat((3, 7))] == 0

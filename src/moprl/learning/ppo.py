@@ -238,9 +238,9 @@ class ActionScorerPolicy(ActorCriticPolicy):
     """
 
     def _build_mlp_extractor(self) -> None:
-        self.mlp_extractor = _SkipMlpExtractor(self.features_dim, self.net_arch,
-                                               self.activation_fn, 4 * ACTION_FEATURES,
-                                               self.device)
+        extractor = _SkipMlpExtractor(self.features_dim, self.net_arch, self.activation_fn,
+                                      4 * ACTION_FEATURES, self.device)
+        self.mlp_extractor = extractor  # type: ignore[assignment]
 
     def _build(self, lr_schedule: Callable[[float], float]) -> None:
         super()._build(lr_schedule)

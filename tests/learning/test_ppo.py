@@ -1,0 +1,120 @@
+"""The default learner: its per-action features, the thesis preset, mode choice, quality."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+import torch
+
+from moprl.learning.ppo import (
+    ActionScorerPolicy,
+    OneHotCrop,
+    PpoConfig,
+    crop_distances,
+    estimate,
+    make_policy,
+    observation_space,
+    train_policy,
+)
+from moprl.subtasks import Subtask, generate
+from moprl.subtasks.env import THESIS_REWARDS
+from moprl.world import CellCode, load_world
+
+WORLD = load_world("four-rooms")
+SUBS = {s.name: s for s in generate(WORLD)}
+
+
+def _features(sub: Subtask, crop: np.ndarray) -> np.ndarray:
+    ext = OneHotCrop(observation_space(sub), distance=crop_distances(WORLD, sub), crop=False)
+    out = ext(torch.as_tensor(crop[None], dtype=torch.float32))[0, -16:]
+    return out.reshape(4, 4).numpy()  # per action (up, right, down, left): risk, progress,
+    # blocked, leave
+
+
+def test_action_features_by_hand() -> None:
+    sub = SUBS["d3->g"]  # area (7, 7, 8, 8), goal g at (13, 13) = local (6, 6)
+    from moprl.subtasks.env import area_static_codes
+
+    crop = area_static_codes(WORLD, sub).copy()
+    crop[3, 3] = CellCode.AGENT  # world (10, 10)
+    crop[3, 5] = CellCode.OBSTACLE  # two cells right of the agent: 4 free neighbours
+    f = _features(sub, crop)
+    np.testing.assert_allclose(f[:, 0], [0.0, 0.25, 0.0, 0.0])  # risk: only moving right
+    np.testing.assert_allclose(f[:, 1], [-1.0, 1.0, 1.0, -1.0])  # right/down get closer
+    np.testing.assert_allclose(f[:, 2:], 0.0)  # no wall, inside the area
+    # an obstacle boxed in on the target cell stays there: certain collision
+    crop = area_static_codes(WORLD, sub).copy()
+    crop[1, 1] = CellCode.AGENT  # world (8, 8), next to the walls
+    crop[0, 1] = CellCode.WALL  # (already a wall) up: blocked, no risk
+    crop[1, 2] = CellCode.OBSTACLE
+    crop[1, 3] = CellCode.OBSTACLE
+    crop[2, 2] = CellCode.OBSTACLE
+    f = _features(sub, crop)
+    assert f[0, 2] == 1.0 and f[0, 0] == 0.0 and f[0, 1] == 0.0
+    assert f[1, 0] == 1.0  # right: (9,8) boxed in by walls, obstacles and the agent
+
+
+def test_action_features_leave_the_area() -> None:
+    sub = SUBS["d3->g"]
+    from moprl.subtasks.env import area_static_codes
+
+    crop = area_static_codes(WORLD, sub).copy()
+    crop[0, 3] = CellCode.AGENT  # on door d3 (10, 7) at the area's top edge
+    f = _features(sub, crop)
+    assert f[0, 3] == 1.0 and f[0, 1] == -1.0  # up leaves the area
+    assert f[2, 1] == 1.0  # down goes towards g
+
+
+def test_default_and_thesis_presets() -> None:
+    sub = SUBS["d3->d4"]
+    thesis = PpoConfig.preset("thesis")
+    assert thesis.rewards == THESIS_REWARDS and not thesis.action_features
+    assert not thesis.pick_mode and thesis.crop_features
+    default = PpoConfig()
+    assert default.rewards.shaping > 0 and default.action_features
+    assert isinstance(make_policy(WORLD, sub, default), ActionScorerPolicy)
+    assert not isinstance(make_policy(WORLD, sub, thesis), ActionScorerPolicy)
+    # manifests written before these settings existed read back as the thesis setup
+    old = {k: v for k, v in default.to_json().items()
+           if k not in ("action_features", "crop_features", "pick_mode")}
+    old["rewards"] = {"goal": 1.0, "collision": -1.0, "leave": -1.0, "step": -0.03}
+    back = PpoConfig.from_json(old)
+    assert not back.action_features and back.crop_features and not back.pick_mode
+    assert PpoConfig.from_json(default.to_json()) == default
+
+
+def test_thesis_preset_still_trains() -> None:
+    sub = SUBS["d3->d4"]
+    cfg = PpoConfig.preset("thesis")
+    trained = train_policy(WORLD, sub, 5000, seed=1, config=cfg)
+    untrained = train_policy(WORLD, sub, 0, seed=1, config=cfg)
+    p_trained = estimate(trained, WORLD, sub, 300, seed=2).success
+    p_untrained = estimate(untrained, WORLD, sub, 300, seed=2).success
+    assert p_trained > p_untrained + 0.3, (p_trained, p_untrained)
+
+
+def test_weights_round_trip_through_make_policy() -> None:
+    sub = SUBS["d3->g"]
+    trained = train_policy(WORLD, sub, 512, seed=3)
+    fresh = make_policy(WORLD, sub, PpoConfig())
+    fresh.load_state_dict({k: v.clone() for k, v in trained.state_dict().items()})
+    a = estimate(trained, WORLD, sub, 100, seed=4, deterministic=True)
+    b = estimate(fresh, WORLD, sub, 100, seed=4, deterministic=True)
+    assert a == b
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["p->d3", "d3->g"])
+def test_default_learner_quality(name: str) -> None:
+    """At the thesis's 5,000 steps the default learner comes close to the exact
+    optimum (1.00 within 100 steps) on three seeds; the thesis's setup does not."""
+    from moprl.learning.ppo import pick_mode
+
+    sub = SUBS[name]
+    for seed in (0, 1, 2):
+        policy = train_policy(WORLD, sub, 5000, seed=seed)
+        greedy = pick_mode(policy, WORLD, sub, 300, seed + 100)
+        st = estimate(policy, WORLD, sub, 600, seed + 200, deterministic=greedy)
+        assert st.success >= 0.9, (name, seed, st.success)
