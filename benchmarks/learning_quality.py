@@ -1,0 +1,113 @@
+"""Learning quality: learned subtask success against the exact optimum, over seeds.
+
+For every subtask of a set and every seed, train exactly as ``moprl train`` does
+(same per-subtask seed, budget, greedy/sampled choice on held-apart episodes,
+600 estimation episodes) and report per subtask the mean and worst estimated
+success over the seeds, the number of collapsed runs (success < 0.5) and the
+exact optimum within the estimation cap (:mod:`moprl.subtasks.optimal`), then per
+seed the mean and worst subtask, and the wall time. Both learner presets can be
+compared (``--preset default thesis``), one after the other in the same run.
+
+Run: ``python benchmarks/learning_quality.py [--world nine-rooms] [--seeds 0,1,2,3,4]
+[--preset default thesis] [--steps N] [--workers 2]``. It is a benchmark, not a test.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from concurrent.futures import ProcessPoolExecutor
+from typing import Any
+
+import numpy as np
+
+from moprl.learning.train import PICK_EPISODES, default_steps, subtask_seed
+from moprl.subtasks import builtin_set
+from moprl.subtasks.optimal import TooLargeError, optimum
+from moprl.world import load_world
+
+SETS = {"four-rooms": "four-rooms/small", "nine-rooms": "nine-rooms/all"}
+
+
+def _job(args: tuple[str, str, str, int, int, str]) -> tuple[str, int, float, bool]:
+    world_name, set_name, name, seed, steps, preset = args
+    import torch
+
+    from moprl.learning.ppo import PpoConfig, estimate, pick_mode, train_policy
+
+    torch.set_num_threads(1)
+    world = load_world(world_name)
+    sub = next(s for s in builtin_set(set_name, world) if s.name == name)
+    cfg = PpoConfig.preset(preset)
+    sd = subtask_seed(seed, name)
+    policy = train_policy(world, sub, steps, sd, cfg)
+    greedy = cfg.pick_mode and pick_mode(policy, world, sub, PICK_EPISODES, sd + 2,
+                                         cfg.max_steps)
+    st = estimate(policy, world, sub, 600, sd + 1, cfg.max_steps, deterministic=greedy)
+    return name, seed, st.success, greedy
+
+
+def run(world_name: str, seeds: list[int], steps: int, preset: str, workers: int,
+        ) -> dict[str, Any]:
+    world = load_world(world_name)
+    set_name = SETS[world_name]
+    subs = builtin_set(set_name, world)
+    names = [s.name for s in subs]
+    jobs = [(world_name, set_name, n, sd, steps, preset) for sd in seeds for n in names]
+    t0 = time.perf_counter()
+    with ProcessPoolExecutor(workers) as ex:
+        results = list(ex.map(_job, jobs))
+    seconds = time.perf_counter() - t0
+    table = np.array([r[2] for r in results]).reshape(len(seeds), len(names))
+    optima: dict[str, float | None] = {}
+    for s in subs:
+        try:
+            optima[s.name] = optimum(world, s, 100).success
+        except TooLargeError:
+            optima[s.name] = None
+    return {"world": world_name, "preset": preset, "steps": steps, "seeds": seeds,
+            "seconds": round(seconds, 1), "names": names, "success": table.tolist(),
+            "optimum": optima}
+
+
+def report(res: dict[str, Any]) -> None:
+    table = np.array(res["success"])
+    names, seeds = res["names"], res["seeds"]
+    print(f"\n## {res['world']}, preset {res['preset']}, {res['steps']} steps per subtask, "
+          f"seeds {','.join(map(str, seeds))}: {res['seconds']:.0f} s on the machine\n")
+    print("| subtask | mean | worst | collapsed (< 0.5) | optimum |")
+    print("|---|---:|---:|---:|---:|")
+    for j, n in enumerate(names):
+        opt = res["optimum"][n]
+        print(f"| {n} | {table[:, j].mean():.3f} | {table[:, j].min():.3f} | "
+              f"{int((table[:, j] < 0.5).sum())} | {'-' if opt is None else f'{opt:.3f}'} |")
+    print("\n| seed | mean subtask | worst subtask |")
+    print("|---:|---:|---:|")
+    for i, sd in enumerate(seeds):
+        print(f"| {sd} | {table[i].mean():.3f} | {table[i].min():.3f} |")
+    print(f"\nall runs: mean {table.mean():.3f}, worst {table.min():.3f}, "
+          f"collapsed {int((table < 0.5).sum())} of {table.size}")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--world", choices=sorted(SETS), default="four-rooms")
+    ap.add_argument("--seeds", default="0,1,2,3,4")
+    ap.add_argument("--steps", type=int, help="per subtask (default: the thesis's budget)")
+    ap.add_argument("--preset", nargs="+", default=["default"], choices=["default", "thesis"])
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--json", metavar="FILE", help="also write the results as JSON")
+    args = ap.parse_args()
+    seeds = [int(s) for s in args.seeds.split(",")]
+    steps = args.steps or default_steps(load_world(args.world))
+    out = [run(args.world, seeds, steps, p, args.workers) for p in args.preset]
+    for res in out:
+        report(res)
+    if args.json:
+        with open(args.json, "w", encoding="utf-8") as fh:
+            json.dump(out, fh, indent=1)
+
+
+if __name__ == "__main__":
+    main()
