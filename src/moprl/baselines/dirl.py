@@ -24,14 +24,15 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from moprl.subtasks.env import Rewards
+from moprl.subtasks.env import DEFAULT_REWARDS, Rewards
 from moprl.subtasks.spec import Subtask
 from moprl.tasks.automaton import Dfa
 from moprl.world.spec import Cell, World
 
 #: The DiRL-style edge reward: half the subtask learner's (events and the
 #: potential-based distance shaping), as the thesis's adaptation halves it.
-DIRL_REWARDS = Rewards(goal=0.5, collision=-0.5, leave=-0.5, step=-0.015, shaping=0.05)
+DIRL_REWARDS = Rewards(**{k: 0.5 * v if k != "gamma" else v
+                          for k, v in vars(DEFAULT_REWARDS).items()})
 
 
 @dataclass(frozen=True)

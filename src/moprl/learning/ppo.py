@@ -69,6 +69,7 @@ from moprl.errors import MoprlError
 from moprl.learning.store import SubtaskStats
 from moprl.learning.vecenv import SubtaskVecEnv
 from moprl.subtasks.env import (
+    DEFAULT_REWARDS,
     NUM_CODES,
     THESIS_REWARDS,
     Rewards,
@@ -79,10 +80,6 @@ from moprl.subtasks.env import (
 from moprl.subtasks.spec import Subtask
 from moprl.world.core import MOVES, CellCode, WorldBatch
 from moprl.world.spec import Cell, World
-
-#: The default learner's rewards: the thesis's events, a smaller step penalty and
-#: potential-based shaping by the distance to the goal (see the module doc).
-DEFAULT_REWARDS = Rewards(goal=1.0, collision=-1.0, leave=-1.0, step=-0.01, shaping=0.3)
 
 
 class OneHotCrop(BaseFeaturesExtractor):

@@ -136,6 +136,9 @@ def goal_distances(inside: NDArray[np.bool_], open_: NDArray[np.bool_], nbr4: ND
 
 #: The thesis's rewards (section 3.2.1).
 THESIS_REWARDS = Rewards()
+#: The default learner's rewards: the thesis's events, a smaller step penalty and
+#: potential-based shaping by the distance to the goal (see moprl.learning.ppo).
+DEFAULT_REWARDS = Rewards(goal=1.0, collision=-1.0, leave=-1.0, step=-0.01, shaping=0.3)
 
 
 class CropView:
