@@ -266,7 +266,9 @@ def pac(out: Path, budget: Budget, log: Callable[[str], None]) -> list[dict[str,
             log(f"pac: {task}")
             res = _simulate_run_path(run, task, budget.episodes, 1)
             rep = res.get("report")
-            if rep is None:
+            if rep is None:  # no subtask sequence satisfies the task at this budget
+                records.append({"world": world_name, "task": task, "measured": None,
+                                "unsat": True})
                 continue
             records.append({"world": world_name, "task": task, "measured": rep["measured"],
                             "hoeffding": rep["hoeffding"],
@@ -349,6 +351,10 @@ def report_markdown(results: dict[str, Any], budget: Budget, command: str) -> st
                   "a | b | cost eps | cost conf | n |",
                   "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
         for r in results["pac"]:
+            if r.get("measured") is None:
+                lines.append(f"| {_md(r['task'])} | no satisfying subtask sequence at this "
+                             "budget (a subtask it needs never succeeded) |" + " |" * 8)
+                continue
             m, h, cp, cb = r["measured"], r["hoeffding"], r["clopper_pearson"], r["cost_bound"]
             conf = None if cb.get("delta") is None else 1 - cb["delta"]
             lines.append(f"| {_md(r['task'])} | {m['episodes']} | {m['success']:.3f} | "
