@@ -95,6 +95,33 @@ def test_plan_json_exact_shape(tmp_path: Path, capsys: pytest.CaptureFixture[str
     assert doc["pareto"][1]["success"] == pytest.approx(0.93 * 0.9)
 
 
+def test_plan_parses_and_compiles_once(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                       capsys: pytest.CaptureFixture[str]) -> None:
+    import moprl.tasks
+    import moprl.tasks.automaton
+    import moprl.tasks.syntax
+
+    calls = {"parse": 0, "compile": 0}
+    real_parse, real_compile = moprl.tasks.syntax.parse, moprl.tasks.automaton.compile
+
+    def parse(text: str) -> object:
+        calls["parse"] += 1
+        return real_parse(text)
+
+    def compile_(*a: object, **k: object) -> object:
+        calls["compile"] += 1
+        return real_compile(*a, **k)  # type: ignore[arg-type]
+
+    for mod in (moprl.tasks, moprl.tasks.syntax, __import__("moprl.planning.planner",
+                                                              fromlist=["x"])):
+        monkeypatch.setattr(mod, "parse", parse)
+    for mod in (moprl.tasks, moprl.tasks.automaton):
+        monkeypatch.setattr(mod, "compile", compile_)
+    assert main(["plan", "--hlm", _hlm_file(tmp_path), "F g", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["task"] == "F g"
+    assert calls == {"parse": 1, "compile": 1}
+
+
 def test_plan_martins_same(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     f = _hlm_file(tmp_path)
     main(["plan", "--hlm", f, "F g", "--json"])

@@ -215,7 +215,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
     for atom in sorted(formula.atoms - hlm.atoms):
         print(f"moprl: warning: atom {atom!r} is never produced by any subtask",
               file=sys.stderr)
-    result = plan(hlm, task, args.algorithm)
+    result = plan(hlm, formula, args.algorithm, text=task)
     if not result.satisfiable:
         if args.json:
             _print_json(result.to_json())
@@ -410,9 +410,11 @@ def cmd_run(args: argparse.Namespace) -> int:
         raise _Unsat(result.explain())
     chosen = list(result.paths) if args.all else [_pick(result, args.pick)]
     reports = []
+    dfa = None
     for path in chosen:
         sim, dfa = simulate_path(run, result, path, args.episodes, args.seed,
-                                 args.deterministic, args.max_steps, record=bool(args.gif))
+                                 args.deterministic, args.max_steps, record=bool(args.gif),
+                                 dfa=dfa)
         rep = path_report(args.task, list(path.subtasks), (path.success, path.cost),
                           run.world, dfa, sim)
         reports.append(rep)

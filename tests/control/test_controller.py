@@ -46,11 +46,18 @@ NO_OBSTACLES = loads_world(WORLD.to_toml().split("[obstacles]")[0] + "[obstacles
 
 def test_leaving_the_area_is_counted_before_violation() -> None:
     """Walking from the start down through d2 into r3 with the r1 subtask start->d1:
-    the agent leaves r1's area as it enters r3, a 'left area' failure."""
+    the agent leaves r1's area as it steps onto d2 (another waypoint of r1, excluded
+    from the area), a 'left area' failure; a box without exclusions lets it pass d2
+    and fail as it enters r3."""
+    from dataclasses import replace
+
     dfa = compile("F g & G !r3", letters=WORLD.letters)
     moves = [1, 1] + [2] * 7  # (3, 1), then down through d2 (3, 7) to (3, 8) in r3
     sim = simulate(NO_OBSTACLES, [SUBS["start->d1"]], [scripted(moves)], dfa, episodes=1)
-    assert sim.cause == ["left area"]
+    assert sim.cause == ["left area"] and sim.steps[0] == 8
+    plain = replace(SUBS["start->d1"], exclude=frozenset())
+    sim = simulate(NO_OBSTACLES, [plain], [scripted(moves)], dfa, episodes=1)
+    assert sim.cause == ["left area"] and sim.steps[0] == 9
 
 
 def test_violation_inside_area_is_task_violated() -> None:

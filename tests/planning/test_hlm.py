@@ -24,8 +24,7 @@ def test_world_hlm_letters() -> None:
     assert hlm.start == "start" and hlm.start_letter == {"start", "r1"}
     e = hlm.edge("start->d1")
     assert e.completion == {"d1"}
-    assert set(e.before or ()) == {frozenset({"r1"}), frozenset({"r1", "start"}),
-                                   frozenset({"d2"})}
+    assert set(e.before or ()) == {frozenset({"r1"}), frozenset({"r1", "start"})}
     assert sorted(hlm.vertices) == sorted(["start", "d1", "d2", "d3", "d4", "p", "g"])
 
 
@@ -70,14 +69,15 @@ def test_reach_avoid_unsat_explains() -> None:
 def test_task_sizes_on_four_rooms() -> None:
     hlm = four_rooms_hlm()
     assert plan(hlm, "F g").product.size == "7x18"
-    # the thesis counts 13x36: d1->d3 and d3->d1 from the initial state too; their
-    # area (room r2) holds p, which would advance the task before they complete
+    # the thesis's 13x36: p is excluded from the areas of d1->d3 and d3->d1, so
+    # they are usable from the initial state (p cannot occur before completion);
+    # p->d1 and p->d3 start on p, whose letter advances the task at once
     result = plan(hlm, "F (p & F g)")
-    assert result.product.size == "13x34"
+    assert result.product.size == "13x36"
     q0 = result.dfa.step(result.dfa.initial, hlm.start_letter)
     blocked = {hlm.edges[i].name for i in range(len(hlm.edges))
                if not result.product.usable[i, q0]}
-    assert blocked == {"d1->d3", "d3->d1", "p->d1", "p->d3"}
+    assert blocked == {"p->d1", "p->d3"}
 
 
 def test_zero_success_subtasks_left_out() -> None:

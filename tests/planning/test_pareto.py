@@ -50,9 +50,11 @@ def test_boa_equals_martins_equals_brute_force(doc: dict[str, object], f: Formul
     boa = boa_star(product)
     mar = martins(product)
     blind = boa_star(product, heuristic=False)
+    textbook = martins(product, heuristic=False)
     assert close(points(boa), points(ref)), (points(boa), points(ref))
     assert close(points(mar), points(ref))
     assert close(points(blind), points(ref))
+    assert close(points(textbook), points(ref))
     for sols in (boa, mar):
         for s in sols:  # each path really has the value claimed, and ends in a goal
             assert close([path_value(product, s)], [(s.cost, s.neglogp)])
@@ -97,6 +99,42 @@ def test_returned_paths_are_sound(doc: dict[str, object], f: Formula, rnd: objec
             assert f.holds(trace) or accepted_early
 
 
+@st.composite
+def layered_docs(draw: st.DrawFn) -> dict[str, object]:
+    """Layers of vertices joined by parallel edges that trade cost for success
+    (cheap-risky vs dear-safe, with exact ties): many non-dominated labels per
+    vertex that later labels dominate, what Martins' sorted label lists handle."""
+    layers = draw(st.integers(2, 5))
+    width = draw(st.integers(1, 3))
+    subtasks = []
+    names = [["s"]] + [[f"l{i}_{j}" for j in range(width)] for i in range(1, layers)] + [["t"]]
+    k = 0
+    for i in range(len(names) - 1):
+        for a in names[i]:
+            for b in names[i + 1]:
+                for _ in range(draw(st.integers(1, 3))):
+                    level = draw(st.integers(0, 4))
+                    cost = draw(st.sampled_from([1.0 + level, 1.0 + level + 0.5,
+                                                 draw(st.floats(0.0, 10.0))]))
+                    success = draw(st.sampled_from([0.5 + 0.1 * level, 0.55 + 0.1 * level,
+                                                    draw(st.floats(0.3, 1.0))]))
+                    subtasks.append({"name": f"e{k}", "from": a, "to": b,
+                                     "labels": ["g"] if b == "t" else [], "possible": [],
+                                     "success": success, "cost": cost})
+                    k += 1
+    return {"start": "s", "start_labels": [], "subtasks": subtasks}
+
+
+@settings(max_examples=150, deadline=None)
+@given(layered_docs())
+def test_martins_on_real_trade_offs(doc: dict[str, object]) -> None:
+    hlm = hlm_from_dict(doc)
+    product = build_product(hlm, task_automaton("F g", hlm))
+    ref = points(brute_force(product))
+    for sols in (martins(product), martins(product, heuristic=False), boa_star(product)):
+        assert close(points(sols), ref), (points(sols), ref)
+
+
 def test_tie_breaking_is_deterministic() -> None:
     doc = {"start": "s", "start_labels": [], "subtasks": [
         {"name": "x", "from": "s", "to": "t", "labels": ["g"], "success": 0.9, "cost": 3},
@@ -127,3 +165,48 @@ def test_no_rounding_in_search() -> None:
     for alg in ("boa", "martins"):
         result = plan(hlm_from_dict(doc), "F g", alg)
         assert [p.subtasks for p in result.paths] == [("x",), ("y",)]
+
+
+def _synthetic(world: object, seed: int = 0) -> object:
+    import numpy as np
+
+    from moprl.planning import hlm_from_world
+    from moprl.subtasks import generate
+
+    subs = generate(world)  # type: ignore[arg-type]
+    rng = np.random.default_rng(seed)
+    stats = {s.name: (float(rng.uniform(0.75, 1.0)), float(rng.uniform(4.0, 14.0)))
+             for s in subs}
+    return hlm_from_world(world, subs, stats)  # type: ignore[arg-type]
+
+
+def test_ordering_tasks_4_and_5_have_fronts() -> None:
+    """Table 5.6 tests 4 and 5: with the rooms' other waypoints outside each room
+    subtask's area, a path that visits every door exists; both searches agree."""
+    from moprl.world import load_world
+
+    hlm = _synthetic(load_world("four-rooms"))
+    for task in ("F g & F start & F p & F d1 & F d2",
+                 "F g & F start & F p & F d1 & F d2 & F d3 & F d4"):
+        boa = plan(hlm, task)  # type: ignore[arg-type]
+        mar = plan(hlm, task, "martins")  # type: ignore[arg-type]
+        assert boa.paths, task
+        assert close([(p.cost, p.success) for p in boa.paths],
+                     [(p.cost, p.success) for p in mar.paths])
+        for p in boa.paths:  # each path visits every door it must
+            visited = {hlm.edge(n).target for n in p.subtasks}  # type: ignore[attr-defined]
+            assert {"d1", "d2", "p", "g"} <= visited
+
+
+def test_martins_equals_boa_on_the_large_world() -> None:
+    """The benchmark's 10 x 10-room world (1,014 subtasks, 64-state task)."""
+    from moprl.world.generate import rooms_grid
+
+    world = rooms_grid(10, 10, goals={"a": (2, 3), "b": (7, 1), "c": (5, 5), "d": (9, 9),
+                                      "e": (0, 8), "f": (8, 4)})
+    hlm = _synthetic(world)
+    product = build_product(hlm, task_automaton("F a & F b & F c & F d & F e & F f",
+                                                hlm))  # type: ignore[arg-type]
+    boa, mar = boa_star(product), martins(product)
+    assert len(boa) > 20
+    assert close(points(mar), points(boa))

@@ -78,10 +78,25 @@ def test_reward_collision() -> None:
 
 
 def test_reward_leave_area() -> None:
-    # from start go to d1 (7, 3) then step right out of the 8 x 8 area of r1
+    # from d1 (7, 3) step right out of the 8 x 8 area of r1
+    out = _scripted("d1->d2", [1, 1])
+    assert out[-1][0] == -1.0 and out[-1][3]["left_area"] and out[-1][1]
+    assert len(out) == 1  # ends the moment it leaves
+
+
+def test_stepping_onto_another_waypoint_is_leaving() -> None:
+    """d1 (7, 3) is r1's other door for start->d2: excluded from its area."""
+    world, sub = _sub("start->d2")
+    assert sub.exclude == {(7, 3)}
     out = _scripted("start->d2", [1] * 6 + [2, 2, 1, 1])
     assert out[-1][0] == -1.0 and out[-1][3]["left_area"] and out[-1][1]
-    assert len(out) == 10  # ends the moment it leaves
+    assert not out[-1][3]["is_success"]
+    assert len(out) == 9  # (6, 3) -> (7, 3), the door, ends it
+    # the crop marks it, and the same walk is fine for start->d1 (its goal)
+    batch = SubtaskBatch(world, sub, 1, seed=0)  # type: ignore[arg-type]
+    batch.reset()
+    assert batch.observe()[0][3, 7] == CellCode.OUTSIDE
+    assert _scripted("start->d1", [1] * 6 + [2, 2, 1])[-1][3]["is_success"]
 
 
 def test_truncation() -> None:

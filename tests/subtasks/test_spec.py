@@ -67,8 +67,65 @@ def test_letters_before_and_completion() -> None:
     s = next(x for x in generate(world) if x.name == "d1->p")
     assert s.completion_letter(world) == {"p", "r2"}
     before = set(s.letters_before(world) or ())
-    assert frozenset({"r2"}) in before and frozenset({"d1"}) in before
-    assert frozenset({"d3"}) in before and frozenset({"p", "r2"}) not in before
+    assert before == {frozenset({"r2"}), frozenset({"d1"})}  # d3 is excluded
+
+
+#: the letters before completion of every four-room small subtask: the room's
+#: letter and the start's own letter, never another waypoint's
+FOUR_ROOMS_BEFORE = {
+    "start->d1": ["r1", "r1 start"], "start->d2": ["r1", "r1 start"],
+    "d1->start": ["d1", "r1"], "d1->d2": ["d1", "r1"], "d2->start": ["d2", "r1"],
+    "d2->d1": ["d2", "r1"], "p->d1": ["p r2", "r2"], "p->d3": ["p r2", "r2"],
+    "d1->p": ["d1", "r2"], "d1->d3": ["d1", "r2"], "d3->p": ["d3", "r2"],
+    "d3->d1": ["d3", "r2"], "d2->d4": ["d2", "r3"], "d4->d2": ["d4", "r3"],
+    "d3->d4": ["d3", "r4"], "d3->g": ["d3", "r4"], "d4->d3": ["d4", "r4"],
+    "d4->g": ["d4", "r4"], "g->d3": ["g r4", "r4"], "g->d4": ["g r4", "r4"],
+}
+
+
+def test_letters_before_of_every_four_room_subtask() -> None:
+    world = load_world("four-rooms")
+    subs = generate(world)
+    got = {s.name: sorted(" ".join(sorted(lt)) for lt in s.letters_before(world) or ())
+           for s in subs}
+    assert got == FOUR_ROOMS_BEFORE
+    doors = {(7, 3), (3, 7), (10, 7), (7, 10)}
+    for s in subs:  # every other waypoint of the room is excluded, nothing else
+        waypoints = {c for c in doors | {(1, 1), (13, 1), (13, 13)} if s.in_box(c)}
+        assert s.exclude == waypoints - {s.start, s.goal}
+
+
+def test_exclude_round_trip_and_validation() -> None:
+    world = load_world("four-rooms")
+    text = ("[[subtask]]\nstart = [1, 1]\ngoal = [7, 3]\narea = [0, 0, 8, 8]\n"
+            "exclude = [[3, 7], [2, 2]]\n")
+    (s,) = loads_subtasks(text, world)
+    assert s.exclude == {(3, 7), (2, 2)} and not s.in_area((2, 2)) and s.in_box((2, 2))
+    assert frozenset({"r1"}) in (s.letters_before(world) or ())
+    assert loads_subtasks(dumps_subtasks([s], world), world) == [s]
+    for bad, needle in (("[[1, 1]]", "also an excluded cell"), ("[[9, 9]]", "outside its area"),
+                        ("[[1]]", "[x, y]"), ("3", "list of [x, y]")):
+        with pytest.raises(SubtaskError, match=needle.replace("[", r"\[")):
+            loads_subtasks(text.replace("[[3, 7], [2, 2]]", bad), world, "s.toml")
+
+
+def test_generated_names_unique_with_shared_labels() -> None:
+    """Three cells labelled g in one room and a door label used twice: every
+    generated name is unique and the written file loads back."""
+    from moprl.world import loads_world
+
+    toml = (
+        'name = "dup"\nroom_prefix = "r"\ngrid = """\n'
+        "#########\n#S.g.#..#\n#.g..1..#\n#..g.#..#\n###1###.#\n#.......#\n#########\n"
+        '"""\n[symbols]\nS = { labels = ["start"] }\ng = { labels = ["g"] }\n'
+        '1 = { labels = ["d"], door = true }\n'
+    )
+    world = loads_world(toml)
+    subs = generate(world)
+    names = [s.name for s in subs]
+    assert len(names) == len(set(names))
+    assert sum(1 for n in names if n.startswith("g->g")) == 6  # 3 x 2 ordered pairs
+    assert loads_subtasks(dumps_subtasks(subs, world), world) == subs
 
 
 def test_toml_round_trip(tmp_path: object) -> None:

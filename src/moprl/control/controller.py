@@ -8,7 +8,8 @@ task's DFA, which is authoritative:
 - **success**: the DFA accepts (the episode stops at once, even before the last
   subtask);
 - **failure**, by cause: ``collision``; ``left area`` (the agent left the
-  current subtask's operation area; checked before rejection, since the plan's
+  current subtask's operation area or stepped onto one of its excluded cells;
+  checked before rejection, since the plan's
   guarantee covers only letters inside the area); ``task violated`` (the DFA
   rejects inside the area: must never happen on a plan from the planner, so it
   is counted and reported);
@@ -32,7 +33,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from moprl.learning.store import Run
-from moprl.subtasks.env import CropView
+from moprl.subtasks.env import CropView, in_area_mask
 from moprl.subtasks.spec import Subtask
 from moprl.tasks.automaton import Dfa
 from moprl.world.core import WorldBatch
@@ -137,7 +138,8 @@ def simulate(world: World, path: Sequence[Subtask], policies: Sequence[Policy], 
         active[:] = False
     traj: list[tuple[tuple[int, int], list[tuple[int, int]]]] = []
     goals = np.array([s.goal for s in stages] or [0], dtype=np.int64)
-    locals_ = np.stack([s.local for s in stages]) if stages else np.zeros((1, 1), np.int64)
+    inside = (np.stack([in_area_mask(world, core, s) for s in path]) if stages
+              else np.zeros((1, 1), dtype=bool))
     last = max(len(stages) - 1, 0)
     no_cap = np.iinfo(np.int64).max
     caps = np.array([no_cap if c is None else int(c)
@@ -173,7 +175,7 @@ def simulate(world: World, path: Sequence[Subtask], policies: Sequence[Policy], 
         live &= ~accepted
         cur = np.minimum(stage, last)
         goal = goals[cur]
-        in_area = locals_[cur, core.agent] >= 0
+        in_area = inside[cur, core.agent]
         newly["left area"] = live & ~in_area
         live &= in_area
         newly["task violated"] = live & rejecting[q]
@@ -238,12 +240,14 @@ def load_path_policies(run: Run, path: Sequence[Subtask], seed: int = 0) -> list
 
 def simulate_path(run: Run, result: Any, path: Any, episodes: int = 600, seed: int = 0,
                   deterministic: bool = False, max_steps: int = 300,
-                  record: bool = False) -> tuple[Simulation, Dfa]:
+                  record: bool = False, dfa: Dfa | None = None) -> tuple[Simulation, Dfa]:
     """Simulate one Pareto path of a plan made over a trained run.
 
     :param run: a :class:`moprl.learning.store.Run` (world, manifest, weights).
     :param result: the :class:`moprl.planning.Plan` the path belongs to.
     :param path: one of ``result.paths``.
+    :param dfa: the task's DFA over the world's letters, when already compiled
+        (as returned by an earlier call); compiled here otherwise.
     :return: the simulation and the task's DFA over the world's letters.
     """
     from moprl.tasks import compile
@@ -253,6 +257,7 @@ def simulate_path(run: Run, result: Any, path: Any, episodes: int = 600, seed: i
     policies = load_path_policies(run, subs, seed)
     caps = [run.statistics[s.name].max_steps if s.name in run.statistics else None
             for s in subs]
-    dfa = compile(result.formula, letters=world.letters)
+    if dfa is None:
+        dfa = compile(result.formula, letters=world.letters)
     return simulate(world, subs, policies, dfa, episodes, seed, max_steps, deterministic,
                     record=record, subtask_caps=caps), dfa

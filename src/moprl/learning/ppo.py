@@ -95,7 +95,7 @@ class OneHotCrop(BaseFeaturesExtractor):
     free neighbour stays; one next to it enters with 1 / its number of free
     neighbours; summed, capped at 1); the *progress*, the target's distance
     decrease, clipped to [-1, 1]; *blocked* (a wall: the agent stays); *leave*
-    (the target is outside the crop: the episode fails). All are fixed
+    (the target is outside the crop or an excluded cell: the episode fails). All are fixed
     functions of the observation and of the subtask's static map, so a small
     network learns obstacle avoidance and the way to the goal once instead of
     once per cell.
@@ -158,7 +158,8 @@ class OneHotCrop(BaseFeaturesExtractor):
         risk = (enterable * cross(moves_in) + stays).clamp(max=1.0)
         risk = nn.functional.pad(risk, (1, 1, 1, 1))
         wall = nn.functional.pad((idx == int(CellCode.WALL)).float(), (1, 1, 1, 1))
-        outside = nn.functional.pad(torch.zeros_like(obstacle), (1, 1, 1, 1), value=1.0)
+        excluded = (idx == int(CellCode.OUTSIDE)).float()
+        outside = nn.functional.pad(excluded, (1, 1, 1, 1), value=1.0)
         dist: torch.Tensor = self.distance  # type: ignore[assignment]
         ay, ax = agent // w + 1, agent % w + 1
         rows = torch.arange(b)
@@ -285,6 +286,8 @@ class PpoConfig:
     :param rewards: the reward of each event and the shaping weight.
     :param pick_mode: choose greedy or sampled execution per subtask on
         held-apart episodes (see :func:`pick_mode`); ``False``: always sampled.
+    :param codes: number of cell codes one-hot encoded (runs written before the
+        excluded-cell code existed used 7).
     """
 
     n_envs: int = 16
@@ -303,6 +306,7 @@ class PpoConfig:
     crop_features: bool = False
     rewards: Rewards = field(default_factory=lambda: DEFAULT_REWARDS)
     pick_mode: bool = True
+    codes: int = NUM_CODES
 
     def to_json(self) -> dict[str, Any]:
         """JSON-ready dict."""
@@ -320,6 +324,7 @@ class PpoConfig:
         d.setdefault("action_features", False)
         d.setdefault("crop_features", True)
         d.setdefault("pick_mode", False)
+        d.setdefault("codes", 7)
         return PpoConfig(**d)
 
     @staticmethod
@@ -344,7 +349,8 @@ def observation_space(subtask: Subtask) -> spaces.Box:
 def extractor_kwargs(world: World, subtask: Subtask, config: PpoConfig,
                      avoid: frozenset[Cell] = frozenset()) -> dict[str, Any]:
     """Keyword arguments of :class:`OneHotCrop` for a subtask under ``config``."""
-    out: dict[str, Any] = {"radius": config.window, "crop": config.crop_features}
+    out: dict[str, Any] = {"radius": config.window, "crop": config.crop_features,
+                           "num_codes": config.codes}
     if config.action_features:
         out["distance"] = crop_distances(world, subtask, avoid)
     return out

@@ -14,7 +14,8 @@ so one search returns the global front.
   objective (consistent, so BOA* is exact).
 - :func:`martins`: Martins' multi-label-setting algorithm (Martins, EJOR 1984;
   the thesis's choice): lexicographic extraction, non-dominated label sets per
-  vertex.
+  vertex (kept sorted, so dominance is a binary search), lazy deletion in the
+  queue and pruning against the found front.
 - :func:`brute_force`: enumerates every simple path to a goal, then filters
   (exponential; a test reference).
 
@@ -27,6 +28,7 @@ non-dominated set of (cost, -log p) points, sorted by cost.
 
 from __future__ import annotations
 
+import bisect
 import heapq
 import math
 from collections.abc import Callable
@@ -198,56 +200,108 @@ def boa_star(product: Product, heuristic: bool = True) -> list[Solution]:
     return pareto_filter(found)
 
 
-def martins(product: Product) -> list[Solution]:
+def martins(product: Product, heuristic: bool = True) -> list[Solution]:
     """Every Pareto-optimal (cost, -log p) point with one path, by Martins'
-    multi-label-setting algorithm."""
+    multi-label-setting algorithm.
+
+    Labels leave the queue in lexicographic order of ``(cost, -log p)`` plus, with
+    ``heuristic``, the exact remaining distance to a goal on each objective
+    (reverse Dijkstra; consistent, so the order is the same at every vertex and
+    the algorithm stays label-setting: its goal-directed form, as in NAMOA*), and
+    become permanent. Every permanent label of a vertex then has a cost no larger
+    than any label still to come there, so dominance by the permanent labels is
+    one comparison with their smallest ``-log p``; the temporary labels of a
+    vertex are kept as a non-dominated list sorted by cost (``-log p`` then
+    strictly decreasing), so a new label's dominance check and the removal of the
+    labels it dominates are a binary search and a contiguous slice. Removed labels
+    stay in the queue and are skipped when they come out (lazy deletion). A label
+    is also dropped when its ``-log p`` plus the lower bound of the rest is no
+    better than the found front: every point found so far costs no more than the
+    label's completions, so it would dominate them.
+
+    :param product: the product graph.
+    :param heuristic: order by ``g + h`` (default); ``False``: the textbook order
+        by ``g`` alone (the same answer, more labels).
+    """
     trivial = _trivial(product)
     if trivial is not None:
         return trivial
     n = product.num_vertices
     offsets, targets, cost, nlp, goal = _lists(product)
+    h2 = _reverse_distances(product, product.neglogp)
+    if h2[0] == math.inf:
+        return []
+    h1 = _reverse_distances(product, product.cost) if heuristic else [0.0] * n
+    if not heuristic:
+        h2 = [0.0 if d < math.inf else d for d in h2]
+    tol = REL_TOL
     pred: list[int] = [-1]
     edge: list[int] = [-1]
-    vals: list[tuple[float, float]] = [(0.0, 0.0)]
+    g1s: list[float] = [0.0]
+    g2s: list[float] = [0.0]
     verts: list[int] = [0]
     alive: list[bool] = [True]
-    labels_at: list[list[int]] = [[] for _ in range(n)]  # temporary and permanent labels
-    labels_at[0].append(0)
-    sink: list[int] = []
-    heap: list[tuple[float, float, int]] = [(0.0, 0.0, 0)]
+    perm_min = [math.inf] * n  # smallest -log p of the permanent labels per vertex
+    temp_c: list[list[float]] = [[] for _ in range(n)]  # temporary labels, by cost
+    temp_w: list[list[float]] = [[] for _ in range(n)]
+    temp_id: list[list[int]] = [[] for _ in range(n)]
+    temp_c[0].append(0.0)
+    temp_w[0].append(0.0)
+    temp_id[0].append(0)
+    sink_min = math.inf  # smallest -log p on the found front
+    found: list[Solution] = []
+    heap: list[tuple[float, float, int]] = [(h1[0], h2[0], 0)]
+
+    def below(a: float, b: float) -> bool:  # a < b beyond the tie tolerance
+        return b == math.inf or a < b - tol * max(a, b)
+
     while heap:
         _, _, lab = heapq.heappop(heap)
         if not alive[lab]:
             continue
         v = verts[lab]
-        c, w = vals[lab]
-        if goal[v]:
-            if not any(_dominates(vals[s], (c, w)) for s in sink):
-                sink.append(lab)
+        c, w = g1s[lab], g2s[lab]
+        ids = temp_id[v]
+        i = ids.index(lab)
+        del ids[i], temp_c[v][i], temp_w[v][i]
+        if not below(w, sink_min):
             continue
-        if any(_dominates(vals[s], (c, w)) for s in sink):
+        perm_min[v] = min(perm_min[v], w)
+        if goal[v]:
+            sink_min = w
+            found.append(Solution(c, w, _unwind(pred, edge, lab)))
             continue
         for e in range(offsets[v], offsets[v + 1]):
             t = targets[e]
-            new = (c + cost[e], w + nlp[e])
-            here = labels_at[t]
-            if any(_dominates(vals[o], new) for o in here):
+            nw = w + nlp[e]
+            if (h2[t] == math.inf or not below(nw, perm_min[t])
+                    or not below(nw + h2[t], sink_min)):
                 continue
-            keep = []
-            for o in here:
-                if _dominates(new, vals[o]):
-                    alive[o] = False  # a permanent label is never dominated here
-                else:
-                    keep.append(o)
+            nc = c + cost[e]
+            cs, ws, tid = temp_c[t], temp_w[t], temp_id[t]
+            # dominated by a temporary label: the last one with cost <= nc (ties)
+            j = bisect.bisect_right(cs, nc + tol * nc)
+            if j and not below(nw, ws[j - 1]):
+                continue
+            # remove the temporary labels the new one dominates (a contiguous run)
+            k = bisect.bisect_left(cs, nc - tol * nc)
+            m = k
+            while m < len(cs) and not below(ws[m], nw):
+                alive[tid[m]] = False
+                m += 1
+            new = len(verts)
             pred.append(lab)
             edge.append(e)
-            vals.append(new)
+            g1s.append(nc)
+            g2s.append(nw)
             verts.append(t)
             alive.append(True)
-            keep.append(len(verts) - 1)
-            labels_at[t] = keep
-            heapq.heappush(heap, (new[0], new[1], len(verts) - 1))
-    found = [Solution(vals[s][0], vals[s][1], _unwind(pred, edge, s)) for s in sink]
+            del cs[k:m], ws[k:m], tid[k:m]
+            pos = bisect.bisect_left(cs, nc)
+            cs.insert(pos, nc)
+            ws.insert(pos, nw)
+            tid.insert(pos, new)
+            heapq.heappush(heap, (nc + h1[t], nw + h2[t], new))
     return pareto_filter(found)
 
 

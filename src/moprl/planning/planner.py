@@ -98,12 +98,16 @@ def _to_path(product: Product, sol: Solution) -> ParetoPath:
     return ParetoPath(sol.success, sol.cost, tuple(names), tuple(vertices), tuple(states))
 
 
-def plan(hlm: Hlm, task: str | Formula, algorithm: str = "boa") -> Plan:
+def plan(hlm: Hlm, task: str | Formula, algorithm: str = "boa", text: str | None = None,
+         ) -> Plan:
     """Every Pareto-optimal (success, cost) subtask sequence that satisfies ``task``.
 
     :param hlm: the high-level model (subtasks with statistics).
-    :param task: LTLf task text (Spot syntax) or a parsed formula.
+    :param task: LTLf task text (Spot syntax) or a parsed formula (then it is not
+        parsed again).
     :param algorithm: ``"boa"`` (BOA*, default), ``"martins"`` or ``"brute"``.
+    :param text: the task as the user wrote it, for the report (default: ``task``
+        itself, or the formula printed).
     :raises ParseError: if the task does not parse.
     """
     if algorithm not in ALGORITHMS:
@@ -117,8 +121,8 @@ def plan(hlm: Hlm, task: str | Formula, algorithm: str = "boa") -> Plan:
     solutions = ALGORITHMS[algorithm](product)
     t2 = time.perf_counter()
     paths = tuple(_to_path(product, s) for s in solutions)
-    return Plan(task if isinstance(task, str) else str(task), formula, dfa, product, paths,
-                algorithm, t1 - t0, t2 - t1)
+    shown = text if text is not None else task if isinstance(task, str) else str(task)
+    return Plan(shown, formula, dfa, product, paths, algorithm, t1 - t0, t2 - t1)
 
 
 def explain_unsat(result: Plan) -> str:

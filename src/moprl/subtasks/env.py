@@ -5,7 +5,8 @@ starts at the subtask's start cell with freshly spawned obstacles.
 
 - **Observation**: the operation-area crop ``(h, w)`` of ``uint8`` codes
   (:class:`~moprl.world.core.CellCode`): floor 0, wall 1, door 2, other labelled
-  cell 3, obstacle 4, agent 5, this subtask's goal 6, in the area's *local*
+  cell 3, obstacle 4, agent 5, this subtask's goal 6, an excluded cell (outside
+  the area: entering it fails) 7, in the area's *local*
   coordinates (cell ``(x, y)`` of the world is ``[y - area_y, x - area_x]``).
   Obstacles outside the area are not visible.
 - **Reward** (configurable, :class:`Rewards`; the thesis's section 3.2.1 is
@@ -85,7 +86,8 @@ class StepResult:
 
 
 def area_static_codes(world: World, subtask: Subtask) -> NDArray[np.uint8]:
-    """The crop's static codes: walls, floor, doors, labelled cells and the goal."""
+    """The crop's static codes: walls, floor, doors, labelled cells, the goal and
+    the excluded cells (:attr:`CellCode.OUTSIDE`)."""
     x0, y0, w, h = subtask.area
     codes = np.full((h, w), int(CellCode.FLOOR), dtype=np.uint8)
     region = (slice(y0, y0 + h), slice(x0, x0 + w))
@@ -93,19 +95,21 @@ def area_static_codes(world: World, subtask: Subtask) -> NDArray[np.uint8]:
     codes[world.door[region]] = int(CellCode.DOOR)
     codes[world.wall[region]] = int(CellCode.WALL)
     codes[subtask.goal[1] - y0, subtask.goal[0] - x0] = int(CellCode.GOAL)
+    for x, y in subtask.exclude:
+        codes[y - y0, x - x0] = int(CellCode.OUTSIDE)
     return codes
 
 
 def in_area_mask(world: World, core: WorldBatch, subtask: Subtask,
                  avoid: frozenset[Cell] = frozenset()) -> NDArray[np.bool_]:
     """Flat padded cells (of ``core``'s layout) where an episode of ``subtask`` may be:
-    inside its operation area and not an avoided cell. Stepping anywhere else is
-    leaving the area."""
+    inside its operation area, not one of its excluded cells and not an avoided
+    cell. Stepping anywhere else is leaving the area."""
     x0, y0, w, h = subtask.area
     inside = np.zeros((world.height + 2) * core.pw, dtype=bool)
     ys, xs = np.mgrid[y0:y0 + h, x0:x0 + w]
     inside[((ys + 1) * core.pw + xs + 1).ravel()] = True
-    for cell in avoid:
+    for cell in avoid | subtask.exclude:
         inside[core.flat(cell)] = False
     return inside
 
@@ -157,7 +161,7 @@ class CropView:
         local = np.full((world.height + 2) * core.pw, -1, dtype=np.int64)
         ys, xs = np.mgrid[y0:y0 + h, x0:x0 + w]
         local[((ys + 1) * core.pw + xs + 1).ravel()] = ((ys - y0) * w + (xs - x0)).ravel()
-        #: flat padded cell -> index in the crop (-1 outside the area)
+        #: flat padded cell -> index in the crop (-1 outside the area's rectangle)
         self.local = local
         #: flat padded index of the goal cell
         self.goal = core.flat(subtask.goal)

@@ -4,10 +4,12 @@ A subtask's policy sees only its operation area ``(x, y, w, h)`` (a rectangle of
 cells, walls included). Semantics (DESIGN.md, "Subtasks"):
 
 - *completion letter*: the goal cell's letter (or the explicit ``labels``);
-- *letters before completion*: the letters of the other non-wall cells of its
-  area, its start cell included (or, with an explicit ``possible`` list, every
-  subset of ``possible``, as in the abstract high-level-model format);
-- leaving the area, colliding or running out of steps is a failure.
+- *excluded cells* (``exclude``): cells of the area that count as outside it;
+- *letters before completion*: the letters of the other non-wall, non-excluded
+  cells of its area, its start cell included (or, with an explicit ``possible``
+  list, every subset of ``possible``, as in the abstract high-level-model format);
+- leaving the area (stepping beyond it or onto an excluded cell), colliding or
+  running out of steps is a failure.
 
 Subtask files are TOML::
 
@@ -18,15 +20,21 @@ Subtask files are TOML::
     area = [0, 0, 8, 8]         # x, y, width, height
     labels = ["d1"]             # optional: override the completion letter
     possible = ["r1"]           # optional: override the letters before completion
+    exclude = [[7, 3], [3, 7]]  # optional: cells of the area that count as outside it
 
 :func:`generate` writes one subtask for every ordered pair of *waypoints* of each
 room (its start and labelled cells, and the doors next to it) with the room's
-bounding box (walls included) as area.
+bounding box (walls included) as area, and excludes every other door or labelled
+cell of that box (:func:`other_waypoints`): stepping onto another waypoint never
+helps reach the goal, and keeping it out of the area keeps its letter out of the
+letters before completion, so ordering tasks (``F d1 & F d2``) can use the room.
+Subtask names are unique by construction (:func:`generate` qualifies clashes).
 """
 
 from __future__ import annotations
 
 import itertools
+import json
 import tomllib
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
@@ -57,6 +65,8 @@ class Subtask:
     :param labels: explicit completion letter (overrides the goal cell's letter).
     :param possible: explicit atoms that may hold before completion (the letters
         before completion are then every subset of them).
+    :param exclude: cells of the area that count as outside it: stepping onto one
+        fails the episode as leaving the area.
     """
 
     name: str
@@ -65,17 +75,23 @@ class Subtask:
     area: Area
     labels: frozenset[str] | None = None
     possible: frozenset[str] | None = None
+    exclude: frozenset[Cell] = frozenset()
 
-    def in_area(self, cell: Cell) -> bool:
-        """Whether ``cell`` lies inside the operation area."""
+    def in_box(self, cell: Cell) -> bool:
+        """Whether ``cell`` lies inside the area's rectangle (excluded cells too)."""
         x, y, w, h = self.area
         return x <= cell[0] < x + w and y <= cell[1] < y + h
 
+    def in_area(self, cell: Cell) -> bool:
+        """Whether ``cell`` lies inside the operation area (the rectangle without
+        the excluded cells)."""
+        return self.in_box(cell) and cell not in self.exclude
+
     def area_cells(self, world: World) -> list[Cell]:
-        """The non-wall cells of the area, row-major."""
+        """The non-wall cells of the area (excluded cells left out), row-major."""
         x0, y0, w, h = self.area
         return [(x, y) for y in range(y0, y0 + h) for x in range(x0, x0 + w)
-                if not world.is_wall((x, y))]
+                if not world.is_wall((x, y)) and (x, y) not in self.exclude]
 
     def completion_letter(self, world: World) -> Letter:
         """The letter observed on reaching the goal."""
@@ -97,6 +113,8 @@ class Subtask:
             out["labels"] = sorted(self.labels)
         if self.possible is not None:
             out["possible"] = sorted(self.possible)
+        if self.exclude:
+            out["exclude"] = [list(c) for c in sorted(self.exclude, key=lambda c: (c[1], c[0]))]
         return out
 
 
@@ -104,10 +122,12 @@ def validate(subtasks: Sequence[Subtask], world: World, source: str = "<subtasks
     """Check every subtask against the world.
 
     :raises SubtaskError: start/goal outside the area or on a wall, area outside
-        the grid, start == goal, duplicate names or duplicate (start, goal, area).
+        the grid, start == goal, an excluded cell outside the area's rectangle or
+        equal to the start or goal, duplicate names or duplicate (start, goal,
+        area, exclude).
     """
     names: set[str] = set()
-    seen: dict[tuple[Cell, Cell, Area], str] = {}
+    seen: dict[tuple[Cell, Cell, Area, frozenset[Cell]], str] = {}
     for i, s in enumerate(subtasks):
         where = f"{source}: subtask {i + 1} ({s.name!r})"
         x, y, w, h = s.area
@@ -119,18 +139,24 @@ def validate(subtasks: Sequence[Subtask], world: World, source: str = "<subtasks
                 raise SubtaskError(f"{where}: {what} {list(cell)} is outside the grid")
             if world.is_wall(cell):
                 raise SubtaskError(f"{where}: {what} {list(cell)} is a wall")
-            if not s.in_area(cell):
+            if not s.in_box(cell):
                 raise SubtaskError(f"{where}: {what} {list(cell)} is outside its area "
+                                   f"{list(s.area)}")
+            if cell in s.exclude:
+                raise SubtaskError(f"{where}: {what} {list(cell)} is also an excluded cell")
+        for cell in sorted(s.exclude):
+            if not s.in_box(cell):
+                raise SubtaskError(f"{where}: excluded cell {list(cell)} is outside its area "
                                    f"{list(s.area)}")
         if s.start == s.goal:
             raise SubtaskError(f"{where}: start and goal are the same cell")
         if s.name in names:
             raise SubtaskError(f"{where}: duplicate name {s.name!r}")
         names.add(s.name)
-        key = (s.start, s.goal, s.area)
+        key = (s.start, s.goal, s.area, s.exclude)
         if key in seen:
-            raise SubtaskError(f"{where}: duplicate of subtask {seen[key]!r} (same start, goal "
-                               "and area)")
+            raise SubtaskError(f"{where}: duplicate of subtask {seen[key]!r} (same start, goal, "
+                               "area and excluded cells)")
         seen[key] = s.name
 
 
@@ -154,19 +180,46 @@ def waypoints(world: World, room: str) -> list[Cell]:
     return sorted(points, key=lambda c: (c[1], c[0]))
 
 
+def other_waypoints(world: World, area: Area, start: Cell, goal: Cell) -> frozenset[Cell]:
+    """The doors and labelled cells inside ``area`` other than ``start`` and ``goal``
+    (what a generated room subtask excludes)."""
+    x0, y0, w, h = area
+    return frozenset(c for c in itertools.chain(world.labelled_cells, world.doors)
+                     if x0 <= c[0] < x0 + w and y0 <= c[1] < y0 + h and c not in (start, goal))
+
+
+def unique_name(base: str, taken: set[str], qualifiers: Sequence[str] = ()) -> str:
+    """``base``, else ``base`` with the first free qualifier appended, else with a
+    counter (``#2``, ``#3``, ...): a name not in ``taken`` (which it joins)."""
+    name = base
+    for q in qualifiers:
+        if name not in taken:
+            break
+        name = f"{base}{q}"
+    k = 2
+    stem = name
+    while name in taken:
+        name = f"{stem}#{k}"
+        k += 1
+    taken.add(name)
+    return name
+
+
 def generate(world: World) -> list[Subtask]:
     """One subtask per ordered pair of waypoints of each room (area: the room's
-    bounding box, walls included), rooms in order."""
+    bounding box, walls included, its other waypoints excluded), rooms in order.
+
+    Names are ``"<start>-><goal>"``; a clash (the same pair through another room,
+    or waypoints that share a label) is qualified with the room (``@r2``), then
+    with both cells' coordinates, then with a counter, so they are always unique."""
     out: list[Subtask] = []
     names: set[str] = set()
     for room in world.room_labels:
         area = world.room_bbox(room)
         for a, b in itertools.permutations(waypoints(world, room), 2):
-            name = default_name(world, a, b)
-            if name in names:  # the same pair through another room: qualify it
-                name = f"{name}@{room}"
-            names.add(name)
-            out.append(Subtask(name, a, b, area))
+            coords = f"@{room}:({a[0]},{a[1]})->({b[0]},{b[1]})"
+            name = unique_name(default_name(world, a, b), names, (f"@{room}", coords))
+            out.append(Subtask(name, a, b, area, exclude=other_waypoints(world, area, a, b)))
     return out
 
 
@@ -199,7 +252,7 @@ def subtasks_from_records(records: Sequence[Any], world: World, source: str) -> 
         where = f"{source}: subtask {i + 1}"
         if not isinstance(rec, dict):
             raise SubtaskError(f"{where}: expected a table")
-        unknown = set(rec) - {"name", "start", "goal", "area", "labels", "possible"}
+        unknown = set(rec) - {"name", "start", "goal", "area", "labels", "possible", "exclude"}
         if unknown:
             raise SubtaskError(f"{where}: unknown key(s) {', '.join(sorted(unknown))}")
         for key in ("start", "goal", "area"):
@@ -214,9 +267,13 @@ def subtasks_from_records(records: Sequence[Any], world: World, source: str) -> 
         name = rec.get("name", default_name(world, start, goal))
         if not isinstance(name, str) or not name:
             raise SubtaskError(f"{where}: name must be a non-empty string")
+        exclude = rec.get("exclude", [])
+        if not isinstance(exclude, list):
+            raise SubtaskError(f"{where}: exclude must be a list of [x, y] cells")
         out.append(Subtask(name, start, goal, (area[0], area[1], area[2], area[3]),
                            _labels(rec.get("labels"), "labels", where),
-                           _labels(rec.get("possible"), "possible", where)))
+                           _labels(rec.get("possible"), "possible", where),
+                           frozenset(_cell(c, "each excluded cell", where) for c in exclude)))
     validate(out, world, source)
     return out
 
@@ -241,16 +298,17 @@ def dumps_subtasks(subtasks: Sequence[Subtask], world: World | None = None) -> s
     for s in subtasks:
         lines.append("")
         lines.append("[[subtask]]")
-        lines.append(f'name = "{s.name}"')
+        lines.append(f"name = {json.dumps(s.name)}")
         lines.append(f"start = [{s.start[0]}, {s.start[1]}]")
         lines.append(f"goal = [{s.goal[0]}, {s.goal[1]}]")
         lines.append(f"area = [{', '.join(str(v) for v in s.area)}]")
         if s.labels is not None:
-            lines.append(f"labels = [{', '.join(repr(v) for v in sorted(s.labels))}]"
-                         .replace("'", '"'))
+            lines.append(f"labels = {json.dumps(sorted(s.labels))}")
         if s.possible is not None:
-            lines.append(f"possible = [{', '.join(repr(v) for v in sorted(s.possible))}]"
-                         .replace("'", '"'))
+            lines.append(f"possible = {json.dumps(sorted(s.possible))}")
+        if s.exclude:
+            cells = sorted(s.exclude, key=lambda c: (c[1], c[0]))
+            lines.append(f"exclude = [{', '.join(f'[{x}, {y}]' for x, y in cells)}]")
     return "\n".join(lines) + "\n"
 
 

@@ -61,6 +61,8 @@ class CellCode(IntEnum):
     OBSTACLE = 4
     AGENT = 5
     GOAL = 6
+    #: a cell of a subtask's rectangle excluded from its area (entering it fails)
+    OUTSIDE = 7
 
 
 def _mix(z: NDArray[np.uint64]) -> NDArray[np.uint64]:
