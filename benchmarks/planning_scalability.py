@@ -5,10 +5,12 @@ subtasks) with seeded synthetic statistics: our DFA size, our product size, the
 thesis's product size (its construction, with Spot, when installed), build time
 (compile + product) and search time (median of ``--runs``), BOA* and Martins side
 by side, and the number of Pareto paths. Then a 10 x 10-room world (about 1,000
-subtasks) with a 64-state task (BOA*; Martins once, with ``--martins-large``).
+subtasks) with a 64-state task: BOA*, Martins and (with ``--textbook``) Martins
+without heuristic, side by side, fronts checked equal.
 
-Run: ``python benchmarks/planning_scalability.py [--runs 50]``.
-Targets: each Table 5.6 test, build + search <= 10 ms median; the large one <= 1 s.
+Run: ``python benchmarks/planning_scalability.py [--runs 50] [--textbook]``.
+Targets: each Table 5.6 test, build + search <= 10 ms median; the large one <= 1 s
+with BOA*, Martins <= 2 s.
 """
 
 from __future__ import annotations
@@ -80,8 +82,8 @@ def thesis_size(test: int, world_name: str, formula: str) -> str:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=50, help="repetitions per measurement")
-    parser.add_argument("--martins-large", action="store_true",
-                        help="also run Martins once on the large world (minutes)")
+    parser.add_argument("--textbook", action="store_true",
+                        help="also run Martins without heuristic on the large world (seconds)")
     args = parser.parse_args()
     hlms = {name: synthetic_hlm(name) for name in ("four-rooms", "nine-rooms")}
     print("| test | DFA | our product | thesis construction | thesis reported | build ms | "
@@ -121,10 +123,23 @@ def main() -> None:
             f"{len(result.paths)} Pareto paths, total median {t_total * 1e3:.0f} ms "
             f"(target <= 1000 ms)")
     print(line)
-    if args.martins_large:
-        t0 = time.perf_counter()
-        mar = plan(hlm, task, "martins")
-        print(f"large, Martins: {time.perf_counter() - t0:.1f} s, {len(mar.paths)} paths")
+    product = result.product
+    ref = [(s.cost, s.neglogp) for s in boa_star(product)]
+    rows = [("BOA*", lambda: boa_star(product)), ("Martins", lambda: martins(product))]
+    if args.textbook:
+        rows.append(("Martins, no heuristic", lambda: martins(product, heuristic=False)))
+    base = 0.0
+    for name, fn in rows:
+        t = timed(fn, 1 if "no heuristic" in name else runs)
+        got = [(s.cost, s.neglogp) for s in fn()]
+        same = len(got) == len(ref) and all(
+            abs(x - y) <= 1e-9 * max(1.0, abs(y))
+            for a, b in zip(got, ref, strict=False) for x, y in zip(a, b, strict=True))
+        if not same:
+            raise SystemExit(f"large: {name} disagrees with BOA*")
+        base = base or t
+        print(f"large, {name}: search {t * 1e3:.0f} ms ({t / base:.2f} x BOA*), "
+              f"{len(got)} paths, same front")
 
 
 if __name__ == "__main__":

@@ -210,3 +210,37 @@ def test_martins_equals_boa_on_the_large_world() -> None:
     boa, mar = boa_star(product), martins(product)
     assert len(boa) > 20
     assert close(points(mar), points(boa))
+
+
+def test_excluding_waypoints_only_improves_fronts() -> None:
+    """Every Table 5.6 test: the front with the rooms' other waypoints excluded
+    weakly dominates, point by point, the front of the same boxes without
+    exclusions (fewer letters before completion can only make edges usable)."""
+    from dataclasses import replace
+
+    import numpy as np
+
+    from moprl.planning import hlm_from_world
+    from moprl.subtasks import generate
+    from moprl.world import load_world
+
+    tests = {"four-rooms": ["F g", "F (p & F g)", "F (g & F (p & F (g & F start)))",
+                            "F g & F start & F p & F d1 & F d2"],
+             "nine-rooms": ["F g & F p & G !R5", "F y & F c & F p & F g",
+                            "F y & F c & F p & F g & F d3"]}
+    for name, tasks in tests.items():
+        world = load_world(name)
+        subs = generate(world)
+        rng = np.random.default_rng(1)
+        stats = {s.name: (float(rng.uniform(0.75, 1.0)), float(rng.uniform(4.0, 14.0)))
+                 for s in subs}
+        new = hlm_from_world(world, subs, stats)
+        old = hlm_from_world(world, [replace(s, exclude=frozenset()) for s in subs], stats)
+        gained = 0
+        for task in tasks:
+            after = [(p.cost, p.success) for p in plan(new, task).paths]
+            before = [(p.cost, p.success) for p in plan(old, task).paths]
+            for c, p in before:
+                assert any(c2 <= c + 1e-9 and p2 >= p - 1e-12 for c2, p2 in after), task
+            gained += after != before
+        assert gained  # the exclusion matters somewhere in each world
