@@ -11,7 +11,7 @@ import argparse
 import json
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 from moprl.errors import MoprlError
@@ -580,6 +580,26 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 # ---------------------------------------------------------------- the parser
+#: Most episodes one command simulates or estimates (memory is bounded by chunks).
+MAX_EPISODES = 10_000_000
+
+
+def _int_in(lo: int, hi: int | None = None) -> Callable[[str], int]:
+    """An argparse type: a whole number in ``[lo, hi]`` (a clear message otherwise,
+    exit status 2 through argparse)."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+        if value < lo or (hi is not None and value > hi):
+            bound = f"at least {lo:,}" if hi is None else f"between {lo:,} and {hi:,}"
+            raise argparse.ArgumentTypeError(f"must be {bound} (got {value:,})")
+        return value
+
+    return parse
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``moprl`` command."""
     parser = argparse.ArgumentParser(
@@ -606,7 +626,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("world", metavar="WORLD",
                    help="a built-in world name (see 'moprl worlds') or a TOML file")
     p.add_argument("--out", metavar="PNG", help="write a picture of the world to this PNG file")
-    p.add_argument("--seed", type=int, default=0,
+    p.add_argument("--seed", type=_int_in(0, 2**63 - 1), default=0,
                    help="seed of the obstacle spawn drawn in the picture (default 0)")
     p.add_argument("--subtasks", metavar="SET|FILE",
                    help="also list and draw a subtask set (built-in name or TOML file)")
@@ -651,16 +671,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--subtasks", metavar="SET|FILE",
                    help="a built-in set (four-rooms/small, four-rooms/big, nine-rooms/all, or "
                         "small/big for short), a TOML subtask file; default: generated")
-    p.add_argument("--steps", type=int, metavar="N",
+    p.add_argument("--steps", type=_int_in(0), metavar="N",
                    help="training steps per subtask (default: the thesis's budget, 5000 for "
                         "four-rooms, 40000 for nine-rooms, 10000 otherwise)")
-    p.add_argument("--episodes", type=int, default=600, metavar="N",
+    p.add_argument("--episodes", type=_int_in(1, MAX_EPISODES), default=600, metavar="N",
                    help="evaluation episodes per subtask (default 600)")
-    p.add_argument("--workers", type=int, metavar="K", help="worker processes (default: cores)")
+    p.add_argument("--workers", type=_int_in(1, 256),
+                   metavar="K", help="worker processes (default: cores)")
     p.add_argument("--backend", choices=["local", "ray"], default="local",
                    help="local worker processes (default) or Ray tasks")
     p.add_argument("--ray-address", metavar="ADDR", help="Ray cluster address (default: local)")
-    p.add_argument("--seed", type=int, default=0, help="run seed (default 0)")
+    p.add_argument("--seed", type=_int_in(0, 2**63 - 1), default=0, help="run seed (default 0)")
     p.add_argument("--out", metavar="RUN",
                    help="run directory (default runs/WORLD-SET-seedS)")
     p.add_argument("--force", action="store_true",
@@ -685,9 +706,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("world", metavar="WORLD", help="a built-in world name or a TOML file")
     p.add_argument("--subtasks", metavar="SET|FILE",
                    help="a built-in set or a TOML subtask file (default: generated)")
-    p.add_argument("--max-steps", type=int, default=100, metavar="N",
+    p.add_argument("--max-steps", type=_int_in(1, 1_000_000), default=100, metavar="N",
                    help="step cap per episode (default 100, the estimation cap)")
-    p.add_argument("--max-states", type=int, default=3_000_000, metavar="N",
+    p.add_argument("--max-states", type=_int_in(1), default=3_000_000, metavar="N",
                    help="refuse subtasks with more states than this (default 3,000,000)")
     p.add_argument("--json", action="store_true",
                    help="print a JSON list of {name, start, goal, area, success, cost, ...}")
@@ -725,9 +746,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--pick", default="safest",
                    help="safest (default), cheapest or a rank 1..N of the Pareto front")
     p.add_argument("--all", action="store_true", help="simulate every Pareto path")
-    p.add_argument("--episodes", type=int, default=600, help="episodes (default 600)")
-    p.add_argument("--max-steps", type=int, default=300, help="step cap (default 300)")
-    p.add_argument("--seed", type=int, default=0, help="simulation seed (default 0)")
+    p.add_argument("--episodes", type=_int_in(1, MAX_EPISODES),
+                   default=600, help="episodes (default 600)")
+    p.add_argument("--max-steps", type=_int_in(1, 1_000_000),
+                   default=300, help="step cap (default 300)")
+    p.add_argument("--seed", type=_int_in(0, 2**63 - 1),
+                   default=0, help="simulation seed (default 0)")
     p.add_argument("--deterministic", action="store_true",
                    help="greedy actions (default: sampled, as in the thesis)")
     p.add_argument("--plot", metavar="PNG", help="plot estimated and measured fronts")
@@ -742,9 +766,11 @@ def build_parser() -> argparse.ArgumentParser:
                     "cheapest and the safest path of each and print one table with "
                     "estimated and measured performance and guarantees; writes plots.")
     p.add_argument("--out", default="runs/demo", help="output directory (default runs/demo)")
-    p.add_argument("--episodes", type=int, default=600, help="episodes per path (default 600)")
-    p.add_argument("--workers", type=int, help="training worker processes (default: cores)")
-    p.add_argument("--seed", type=int, default=0, help="seed (default 0)")
+    p.add_argument("--episodes", type=_int_in(1, MAX_EPISODES),
+                   default=600, help="episodes per path (default 600)")
+    p.add_argument("--workers", type=_int_in(1, 256),
+                   help="training worker processes (default: cores)")
+    p.add_argument("--seed", type=_int_in(0, 2**63 - 1), default=0, help="seed (default 0)")
     p.add_argument("--json", action="store_true", help="print JSON on stdout")
     p.set_defaults(func=cmd_demo)
 
@@ -757,11 +783,12 @@ def build_parser() -> argparse.ArgumentParser:
                     "(under 15 minutes on 2 cores) and says so in the report.")
     p.add_argument("--quick", action="store_true", help="reduced budgets (about 10 minutes)")
     p.add_argument("--tiny", action="store_true", help=argparse.SUPPRESS)
-    p.add_argument("--seeds", type=int, help="seeds to average over (default 3; quick 1)")
+    p.add_argument("--seeds", type=_int_in(1, 100),
+                   help="seeds to average over (default 3; quick 1)")
     p.add_argument("--only", metavar="SECTIONS",
                    help="comma-separated subset of comparison,pareto,scalability,pac")
     p.add_argument("--out", default="reproduction", help="output directory")
-    p.add_argument("--workers", type=int, help="parallel workers (default 2)")
+    p.add_argument("--workers", type=_int_in(1, 256), help="parallel workers (default 2)")
     p.add_argument("--json", action="store_true", help="print results JSON on stdout")
     p.set_defaults(func=cmd_reproduce)
 

@@ -144,3 +144,24 @@ def test_subtask_cap_restarts_at_each_switch() -> None:
     assert sim.successes == 3 and np.all(sim.steps == 8)
     sim = simulate(world, path, [moves, moves], dfa, episodes=3, seed=0, subtask_caps=[4, 3])
     assert sim.successes == 0 and set(sim.cause) == {"step cap"} and np.all(sim.steps == 7)
+
+
+def test_large_runs_are_simulated_in_chunks(monkeypatch: object) -> None:
+    """Past SIM_CHUNK episodes the controller runs chunks: the first chunk is the
+    plain run of that many episodes, every episode is counted once, and the result
+    is deterministic."""
+    import moprl.control.controller as ctl
+
+    monkeypatch.setattr(ctl, "SIM_CHUNK", 10)  # type: ignore[attr-defined]
+    dfa = compile("F d1", letters=WORLD.letters)
+    path = [SUBS["start->d1"]]
+    whole = simulate(WORLD, path, [greedy_to_goal], dfa, episodes=25, seed=3)
+    again = simulate(WORLD, path, [greedy_to_goal], dfa, episodes=25, seed=3)
+    first = simulate(WORLD, path, [greedy_to_goal], dfa, episodes=10, seed=3)
+    assert whole.episodes == 25 and whole.success.shape == (25,) and len(whole.cause) == 25
+    assert np.array_equal(whole.success, again.success)
+    assert np.array_equal(whole.steps, again.steps)
+    assert np.array_equal(whole.steps[:10], first.steps)
+    assert 0 < whole.successes < 25  # obstacles make the obstacle-blind policy fail sometimes
+    assert sum(whole.failures().values()) == 25 - whole.successes
+    assert ctl.chunk_seed(3, 1) != ctl.chunk_seed(3, 2) != 3

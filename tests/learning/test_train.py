@@ -122,6 +122,34 @@ def test_tampered_weights_detected_and_pickle_never_runs(tmp_path: Path) -> None
     verify_weights(out, name, read_manifest(out))
 
 
+def test_weights_with_matching_hash_but_not_safetensors(tmp_path: Path,
+                                                        capsys: pytest.CaptureFixture[str],
+                                                        ) -> None:
+    """A weights file whose recorded hash matches but that is not safetensors (or
+    not this network's) is a located message with exit status 2, not a traceback."""
+    import hashlib
+
+    from moprl.cli import main
+    from moprl.control.controller import load_path_policies
+    from moprl.io import atomic_write_text
+
+    assert TINY[0].name == "start->d1"
+    out = tmp_path / "run"
+    train_run(WORLD, TINY[:1], out, steps=128, episodes=10, workers=1, seed=0)
+    m = read_manifest(out)
+    name = TINY[0].name
+    path = out / m["weights"][name]["file"]
+    path.write_bytes(b"not a safetensors file at all")
+    m["weights"][name]["sha256"] = hashlib.sha256(path.read_bytes()).hexdigest()
+    m["statistics"][name].update(success=0.9, cost=10.0, cost_std=1.0, successes=9)
+    atomic_write_text(out / "manifest.json", json.dumps(m))
+    run = load_run(out)
+    with pytest.raises(MoprlError, match="not the safetensors weights of subtask"):
+        load_path_policies(run, [TINY[0]])
+    assert main(["run", str(out), "F d1", "--episodes", "5"]) == 2
+    assert "not the safetensors weights" in capsys.readouterr().err
+
+
 def test_parallel_equals_sequential(tmp_path: Path) -> None:
     seq = train_run(WORLD, TINY, tmp_path / "s", steps=256, episodes=20, workers=1, seed=5)
     par = train_run(WORLD, TINY, tmp_path / "p", steps=256, episodes=20, workers=2, seed=5)

@@ -167,3 +167,33 @@ def test_goal_distances_stay_inside_the_area() -> None:
     b = SubtaskBatch(world, sub, 1, seed=0)
     assert -b.potential[b.core.flat((7, 3))] == 8  # d1 -> d2 through r1 only
     assert -b.potential[b.core.flat((3, 7))] == 0
+
+
+def test_default_rewards_never_reward_a_failure() -> None:
+    """Leaving from d1 at 8 steps from d2: the pure potential form would give
+    -1 + 0.3 * 8 = +1.4; the default learner's rewards give exactly -1, and the goal
+    step keeps its shaping."""
+    import dataclasses
+
+    from moprl.subtasks.env import DEFAULT_REWARDS
+
+    world, sub = _sub("d1->d2")
+    for rewards, expected in ((DEFAULT_REWARDS, -1.0),
+                              (dataclasses.replace(DEFAULT_REWARDS, failure_shaping=True),
+                               -1.0 + 0.3 * 8)):
+        batch = SubtaskBatch(world, sub, 1, seed=0, rewards=rewards)  # type: ignore[arg-type]
+        batch.reset()
+        assert -batch.potential[batch.core.agent[0]] == 8
+        res = batch.step(np.array([1]))  # right: out of the area
+        assert res.left[0] and res.reward[0] == np.float64(expected)
+    # the goal step: +1 plus shaping 0.3 * (0 - phi(previous cell)) = 1 + 0.3 * 1
+    world, sub = _sub("start->d1")
+    out = []
+    batch = SubtaskBatch(world, sub, 1, seed=0, rewards=DEFAULT_REWARDS)  # type: ignore[arg-type]
+    batch.reset()
+    core = batch.core
+    core.obstacles[0] = [core.flat((3, 6))]  # parked far from the path, frozen
+    core._py_free_nbrs = [() for _ in core._py_free_nbrs]
+    for a in [1] * 5 + [2, 2, 1]:
+        out.append(batch.step(np.array([a])))
+    assert out[-1].reached[0] and abs(out[-1].reward[0] - 1.3) < 1e-12

@@ -31,7 +31,7 @@ from moprl.world.spec import Cell, World
 
 #: The DiRL-style edge reward: half the subtask learner's (events and the
 #: potential-based distance shaping), as the thesis's adaptation halves it.
-DIRL_REWARDS = Rewards(**{k: 0.5 * v if k != "gamma" else v
+DIRL_REWARDS = Rewards(**{k: 0.5 * v if k not in ("gamma", "failure_shaping") else v
                           for k, v in vars(DEFAULT_REWARDS).items()})
 
 

@@ -96,6 +96,20 @@ class Simulation:
         return {c: sum(1 for x in self.cause if x == c) for c in CAUSES}
 
 
+#: Most episodes simulated at once; more run in chunks of this size (chunk ``k``
+#: seeded by :func:`chunk_seed`), so memory stays bounded.
+SIM_CHUNK = 100_000
+
+
+def chunk_seed(seed: int, k: int) -> int:
+    """The seed of chunk ``k`` of a chunked simulation: ``seed`` itself for the
+    first (a run of at most :data:`SIM_CHUNK` episodes is one chunk), then
+    independent streams derived from ``(seed, k)``."""
+    if k == 0:
+        return seed
+    return int(np.random.SeedSequence([seed, k]).generate_state(1, np.uint64)[0] >> 1)
+
+
 def simulate(world: World, path: Sequence[Subtask], policies: Sequence[Policy], dfa: Dfa,
              episodes: int = 600, seed: int = 0, max_steps: int = 300,
              deterministic: bool = False, record: bool = False,
@@ -116,7 +130,20 @@ def simulate(world: World, path: Sequence[Subtask], policies: Sequence[Policy], 
     :param subtask_caps: per subtask of the path, the most steps it may take (the
         cap it was estimated with; ``None``: only the overall cap), so that the
         plan's estimate describes what the controller does.
+    :raises ValueError: with fewer than one episode.
     """
+    if episodes < 1:
+        raise ValueError(f"episodes must be at least 1 (got {episodes})")
+    if episodes > SIM_CHUNK:  # bounded memory: simulate in chunks, concatenated
+        parts = []
+        for k, first in enumerate(range(0, episodes, SIM_CHUNK)):
+            parts.append(simulate(world, path, policies, dfa, min(SIM_CHUNK, episodes - first),
+                                  chunk_seed(seed, k), max_steps, deterministic,
+                                  record and k == 0, on_step, subtask_caps))
+        return Simulation(episodes, np.concatenate([p.success for p in parts]),
+                          np.concatenate([p.steps for p in parts]),
+                          [c for p in parts for c in p.cause], deterministic, max_steps,
+                          parts[0].trajectories)
     core = WorldBatch(world, episodes, seed)
     core.reset()
     stages = [CropView(world, core, s) for s in path]
@@ -216,10 +243,11 @@ def load_path_policies(run: Run, path: Sequence[Subtask], seed: int = 0) -> list
     """Load (hash-verified, safetensors) the policies of a path's subtasks, each
     acting in the execution mode (greedy or sampled) it was estimated with."""
     import torch
+    from safetensors import SafetensorError
     from safetensors.torch import load_file
 
     from moprl.learning.ppo import PpoConfig, make_policy
-    from moprl.learning.store import verify_weights
+    from moprl.learning.store import RunError, verify_weights
 
     torch.manual_seed(seed)
     torch.set_num_threads(1)
@@ -230,7 +258,13 @@ def load_path_policies(run: Run, path: Sequence[Subtask], seed: int = 0) -> list
         if sub.name not in cache:
             weights = verify_weights(run.path, sub.name, run.manifest)
             policy = make_policy(run.world, sub, config)
-            policy.load_state_dict(load_file(str(weights)))
+            try:
+                policy.load_state_dict(load_file(str(weights)))
+            except (SafetensorError, RuntimeError, KeyError, ValueError, OSError) as exc:
+                first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc)
+                raise RunError(f"{weights}: not the safetensors weights of subtask "
+                               f"{sub.name!r} for this run's network ({first}); retrain it "
+                               "with moprl train ... --force") from None
             policy.set_training_mode(False)
             stats = run.statistics.get(sub.name)
             cache[sub.name] = torch_policy(policy, stats is not None and stats.deterministic)

@@ -9,8 +9,9 @@ from that action's features with weights shared by the four actions. Training
 runs on :class:`~moprl.learning.vecenv.SubtaskVecEnv` with the reward
 :data:`DEFAULT_REWARDS` (goal +1, collision -1, leaving -1, step -0.01, plus
 potential-based shaping 0.3 x (gamma phi(s') - phi(s)), phi = -distance to the
-goal, zero after terminal transitions: Ng, Harada & Russell, ICML 1999, which
-keeps the optimal policies). After training, greedy and sampled execution are
+goal, zero after reaching the goal: Ng, Harada & Russell, ICML 1999; failure
+transitions get no shaping term, so a failure earns exactly its penalty and
+success is always preferred). After training, greedy and sampled execution are
 compared on 300 held-apart episodes each and the better one is estimated and
 used by the controller (:func:`pick_mode`).
 
@@ -35,9 +36,14 @@ What each lever gave (four-room small set, 5,000 steps, 600 estimation episodes;
 - + dropping the one-hot crop (window and action features only): r2 subtasks
   0.963-0.976 (worst 0.91); all 20, seeds 0-4: 0.961-0.976 best-of-modes,
   one subtask 0.57 (seed 0) and one 0.89 (seed 4); gain 40: collapses (0.03);
-- shaping 0.3 (the default): 0.973-0.980 best-of-modes, worst 0.858 (seed 0),
-  0.915-0.950 on seeds 1-4. Greedy alone can loop (0.00 seen), which the
-  per-subtask mode choice catches.
+- shaping 0.3: 0.973-0.980 best-of-modes, worst 0.858 (seed 0), 0.915-0.950 on
+  seeds 1-4. Greedy alone can loop (0.00 seen), which the per-subtask mode
+  choice catches;
+- room subtasks with their other waypoints excluded, same learner: 0.911-0.976,
+  one collapse (d1->d2, seed 3, 0.000: it learned to step out of its start door,
+  which pure potential shaping pays -1 + 0.3 x 8 = +1.4 at once);
+- no shaping on failure transitions (the default): 0.978-0.982, worst 0.892
+  (seed 2), no collapse in 100 runs; that run 0.997.
 
 The thesis's setup stays available as ``PpoConfig.preset("thesis")``
 (``moprl train --preset thesis``): the text's rewards (+1 / -1 / -1 / -0.03), the

@@ -11,13 +11,20 @@ A run directory holds ``manifest.json``::
      "hyperparameters": {...}, "seeds": {...}, "versions": {...}}
 
 The world is stored as TOML text so a run is self-contained. The manifest is
-written atomically; readers validate what they use.
+written atomically, each time followed by an identical backup copy
+(``manifest.backup.json``, also atomic): if the manifest is deleted or damaged,
+``moprl train ... --force`` restores it from the backup (the weights are then
+checked against their recorded hashes as usual). ``moprl train`` holds an
+exclusive lock on ``.moprl.lock`` in the directory while it works.
 """
 
 from __future__ import annotations
 
 import json
-from collections.abc import Sequence
+import os
+import time
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -28,6 +35,8 @@ from moprl.subtasks.spec import Subtask, subtasks_from_records
 from moprl.world.spec import World, loads_world
 
 MANIFEST = "manifest.json"
+BACKUP = "manifest.backup.json"
+LOCK = ".moprl.lock"
 FORMAT = "moprl-run"
 VERSION = 1
 
@@ -110,17 +119,78 @@ def manifest_path(run: str | Path) -> Path:
 
 
 def write_manifest(run: str | Path, manifest: dict[str, Any]) -> None:
-    """Write ``manifest.json`` atomically."""
-    atomic_write_text(manifest_path(run), json.dumps(manifest, indent=2, sort_keys=False) + "\n")
+    """Write ``manifest.json`` atomically, then its backup copy (atomically too)."""
+    text = json.dumps(manifest, indent=2, sort_keys=False) + "\n"
+    atomic_write_text(manifest_path(run), text)
+    atomic_write_text(Path(run) / BACKUP, text)
+
+
+@contextmanager
+def run_lock(run: str | Path) -> Iterator[None]:
+    """Hold the run directory's exclusive lock (``fcntl.flock`` on :data:`LOCK`,
+    released when the holder ends, even on ``kill -9``).
+
+    :raises RunError: when another process holds it (the message says which).
+    """
+    import fcntl
+    import socket
+
+    path = Path(run) / LOCK
+    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.pread(fd, 4096, 0).decode("utf-8", "replace").strip()
+            raise RunError(f"{run} is in use by {holder or 'another moprl process'}; wait for "
+                           "it to finish (or stop it), or choose another --out") from None
+        os.ftruncate(fd, 0)
+        started = time.strftime("%Y-%m-%d %H:%M:%S")
+        os.pwrite(fd, f"moprl train (pid {os.getpid()} on {socket.gethostname()}, started "
+                      f"{started})\n".encode(), 0)
+        yield
+    finally:
+        os.close(fd)
+
+
+def _backup_hint(run: str | Path) -> str:
+    backup = Path(run) / BACKUP
+    if not backup.is_file():
+        return ""
+    try:
+        _parse_manifest(backup)
+    except RunError:
+        return ""
+    return (f"; a backup copy is in {backup}: rerun the same 'moprl train' command with "
+            "--force to restore it (weights are checked against their recorded hashes)")
 
 
 def read_manifest(run: str | Path) -> dict[str, Any]:
-    """Read and check a run's manifest."""
+    """Read and check a run's manifest (the message names a usable backup)."""
     path = manifest_path(run)
     if not Path(run).is_dir():
         raise RunError(f"{run}: not a run directory (train one with 'moprl train')")
     if not path.is_file():
-        raise RunError(f"{run}: no {MANIFEST} (train one with 'moprl train')")
+        hint = _backup_hint(run)
+        raise RunError(f"{run}: no {MANIFEST}" + (hint or " (train one with 'moprl train')"))
+    try:
+        return _parse_manifest(path)
+    except RunError as exc:
+        raise RunError(str(exc) + _backup_hint(run)) from None
+
+
+def read_backup(run: str | Path) -> dict[str, Any] | None:
+    """The run's valid backup manifest, or ``None``."""
+    backup = Path(run) / BACKUP
+    if not backup.is_file():
+        return None
+    try:
+        return _parse_manifest(backup)
+    except RunError:
+        return None
+
+
+def _parse_manifest(path: Path) -> dict[str, Any]:
     try:
         doc = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError) as exc:

@@ -22,11 +22,15 @@ from typing import Any
 
 from moprl.errors import MoprlError
 from moprl.learning.store import (
+    LOCK,
+    RunError,
     SubtaskStats,
     load_run,
     manifest_path,
     new_manifest,
+    read_backup,
     read_manifest,
+    run_lock,
     verify_weights,
     weights_file,
     write_manifest,
@@ -175,11 +179,30 @@ def train_run(world: World, subtasks: Sequence[Subtask], out: str | Path, steps:
     if steps < 0 or episodes < 1:
         raise MoprlError("--steps must be >= 0 and --episodes >= 1")
     out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise MoprlError(f"{out} is a file, not a run directory; choose another --out")
+    out.mkdir(parents=True, exist_ok=True)
+    with run_lock(out):
+        return _train_locked(world, subtasks, out, steps, episodes, workers, backend, seed,
+                             force, cfg, on_progress, ray_address)
+
+
+def _train_locked(world: World, subtasks: Sequence[Subtask], out: Path, steps: int,
+                  episodes: int, workers: int | None, backend: str, seed: int, force: bool,
+                  cfg: Any, on_progress: Callable[[str, int, int, int], None] | None,
+                  ray_address: str | None) -> TrainSummary:
+    """:func:`train_run` while holding the run directory's lock."""
     settings = {"steps": steps, "episodes": episodes, "seed": seed, "ppo": cfg.to_json()}
-    if manifest_path(out).is_file():
-        manifest = read_manifest(out)
+    if manifest_path(out).is_file() or read_backup(out) is not None:
+        try:
+            manifest = read_manifest(out)
+        except RunError:
+            backup = read_backup(out)
+            if not force or backup is None:
+                raise
+            manifest = backup  # restored from the backup copy (written below)
         _check_compatible(out, manifest, world, subtasks, settings)
-    elif out.exists() and any(out.iterdir()):
+    elif any(p.name != LOCK for p in out.iterdir()):
         raise MoprlError(f"{out} exists and is not a moprl run; choose another --out")
     else:
         manifest = new_manifest(world, subtasks)
@@ -188,7 +211,6 @@ def train_run(world: World, subtasks: Sequence[Subtask], out: str | Path, steps:
                                                     for s in subtasks}}
     manifest["hyperparameters"] = cfg.to_json()
     manifest["versions"] = _versions()
-    out.mkdir(parents=True, exist_ok=True)
     pending, skipped = [], []
     for s in subtasks:
         if s.name in manifest.get("statistics", {}):
@@ -241,14 +263,37 @@ def _drain(q: Any, on_progress: Callable[[str, int, int, int], None] | None) -> 
             on_progress(*item)
 
 
+#: Seconds between a worker's checks that the process that started it still lives.
+PARENT_CHECK_SECONDS = 0.5
+
+
+def watch_parent(parent: int) -> None:
+    """Worker initializer: a daemon thread ends this process (``os._exit``) as soon
+    as ``parent`` is no longer its parent (it died, even by ``kill -9``), so no
+    orphan keeps training or writing weights the manifest never records."""
+    import threading
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(PARENT_CHECK_SECONDS)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="moprl-parent-watch", daemon=True).start()
+
+
 def _run_local(jobs: list[Job], record: Callable[[dict[str, Any]], None], n_workers: int,
                on_progress: Callable[[str, int, int, int], None] | None) -> None:
     import multiprocessing as mp
+    from multiprocessing.managers import SyncManager
 
     ctx = mp.get_context("spawn")
-    with ctx.Manager() as manager:
+    parent = os.getpid()
+    manager = SyncManager(ctx=ctx)
+    manager.start(watch_parent, (parent,))
+    with manager:
         q = manager.Queue()
-        with ProcessPoolExecutor(max_workers=min(n_workers, len(jobs)), mp_context=ctx) as ex:
+        with ProcessPoolExecutor(max_workers=min(n_workers, len(jobs)), mp_context=ctx,
+                                 initializer=watch_parent, initargs=(parent,)) as ex:
             futures: set[Future[dict[str, Any]]] = {ex.submit(run_job, j, q) for j in jobs}
             try:
                 while futures:

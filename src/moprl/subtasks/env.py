@@ -18,7 +18,13 @@ starts at the subtask's start cell with freshly spawned obstacles.
   ``phi = 0`` after a terminal transition (goal, collision, leaving): every
   episode's discounted shaping sums to ``-phi(s_0)``, so the optimal policies do
   not change. Truncation is not terminal (the value bootstraps), so there the
-  shaping uses the real next state.
+  shaping uses the real next state. With ``Rewards.failure_shaping=False`` (the
+  default learner's), failure transitions get no shaping term: a failure then
+  earns exactly its penalty, where the pure potential form would add
+  ``shaping * d(s)`` to it (leaving at 8 steps from the goal with weight 0.3:
+  -1 + 2.4 = +1.4, a myopic bonus that can make a policy learn to leave at
+  once). That equals potential-based shaping with a failure penalty that grows
+  with the distance to the goal, so success is still always preferred to failure.
 - **Termination**: goal, collision, leaving the area. **Truncation**: after
   ``max_steps`` steps (default 100).
 
@@ -52,6 +58,8 @@ class Rewards:
     :param step: every other step.
     :param shaping: weight of the potential-based shaping term (0: none).
     :param gamma: discount of the shaping term (must be the learner's discount).
+    :param failure_shaping: also shape failure transitions (collision, leaving),
+        the pure potential form; ``False``: failures earn exactly their penalty.
     """
 
     goal: float = 1.0
@@ -60,6 +68,7 @@ class Rewards:
     step: float = -0.03
     shaping: float = 0.0
     gamma: float = 0.99
+    failure_shaping: bool = True
 
 
 @dataclass(frozen=True)
@@ -142,7 +151,8 @@ def goal_distances(inside: NDArray[np.bool_], open_: NDArray[np.bool_], nbr4: ND
 THESIS_REWARDS = Rewards()
 #: The default learner's rewards: the thesis's events, a smaller step penalty and
 #: potential-based shaping by the distance to the goal (see moprl.learning.ppo).
-DEFAULT_REWARDS = Rewards(goal=1.0, collision=-1.0, leave=-1.0, step=-0.01, shaping=0.3)
+DEFAULT_REWARDS = Rewards(goal=1.0, collision=-1.0, leave=-1.0, step=-0.01, shaping=0.3,
+                          failure_shaping=False)
 
 
 class CropView:
@@ -255,7 +265,10 @@ class SubtaskBatch:
         if rw.shaping:
             terminal = reached | collided | left
             after = np.where(terminal, 0.0, rw.gamma * self.potential[agent])
-            reward += rw.shaping * (after - self.potential[before])
+            shaped = rw.shaping * (after - self.potential[before])
+            if not rw.failure_shaping:
+                shaped[collided | left] = 0.0
+            reward += shaped
         if active is not None:
             reward[~active] = 0.0
         return StepResult(reward, reached, collided, left, truncated)

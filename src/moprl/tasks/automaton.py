@@ -25,18 +25,26 @@ explicit rejecting sink exactly when the task can be violated.
 
 from __future__ import annotations
 
+import os
+import sys
+import time
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from moprl.errors import MoprlError
-from moprl.tasks.syntax import Formula, parse
+from moprl.tasks.syntax import Formula, parse, recursion_room
 
 #: Largest number of atoms for which the full alphabet (all subsets) is built.
 MAX_FULL_ALPHABET_ATOMS = 16
+#: Default bound on automaton states during construction (see :func:`max_dfa_states`).
+MAX_DFA_STATES = 100_000
+#: Bound on the transition table's entries (states x letters) during construction.
+MAX_TABLE_CELLS = 20_000_000
 
 Clause = frozenset[int]
 Dnf = frozenset[Clause]
@@ -426,18 +434,46 @@ def _minimise(table: NDArray[np.int64], accepting: NDArray[np.bool_],
         classes, count = new, n_new
 
 
+def max_dfa_states() -> int:
+    """The bound on automaton states during construction: ``MOPRL_MAX_DFA_STATES``
+    from the environment, else :data:`MAX_DFA_STATES`."""
+    text = os.environ.get("MOPRL_MAX_DFA_STATES", "")
+    try:
+        value = int(text) if text else MAX_DFA_STATES
+    except ValueError:
+        raise MoprlError(f"MOPRL_MAX_DFA_STATES={text!r} is not a whole number") from None
+    if value < 1:
+        raise MoprlError(f"MOPRL_MAX_DFA_STATES={text!r} must be at least 1")
+    return value
+
+
+class DfaTooLargeError(MoprlError):
+    """The automaton exceeds the state or table bound while it is built."""
+
+
 def compile(formula: str | Formula, letters: Iterable[Iterable[str]] | None = None,
-            ) -> Dfa:
+            max_states: int | None = None) -> Dfa:
     """The minimal complete DFA of an LTLf task.
 
     :param formula: the formula (text in Spot syntax, or a parsed :class:`Formula`).
     :param letters: the alphabet: the letters (sets of atoms) that can occur, e.g.
         a world's letters. Default: every subset of the formula's atoms. Atoms the
         formula does not mention are ignored.
+    :param max_states: refuse when construction reaches more states than this
+        (default :func:`max_dfa_states`), or a transition table of more than
+        :data:`MAX_TABLE_CELLS` entries, instead of exhausting the machine.
     :raises ParseError: if the text does not parse.
     :raises MoprlError: if the full alphabet would be too large.
+    :raises DfaTooLargeError: past the bounds (the message says how to raise them).
     """
+    if max_states is None:
+        max_states = max_dfa_states()
     f = parse(formula) if isinstance(formula, str) else formula
+    with recursion_room(4 * f.depth):
+        return _compile(f, letters, max_states)
+
+
+def _compile(f: Formula, letters: Iterable[Iterable[str]] | None, max_states: int) -> Dfa:
     atoms = tuple(sorted(f.atoms))
     bit = {a: 1 << i for i, a in enumerate(atoms)}
     if letters is None:
@@ -458,20 +494,76 @@ def compile(formula: str | Formula, letters: Iterable[Iterable[str]] | None = No
     states: list[Dnf] = [init]
     rows: list[NDArray[np.int64]] = []
     q = 0
-    while q < len(states):
-        s = states[q]
-        smask = prog.state_mask(s)
-        proj, inverse = np.unique(alphabet & smask, return_inverse=True)
-        succ = np.empty(proj.size, dtype=np.int64)
-        for j, m in enumerate(proj.tolist()):
-            t = prog.step(s, m)
-            k = index.get(t)
-            if k is None:
-                k = index[t] = len(states)
-                states.append(t)
-            succ[j] = k
-        rows.append(succ[inverse.reshape(-1)])
-        q += 1
+    cells = 0
+    started = time.monotonic()
+    status: Any = None
+    try:
+        while q < len(states):
+            if len(states) > max_states:
+                raise DfaTooLargeError(
+                    f"the task's automaton has more than {max_states:,} states (found while "
+                    f"building it from {str(f)[:80]!r}); the limit keeps it from exhausting "
+                    "memory: simplify the task, or raise the limit with the environment "
+                    f"variable MOPRL_MAX_DFA_STATES (e.g. MOPRL_MAX_DFA_STATES={max_states * 10})")
+            cells += alphabet.size
+            if cells > MAX_TABLE_CELLS:
+                raise DfaTooLargeError(
+                    f"the task's automaton needs more than {MAX_TABLE_CELLS:,} transitions "
+                    f"({q:,} states explored x {alphabet.size:,} letters); give the letters "
+                    "that can occur (a world or run) instead of every subset of the atoms, "
+                    "or simplify the task")
+            if status is None and q % 64 == 0 and time.monotonic() - started > 1.0:
+                status = _progress_status()
+            if status is not None and q % 64 == 0:
+                status.update(f"compiling the task: {q:,} automaton states explored, "
+                              f"{len(states) - q:,} to go")
+            _explore(states, index, rows, prog, alphabet, q)
+            q += 1
+    finally:
+        if status is not None:
+            status.stop()
+    return _finish(f, atoms, alphabet, states, rows, nnf)
+
+
+def _progress_status() -> Any:
+    """A transient status line on stderr (only on a terminal), else a no-op."""
+    if not sys.stderr.isatty():
+        return _NoStatus()
+    from rich.console import Console
+
+    st = Console(stderr=True).status("compiling the task")
+    st.start()
+    return st
+
+
+class _NoStatus:
+    def update(self, text: str) -> None:
+        pass
+
+    def stop(self) -> None:
+        pass
+
+
+def _explore(states: list[Dnf], index: dict[Dnf, int], rows: list[NDArray[np.int64]],
+             prog: _Progression, alphabet: NDArray[np.int64], q: int) -> None:
+    """Expand state ``q``: its row of successors over the alphabet."""
+    s = states[q]
+    smask = prog.state_mask(s)
+    proj, inverse = np.unique(alphabet & smask, return_inverse=True)
+    succ = np.empty(proj.size, dtype=np.int64)
+    for j, m in enumerate(proj.tolist()):
+        t = prog.step(s, m)
+        k = index.get(t)
+        if k is None:
+            k = index[t] = len(states)
+            states.append(t)
+        succ[j] = k
+    rows.append(succ[inverse.reshape(-1)])
+
+
+def _finish(f: Formula, atoms: tuple[str, ...], alphabet: NDArray[np.int64],
+            states: list[Dnf], rows: list[NDArray[np.int64]], nnf: _Nnf) -> Dfa:
+    """Minimise the explored automaton and number its states breadth-first."""
     table = np.stack(rows)
     accepting = np.array([_accepting(s) for s in states], dtype=bool)
     classes = _minimise(table, accepting)

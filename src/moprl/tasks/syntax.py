@@ -30,8 +30,10 @@ of atoms true at step ``i``), exactly as Spot's ``from_ltlf`` reads them::
 from __future__ import annotations
 
 import re
-from collections.abc import Iterable, Sequence
-from dataclasses import dataclass
+import sys
+from collections.abc import Iterable, Iterator, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass, field
 from functools import cached_property
 
 from moprl.errors import MoprlError
@@ -73,6 +75,10 @@ class ParseError(MoprlError):
 class Formula:
     """An LTLf formula (immutable, hashable).
 
+    Every operation on formulas (parsing, printing, hashing, :attr:`atoms`,
+    :attr:`depth`) works without recursion, so arbitrarily deep formulas are fine;
+    the hash is computed once, from the operands' hashes, at construction.
+
     :param op: ``"true"``, ``"false"``, ``"ap"`` (atom), a unary operator
         (``! X X[!] F G``) or a binary one (``U R W M & xor | -> <->``).
     :param args: the operands.
@@ -82,6 +88,33 @@ class Formula:
     op: str
     args: tuple[Formula, ...] = ()
     name: str = ""
+    _hash: int = field(init=False, repr=False, compare=False, default=0)
+    _depth: int = field(init=False, repr=False, compare=False, default=0)
+
+    def __post_init__(self) -> None:
+        # operands are built first, so their hashes and depths are already known
+        object.__setattr__(self, "_hash", hash((self.op, self.name,
+                                                 tuple(a._hash for a in self.args))))
+        object.__setattr__(self, "_depth", 1 + max(a._depth for a in self.args)
+                           if self.args else 0)
+
+    def __hash__(self) -> int:
+        return self._hash
+
+    def __eq__(self, other: object) -> bool:
+        """Structural equality, checked with an explicit stack."""
+        if not isinstance(other, Formula):
+            return NotImplemented
+        stack = [(self, other)]
+        while stack:
+            a, b = stack.pop()
+            if a is b:
+                continue
+            if (a._hash != b._hash or a.op != b.op or a.name != b.name
+                    or len(a.args) != len(b.args)):
+                return False
+            stack.extend(zip(a.args, b.args, strict=True))
+        return True
 
     # ----------------------------------------------------------- construction
     @staticmethod
@@ -98,20 +131,23 @@ class Formula:
     @cached_property
     def atoms(self) -> frozenset[str]:
         """The atomic propositions the formula mentions."""
-        if self.op == "ap":
-            return frozenset({self.name})
-        return frozenset().union(*(a.atoms for a in self.args)) if self.args else frozenset()
+        return frozenset(f.name for f in self.subformulas() if f.op == "ap")
 
     def subformulas(self) -> Iterable[Formula]:
-        """Every subformula, children before parents."""
-        for a in self.args:
-            yield from a.subformulas()
-        yield self
+        """Every subformula occurrence, children before parents (post-order)."""
+        stack: list[tuple[Formula, bool]] = [(self, False)]
+        while stack:
+            f, expanded = stack.pop()
+            if expanded or not f.args:
+                yield f
+                continue
+            stack.append((f, True))
+            stack.extend((a, False) for a in reversed(f.args))
 
     @property
     def depth(self) -> int:
         """Nesting depth of operators (atoms and constants: 0)."""
-        return 1 + max(a.depth for a in self.args) if self.args else 0
+        return self._depth
 
     def __str__(self) -> str:
         return _fmt(self, top=True)
@@ -130,7 +166,29 @@ class Formula:
         letters = [frozenset(t) for t in trace]
         if not letters:
             raise ValueError("LTLf is defined on non-empty traces")
-        return _holds(self, letters, 0, {})
+        with recursion_room(4 * self.depth):
+            return _holds(self, letters, 0, {})
+
+
+@contextmanager
+def recursion_room(frames: int) -> Iterator[None]:
+    """Make room for ``frames`` more nested Python calls (for the few definitional,
+    recursive walks over a formula: its direct semantics and the automaton
+    construction); Python-to-Python calls do not grow the C stack (3.11+)."""
+    old = sys.getrecursionlimit()
+    used = 0
+    frame = sys._getframe()
+    while frame is not None:
+        used += 1
+        frame = frame.f_back  # type: ignore[assignment]
+    need = frames + 200 + used
+    if need > old:
+        sys.setrecursionlimit(need)
+    try:
+        yield
+    finally:
+        if need > old:
+            sys.setrecursionlimit(old)
 
 
 def _holds(f: Formula, w: list[frozenset[str]], i: int,
@@ -196,18 +254,23 @@ def _atom_text(name: str) -> str:
 
 
 def _fmt(f: Formula, top: bool = False) -> str:
-    op = f.op
-    if op in ("true", "false"):
-        return op
-    if op == "ap":
-        return _atom_text(f.name)
-    if op in UNARY_OPS:
-        inner = _fmt(f.args[0])
-        if op == "!":
-            return f"!{inner}"
-        return f"{op} {inner}"
-    text = f"{_fmt(f.args[0])} {op} {_fmt(f.args[1])}"
-    return text if top else f"({text})"
+    """The formula's text: binary operations in parentheses (except at the top)."""
+    done: list[str] = []
+    for g in f.subformulas():  # post-order: operands' texts are on the stack
+        op = g.op
+        if op in ("true", "false"):
+            done.append(op)
+        elif op == "ap":
+            done.append(_atom_text(g.name))
+        elif op in UNARY_OPS:
+            inner = done.pop()
+            done.append(f"!{inner}" if op == "!" else f"{op} {inner}")
+        else:
+            right = done.pop()
+            left = done.pop()
+            done.append(f"({left} {op} {right})")
+    text = done[0]
+    return text[1:-1] if top and f.op not in UNARY_OPS and f.args else text
 
 
 # ------------------------------------------------------------------ parsing
@@ -308,7 +371,15 @@ def _tokenize(text: str) -> list[_Token]:
     return tokens
 
 
+_LEVEL = {op: (level, assoc == "right") for level, (ops, assoc) in enumerate(BINARY_LEVELS)
+          for op in ops}
+
+
 class _Parser:
+    """Operator-precedence parsing with explicit stacks (no recursion, so any
+    nesting depth parses): operands on one stack, pending operators and open
+    parentheses on the other."""
+
     def __init__(self, text: str) -> None:
         self.text = text
         self.tokens = _tokenize(text)
@@ -326,56 +397,76 @@ class _Parser:
     def parse(self) -> Formula:
         if self.tok.kind == "end":
             raise ParseError("empty formula (expected a formula such as 'F g')", self.text, 0)
-        f = self.binary(0)
-        if self.tok.kind != "end":
-            if self.tok.kind == ")":
-                raise ParseError("unmatched closing parenthesis", self.text, self.tok.pos)
-            raise self.error("a binary operator or the end of the formula")
-        return f
+        operands: list[Formula] = []
+        # pending: ("un", op, pos) | ("bin", op, pos) | ("(", "(", pos)
+        pending: list[tuple[str, str, int]] = []
 
-    def binary(self, level: int) -> Formula:
-        if level == len(BINARY_LEVELS):
-            return self.unary()
-        ops, assoc = BINARY_LEVELS[level]
-        left = self.binary(level + 1)
-        if assoc == "right":
-            if self.tok.kind == "op" and self.tok.value in ops:
-                op = self.tok.value
+        def reduce_binary() -> None:
+            _, op, _ = pending.pop()
+            right = operands.pop()
+            left = operands.pop()
+            operands.append(Formula(op, (left, right)))
+
+        def operand_done(f: Formula) -> None:
+            while pending and pending[-1][0] == "un":  # prefix operators bind tightest
+                f = Formula(pending.pop()[1], (f,))
+            operands.append(f)
+
+        while True:
+            t = self.tok
+            # expecting an operand
+            if t.kind == "op" and t.value in UNARY_OPS:
+                pending.append(("un", t.value, t.pos))
                 self.i += 1
-                right = self.binary(level)
-                return Formula(op, (left, right))
-            return left
-        while self.tok.kind == "op" and self.tok.value in ops:
-            op = self.tok.value
-            self.i += 1
-            right = self.binary(level + 1)
-            left = Formula(op, (left, right))
-        return left
-
-    def unary(self) -> Formula:
-        t = self.tok
-        if t.kind == "op" and t.value in UNARY_OPS:
-            self.i += 1
-            return Formula(t.value, (self.unary(),))
-        if t.kind == "ap":
-            self.i += 1
-            return Formula.atom(t.value)
-        if t.kind == "const":
-            self.i += 1
-            return Formula.const(t.value == "true")
-        if t.kind == "(":
-            self.i += 1
-            if self.tok.kind == ")":
-                raise self.error("a formula inside the parentheses")
-            f = self.binary(0)
-            if self.tok.kind != ")":
-                if self.tok.kind == "end":
-                    raise ParseError("missing closing parenthesis (opened here)", self.text,
-                                     t.pos)
-                raise self.error("')' or a binary operator")
-            self.i += 1
-            return f
-        raise self.error("an atom, a constant, '(' or a unary operator (! X X[!] F G)")
+                continue
+            if t.kind == "ap":
+                self.i += 1
+                operand_done(Formula.atom(t.value))
+            elif t.kind == "const":
+                self.i += 1
+                operand_done(Formula.const(t.value == "true"))
+            elif t.kind == "(":
+                self.i += 1
+                if self.tok.kind == ")":
+                    raise self.error("a formula inside the parentheses")
+                pending.append(("(", "(", t.pos))
+                continue
+            else:
+                raise self.error("an atom, a constant, '(' or a unary operator (! X X[!] F G)")
+            # expecting a binary operator, ')' or the end
+            while True:
+                t = self.tok
+                if t.kind == "op" and t.value in _LEVEL:
+                    level, right = _LEVEL[t.value]
+                    while pending and pending[-1][0] == "bin":
+                        top, _ = _LEVEL[pending[-1][1]]
+                        if top > level or (top == level and not right):
+                            reduce_binary()
+                        else:
+                            break
+                    pending.append(("bin", t.value, t.pos))
+                    self.i += 1
+                    break
+                if t.kind == ")":
+                    while pending and pending[-1][0] == "bin":
+                        reduce_binary()
+                    if not pending:
+                        raise ParseError("unmatched closing parenthesis", self.text, t.pos)
+                    pending.pop()  # the "("
+                    self.i += 1
+                    operand_done(operands.pop())
+                    continue
+                inside = any(kind == "(" for kind, _, _ in pending)
+                if t.kind == "end":
+                    while pending and pending[-1][0] == "bin":
+                        reduce_binary()
+                    if pending:
+                        raise ParseError("missing closing parenthesis (opened here)",
+                                         self.text, pending[-1][2])
+                    return operands[0]
+                if inside:
+                    raise self.error("')' or a binary operator")
+                raise self.error("a binary operator or the end of the formula")
 
 
 def parse(text: str) -> Formula:
