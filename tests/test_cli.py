@@ -65,6 +65,57 @@ def test_task_parse_error_has_caret(capsys: pytest.CaptureFixture[str]) -> None:
     assert "expected an atom" in err and "  F (g & \n" in err and err.rstrip().endswith("^")
 
 
+@pytest.mark.parametrize(("text", "states"), [
+    ("X " * 400 + "a", 403),  # before any letter, 400 positions, then done or violated
+    ("(" * 150 + "F a" + ")" * 150, 2),  # as F a
+    (" & ".join(f"F a{i % 3}" for i in range(500)), 8),  # as F a0 & F a1 & F a2
+    (" | ".join(f"(G !b{i % 2})" for i in range(300)), 5),  # as G !b0 | G !b1
+])
+def test_deep_formulas_work(text: str, states: int, tmp_path: Path,
+                            capsys: pytest.CaptureFixture[str]) -> None:
+    """Deeply nested formulas parse, print and compile (no recursion limit), also
+    through `moprl plan`."""
+    assert main(["task", text, "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["states"] == states
+    shallow = {2: "F a", 8: "F a0 & F a1 & F a2", 5: "G !b0 | G !b1"}.get(states)
+    if shallow is not None:
+        assert main(["task", shallow, "--json"]) == 0
+        assert json.loads(capsys.readouterr().out)["states"] == states
+    assert main(["plan", "--hlm", _hlm_file(tmp_path), text.replace("a", "g", 1)]) in (0, 1)
+    assert "Traceback" not in capsys.readouterr().err
+
+
+def test_automaton_bound(monkeypatch: pytest.MonkeyPatch,
+                         capsys: pytest.CaptureFixture[str]) -> None:
+    """A task whose automaton outgrows the bound is refused with the limit and how to
+    raise it (exit 2), instead of eating the machine; raising it lets it through."""
+    task = " & ".join(f"F a{i}" for i in range(7))  # 2^7 = 128 states
+    monkeypatch.setenv("MOPRL_MAX_DFA_STATES", "50")
+    assert main(["task", task]) == 2
+    err = capsys.readouterr().err
+    assert "more than 50 states" in err and "MOPRL_MAX_DFA_STATES" in err
+    monkeypatch.setenv("MOPRL_MAX_DFA_STATES", "500")
+    assert main(["task", task, "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["states"] == 128
+    monkeypatch.setenv("MOPRL_MAX_DFA_STATES", "many")
+    assert main(["task", task]) == 2
+    assert "is not a whole number" in capsys.readouterr().err
+
+
+def test_bad_counts_exit_2(capsys: pytest.CaptureFixture[str]) -> None:
+    for argv in (["run", "nowhere", "F g", "--episodes", "0"],
+                 ["run", "nowhere", "F g", "--episodes", "-5"],
+                 ["run", "nowhere", "F g", "--episodes", "1000000000"],
+                 ["train", "four-rooms", "--workers", "0"],
+                 ["run", "nowhere", "F g", "--max-steps", "x"]):
+        with pytest.raises(SystemExit) as info:
+            main(argv)
+        assert info.value.code == 2, argv
+        err = capsys.readouterr().err
+        assert "must be" in err or "not a whole number" in err, err
+
+
 def test_task_unknown_atom_warns(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["task", "F zz", "--world", "four-rooms"]) == 0
     assert "never produced" in capsys.readouterr().err

@@ -807,15 +807,23 @@ def main(argv: Sequence[str] | None = None) -> int:
     except _Unsat as exc:
         print(f"moprl: {exc}", file=sys.stderr)
         return EXIT_UNSAT
+    except BrokenPipeError:
+        return EXIT_OK
     except OSError as exc:
         print(f"moprl: error: {exc.strerror or exc}: {exc.filename or ''}".rstrip(": "),
               file=sys.stderr)
         return EXIT_BAD_INPUT
+    except RecursionError:
+        print("moprl: error: the input nests too deeply to process; simplify it",
+              file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except MemoryError:
+        print("moprl: error: out of memory; try a smaller input (fewer episodes, a smaller "
+              "task or world)", file=sys.stderr)
+        return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         print("moprl: interrupted", file=sys.stderr)
         return 130
-    except BrokenPipeError:
-        return EXIT_OK
     return status
 
 

@@ -194,3 +194,103 @@ def test_resume_after_kill(tmp_path: Path) -> None:
     assert first in doc["skipped"] and first not in doc["trained"]
     assert (weights.read_bytes(), weights.stat().st_mtime_ns) == before
     assert set(doc["statistics"]) == {s.name for s in TINY}
+
+
+def _children(pid: int) -> set[int]:
+    """Every live descendant of ``pid`` (from /proc)."""
+    parent_of = {}
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                stat = (entry / "stat").read_text()
+            except OSError:
+                continue
+            fields = stat[stat.rindex(")") + 2:].split()
+            if fields[0] != "Z":
+                parent_of[int(entry.name)] = int(fields[1])
+    found, frontier = set(), {pid}
+    while frontier:
+        frontier = {c for c, p in parent_of.items() if p in frontier} - found
+        found |= frontier
+    return found
+
+
+def _alive(pid: int) -> bool:
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return False
+    return stat[stat.rindex(")") + 2:].split()[0] != "Z"
+
+
+@pytest.mark.skipif(not Path("/proc").is_dir(), reason="needs /proc")
+def test_workers_die_with_a_killed_parent(tmp_path: Path) -> None:
+    """kill -9 of `moprl train` (the parent only, not its group): the pool manager
+    and every PPO worker end within seconds instead of training on as orphans."""
+    subs = tmp_path / "subs.toml"
+    from moprl.subtasks import dumps_subtasks
+
+    subs.write_text(dumps_subtasks(TINY, WORLD))
+    cmd = _moprl("train", "four-rooms", "--subtasks", str(subs), "--steps", "200000",
+                 "--episodes", "20", "--workers", "2", "--out", str(tmp_path / "run"))
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    kids: set[int] = set()
+    try:
+        deadline = time.time() + 60
+        while time.time() < deadline and len(kids) < 3:  # manager + 2 workers
+            time.sleep(0.2)
+            kids = _children(proc.pid)
+        assert len(kids) >= 3, f"workers did not start: {kids}"
+        time.sleep(1.0)
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait()
+        deadline = time.time() + 10
+        while time.time() < deadline and any(_alive(k) for k in kids):
+            time.sleep(0.2)
+        assert not [k for k in kids if _alive(k)], "orphans left running"
+    finally:  # never leave them behind, even when the check fails
+        for k in kids | _children(proc.pid):
+            if _alive(k):
+                os.kill(k, signal.SIGKILL)
+
+
+def test_second_train_on_one_directory_is_refused(tmp_path: Path) -> None:
+    """While a run directory's lock is held, another `moprl train` says who holds it
+    and exits 2 without touching the directory."""
+    from moprl.cli import main
+    from moprl.learning.store import run_lock
+
+    out = tmp_path / "run"
+    out.mkdir()
+    with run_lock(out):
+        with pytest.raises(MoprlError, match=rf"in use by moprl train \(pid {os.getpid()}"):
+            train_run(WORLD, TINY[:1], out, steps=64, episodes=5, workers=1, seed=0)
+        assert main(["train", "four-rooms", "--subtasks", "small", "--steps", "64",
+                     "--out", str(out)]) == 2
+        assert not (out / "manifest.json").exists()
+    # released: the same command now works, and the lock file is not "foreign content"
+    train_run(WORLD, TINY[:1], out, steps=64, episodes=5, workers=1, seed=0)
+    assert TINY[0].name in read_manifest(out)["statistics"]
+
+
+@pytest.mark.parametrize("damage", ["delete", "corrupt"])
+def test_manifest_restored_from_backup(tmp_path: Path, damage: str) -> None:
+    """A deleted or corrupt manifest: the message names the backup and --force; with
+    --force the run is restored and nothing is retrained."""
+    out = tmp_path / "run"
+    first = train_run(WORLD, TINY[:2], out, steps=64, episodes=5, workers=1, seed=0)
+    manifest = out / "manifest.json"
+    good = read_manifest(out)
+    if damage == "delete":
+        manifest.unlink()
+    else:
+        manifest.write_text('{"format": "moprl-run", "version": 1, "world": ')
+    with pytest.raises(MoprlError, match=r"backup copy is in .*--force to restore"):
+        load_run(out)
+    with pytest.raises(MoprlError, match=r"--force to restore"):
+        train_run(WORLD, TINY[:2], out, steps=64, episodes=5, workers=1, seed=0)
+    again = train_run(WORLD, TINY[:2], out, steps=64, episodes=5, workers=1, seed=0,
+                      force=True)
+    assert again.trained == [] and sorted(again.skipped) == sorted(first.trained)
+    assert read_manifest(out)["statistics"] == good["statistics"]
+    assert js(load_run(out).statistics) == js(first.statistics)

@@ -157,3 +157,43 @@ def test_thesis_formulas_compile_quickly() -> None:
         assert time.perf_counter() - t < 1.0, text
         assert dfa.num_states >= 2
         assert np.all(dfa.table < dfa.num_states)
+
+
+@settings(max_examples=150, deadline=None)
+@given(formulas(atoms=("a", "b"), max_depth=3), formulas(atoms=("c", "d"), max_depth=3),
+       formulas(atoms=("e",), max_depth=2))
+def test_product_of_independent_conjuncts_equals_progression(f: Formula, g: Formula,
+                                                             h: Formula) -> None:
+    """A conjunction of parts over disjoint atoms is built as the product of the
+    parts' automata; it must be the very same minimal DFA (same numbering) as one
+    progression over the whole formula, over the full alphabet and over a world-like
+    alphabet (one atom at a time)."""
+    from moprl.tasks.automaton import _compile, _independent_conjuncts
+
+    whole = Formula("&", (Formula("&", (f, g)), h))
+    letters = [set(), {"a"}, {"b"}, {"c"}, {"d"}, {"e"}, {"a", "c"}]
+    for alphabet in (None, letters):
+        fast = compile(whole, letters=alphabet)
+        slow = _compile(whole, alphabet, 10**6)
+        assert fast.atoms == slow.atoms and fast.alphabet == slow.alphabet
+        assert np.array_equal(fast.table, slow.table)
+        assert np.array_equal(fast.accepting, slow.accepting)
+    groups = _independent_conjuncts(whole)
+    assert len(groups) >= 1 + (bool(f.atoms) and bool(g.atoms))
+    for x, y in itertools.combinations(groups, 2):
+        assert not x.atoms & y.atoms
+
+
+def test_many_independent_goals_compile_over_world_letters() -> None:
+    """F a0 & ... & F a13 (16,384 states), which by one progression over the full
+    alphabet needed minutes and gigabytes: over a world's letters it is a product."""
+    from moprl.world.generate import rooms_grid
+
+    goals = {f"a{i}": ((i * 3) % 10, (i * 7) % 10) for i in range(14)}
+    world = rooms_grid(10, 10, goals=goals)
+    dfa = compile(" & ".join(f"F a{i}" for i in range(14)), letters=world.letters)
+    assert dfa.num_states == 2**14
+    assert dfa.accepts([{"a" + str(i)} for i in range(14)])
+    assert not dfa.accepts([{"a" + str(i)} for i in range(13)])
+    with pytest.raises(MoprlError, match="more than 20,000,000 transitions"):
+        compile(" & ".join(f"F a{i}" for i in range(14)))  # full alphabet: refused at once

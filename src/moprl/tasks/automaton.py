@@ -25,10 +25,11 @@ explicit rejecting sink exactly when the task can be violated.
 
 from __future__ import annotations
 
+import math
 import os
 import sys
 import time
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Any
@@ -424,14 +425,31 @@ def _minimise(table: NDArray[np.int64], accepting: NDArray[np.bool_],
     """Moore partition refinement: the class of every state (0-based, arbitrary order)."""
     classes = accepting.astype(np.int64)
     count = len(np.unique(classes))
+    rng = np.random.default_rng(0)
+    weights = rng.integers(1, 2**63, size=(2, table.shape[1] + 1), dtype=np.int64)
     while True:
         sig = np.concatenate([classes[:, None], classes[table]], axis=1)
-        _, new = np.unique(sig, axis=0, return_inverse=True)
-        new = new.reshape(-1)
+        new = _row_classes(sig, weights)
         n_new = int(new.max()) + 1 if new.size else 0
         if n_new == count:
             return new
         classes, count = new, n_new
+
+
+def _row_classes(sig: NDArray[np.int64], weights: NDArray[np.int64]) -> NDArray[np.int64]:
+    """Equal rows get equal ids (0-based, in order of the sorted row hashes): rows are
+    grouped by two 64-bit hashes, then every row is compared with its group's first
+    row; only if a hash collision put different rows together does it fall back to
+    an exact sort of the rows."""
+    with np.errstate(over="ignore"):
+        h = sig @ weights.T  # (n, 2), wrapping arithmetic
+    keys = np.ascontiguousarray(h).view(np.dtype((np.void, 16))).ravel()
+    _, first, ids = np.unique(keys, return_index=True, return_inverse=True)
+    ids = ids.reshape(-1)
+    if np.array_equal(sig, sig[first[ids]]):
+        return ids.astype(np.int64)
+    _, exact = np.unique(sig, axis=0, return_inverse=True)  # pragma: no cover - collision
+    return exact.reshape(-1).astype(np.int64)
 
 
 def max_dfa_states() -> int:
@@ -470,7 +488,121 @@ def compile(formula: str | Formula, letters: Iterable[Iterable[str]] | None = No
         max_states = max_dfa_states()
     f = parse(formula) if isinstance(formula, str) else formula
     with recursion_room(4 * f.depth):
+        groups = _independent_conjuncts(f)
+        if len(groups) > 1:
+            return _product(f, groups, letters, max_states)
         return _compile(f, letters, max_states)
+
+
+def _independent_conjuncts(f: Formula) -> list[Formula]:
+    """The top-level conjuncts of ``f`` grouped so that no two groups share an atom
+    (each group a conjunction; one group when nothing can be split)."""
+    conjuncts: list[Formula] = []
+    stack = [f]
+    while stack:
+        g = stack.pop()
+        if g.op == "&":
+            stack.extend(reversed(g.args))
+        else:
+            conjuncts.append(g)
+    if len(conjuncts) < 2:
+        return [f]
+    groups: list[tuple[set[str], list[Formula]]] = []
+    for c in conjuncts:
+        merged: tuple[set[str], list[Formula]] = (set(c.atoms), [c])
+        rest = []
+        for grp in groups:
+            if grp[0] & merged[0]:
+                merged = (grp[0] | merged[0], grp[1] + merged[1])
+            else:
+                rest.append(grp)
+        groups = [*rest, merged]
+    out = []
+    for _, parts in groups:
+        joined = parts[0]
+        for c in parts[1:]:
+            joined = Formula("&", (joined, c))
+        out.append(joined)
+    return out
+
+
+def _product(f: Formula, parts: list[Formula], letters: Iterable[Iterable[str]] | None,
+             max_states: int) -> Dfa:
+    """The DFA of a conjunction of parts over disjoint atoms: each part compiled on
+    its own (over the letters projected onto its atoms), the reachable synchronous
+    product explored with numpy (one array step per breadth-first layer), then
+    minimised."""
+    atoms = tuple(sorted(f.atoms))
+    bit = {a: 1 << i for i, a in enumerate(atoms)}
+    if letters is None:
+        if len(atoms) > MAX_FULL_ALPHABET_ATOMS:
+            raise MoprlError(f"the formula has {len(atoms)} atoms: give the letters that can "
+                             f"occur (the full alphabet has 2^{len(atoms)} letters)")
+        alphabet = np.arange(1 << len(atoms), dtype=np.int64)
+    else:
+        letter_sets = [frozenset(lt) for lt in letters]
+        masks = {sum(bit.get(a, 0) for a in lt) for lt in letter_sets}
+        if not masks:
+            raise MoprlError("the alphabet is empty")
+        alphabet = np.array(sorted(masks), dtype=np.int64)
+    names = [frozenset(a for a in atoms if m & bit[a]) for m in alphabet.tolist()]
+    dfas = [_compile(p, names, max_states) for p in parts]
+    sizes = [d.num_states for d in dfas]
+    if math.prod(sizes) >= 2**62:
+        return _compile(f, names, max_states)
+    radix = np.cumprod([1, *sizes[:0:-1]])[::-1].astype(np.int64)  # part 0 most significant
+    # per part: its successor (times its radix) for each of its states and each letter
+    contrib = [d.table[:, np.array([d.column(lt) for lt in names], dtype=np.int64)] * r
+               for d, r in zip(dfas, radix.tolist(), strict=True)]
+    index: dict[int, int] = {0: 0}
+    codes = [0]
+    rows: list[NDArray[np.int64]] = []
+    frontier = np.zeros(1, dtype=np.int64)
+    while frontier.size:
+        if len(codes) > max_states:
+            raise DfaTooLargeError(
+                f"the task's automaton has more than {max_states:,} states (found while "
+                f"building it from {str(f)[:80]!r}); the limit keeps it from exhausting "
+                "memory: simplify the task, or raise the limit with the environment "
+                f"variable MOPRL_MAX_DFA_STATES (e.g. MOPRL_MAX_DFA_STATES={max_states * 10})")
+        if len(codes) * alphabet.size > MAX_TABLE_CELLS:
+            raise DfaTooLargeError(
+                f"the task's automaton needs more than {MAX_TABLE_CELLS:,} transitions "
+                f"({len(codes):,} states x {alphabet.size:,} letters); give the letters "
+                "that can occur (a world or run) instead of every subset of the atoms, "
+                "or simplify the task")
+        nxt = np.zeros((frontier.size, alphabet.size), dtype=np.int64)
+        for d, r, part in zip(dfas, radix.tolist(), contrib, strict=True):
+            nxt += part[(frontier // r) % d.num_states]
+        rows.append(nxt)
+        new = []
+        for code in np.unique(nxt).tolist():  # sorted: deterministic numbering
+            if code not in index:
+                index[code] = len(codes)
+                codes.append(code)
+                new.append(code)
+        frontier = np.array(new, dtype=np.int64)
+    code_arr = np.array(codes, dtype=np.int64)
+    flat = np.concatenate(rows)  # rows are in the order codes were expanded
+    if math.prod(sizes) <= 4 * MAX_TABLE_CELLS:  # a dense code -> state map
+        where = np.full(math.prod(sizes), -1, dtype=np.int64)
+        where[code_arr] = np.arange(code_arr.size)
+        table = where[flat]
+    else:
+        lookup = np.argsort(code_arr)
+        table = lookup[np.searchsorted(code_arr[lookup], flat)]
+    digits = [(code_arr // r) % d.num_states for d, r in zip(dfas, radix.tolist(), strict=True)]
+    accepting = np.logical_and.reduce([d.accepting[g] for d, g in zip(dfas, digits,
+                                                                       strict=True)])
+
+    def describe(k: int) -> str:
+        parts_text = [d.state_formulas[int(g[k])] for d, g in zip(dfas, digits, strict=True)]
+        if any(t == "false" for t in parts_text):
+            return "false"
+        kept = [t for t in parts_text if t != "true"] or ["true"]
+        return " & ".join(f"({t})" if len(kept) > 1 and " | " in t else t for t in kept)
+
+    return _minimal(f, atoms, alphabet, table, accepting, describe)
 
 
 def _compile(f: Formula, letters: Iterable[Iterable[str]] | None, max_states: int) -> Dfa:
@@ -566,25 +698,42 @@ def _finish(f: Formula, atoms: tuple[str, ...], alphabet: NDArray[np.int64],
     """Minimise the explored automaton and number its states breadth-first."""
     table = np.stack(rows)
     accepting = np.array([_accepting(s) for s in states], dtype=bool)
+    return _minimal(f, atoms, alphabet, table, accepting,
+                    lambda k: _describe(states[k], nnf, atoms))
+
+
+def _minimal(f: Formula, atoms: tuple[str, ...], alphabet: NDArray[np.int64],
+             table: NDArray[np.int64], accepting: NDArray[np.bool_],
+             describe: Callable[[int], str]) -> Dfa:
+    """The minimal DFA of an explored one (state 0 initial): Moore classes, numbered
+    breadth-first from the initial state, columns in order."""
+    n_states = table.shape[0]
     classes = _minimise(table, accepting)
     # renumber classes breadth-first from the initial state, columns in order
     n_cls = int(classes.max()) + 1
     rep = np.full(n_cls, -1, dtype=np.int64)
-    for k in range(len(states) - 1, -1, -1):
-        rep[classes[k]] = k  # smallest state index per class (explored first)
-    order: list[int] = [int(classes[0])]
-    pos = {int(classes[0]): 0}
-    i = 0
-    while i < len(order):
-        for c in classes[table[rep[order[i]]]].tolist():
-            if c not in pos:
-                pos[c] = len(order)
-                order.append(c)
-        i += 1
-    remap = np.array([pos[int(c)] for c in range(n_cls)], dtype=np.int64)
+    rep[classes[::-1]] = np.arange(n_states - 1, -1, -1)  # smallest state per class
+    ctab = classes[table[rep]]  # class -> successor classes
+    # breadth-first, layer by layer: a layer's successors in scan order (row by row,
+    # columns in order), each new class at its first occurrence
+    seen = np.zeros(n_cls, dtype=bool)
+    layer = np.array([classes[0]], dtype=np.int64)
+    seen[layer] = True
+    layers = [layer]
+    while layer.size:
+        cand = ctab[layer].ravel()
+        cand = cand[~seen[cand]]
+        _, first = np.unique(cand, return_index=True)
+        layer = cand[np.sort(first)]
+        seen[layer] = True
+        layers.append(layer)
+    order_arr = np.concatenate(layers)
+    order = order_arr.tolist()
+    remap = np.empty(n_cls, dtype=np.int64)
+    remap[order_arr] = np.arange(n_cls)
     min_table = remap[classes[table[rep[order]]]]
     min_accepting = accepting[rep[order]]
-    descriptions = tuple(_describe(states[int(rep[c])], nnf, atoms) for c in order)
+    descriptions = tuple(describe(int(rep[c])) for c in order)
     return Dfa(atoms, tuple(int(m) for m in alphabet), min_table, 0, min_accepting, f,
                descriptions)
 
