@@ -28,6 +28,34 @@ def test_show_ascii_and_png(tmp_path: Path, capsys: pytest.CaptureFixture[str]) 
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+def _png_size(path: Path) -> tuple[int, int]:
+    import struct
+
+    data = path.read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n"
+    width, height = struct.unpack(">II", data[16:24])
+    return width, height
+
+
+def test_show_big_world_is_capped(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """A 127 x 127 map with 400 rooms and 6,000 subtask arrows: the picture stays
+    within 2,400 pixels a side (a small map keeps its cell size), and the room
+    overlay never prints '?' past the 35th room."""
+    from moprl.world.generate import rooms_grid
+
+    world = tmp_path / "big.toml"
+    world.write_text(rooms_grid(20, 20).to_toml())
+    out = tmp_path / "big.png"
+    assert main(["show", str(world), "--subtasks", "all", "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "?" not in text and "room symbols repeat every 61 rooms" in text
+    w, h = _png_size(out)
+    assert 1500 < max(w, h) <= 2500
+    small = tmp_path / "small.png"
+    assert main(["show", "four-rooms", "--out", str(small)]) == 0
+    assert 700 < max(_png_size(small)) < 1200  # 15 cells x 0.42 in x 150 dpi + margins
+
+
 def test_show_json(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["show", "nine-rooms", "--json"]) == 0
     doc = json.loads(capsys.readouterr().out)

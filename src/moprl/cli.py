@@ -61,8 +61,12 @@ def cmd_worlds(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+#: One character per room in `moprl show`'s overlay (they repeat past the 61st room).
+ROOM_SYMBOLS = "123456789abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ"
+
+
 def _room_overlay(world: Any) -> list[str]:
-    digits = "123456789abcdefghijklmnopqrstuvwxyz"
+    digits = ROOM_SYMBOLS
     rows = []
     for y in range(world.height):
         row = []
@@ -73,7 +77,7 @@ def _room_overlay(world: Any) -> list[str]:
             elif r < 0:
                 row.append("+")
             else:
-                row.append(digits[r] if r < len(digits) else "?")
+                row.append(digits[r % len(digits)])
         rows.append("".join(row))
     return rows
 
@@ -118,6 +122,9 @@ def cmd_show(args: argparse.Namespace) -> int:
     drawn = ascii_map(world, None, obstacles).split("\n")
     for map_row, room_row in zip(drawn, overlay, strict=True):
         print(f"{map_row}   {room_row}")
+    if world.num_rooms > len(ROOM_SYMBOLS):
+        print(f"(room symbols repeat every {len(ROOM_SYMBOLS)} rooms: the {world.num_rooms} "
+              "rooms are listed below)")
     print()
     print(describe(world))
     if subtasks:

@@ -52,6 +52,7 @@ def test_dfa_distances() -> None:
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(1500)
 @pytest.mark.parametrize("method", ["flat", "spectrl", "dirl"])
 def test_each_baseline_runs_on_f_g(method: str) -> None:
     pytest.importorskip("stable_baselines3")

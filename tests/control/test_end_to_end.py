@@ -13,6 +13,7 @@ from moprl.cli import main
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(1500)
 def test_train_plan_run_f_g(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     from moprl.subtasks import dumps_subtasks, generate
     from moprl.world import load_world

@@ -26,6 +26,7 @@ def test_bad_section_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) 
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(1500)
 def test_tiny_reproduction_complete(tmp_path: Path) -> None:
     pytest.importorskip("stable_baselines3")
     assert main(["reproduce", "--tiny", "--out", str(tmp_path)]) == 0

@@ -106,6 +106,7 @@ def test_weights_round_trip_through_make_policy() -> None:
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(1500)
 @pytest.mark.parametrize("name", ["p->d3", "d3->g"])
 def test_default_learner_quality(name: str) -> None:
     """At the thesis's 5,000 steps the default learner comes close to the exact

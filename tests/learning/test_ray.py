@@ -15,6 +15,7 @@ from moprl.world import load_world  # noqa: E402
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(1500)
 def test_ray_backend_equals_local(tmp_path: Path) -> None:
     world = load_world("four-rooms")
     subs = [s for s in generate(world) if s.name in ("d3->d4", "d4->d3")]

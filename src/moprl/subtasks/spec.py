@@ -41,6 +41,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from moprl.errors import MoprlError
 from moprl.world.spec import Cell, Letter, World
 
@@ -170,22 +172,36 @@ def default_name(world: World, start: Cell, goal: Cell) -> str:
 
 def waypoints(world: World, room: str) -> list[Cell]:
     """A room's waypoints: its labelled cells and the doors next to it, row-major."""
-    idx = world.room_labels.index(room)
-    points = {c for c, _ in world.labelled_cells.items() if world.room[c[1], c[0]] == idx}
+    return _all_waypoints(world)[world.room_labels.index(room)]
+
+
+def _all_waypoints(world: World) -> list[list[Cell]]:
+    """Every room's waypoints at once (room index -> cells, row-major)."""
+    per_room: list[set[Cell]] = [set() for _ in world.room_labels]
+    for c in world.labelled_cells:
+        r = int(world.room[c[1], c[0]])
+        if r >= 0:
+            per_room[r].add(c)
     for door in world.doors:
         for dx, dy in ((0, -1), (1, 0), (0, 1), (-1, 0)):
-            nb = (door[0] + dx, door[1] + dy)
-            if world.in_grid(nb) and world.room[nb[1], nb[0]] == idx:
-                points.add(door)
-    return sorted(points, key=lambda c: (c[1], c[0]))
+            x, y = door[0] + dx, door[1] + dy
+            if 0 <= x < world.width and 0 <= y < world.height and world.room[y, x] >= 0:
+                per_room[int(world.room[y, x])].add(door)
+    return [sorted(points, key=lambda c: (c[1], c[0])) for points in per_room]
+
+
+def _marked_in(world: World, area: Area) -> frozenset[Cell]:
+    """The doors and labelled cells inside ``area``."""
+    x0, y0, w, h = area
+    region = world.door[y0:y0 + h, x0:x0 + w] | world.labelled[y0:y0 + h, x0:x0 + w]
+    ys, xs = np.nonzero(region)
+    return frozenset((int(x) + x0, int(y) + y0) for y, x in zip(ys, xs, strict=True))
 
 
 def other_waypoints(world: World, area: Area, start: Cell, goal: Cell) -> frozenset[Cell]:
     """The doors and labelled cells inside ``area`` other than ``start`` and ``goal``
     (what a generated room subtask excludes)."""
-    x0, y0, w, h = area
-    return frozenset(c for c in itertools.chain(world.labelled_cells, world.doors)
-                     if x0 <= c[0] < x0 + w and y0 <= c[1] < y0 + h and c not in (start, goal))
+    return _marked_in(world, area) - {start, goal}
 
 
 def unique_name(base: str, taken: set[str], qualifiers: Sequence[str] = ()) -> str:
@@ -214,12 +230,14 @@ def generate(world: World) -> list[Subtask]:
     with both cells' coordinates, then with a counter, so they are always unique."""
     out: list[Subtask] = []
     names: set[str] = set()
-    for room in world.room_labels:
+    every = _all_waypoints(world)
+    for r, room in enumerate(world.room_labels):
         area = world.room_bbox(room)
-        for a, b in itertools.permutations(waypoints(world, room), 2):
+        marked = _marked_in(world, area)
+        for a, b in itertools.permutations(every[r], 2):
             coords = f"@{room}:({a[0]},{a[1]})->({b[0]},{b[1]})"
             name = unique_name(default_name(world, a, b), names, (f"@{room}", coords))
-            out.append(Subtask(name, a, b, area, exclude=other_waypoints(world, area, a, b)))
+            out.append(Subtask(name, a, b, area, exclude=marked - {a, b}))
     return out
 
 

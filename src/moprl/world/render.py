@@ -26,6 +26,10 @@ _LABEL_RGB = (120, 120, 220)
 _START_RGB = (255, 215, 120)
 _OBST_RGB = (220, 40, 40)
 _AGENT_RGB = (30, 30, 200)
+#: Longest side of a world figure, in inches (at 150 dpi: 2,400 pixels).
+MAX_FIGURE_INCHES = 16.0
+#: Above this many subtask arrows they are drawn as plain segments.
+MAX_ARROWS = 400
 
 
 def ascii_map(world: World, agent: Cell | None = None,
@@ -135,26 +139,31 @@ def plot_world(world: World, *, obstacles: Sequence[Cell] | NDArray[np.int64] = 
     import matplotlib.pyplot as plt
 
     fig = None
+    # inches per cell: the thesis-like 0.42 for small maps, shrinking so that the
+    # longer side never exceeds MAX_FIGURE_INCHES (2,400 px at 150 dpi)
+    scale = min(0.42, MAX_FIGURE_INCHES / max(world.width, world.height))
     if ax is None:
-        scale = 0.42
         fig, ax = plt.subplots(figsize=(max(4.0, world.width * scale),
                                         max(4.0, world.height * scale)))
+    detailed = scale >= 0.2  # cell grid, cell and room labels only where readable
     colors = cell_colors(world)
     ax.imshow(colors, interpolation="nearest")
-    ax.set_xticks(np.arange(-0.5, world.width, 1), minor=True)
-    ax.set_yticks(np.arange(-0.5, world.height, 1), minor=True)
-    ax.grid(which="minor", color="#cccccc", linewidth=0.4)
-    ax.tick_params(which="minor", length=0)
-    ax.set_xticks(range(0, world.width, 2))
-    ax.set_yticks(range(0, world.height, 2))
+    step = max(2, int(np.ceil(max(world.width, world.height) / 40)))
+    if detailed:
+        ax.set_xticks(np.arange(-0.5, world.width, 1), minor=True)
+        ax.set_yticks(np.arange(-0.5, world.height, 1), minor=True)
+        ax.grid(which="minor", color="#cccccc", linewidth=0.4)
+        ax.tick_params(which="minor", length=0)
+    ax.set_xticks(range(0, world.width, step))
+    ax.set_yticks(range(0, world.height, step))
     ax.tick_params(labelsize=7)
-    for cell, labels in world.labelled_cells.items():
+    for cell, labels in world.labelled_cells.items() if detailed else ():
         text = "S" if "start" in labels else ",".join(labels)
         red, green, blue = (int(v) for v in colors[cell[1], cell[0]])
         ink = "white" if 0.299 * red + 0.587 * green + 0.114 * blue < 110 else "black"
         ax.text(cell[0], cell[1], text, ha="center", va="center",
                 fontsize=6 if len(text) > 2 else 8, color=ink, fontweight="bold")
-    for label in world.room_labels:
+    for label in world.room_labels if detailed else ():
         cells = np.array([c for c in world.room_cells(label) if not world.cell_labels(c)])
         if cells.size == 0:
             continue
@@ -164,14 +173,21 @@ def plot_world(world: World, *, obstacles: Sequence[Cell] | NDArray[np.int64] = 
                 color="#888888", style="italic")
     obs = np.asarray(obstacles, dtype=np.int64).reshape(-1, 2)
     if obs.size:
-        ax.scatter(obs[:, 0], obs[:, 1], s=90, c="#dc2828", marker="o", zorder=3,
-                   label="obstacle")
+        ax.scatter(obs[:, 0], obs[:, 1], s=90 * (scale / 0.42) ** 2, c="#dc2828", marker="o",
+                   zorder=3, label="obstacle")
     if agent is not None:
-        ax.scatter([agent[0]], [agent[1]], s=110, c="#1e1ec8", marker="^", zorder=4)
-    for a, b in subtasks:
-        ax.annotate("", xy=b, xytext=a, arrowprops={
-            "arrowstyle": "->", "color": "#777777", "lw": 0.8, "alpha": 0.7,
-            "shrinkA": 4, "shrinkB": 4, "connectionstyle": "arc3,rad=0.12"})
+        ax.scatter([agent[0]], [agent[1]], s=110 * (scale / 0.42) ** 2, c="#1e1ec8",
+                   marker="^", zorder=4)
+    if len(subtasks) > MAX_ARROWS:  # thousands of arrows: plain segments, one artist
+        from matplotlib.collections import LineCollection
+
+        ax.add_collection(LineCollection([(a, b) for a, b in subtasks], colors="#777777",
+                                         linewidths=0.4, alpha=0.5))
+    else:
+        for a, b in subtasks:
+            ax.annotate("", xy=b, xytext=a, arrowprops={
+                "arrowstyle": "->", "color": "#777777", "lw": 0.8, "alpha": 0.7,
+                "shrinkA": 4, "shrinkB": 4, "connectionstyle": "arc3,rad=0.12"})
     for i, (a, b) in enumerate(path):
         ax.annotate("", xy=b, xytext=a, arrowprops={
             "arrowstyle": "-|>", "color": "#e07000", "lw": 2.4, "shrinkA": 5, "shrinkB": 5,
