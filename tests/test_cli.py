@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -218,6 +219,38 @@ def test_plan_unknown_atom_warns(tmp_path: Path, capsys: pytest.CaptureFixture[s
     assert main(["plan", "--hlm", _hlm_file(tmp_path), "F zz"]) == 1
     err = capsys.readouterr().err
     assert "atom 'zz' is never produced" in err and "never produced by any subtask" in err
+    assert "start letter" not in err  # the start is not to blame
+
+
+def test_outputs_and_pick_checked_before_work(tmp_path: Path,
+                                              capsys: pytest.CaptureFixture[str]) -> None:
+    """An unwritable output or a bad --pick fails at once (exit 2), naming the file."""
+    hlm = _hlm_file(tmp_path)
+    locked = tmp_path / "ro"
+    locked.mkdir()
+    locked.chmod(0o500)
+    try:
+        if os.access(locked, os.W_OK):  # running as root: permissions do not bind
+            pytest.skip("permissions are not enforced for this user")
+        assert main(["plan", "--hlm", hlm, "F g", "--plot", str(locked / "f.png")]) == 2
+        assert f"cannot write {locked / 'f.png'}" in capsys.readouterr().err
+    finally:
+        locked.chmod(0o700)
+
+
+def test_pick_and_directory_outputs(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    hlm = _hlm_file(tmp_path)
+    assert main(["plan", "--hlm", hlm, "F g", "--pick", "7"]) == 2  # without --draw too
+    assert "--pick 7: the front has 2 path(s)" in capsys.readouterr().err
+    assert main(["plan", "--hlm", hlm, "F g", "--pick", "best"]) == 2
+    assert "--pick must be safest, cheapest or a rank" in capsys.readouterr().err
+    assert main(["plan", "--hlm", hlm, "F g", "--plot", str(tmp_path)]) == 2
+    assert "it is a directory" in capsys.readouterr().err
+    assert main(["plan", "--hlm", hlm, "F g", "--plot", str(Path(hlm) / "f.png")]) == 2
+    assert f"cannot write {Path(hlm) / 'f.png'}: {hlm} is not a directory" in \
+        capsys.readouterr().err
+    assert main(["task", "F g", "--dot", str(tmp_path / "new" / "dir" / "g.dot")]) == 0
+    assert (tmp_path / "new" / "dir" / "g.dot").read_text().startswith("digraph")
 
 
 @pytest.mark.parametrize("content", ["{oops", '{"start": "s0"}', "[]"])

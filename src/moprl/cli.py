@@ -227,6 +227,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
         if args.json:
             _print_json(result.to_json())
         raise _Unsat(result.explain())
+    _pick(result, args.pick)  # a rank beyond the front is an error, --draw or not
     if args.plot:
         from moprl.planning.plots import plot_plan_front
 
@@ -807,6 +808,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
+        _check_early(args)
         status: int = args.func(args)
     except MoprlError as exc:
         _report_error(exc)
@@ -832,6 +834,27 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("moprl: interrupted", file=sys.stderr)
         return 130
     return status
+
+
+#: Options naming a file a command writes (checked before any work starts).
+OUTPUT_FILE_OPTIONS = ("plot", "gif", "draw", "dot", "output")
+
+
+def _check_early(args: argparse.Namespace) -> None:
+    """Refuse at once what would otherwise fail only after the work: an output file
+    that cannot be written, a malformed ``--pick``."""
+    from moprl.io import check_writable
+
+    files = [getattr(args, name, None) for name in OUTPUT_FILE_OPTIONS]
+    if args.func is cmd_show:
+        files.append(args.out)
+    for path in files:
+        if path:
+            check_writable(path)
+    pick = getattr(args, "pick", None)
+    if (pick is not None and pick not in ("safest", "cheapest")
+            and (not pick.isdigit() or int(pick) < 1)):
+        raise MoprlError(f"--pick must be safest, cheapest or a rank 1..N, not {pick!r}")
 
 
 def _report_error(exc: MoprlError) -> None:

@@ -22,8 +22,11 @@ def atomic_open(path: str | Path, mode: str = "w") -> Iterator[IO[Any]]:
     :param mode: ``"w"`` (text, UTF-8) or ``"wb"``.
     """
     target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+    except OSError as exc:  # name the file the user asked for, not the temporary one
+        raise OSError(exc.errno, exc.strerror, str(target)) from None
     umask = os.umask(0)
     os.umask(umask)
     os.chmod(tmp, 0o666 & ~umask)
@@ -33,10 +36,34 @@ def atomic_open(path: str | Path, mode: str = "w") -> Iterator[IO[Any]]:
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, target)
-    except BaseException:
+    except BaseException as exc:
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)
+        if isinstance(exc, OSError) and exc.filename in (tmp, None):
+            raise OSError(exc.errno, exc.strerror, str(target)) from None
         raise
+
+
+def check_writable(path: str | Path) -> None:
+    """Fail early (before long work) if ``path`` cannot be written: it is a
+    directory, or its nearest existing ancestor is not a writable directory.
+
+    :raises MoprlError: with the reason.
+    """
+    from moprl.errors import MoprlError
+
+    target = Path(path)
+    if target.is_dir():
+        raise MoprlError(f"cannot write {target}: it is a directory")
+    if target.exists() and not os.access(target, os.W_OK):
+        raise MoprlError(f"cannot write {target}: permission denied")
+    parent = target.parent
+    while not parent.exists() and parent != parent.parent:
+        parent = parent.parent
+    if not parent.is_dir():
+        raise MoprlError(f"cannot write {target}: {parent} is not a directory")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise MoprlError(f"cannot write {target}: directory {parent} is not writable")
 
 
 def atomic_write_text(path: str | Path, text: str) -> None:

@@ -294,3 +294,22 @@ def test_manifest_restored_from_backup(tmp_path: Path, damage: str) -> None:
     assert again.trained == [] and sorted(again.skipped) == sorted(first.trained)
     assert read_manifest(out)["statistics"] == good["statistics"]
     assert js(load_run(out).statistics) == js(first.statistics)
+
+
+def test_finished_run_usable_read_only(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Training again into a finished run that cannot be written does nothing and
+    writes nothing; with work left it says the directory is not writable."""
+    import moprl.learning.train as tr
+
+    out = tmp_path / "run"
+    first = train_run(WORLD, TINY[:1], out, steps=64, episodes=5, workers=1, seed=0)
+    files = {p: p.stat().st_mtime_ns for p in out.rglob("*")}
+    real_access = os.access
+    monkeypatch.setattr(tr.os, "access", lambda p, mode: False if mode & os.W_OK
+                        else real_access(p, mode))
+    again = train_run(WORLD, TINY[:1], out, steps=64, episodes=5, workers=1, seed=0)
+    assert again.trained == [] and again.skipped == [TINY[0].name]
+    assert js(again.statistics) == js(first.statistics)
+    assert {p: p.stat().st_mtime_ns for p in out.rglob("*")} == files
+    with pytest.raises(MoprlError, match=r"not writable and 2 subtask\(s\) still need"):
+        train_run(WORLD, TINY[:2], tmp_path / "run2", steps=64, episodes=5, workers=1, seed=0)

@@ -10,6 +10,8 @@ subtask whose statistics and (hash-verified) weights are stored.
 
 from __future__ import annotations
 
+import contextlib
+import errno
 import os
 import queue
 import time
@@ -182,17 +184,29 @@ def train_run(world: World, subtasks: Sequence[Subtask], out: str | Path, steps:
     if out.exists() and not out.is_dir():
         raise MoprlError(f"{out} is a file, not a run directory; choose another --out")
     out.mkdir(parents=True, exist_ok=True)
-    with run_lock(out):
-        return _train_locked(world, subtasks, out, steps, episodes, workers, backend, seed,
-                             force, cfg, on_progress, ray_address)
+    args = (world, subtasks, out, steps, episodes, workers, backend, seed, force, cfg,
+            on_progress, ray_address)
+    with contextlib.ExitStack() as stack:
+        # a finished run can still be used where it cannot be written (or locked)
+        read_only = not os.access(out, os.W_OK)
+        if not read_only:
+            try:
+                stack.enter_context(run_lock(out))
+            except OSError as exc:
+                if exc.errno not in (errno.EACCES, errno.EPERM, errno.EROFS):
+                    raise
+                read_only = True
+        return _train_locked(*args, read_only=read_only)
 
 
 def _train_locked(world: World, subtasks: Sequence[Subtask], out: Path, steps: int,
                   episodes: int, workers: int | None, backend: str, seed: int, force: bool,
                   cfg: Any, on_progress: Callable[[str, int, int, int], None] | None,
-                  ray_address: str | None) -> TrainSummary:
-    """:func:`train_run` while holding the run directory's lock."""
+                  ray_address: str | None, read_only: bool = False) -> TrainSummary:
+    """:func:`train_run` while holding the run directory's lock (or, for a
+    directory this process cannot write, only if nothing is left to do)."""
     settings = {"steps": steps, "episodes": episodes, "seed": seed, "ppo": cfg.to_json()}
+    restored = False
     if manifest_path(out).is_file() or read_backup(out) is not None:
         try:
             manifest = read_manifest(out)
@@ -201,6 +215,7 @@ def _train_locked(world: World, subtasks: Sequence[Subtask], out: Path, steps: i
             if not force or backup is None:
                 raise
             manifest = backup  # restored from the backup copy (written below)
+            restored = True
         _check_compatible(out, manifest, world, subtasks, settings)
     elif any(p.name != LOCK for p in out.iterdir()):
         raise MoprlError(f"{out} exists and is not a moprl run; choose another --out")
@@ -224,7 +239,12 @@ def _train_locked(world: World, subtasks: Sequence[Subtask], out: Path, steps: i
             manifest["statistics"].pop(s.name, None)
             manifest["weights"].pop(s.name, None)
         pending.append(s)
-    write_manifest(out, manifest)
+    if read_only:
+        if pending or restored:
+            raise RunError(f"{out} is not writable and {len(pending)} subtask(s) still need "
+                           "training; make it writable or choose another --out")
+    elif pending or restored or manifest != read_manifest_or_none(out):
+        write_manifest(out, manifest)
     t0 = time.perf_counter()
     jobs = [Job(world.to_toml(), s.to_dict(), steps, episodes, subtask_seed(seed, s.name),
                 cfg.to_json(), str(out)) for s in pending]
@@ -251,6 +271,14 @@ def _train_locked(world: World, subtasks: Sequence[Subtask], out: Path, steps: i
     stats = load_run(out).statistics
     return TrainSummary(out, [s.name for s in pending], skipped, stats,
                         time.perf_counter() - t0)
+
+
+def read_manifest_or_none(out: Path) -> dict[str, Any] | None:
+    """The stored manifest, or ``None`` when missing or unreadable."""
+    try:
+        return read_manifest(out)
+    except RunError:
+        return None
 
 
 def _drain(q: Any, on_progress: Callable[[str, int, int, int], None] | None) -> None:

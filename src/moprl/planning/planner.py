@@ -129,7 +129,12 @@ def explain_unsat(result: Plan) -> str:
     """A message saying which part of the task blocks every subtask sequence."""
     hlm, dfa, product = result.product.hlm, result.dfa, result.product
     q0 = dfa.step(dfa.initial, hlm.start_letter)
+    missing = sorted(result.formula.atoms - hlm.atoms)
     if dfa.is_rejecting(q0):
+        if missing:  # over the model's letters the task cannot hold at all
+            return (f"no subtask sequence satisfies the task {result.task!r}: the atoms "
+                    f"{', '.join(missing)} are never produced by any subtask (nor at the "
+                    "start), and the task cannot hold without them")
         return (f"the start letter {{{', '.join(sorted(hlm.start_letter))}}} already "
                 "violates the task")
     usable = product.usable
@@ -161,7 +166,6 @@ def explain_unsat(result: Plan) -> str:
                  for lt, names in sorted(progressing.items())]
         lines.append("blocked: these subtasks may pass a letter that changes the task's "
                      "progress before they complete: " + "; ".join(parts[:6]))
-    missing = sorted(result.formula.atoms - hlm.atoms)
     if missing:
         lines.append(f"the atoms {', '.join(missing)} are never produced by any subtask")
     if not violating and not progressing and not missing:
