@@ -318,17 +318,21 @@ def test_train_json_and_plan(tmp_path: Path, capsys: pytest.CaptureFixture[str])
     keep = [s for s in generate(world) if s.name in ("start->d1", "d1->p")]
     subs.write_text(dumps_subtasks(keep, world))
     run = tmp_path / "run"
-    assert main(["train", "four-rooms", "--subtasks", str(subs), "--steps", "256",
+    assert main(["train", "four-rooms", "--subtasks", str(subs), "--steps", "1024",
                  "--episodes", "30", "--workers", "1", "--out", str(run), "--json"]) == 0
     doc = json.loads(capsys.readouterr().out)
-    assert sorted(doc["trained"]) == ["d1->p", "start->d1"] and doc["steps"] == 256
-    assert all(0 <= v["success"] <= 1 for v in doc["statistics"].values())
-    status = main(["plan", str(run), "F p", "--json"])
+    assert sorted(doc["trained"]) == ["d1->p", "start->d1"] and doc["steps"] == 1024
+    stats = doc["statistics"]
+    assert all(v["episodes"] == 30 and v["successes"] == round(v["success"] * 30)
+               for v in stats.values())
+    assert all(v["success"] >= 0.5 for v in stats.values())  # the shaped learner learns fast
+    assert main(["plan", str(run), "F p", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
-    if status == 0:
-        assert out["pareto"][0]["subtasks"] == ["start->d1", "d1->p"]
-    else:  # a tiny budget may leave a subtask that never succeeds
-        assert status == 1 and out["pareto"] == []
+    (path,) = out["pareto"]  # the only way to p: through d1
+    assert path["subtasks"] == ["start->d1", "d1->p"]
+    assert path["success"] == pytest.approx(stats["start->d1"]["success"]
+                                            * stats["d1->p"]["success"])
+    assert path["cost"] == pytest.approx(stats["start->d1"]["cost"] + stats["d1->p"]["cost"])
 
 
 def test_train_bad_subtasks_exit_2(capsys: pytest.CaptureFixture[str]) -> None:

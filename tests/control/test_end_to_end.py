@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import pytest
@@ -38,7 +39,14 @@ def test_train_plan_run_f_g(tmp_path: Path, capsys: pytest.CaptureFixture[str]) 
     assert set(doc["hoeffding"]) >= {"epsilon", "delta", "low", "high"}
     assert set(doc["clopper_pearson"]) >= {"confidence", "low", "high"}
     assert set(doc["cost_bound"]) >= {"lower", "upper", "epsilon", "delta", "n"}
-    assert doc["measured"]["success"] > 0
-    assert doc["measured"]["failures"]["task violated"] == 0
-    assert doc["cost_bound"]["lower"] == 24
-    assert doc["path"][-1].endswith("->g")
+    m, est = doc["measured"], doc["estimated"]
+    # the learner at the thesis's budget: each path of three subtasks well above 0.8
+    assert m["success"] >= 0.8 and est["success"] >= 0.8
+    assert abs(m["success"] - est["success"]) <= 0.1  # the estimate describes the controller
+    assert m["episodes"] == 200 and m["successes"] == round(m["success"] * 200)
+    assert m["failures"]["task violated"] == 0 and m["failures"]["path ended"] == 0
+    assert sum(m["failures"].values()) == 200 - m["successes"]
+    assert 24 <= m["cost"] <= 40 and abs(m["cost"] - est["cost"]) <= 3.0
+    assert doc["cost_bound"]["lower"] == 24 and doc["cost_bound"]["n"] <= m["successes"]
+    assert doc["hoeffding"]["delta"] == pytest.approx(2 * math.exp(-2 * 200 * 0.05**2))
+    assert doc["path"][0].startswith("start->") and doc["path"][-1].endswith("->g")

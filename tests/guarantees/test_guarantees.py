@@ -61,3 +61,55 @@ def test_unsatisfiable_and_immediate() -> None:
     w = load_world("four-rooms")
     assert shortest_task_cost(w, compile("G !r1", letters=w.letters)) is None
     assert shortest_task_cost(w, compile("F start", letters=w.letters)) == 0
+
+
+def _sim(costs: list[int], failures: int = 0) -> object:
+    import numpy as np
+
+    from moprl.control.controller import Simulation
+
+    n = len(costs) + failures
+    success = np.array([True] * len(costs) + [False] * failures)
+    steps = np.array(costs + [300] * failures, dtype=np.int64)
+    cause = [""] * len(costs) + ["collision"] * failures
+    return Simulation(n, success, steps, cause, False, 300)
+
+
+def test_cost_bound_known_values() -> None:
+    """F g in the four rooms: a = 24. Costs 30 x 15, 50 x 3, 80 x 2: above 2a = 48
+    are 5, above 3a = 72 are 2, above 4a = 96 none, so k = 4, b = 96, eps = 4.8,
+    n = 20, delta = 2 exp(-2 * 20 * 4.8^2 / 72^2) (capped at 1)."""
+    from moprl.control.report import cost_bound
+
+    w = load_world("four-rooms")
+    dfa = compile("F g", letters=w.letters)
+    out = cost_bound(w, dfa, _sim([30] * 15 + [50] * 3 + [80] * 2))  # type: ignore[arg-type]
+    assert out["lower"] == 24 and out["k"] == 4 and out["upper"] == 96.0
+    assert out["above"] == {"2a": 5, "3a": 2, "4a": 0}
+    assert out["n"] == 20 and out["epsilon"] == pytest.approx(4.8)
+    assert out["delta"] == 1.0  # 2 exp(-0.1778) = 1.67, capped
+    assert out["mean"] == pytest.approx((30 * 15 + 50 * 3 + 80 * 2) / 20)
+    # 600 successes of 30 steps: k = 2 (nothing above 2a), b = 48, eps = 2.4
+    out = cost_bound(w, dfa, _sim([30] * 600))  # type: ignore[arg-type]
+    assert out["k"] == 2 and out["upper"] == 48.0 and out["n"] == 600
+    assert out["delta"] == pytest.approx(2 * math.exp(-2 * 600 * 2.4**2 / 24**2))
+    assert out["empirical_bernstein"]["low"] <= 30.0 <= out["empirical_bernstein"]["high"]
+
+
+def test_run_report_known_values() -> None:
+    """480 of 600 episodes succeed: Hoeffding delta 2 exp(-3), interval 0.8 +- 0.05,
+    Clopper-Pearson [0.7656, 0.8312]; an estimate of 0.85 lies outside it."""
+    from moprl.control.report import path_report
+
+    w = load_world("four-rooms")
+    dfa = compile("F g", letters=w.letters)
+    sim = _sim([30] * 480, failures=120)
+    rep = path_report("F g", ["a", "b"], (0.85, 29.0), w, dfa, sim)  # type: ignore[arg-type]
+    assert rep["measured"]["success"] == 0.8 and rep["measured"]["successes"] == 480
+    assert rep["measured"]["failures"]["collision"] == 120
+    assert rep["hoeffding"]["delta"] == pytest.approx(2 * math.exp(-3))
+    assert (rep["hoeffding"]["low"], rep["hoeffding"]["high"]) == pytest.approx((0.75, 0.85))
+    assert rep["clopper_pearson"]["low"] == pytest.approx(0.7656, abs=5e-4)
+    assert rep["clopper_pearson"]["high"] == pytest.approx(0.8312, abs=5e-4)
+    assert rep["estimate_inside_clopper_pearson"] is False
+    assert rep["cost_bound"]["n"] == 480 and rep["cost_bound"]["upper"] == 48.0

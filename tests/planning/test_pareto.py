@@ -18,8 +18,8 @@ from moprl.planning import (
     task_automaton,
 )
 from moprl.planning.pareto import Solution
-from moprl.tasks import Formula
-from tests.planning.strategies import ATOMS, hlm_docs
+from moprl.tasks import Formula, parse
+from tests.planning.strategies import ATOMS, hlm_docs, tasks
 from tests.tasks.strategies import formulas
 
 
@@ -34,6 +34,46 @@ def close(a: list[tuple[float, float]], b: list[tuple[float, float]]) -> bool:
                                                                                  strict=True))
 
 
+def reference_front(product: object) -> list[tuple[float, float]]:
+    """The Pareto front by definition, sharing no code with the searches: every
+    simple path from the start to a goal (depth first), then the points that no
+    other point beats on one objective while tying or beating it on the other
+    (ties within a relative 1e-9 counted once), sorted by cost."""
+    offsets = [int(v) for v in product.offsets]  # type: ignore[attr-defined]
+    targets = [int(v) for v in product.targets]  # type: ignore[attr-defined]
+    cost = [float(v) for v in product.cost]  # type: ignore[attr-defined]
+    nlp = [float(v) for v in product.neglogp]  # type: ignore[attr-defined]
+    goal = [bool(v) for v in product.goal]  # type: ignore[attr-defined]
+    if not goal:
+        return []
+    values: list[tuple[float, float]] = []
+    stack = [(0, 0.0, 0.0, frozenset({0}))]
+    while stack:
+        v, c, w, seen = stack.pop()
+        if goal[v]:
+            values.append((c, w))
+            continue
+        for e in range(offsets[v], offsets[v + 1]):
+            t = targets[e]
+            if t not in seen:
+                stack.append((t, c + cost[e], w + nlp[e], seen | {t}))
+
+    def le(a: float, b: float) -> bool:
+        return a <= b + 1e-9 * max(abs(a), abs(b))
+
+    def lt(a: float, b: float) -> bool:
+        return not le(b, a)
+
+    front: list[tuple[float, float]] = []
+    for p in sorted(values):
+        beaten = any((le(q[0], p[0]) and lt(q[1], p[1])) or (lt(q[0], p[0]) and le(q[1], p[1]))
+                     for q in values)
+        if not beaten and not any(le(q[0], p[0]) and le(p[0], q[0]) and le(q[1], p[1])
+                                  and le(p[1], q[1]) for q in front):
+            front.append(p)
+    return front
+
+
 def path_value(product: object, sol: Solution) -> tuple[float, float]:
     c = sum(float(product.cost[e]) for e in sol.edges)  # type: ignore[attr-defined]
     w = sum(float(product.neglogp[e]) for e in sol.edges)  # type: ignore[attr-defined]
@@ -41,12 +81,13 @@ def path_value(product: object, sol: Solution) -> tuple[float, float]:
 
 
 @settings(max_examples=150, deadline=None)
-@given(hlm_docs(), formulas(atoms=ATOMS, max_depth=3))
+@given(hlm_docs(), tasks(formulas(atoms=ATOMS, max_depth=3)))
 def test_boa_equals_martins_equals_brute_force(doc: dict[str, object], f: Formula) -> None:
     hlm = hlm_from_dict(doc)
     dfa = task_automaton(f, hlm)
     product = build_product(hlm, dfa)
     ref = brute_force(product)
+    assert close(points(ref), reference_front(product))
     boa = boa_star(product)
     mar = martins(product)
     blind = boa_star(product, heuristic=False)
@@ -71,32 +112,76 @@ def test_boa_equals_martins_equals_brute_force(doc: dict[str, object], f: Formul
             assert x.cost <= y.cost and x.neglogp > y.neglogp
 
 
-@settings(max_examples=120, deadline=None)
-@given(hlm_docs(), formulas(atoms=ATOMS, max_depth=3), st.randoms(use_true_random=False))
-def test_returned_paths_are_sound(doc: dict[str, object], f: Formula, rnd: object) -> None:
-    """Random low-level traces consistent with a returned path satisfy the task
-    (or satisfied it earlier, when the controller would have stopped)."""
+def _check_sound(hlm: object, f: Formula, rnd: object) -> int:
+    """Every returned path, under every way of passing at most one before-completion
+    letter per subtask (exhaustively, up to 4,000 combinations) and under random
+    longer ones, gives a trace that satisfies the task by the direct semantics at
+    its end or earlier (where the controller stops). Returns the paths checked."""
     import random
 
     assert isinstance(rnd, random.Random)
-    hlm = hlm_from_dict(doc)
-    result = plan(hlm, f)
+    result = plan(hlm, f)  # type: ignore[arg-type]
+    start = hlm.start_letter  # type: ignore[attr-defined]
+
+    def satisfied(steps: list[list[frozenset[str]]]) -> bool:
+        trace = [start]
+        if f.holds(trace):
+            return True
+        for letters in steps:
+            for lt in letters:
+                trace.append(lt)
+                if f.holds(trace):
+                    return True
+        return False
+
     for path in result.paths:
+        edges = [hlm.edge(n) for n in path.subtasks]  # type: ignore[attr-defined]
+        befores = [e.letters_before(f.atoms | e.possible | e.completion) for e in edges]
+        options = [[[]] + [[lt] for lt in b] for b in befores]
+        for n, combo in enumerate(itertools.product(*options)):
+            if n >= 4000:
+                break
+            steps = [[*pre, e.completion] for pre, e in zip(combo, edges, strict=True)]
+            assert satisfied(steps), (str(f), path.subtasks, steps)
         for _ in range(10):
-            trace = [hlm.start_letter]
-            accepted_early = f.holds(trace)
-            for name in path.subtasks:
-                e = hlm.edge(name)
-                pool = sorted(e.possible)
-                for _ in range(rnd.randint(0, 3)):
-                    trace.append(frozenset(a for a in pool if rnd.random() < 0.5))
-                    accepted_early = accepted_early or f.holds(trace)
-                trace.append(e.completion)
-                accepted_early = accepted_early or f.holds(trace)
-            assert accepted_early, (str(f), path.subtasks, trace)
-            # the planner's claim: the DFA state at the end is accepting or the
-            # task was accepted on the way
-            assert f.holds(trace) or accepted_early
+            steps = [[rnd.choice(b) for _ in range(rnd.randint(0, 3)) if b] + [e.completion]
+                     for b, e in zip(befores, edges, strict=True)]
+            assert satisfied(steps), (str(f), path.subtasks, steps)
+    return len(result.paths)
+
+
+@settings(max_examples=120, deadline=None)
+@given(hlm_docs(), formulas(atoms=ATOMS, max_depth=3), st.randoms(use_true_random=False))
+def test_returned_paths_are_sound(doc: dict[str, object], f: Formula, rnd: object) -> None:
+    _check_sound(hlm_from_dict(doc), f, rnd)
+
+
+#: Tasks whose safety part a before-completion letter can break without rejecting
+#: at once (so a rule that only refuses immediately violating letters is unsound).
+TEMPLATES = ("F {t} & G ({x} -> X {y})", "F {t} & G !{x}", "!{x} U {t}",
+             "F ({t} & X !{x})", "F {t} & G ({x} -> X[!] {y})", "F ({x} & F {t}) & G !{y}")
+
+
+@settings(max_examples=200, deadline=None)
+@given(hlm_docs(), st.sampled_from(TEMPLATES), st.permutations(ATOMS),
+       st.randoms(use_true_random=False))
+def test_paths_sound_on_tasks_with_delayed_violations(doc: dict[str, object], template: str,
+                                                      atoms: list[str], rnd: object) -> None:
+    t, x, y = atoms[:3]
+    f = parse(template.format(t=t, x=x, y=y))
+    _check_sound(hlm_from_dict(doc), f, rnd)
+
+
+def test_delayed_violation_is_refused() -> None:
+    """The known case: F g & G (a -> X b) with a subtask that may pass {a} before it
+    completes on {g}: start, {a}, {g} violates the task, so no path uses it."""
+    doc = {"start": "s", "start_labels": [], "subtasks": [
+        {"name": "risky", "from": "s", "to": "t", "labels": ["g"], "possible": ["a", "b"],
+         "success": 0.99, "cost": 1.0},
+        {"name": "clean", "from": "s", "to": "t", "labels": ["g"], "possible": [],
+         "success": 0.5, "cost": 9.0}]}
+    result = plan(hlm_from_dict(doc), "F g & G (a -> X b)")
+    assert [p.subtasks for p in result.paths] == [("clean",)]
 
 
 @st.composite
@@ -130,8 +215,9 @@ def layered_docs(draw: st.DrawFn) -> dict[str, object]:
 def test_martins_on_real_trade_offs(doc: dict[str, object]) -> None:
     hlm = hlm_from_dict(doc)
     product = build_product(hlm, task_automaton("F g", hlm))
-    ref = points(brute_force(product))
-    for sols in (martins(product), martins(product, heuristic=False), boa_star(product)):
+    ref = reference_front(product)
+    for sols in (martins(product), martins(product, heuristic=False), boa_star(product),
+                 brute_force(product)):
         assert close(points(sols), ref), (points(sols), ref)
 
 
@@ -228,7 +314,7 @@ def test_excluding_waypoints_only_improves_fronts() -> None:
                             "F g & F start & F p & F d1 & F d2"],
              "nine-rooms": ["F g & F p & G !R5", "F y & F c & F p & F g",
                             "F y & F c & F p & F g & F d3"]}
-    for name, tasks in tests.items():
+    for name, names in tests.items():
         world = load_world(name)
         subs = generate(world)
         rng = np.random.default_rng(1)
@@ -237,7 +323,7 @@ def test_excluding_waypoints_only_improves_fronts() -> None:
         new = hlm_from_world(world, subs, stats)
         old = hlm_from_world(world, [replace(s, exclude=frozenset()) for s in subs], stats)
         gained = 0
-        for task in tasks:
+        for task in names:
             after = [(p.cost, p.success) for p in plan(new, task).paths]
             before = [(p.cost, p.success) for p in plan(old, task).paths]
             for c, p in before:

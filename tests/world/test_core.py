@@ -147,3 +147,40 @@ def test_bad_actions() -> None:
         b.step([0, 4])
     with pytest.raises(ValueError):
         b.step([0])
+
+
+CORRIDOR = '''
+name = "corridor"
+grid = """
+#######
+#S....#
+#######
+"""
+[symbols]
+S = { labels = ["start"] }
+[obstacles]
+r1 = 1
+'''
+
+
+@pytest.mark.parametrize("batched", [True, False])
+def test_obstacles_move_before_the_agent(batched: bool) -> None:
+    """The agent at (3, 1) steps right onto (4, 1); the obstacle at (5, 1) has only
+    (4, 1) to go to. Obstacles first: it moves there, the agent runs into it (a
+    collision). Were the agent first, it would block the cell and nothing happen."""
+    from moprl.world import loads_world
+
+    w = loads_world(CORRIDOR)
+    b = WorldBatch(w, 1, seed=0)
+    b.reset()
+    b.agent[0] = b.flat((3, 1))
+    b.obstacles[0, 0] = b.flat((5, 1))
+    collided = bool(b.step(np.array([1]))[0]) if batched else bool(b.step_one(0, 1))
+    assert collided
+    assert int(b.obstacles[0, 0]) == b.flat((4, 1))
+    # the other way round: the agent steps away, the obstacle follows into (4, 1)
+    b.reset()
+    b.agent[0] = b.flat((3, 1))
+    b.obstacles[0, 0] = b.flat((5, 1))
+    collided = bool(b.step(np.array([3]))[0]) if batched else bool(b.step_one(0, 3))
+    assert not collided and int(b.agent[0]) == b.flat((2, 1))

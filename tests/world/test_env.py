@@ -56,15 +56,20 @@ def test_env_matches_batched_core() -> None:
 def test_goal_reward_and_truncation() -> None:
     env = GridWorldEnv("four-rooms", goal="d1", max_steps=50)
     env.reset(seed=0)
-    # walk right 6 and down 2 to (7, 3) = d1 unless an obstacle interferes
-    total, term = 0.0, False
+    core = env.batch
+    # park the obstacles in room r4 and freeze them: the walk below is then exact
+    parked = [core.flat(c) for c in ((12, 12), (12, 13), (11, 13), (10, 13), (9, 13))]
+    core.obstacles[0] = parked[: core.k]
+    core._py_free_nbrs = [() for _ in core._py_free_nbrs]
+    # down 2, then right 6 to (7, 3) = d1: seven steps without reward, the goal +1
+    rewards, term = [], False
     for a in [2, 2] + [1] * 6:
         _, r, term, trunc, info = env.step(a)
-        total += float(r)
+        rewards.append(float(r))
         if term or trunc:
             break
-    if not info["collision"]:
-        assert term and info["letter"] == ["d1"] and total == 1.0
+    assert term and not trunc and not info["collision"]
+    assert info["letter"] == ["d1"] and rewards == [0.0] * 7 + [1.0]
     env2 = GridWorldEnv("four-rooms", max_steps=5)
     env2.reset(seed=1)
     outs = [env2.step(0) for _ in range(5)]  # bump the wall: no collision possible at (1,1)
