@@ -124,7 +124,13 @@ def test_generated_names_unique_with_shared_labels() -> None:
     subs = generate(world)
     names = [s.name for s in subs]
     assert len(names) == len(set(names))
-    assert sum(1 for n in names if n.startswith("g->g")) == 6  # 3 x 2 ordered pairs
+    gg = {s.name for s in subs if world.cell_labels(s.start) == world.cell_labels(s.goal)
+          == ("g",)}
+    assert gg == {"g->g", "g(3,1)->g(3,3)", "g(2,2)->g(3,1)", "g(2,2)->g(3,3)",
+                  "g(3,3)->g(3,1)", "g(3,3)->g(2,2)"}  # 3 x 2 ordered pairs: coordinates
+    # the same pair of doors through the second room: qualified with that room
+    assert {s.name: s.area for s in subs if s.start == (5, 2) and s.goal == (3, 4)} == {
+        "d->d": world.room_bbox("r1"), "d->d@r2": world.room_bbox("r2")}
     assert loads_subtasks(dumps_subtasks(subs, world), world) == subs
 
 

@@ -204,19 +204,17 @@ def other_waypoints(world: World, area: Area, start: Cell, goal: Cell) -> frozen
     return _marked_in(world, area) - {start, goal}
 
 
-def unique_name(base: str, taken: set[str], qualifiers: Sequence[str] = ()) -> str:
-    """``base``, else ``base`` with the first free qualifier appended, else with a
-    counter (``#2``, ``#3``, ...): a name not in ``taken`` (which it joins)."""
-    name = base
-    for q in qualifiers:
+def unique_name(candidates: Sequence[str], taken: set[str]) -> str:
+    """The first of ``candidates`` not in ``taken``, else the last one with a counter
+    (``#2``, ``#3``, ...); it joins ``taken``."""
+    for name in candidates:
         if name not in taken:
             break
-        name = f"{base}{q}"
-    k = 2
-    stem = name
-    while name in taken:
-        name = f"{stem}#{k}"
-        k += 1
+    else:
+        k = 2
+        while f"{name}#{k}" in taken:
+            k += 1
+        name = f"{name}#{k}"
     taken.add(name)
     return name
 
@@ -225,19 +223,26 @@ def generate(world: World) -> list[Subtask]:
     """One subtask per ordered pair of waypoints of each room (area: the room's
     bounding box, walls included, its other waypoints excluded), rooms in order.
 
-    Names are ``"<start>-><goal>"``; a clash (the same pair through another room,
-    or waypoints that share a label) is qualified with the room (``@r2``), then
-    with both cells' coordinates, then with a counter, so they are always unique."""
+    Names are ``"<start>-><goal>"`` from the cells' labels. The same pair of cells
+    through another room is qualified with that room (``d1->d3@r2``); waypoints that
+    share a label get their coordinates (``g(3,1)->g(2,2)``); a counter settles any
+    remaining clash, so names are always unique."""
     out: list[Subtask] = []
     names: set[str] = set()
+    pairs: set[tuple[Cell, Cell]] = set()
     every = _all_waypoints(world)
     for r, room in enumerate(world.room_labels):
         area = world.room_bbox(room)
         marked = _marked_in(world, area)
         for a, b in itertools.permutations(every[r], 2):
-            coords = f"@{room}:({a[0]},{a[1]})->({b[0]},{b[1]})"
-            name = unique_name(default_name(world, a, b), names, (f"@{room}", coords))
-            out.append(Subtask(name, a, b, area, exclude=marked - {a, b}))
+            base = default_name(world, a, b)
+            coords = (f"{world.cell_name(a)}({a[0]},{a[1]})->"
+                      f"{world.cell_name(b)}({b[0]},{b[1]})")
+            candidates = ([base, f"{base}@{room}", f"{coords}@{room}"] if (a, b) in pairs
+                          else [base, coords, f"{coords}@{room}"])
+            pairs.add((a, b))
+            out.append(Subtask(unique_name(candidates, names), a, b, area,
+                               exclude=marked - {a, b}))
     return out
 
 
