@@ -7,7 +7,7 @@ collision/truncation) of:
 - moprl's single Gymnasium env (``moprl/FourRooms-v0``),
 - Minigrid's ``MiniGrid-Dynamic-Obstacles-16x16-v0`` (reference; ``pip install minigrid``).
 
-Run: ``python benchmarks/world_throughput.py [--seconds 2]``. Targets (DESIGN.md):
+Run: ``python benchmarks/world_throughput.py [--seconds 2]``. Targets:
 batched N=64 >= 100x Minigrid, single env >= 10x.
 """
 

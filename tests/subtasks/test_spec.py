@@ -15,7 +15,7 @@ from moprl.subtasks import (
 )
 from moprl.world import load_world
 
-# THESIS_FACTS.md: (start, goal, area top-left), every area 8 x 8
+# docs/thesis.md: (start, goal, area top-left), every area 8 x 8
 THESIS_SMALL_AREAS = {
     ((1, 1), (7, 3)): (0, 0), ((7, 3), (1, 1)): (0, 0), ((1, 1), (3, 7)): (0, 0),
     ((3, 7), (1, 1)): (0, 0), ((3, 7), (7, 3)): (0, 0), ((7, 3), (3, 7)): (0, 0),

@@ -1,4 +1,4 @@
-"""The product of a high-level model and a task's DFA, with DESIGN.md's one rule.
+"""The product of a high-level model and a task's DFA, with the product rule (docs/semantics.md).
 
 Product vertices are ``(HLM vertex, DFA state)``, built breadth-first and only as
 far as they are reachable from ``(start, δ(q0, start letter))``.

@@ -133,7 +133,7 @@ def thesis_reachable_size(subtasks: Sequence[ThesisSubtask], start: str, formula
     return len(seen), n_edges
 
 
-#: The thesis's four-room small subtasks (THESIS_FACTS.md): start, goal, L_c, LM_c.
+#: The thesis's four-room small subtasks (docs/thesis.md): start, goal, L_c, LM_c.
 FOUR_ROOMS_SMALL: tuple[tuple[tuple[int, int], tuple[int, int], tuple[str, ...],
                               tuple[str, ...]], ...] = (
     ((1, 1), (7, 3), ("d1",), ("r1",)), ((7, 3), (1, 1), ("start",), ("r1",)),
@@ -150,7 +150,7 @@ FOUR_ROOMS_SMALL: tuple[tuple[tuple[int, int], tuple[int, int], tuple[str, ...],
 
 
 def thesis_four_rooms_small() -> list[ThesisSubtask]:
-    """THESIS_FACTS.md's four-room small subtasks with the thesis's L_c / LM_c."""
+    """The thesis's four-room small subtasks (docs/thesis.md) with the thesis's L_c / LM_c."""
     def name(c: tuple[int, int]) -> str:
         return f"{c[0]},{c[1]}"
 
@@ -159,7 +159,7 @@ def thesis_four_rooms_small() -> list[ThesisSubtask]:
 
 
 def thesis_nine_rooms(world: Any, original_bugs: bool = True) -> list[ThesisSubtask]:
-    """The nine-room subtasks as the thesis's code listed them (THESIS_FACTS.md):
+    """The nine-room subtasks as the thesis's code listed them (docs/thesis.md):
     every ordered waypoint pair per room with ``L_c`` = [goal label, room] and
     ``LM_c`` = [room] plus the room's goal letter when it holds one. With
     ``original_bugs``, (7,3)->(3,7) appears twice and (10,7)->(7,3) is missing."""
