@@ -48,25 +48,50 @@ def _job(args: tuple[str, str, str, int, int, str]) -> tuple[str, int, float, bo
     return name, seed, st.success, greedy
 
 
+def _batched(world_name: str, set_name: str, seeds: list[int], steps: int, preset: str,
+             workers: int) -> list[list[float]]:
+    """Each seed as `moprl train --learner batched` does it (into a scratch run)."""
+    import tempfile
+    from dataclasses import replace
+
+    from moprl.learning.ppo import PpoConfig
+    from moprl.learning.train import train_run
+
+    world = load_world(world_name)
+    subs = builtin_set(set_name, world)
+    cfg = replace(PpoConfig.preset(preset), learner="batched")
+    rows = []
+    for sd in seeds:
+        with tempfile.TemporaryDirectory() as tmp:
+            summary = train_run(world, subs, f"{tmp}/run", steps, 600, workers, seed=sd,
+                                config=cfg)
+        rows.append([summary.statistics[s.name].success for s in subs])
+    return rows
+
+
 def run(world_name: str, seeds: list[int], steps: int, preset: str, workers: int,
-        ) -> dict[str, Any]:
+        learner: str = "sb3") -> dict[str, Any]:
     world = load_world(world_name)
     set_name = SETS[world_name]
     subs = builtin_set(set_name, world)
     names = [s.name for s in subs]
-    jobs = [(world_name, set_name, n, sd, steps, preset) for sd in seeds for n in names]
     t0 = time.perf_counter()
-    with ProcessPoolExecutor(workers) as ex:
-        results = list(ex.map(_job, jobs))
+    if learner == "batched":
+        table = np.array(_batched(world_name, set_name, seeds, steps, preset, workers))
+    else:
+        jobs = [(world_name, set_name, n, sd, steps, preset) for sd in seeds for n in names]
+        with ProcessPoolExecutor(workers) as ex:
+            results = list(ex.map(_job, jobs))
+        table = np.array([r[2] for r in results]).reshape(len(seeds), len(names))
     seconds = time.perf_counter() - t0
-    table = np.array([r[2] for r in results]).reshape(len(seeds), len(names))
     optima: dict[str, float | None] = {}
     for s in subs:
         try:
             optima[s.name] = optimum(world, s, 100).success
         except TooLargeError:
             optima[s.name] = None
-    return {"world": world_name, "preset": preset, "steps": steps, "seeds": seeds,
+    return {"world": world_name, "preset": preset, "learner": learner, "steps": steps,
+            "seeds": seeds,
             "seconds": round(seconds, 1), "names": names, "success": table.tolist(),
             "optimum": optima}
 
@@ -74,7 +99,8 @@ def run(world_name: str, seeds: list[int], steps: int, preset: str, workers: int
 def report(res: dict[str, Any]) -> None:
     table = np.array(res["success"])
     names, seeds = res["names"], res["seeds"]
-    print(f"\n## {res['world']}, preset {res['preset']}, {res['steps']} steps per subtask, "
+    print(f"\n## {res['world']}, preset {res['preset']}, learner {res.get('learner', 'sb3')}, "
+          f"{res['steps']} steps per subtask, "
           f"seeds {','.join(map(str, seeds))}: {res['seconds']:.0f} s on the machine\n")
     print("| subtask | mean | worst | collapsed (< 0.5) | optimum |")
     print("|---|---:|---:|---:|---:|")
@@ -97,11 +123,12 @@ def main() -> None:
     ap.add_argument("--steps", type=int, help="per subtask (default: the thesis's budget)")
     ap.add_argument("--preset", nargs="+", default=["default"], choices=["default", "thesis"])
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--learner", choices=["sb3", "batched"], default="sb3")
     ap.add_argument("--json", metavar="FILE", help="also write the results as JSON")
     args = ap.parse_args()
     seeds = [int(s) for s in args.seeds.split(",")]
     steps = args.steps or default_steps(load_world(args.world))
-    out = [run(args.world, seeds, steps, p, args.workers) for p in args.preset]
+    out = [run(args.world, seeds, steps, p, args.workers, args.learner) for p in args.preset]
     for res in out:
         report(res)
     if args.json:

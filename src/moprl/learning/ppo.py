@@ -181,6 +181,8 @@ class OneHotCrop(BaseFeaturesExtractor):
         return torch.cat(out, dim=1)
 
 
+#: The learners :class:`PpoConfig` can select.
+LEARNERS = ("sb3", "batched")
 #: Features per action appended by :class:`OneHotCrop` (risk, progress, blocked, leave).
 ACTION_FEATURES = 4
 #: Gain of the shared per-action score weights: Adam moves a weight by about the
@@ -294,6 +296,10 @@ class PpoConfig:
         held-apart episodes (see :func:`pick_mode`); ``False``: always sampled.
     :param codes: number of cell codes one-hot encoded (runs written before the
         excluded-cell code existed used 7).
+    :param learner: ``"sb3"`` (stable-baselines3's PPO, one process per subtask) or
+        ``"batched"`` (:mod:`moprl.learning.batched`: the same algorithm and
+        network for ``group`` subtasks at once in one process).
+    :param group: subtasks per batched model.
     """
 
     n_envs: int = 16
@@ -313,6 +319,8 @@ class PpoConfig:
     rewards: Rewards = field(default_factory=lambda: DEFAULT_REWARDS)
     pick_mode: bool = True
     codes: int = NUM_CODES
+    learner: str = "sb3"
+    group: int = 10
 
     def to_json(self) -> dict[str, Any]:
         """JSON-ready dict."""
@@ -331,6 +339,10 @@ class PpoConfig:
         d.setdefault("crop_features", True)
         d.setdefault("pick_mode", False)
         d.setdefault("codes", 7)
+        d.setdefault("learner", "sb3")
+        d.setdefault("group", 10)
+        if d["learner"] not in LEARNERS:
+            raise MoprlError(f"unknown learner {d['learner']!r} ({' or '.join(LEARNERS)})")
         return PpoConfig(**d)
 
     @staticmethod

@@ -60,51 +60,77 @@ def subtask_seed(seed: int, name: str) -> int:
 
 @dataclass(frozen=True)
 class Job:
-    """One subtask to train (picklable, sent to workers).
+    """Subtasks to train in one process (picklable, sent to workers): one subtask
+    with the SB3 learner, a group with the batched one.
 
     :param world_toml: the world as TOML text.
-    :param subtask: the subtask's spec as a dict.
-    :param steps: training budget (environment steps).
+    :param subtasks: the subtasks' specs as dicts.
+    :param steps: training budget per subtask (environment steps).
     :param episodes: evaluation episodes.
-    :param seed: the subtask's seed.
+    :param seeds: each subtask's seed.
     :param config: PPO hyper-parameters as a dict.
     :param out: the run directory.
+    :param save: names of the subtasks whose results are wanted (a batched group
+        retrained on resume keeps the results it already has).
     """
 
     world_toml: str
-    subtask: dict[str, Any]
+    subtasks: tuple[dict[str, Any], ...]
     steps: int
     episodes: int
-    seed: int
+    seeds: tuple[int, ...]
     config: dict[str, Any]
     out: str
+    save: tuple[str, ...]
 
 
-def run_job(job: Job, progress: Any = None) -> dict[str, Any]:
-    """Train, estimate and save one subtask; returns its manifest entries."""
+def run_job(job: Job, progress: Any = None) -> list[dict[str, Any]]:
+    """Train, estimate and save the job's subtasks; returns their manifest entries."""
     import torch
-    from safetensors.torch import save
 
-    from moprl.io import atomic_write_bytes
-    from moprl.learning.ppo import PpoConfig, estimate, pick_mode, train_policy
-    from moprl.learning.store import sha256_file
+    from moprl.learning.ppo import PpoConfig, train_policy
     from moprl.subtasks.spec import subtasks_from_records
 
     torch.set_num_threads(1)
     world = loads_world(job.world_toml, "<run world>")
-    subtask = subtasks_from_records([job.subtask], world, "<job>")[0]
+    subtasks = subtasks_from_records(list(job.subtasks), world, "<job>")
     config = PpoConfig.from_json(job.config)
     t0 = time.perf_counter()
+    if config.learner == "batched":
+        from moprl.learning.batched import train_batched
 
-    def report(steps: int, episodes: int, successes: int) -> None:
-        if progress is not None:
-            progress.put((subtask.name, steps, episodes, successes))
+        def report_all(name: str, steps: int, episodes: int, successes: int) -> None:
+            if progress is not None and name in job.save:
+                progress.put((name, steps, episodes, successes))
 
-    policy = train_policy(world, subtask, job.steps, job.seed, config, report)
+        policies = train_batched(world, subtasks, job.steps, job.seeds, config, report_all)
+    else:
+        (subtask,) = subtasks
+
+        def report(steps: int, episodes: int, successes: int) -> None:
+            if progress is not None:
+                progress.put((subtask.name, steps, episodes, successes))
+
+        policies = [train_policy(world, subtask, job.steps, job.seeds[0], config, report)]
+    trained = (time.perf_counter() - t0) / len(subtasks)
+    return [_estimate_and_save(job, world, sub, pol, sd, config, trained, progress)
+            for sub, pol, sd in zip(subtasks, policies, job.seeds, strict=True)
+            if sub.name in job.save]
+
+
+def _estimate_and_save(job: Job, world: World, subtask: Subtask, policy: Any, seed: int,
+                       config: Any, train_seconds: float, progress: Any) -> dict[str, Any]:
+    """Pick the execution mode, estimate, write the weights: one manifest entry."""
+    from safetensors.torch import save
+
+    from moprl.io import atomic_write_bytes
+    from moprl.learning.ppo import estimate, pick_mode
+    from moprl.learning.store import sha256_file
+
     t1 = time.perf_counter()
     greedy = config.pick_mode and pick_mode(policy, world, subtask, PICK_EPISODES,
-                                            job.seed + 2, config.max_steps)
-    stats = estimate(policy, world, subtask, job.episodes, job.seed + 1,
+                                            seed + 2, config.max_steps)
+    stats = estimate(policy, world, subtask, job.episodes, seed + 1,
                      max_steps=config.max_steps, deterministic=greedy)
     t2 = time.perf_counter()
     rel = weights_file(subtask.name)
@@ -115,7 +141,33 @@ def run_job(job: Job, progress: Any = None) -> dict[str, Any]:
         progress.put((subtask.name, job.steps, -1, -1))
     return {"name": subtask.name, "statistics": stats.to_json(),
             "weights": {"file": rel, "sha256": sha256_file(path)},
-            "seconds": {"train": round(t1 - t0, 3), "estimate": round(t2 - t1, 3)}}
+            "seconds": {"train": round(train_seconds, 3), "estimate": round(t2 - t1, 3)}}
+
+
+def make_jobs(world: World, subtasks: Sequence[Subtask], pending: Sequence[Subtask],
+              steps: int, episodes: int, seed: int, config: Any, out: Path) -> list[Job]:
+    """The jobs for the pending subtasks: one each with the SB3 learner; with the
+    batched one, fixed groups of ``config.group`` subtasks of one crop shape, taken
+    in order from the *whole* set, so that a group (and so every result) does not
+    depend on the number of workers or on what an interrupted run finished."""
+    toml, cfg = world.to_toml(), config.to_json()
+    wanted = {s.name for s in pending}
+    if config.learner != "batched":
+        return [Job(toml, (s.to_dict(),), steps, episodes, (subtask_seed(seed, s.name),), cfg,
+                    str(out), (s.name,)) for s in pending]
+    by_shape: dict[tuple[int, int], list[Subtask]] = {}
+    for s in subtasks:
+        by_shape.setdefault((s.area[2], s.area[3]), []).append(s)
+    jobs = []
+    for group in by_shape.values():
+        for i in range(0, len(group), config.group):
+            part = group[i:i + config.group]
+            save = tuple(s.name for s in part if s.name in wanted)
+            if save:
+                jobs.append(Job(toml, tuple(s.to_dict() for s in part), steps, episodes,
+                                tuple(subtask_seed(seed, s.name) for s in part), cfg,
+                                str(out), save))
+    return jobs
 
 
 def _versions() -> dict[str, str]:
@@ -246,8 +298,7 @@ def _train_locked(world: World, subtasks: Sequence[Subtask], out: Path, steps: i
     elif pending or restored or manifest != read_manifest_or_none(out):
         write_manifest(out, manifest)
     t0 = time.perf_counter()
-    jobs = [Job(world.to_toml(), s.to_dict(), steps, episodes, subtask_seed(seed, s.name),
-                cfg.to_json(), str(out)) for s in pending]
+    jobs = make_jobs(world, subtasks, pending, steps, episodes, seed, cfg, out)
 
     def record(result: dict[str, Any]) -> None:
         manifest["statistics"][result["name"]] = result["statistics"]
@@ -263,9 +314,10 @@ def _train_locked(world: World, subtasks: Sequence[Subtask], out: Path, steps: i
     elif n_workers == 1 or len(jobs) <= 1:
         q: queue.SimpleQueue[tuple[str, int, int, int]] = queue.SimpleQueue()
         for job in jobs:
-            result = run_job(job, q)
+            results = run_job(job, q)
             _drain(q, on_progress)
-            record(result)
+            for result in results:
+                record(result)
     else:
         _run_local(jobs, record, n_workers, on_progress)
     stats = load_run(out).statistics
@@ -322,13 +374,15 @@ def _run_local(jobs: list[Job], record: Callable[[dict[str, Any]], None], n_work
         q = manager.Queue()
         with ProcessPoolExecutor(max_workers=min(n_workers, len(jobs)), mp_context=ctx,
                                  initializer=watch_parent, initargs=(parent,)) as ex:
-            futures: set[Future[dict[str, Any]]] = {ex.submit(run_job, j, q) for j in jobs}
+            futures: set[Future[list[dict[str, Any]]]] = {ex.submit(run_job, j, q)
+                                                          for j in jobs}
             try:
                 while futures:
                     done, futures = wait(futures, timeout=0.2, return_when=FIRST_COMPLETED)
                     _drain(q, on_progress)
                     for f in done:
-                        record(f.result())
+                        for result in f.result():
+                            record(result)
                 _drain(q, on_progress)
             except BaseException:
                 for f in futures:
@@ -355,10 +409,10 @@ def _run_ray(jobs: list[Job], record: Callable[[dict[str, Any]], None],
             done, _ = ray.wait(list(pending), num_returns=1, timeout=1.0)
             for ref in done:
                 job = pending.pop(ref)
-                result = ray.get(ref)
-                if on_progress is not None:
-                    on_progress(result["name"], job.steps, -1, -1)
-                record(result)
+                for result in ray.get(ref):
+                    if on_progress is not None:
+                        on_progress(result["name"], job.steps, -1, -1)
+                    record(result)
     finally:
         if started:
             ray.shutdown()

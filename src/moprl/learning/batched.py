@@ -1,0 +1,346 @@
+"""PPO for many subtasks at once: one batched model, one optimiser step for all.
+
+The default learner (:mod:`moprl.learning.ppo`) trains each subtask's policy with
+stable-baselines3, where nearly all the time goes into per-minibatch overhead of
+tiny networks (``benchmarks/learning_profile.py``). This module trains ``K``
+subtask policies of one run in one process with the same algorithm and the same
+architecture, stacked: every layer holds ``K`` weight matrices and runs as one
+batched matrix product, so each rollout step and each optimiser step serves all
+``K`` subtasks. The observation features (:class:`~moprl.learning.ppo.OneHotCrop`'s
+agent window and per-action features, fixed functions of the crop) are computed
+once per sample at rollout time and reused by every epoch.
+
+What stays the same as SB3's PPO with :class:`~moprl.learning.ppo.PpoConfig`:
+rollouts of ``n_envs x n_steps`` per policy, GAE, ``n_epochs`` passes in
+minibatches of ``batch_size`` with advantages normalised per minibatch, the
+clipped surrogate, value loss weight 0.5, the entropy bonus, Adam (eps 1e-5),
+gradient clipping at norm 0.5 *per policy*, orthogonal initialisation (gain
+sqrt 2; 0.01 for the action head, 1 for the value head), and bootstrapping at
+truncation. Each policy's parameters, environment seeds, action sampling and
+minibatch order come from its own seed, so a policy does not depend on which
+other subtasks share its batch. Trained policies are exported as the same SB3
+policy :func:`~moprl.learning.ppo.make_policy` builds (estimation, the controller
+and the stored weights are unchanged).
+
+Reference: Schulman et al., "Proximal Policy Optimization Algorithms", 2017; the
+CleanRL single-file PPO (Huang et al., JMLR 2022) for the structure.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import replace
+from typing import Any
+
+import numpy as np
+import torch
+from numpy.typing import NDArray
+from torch import nn
+
+from moprl.errors import MoprlError
+from moprl.learning.ppo import (
+    ACTION_FEATURES,
+    SCORE_GAIN,
+    PpoConfig,
+    crop_distances,
+    make_policy,
+)
+from moprl.subtasks.env import SubtaskBatch
+from moprl.subtasks.spec import Subtask
+from moprl.world.core import MOVES, CellCode
+from moprl.world.spec import World
+
+#: Adam's epsilon and the other SB3 PPO defaults the default learner relies on.
+ADAM_EPS = 1e-5
+VF_COEF = 0.5
+MAX_GRAD_NORM = 0.5
+
+
+def batched_features(obs: torch.Tensor, dist: torch.Tensor, radius: int,
+                     num_codes: int) -> torch.Tensor:
+    """:class:`~moprl.learning.ppo.OneHotCrop`'s features (window and per-action
+    features, no crop) for crops of one shape with one distance map per crop.
+
+    :param obs: ``(N, h, w)`` cell codes.
+    :param dist: ``(N, h + 2, w + 2)`` padded distances to each crop's goal.
+    :param radius: window radius.
+    :param num_codes: one-hot width.
+    :return: ``(N, (2r+1)^2 * num_codes + 16)`` float features.
+    """
+    idx = obs.long().clamp(0, num_codes - 1)
+    b, h, w = idx.shape
+    agent = (idx == int(CellCode.AGENT)).flatten(1).float().argmax(dim=1)
+    feats = []
+    if radius > 0:
+        r = radius
+        padded = nn.functional.pad(idx, (r, r, r, r), value=int(CellCode.WALL))
+        patches = padded.unfold(1, 2 * r + 1, 1).unfold(2, 2 * r + 1, 1)
+        window = patches.reshape(b, h * w, -1)[torch.arange(b), agent]
+        feats.append(nn.functional.one_hot(window, num_codes).flatten(1).float())
+
+    def cross(x: torch.Tensor) -> torch.Tensor:
+        p = nn.functional.pad(x, (1, 1, 1, 1))
+        return p[:, :-2, 1:-1] + p[:, 2:, 1:-1] + p[:, 1:-1, :-2] + p[:, 1:-1, 2:]
+
+    obstacle = (idx == int(CellCode.OBSTACLE)).float()
+    enterable = (idx == int(CellCode.FLOOR)).float()
+    free_nbrs = cross(enterable)
+    moves_in = torch.where(free_nbrs > 0, obstacle / free_nbrs.clamp(min=1.0), 0.0)
+    stays = obstacle * (free_nbrs == 0).float()
+    risk = nn.functional.pad((enterable * cross(moves_in) + stays).clamp(max=1.0),
+                             (1, 1, 1, 1))
+    wall = nn.functional.pad((idx == int(CellCode.WALL)).float(), (1, 1, 1, 1))
+    excluded = (idx == int(CellCode.OUTSIDE)).float()
+    outside = nn.functional.pad(excluded, (1, 1, 1, 1), value=1.0)
+    ay, ax = agent // w + 1, agent % w + 1
+    rows = torch.arange(b)
+    here = dist[rows, ay, ax]
+    out = []
+    for dx, dy in MOVES:
+        ty, tx = ay + dy, ax + dx
+        blocked = wall[rows, ty, tx]
+        leave = outside[rows, ty, tx]
+        there = torch.where(blocked > 0, here, dist[rows, ty, tx])
+        progress = (here - there).clamp(-1.0, 1.0) * (1.0 - leave) - leave
+        out.append(torch.stack([risk[rows, ty, tx], progress, blocked, leave], dim=1))
+    feats.append(torch.cat(out, dim=1))
+    return torch.cat(feats, dim=1)
+
+
+def padded_distances(world: World, subtask: Subtask) -> torch.Tensor:
+    """The ``(h + 2, w + 2)`` distance map :class:`OneHotCrop` keeps as its buffer."""
+    _, _, w, h = subtask.area
+    d = torch.as_tensor(np.asarray(crop_distances(world, subtask), dtype=np.float32)
+                        .reshape(h, w))
+    finite = torch.isfinite(d)
+    far = float(d[finite].max()) + 1.0 if finite.any() else 1.0
+    d = torch.where(finite, d, torch.full_like(d, far))
+    return nn.functional.pad(d, (1, 1, 1, 1), value=far + 1)
+
+
+class _Stacked(nn.Module):
+    """``K`` copies of the default policy's networks, one slice per subtask.
+
+    Shapes (``F`` features, ``H`` hidden units): actor ``F -> H -> H`` (tanh),
+    then logits = ``H -> 4`` plus the shared per-action score of the last 16
+    features; critic ``F -> H -> H -> 1``.
+    """
+
+    def __init__(self, k: int, n_features: int, hidden: Sequence[int],
+                 seeds: Sequence[int]) -> None:
+        super().__init__()
+        self.k = k
+        dims = [n_features, *hidden]
+        self.pi_w = nn.ParameterList()
+        self.pi_b = nn.ParameterList()
+        self.vf_w = nn.ParameterList()
+        self.vf_b = nn.ParameterList()
+        for a, b in itertools.pairwise(dims):
+            for ws, bs in ((self.pi_w, self.pi_b), (self.vf_w, self.vf_b)):
+                ws.append(nn.Parameter(torch.zeros(k, a, b)))
+                bs.append(nn.Parameter(torch.zeros(k, 1, b)))
+        last = dims[-1]
+        self.act_w = nn.Parameter(torch.zeros(k, last, 4))
+        self.act_b = nn.Parameter(torch.zeros(k, 1, 4))
+        self.score = nn.Parameter(torch.zeros(k, ACTION_FEATURES))
+        self.val_w = nn.Parameter(torch.zeros(k, last, 1))
+        self.val_b = nn.Parameter(torch.zeros(k, 1, 1))
+        with torch.no_grad():
+            for i, seed in enumerate(seeds):  # each slice from its own seed
+                gen = torch.Generator().manual_seed(int(seed))
+                for w in list(self.pi_w) + list(self.vf_w):
+                    w[i] = _orthogonal(w.shape[1], w.shape[2], math.sqrt(2), gen)
+                self.act_w[i] = _orthogonal(last, 4, 0.01, gen)
+                self.val_w[i] = _orthogonal(last, 1, 1.0, gen)
+
+    def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """``x``: ``(K, B, F)`` -> logits ``(K, B, 4)``, values ``(K, B)``."""
+        h = x
+        for w, b in zip(self.pi_w, self.pi_b, strict=True):
+            h = torch.tanh(torch.baddbmm(b, h, w))
+        feats = x[:, :, -4 * ACTION_FEATURES:].reshape(self.k, x.shape[1], 4, ACTION_FEATURES)
+        logits = torch.baddbmm(self.act_b, h, self.act_w) + torch.einsum(
+            "kbaf,kf->kba", feats, SCORE_GAIN * self.score)
+        v = x
+        for w, b in zip(self.vf_w, self.vf_b, strict=True):
+            v = torch.tanh(torch.baddbmm(b, v, w))
+        values = torch.baddbmm(self.val_b, v, self.val_w).squeeze(-1)
+        return logits, values
+
+
+def _orthogonal(rows: int, cols: int, gain: float, gen: torch.Generator) -> torch.Tensor:
+    """An orthogonal ``(rows, cols)`` matrix times ``gain`` (as ``nn.init.orthogonal_``
+    on the transposed SB3 weight), drawn from ``gen``."""
+    a = torch.randn(max(rows, cols), min(rows, cols), generator=gen)
+    q, r = torch.linalg.qr(a)
+    q = q * torch.sign(torch.diagonal(r))
+    m: torch.Tensor = q if rows >= cols else q.T
+    out: torch.Tensor = gain * m[:rows, :cols]
+    return out
+
+
+def train_batched(world: World, subtasks: Sequence[Subtask], steps: int, seeds: Sequence[int],
+                  config: PpoConfig | None = None,
+                  report: Callable[[str, int, int, int], None] | None = None,
+                  ) -> list[Any]:
+    """Train one policy per subtask, all in one batched model.
+
+    :param world: the world.
+    :param subtasks: the subtasks (crops of one shape).
+    :param steps: training budget per subtask (environment steps).
+    :param seeds: one seed per subtask.
+    :param config: hyper-parameters (``action_features`` on, ``crop_features`` off).
+    :param report: called after each rollout with (subtask, steps, episodes, successes).
+    :return: one SB3 policy per subtask (as :func:`make_policy` builds), trained.
+    """
+    config = config if config is not None else PpoConfig(learner="batched")
+    if not config.action_features or config.crop_features:
+        raise MoprlError("the batched learner needs action features and no one-hot crop")
+    shapes = {s.area[2:] for s in subtasks}
+    if len(shapes) != 1:
+        raise MoprlError("the batched learner trains subtasks with crops of one shape")
+    torch.set_num_threads(1)
+    k, e, t = len(subtasks), config.n_envs, config.n_steps
+    rewards = replace(config.rewards, gamma=config.gamma)
+    envs = [SubtaskBatch(world, s, e, seed=sd, max_steps=config.max_steps, rewards=rewards)
+            for s, sd in zip(subtasks, seeds, strict=True)]
+    for env in envs:
+        env.reset()
+    dist = torch.stack([padded_distances(world, s) for s in subtasks])  # (K, h+2, w+2)
+    dist_rows = dist.repeat_interleave(e, dim=0)  # one map per env slot
+    rngs = [np.random.default_rng([int(sd), 7]) for sd in seeds]
+
+    def features(obs: NDArray[np.uint8]) -> torch.Tensor:  # (K*E, h, w) -> (K, E, F)
+        f = batched_features(torch.as_tensor(obs), dist_rows, config.window, config.codes)
+        return f.reshape(k, e, -1)
+
+    obs_now = features(np.concatenate([env.observe() for env in envs]))
+    n_feat = obs_now.shape[-1]
+    model = _Stacked(k, n_feat, config.net_arch, seeds)
+    optim = torch.optim.Adam(model.parameters(), lr=config.learning_rate, eps=ADAM_EPS)
+    n_rollouts = max(1, math.ceil(steps / (e * t))) if steps > 0 else 0
+    batch = min(config.batch_size, e * t)
+    episodes = np.zeros(k, dtype=np.int64)
+    successes = np.zeros(k, dtype=np.int64)
+    gamma, lam = config.gamma, config.gae_lambda
+    last_done = torch.ones(k, e)  # every slot starts an episode
+    for rollout in range(n_rollouts):
+        buf_obs = torch.zeros(t, k, e, n_feat)
+        buf_act = torch.zeros(t, k, e, dtype=torch.long)
+        buf_logp = torch.zeros(t, k, e)
+        buf_val = torch.zeros(t, k, e)
+        buf_rew = torch.zeros(t, k, e)
+        buf_start = torch.zeros(t, k, e)  # the step starts a new episode
+        starts = last_done
+        for step in range(t):
+            with torch.no_grad():
+                logits, values = model(obs_now)
+            noise = torch.as_tensor(np.stack([g.gumbel(size=(e, 4)) for g in rngs]),
+                                    dtype=torch.float32)
+            actions = (logits + noise).argmax(dim=-1)  # Gumbel-max: a sample per policy
+            logp = torch.log_softmax(logits, dim=-1).gather(-1, actions[..., None])[..., 0]
+            acts = actions.numpy()
+            rew = np.zeros((k, e), dtype=np.float64)
+            done = np.zeros((k, e), dtype=bool)
+            trunc_obs = []
+            trunc_mask = np.zeros((k, e), dtype=bool)
+            for i, env in enumerate(envs):
+                res = env.step(acts[i].astype(np.int64))
+                rew[i] = res.reward
+                done[i] = res.done
+                trunc_mask[i] = res.truncated & ~res.terminated
+                if trunc_mask[i].any():
+                    trunc_obs.append((i, env.observe()[trunc_mask[i]]))
+                episodes[i] += int(res.done.sum())
+                successes[i] += int(res.reached.sum())
+                if res.done.any():
+                    env.reset(indices=res.done)
+            r = torch.as_tensor(rew, dtype=torch.float32)
+            if trunc_obs:  # bootstrap truncated episodes with V(last observation)
+                with torch.no_grad():
+                    for i, last_obs in trunc_obs:
+                        f = batched_features(torch.as_tensor(last_obs),
+                                             dist[i].expand(last_obs.shape[0], -1, -1),
+                                             config.window, config.codes)
+                        full = torch.zeros(k, f.shape[0], n_feat)
+                        full[i] = f
+                        _, v = model(full)
+                        r[i, torch.as_tensor(trunc_mask[i])] += gamma * v[i]
+            buf_obs[step], buf_act[step], buf_logp[step] = obs_now, actions, logp
+            buf_val[step], buf_rew[step], buf_start[step] = values, r, starts
+            starts = torch.as_tensor(done, dtype=torch.float32)
+            obs_now = features(np.concatenate([env.observe() for env in envs]))
+        last_done = starts
+        with torch.no_grad():
+            _, last_val = model(obs_now)
+        adv = torch.zeros(t, k, e)
+        gae = torch.zeros(k, e)
+        for step in reversed(range(t)):
+            nonterminal = 1.0 - (last_done if step == t - 1 else buf_start[step + 1])
+            nxt = last_val if step == t - 1 else buf_val[step + 1]
+            delta = buf_rew[step] + gamma * nxt * nonterminal - buf_val[step]
+            gae = delta + gamma * lam * nonterminal * gae
+            adv[step] = gae
+        ret = adv + buf_val
+        flat = [x.transpose(0, 1).reshape(k, t * e, *x.shape[3:])
+                for x in (buf_obs, buf_act, buf_logp, adv, ret)]
+        f_obs, f_act, f_logp, f_adv, f_ret = flat
+        rows = torch.arange(k)[:, None]
+        for _ in range(config.n_epochs):
+            order = torch.as_tensor(np.stack([g.permutation(t * e) for g in rngs]))
+            for lo in range(0, t * e, batch):
+                mb = order[:, lo:lo + batch]
+                logits, values = model(f_obs[rows, mb])
+                logp_all = torch.log_softmax(logits, dim=-1)
+                logp = logp_all.gather(-1, f_act[rows, mb][..., None])[..., 0]
+                entropy = -(logp_all.exp() * logp_all).sum(-1)
+                a = f_adv[rows, mb]
+                a = (a - a.mean(dim=1, keepdim=True)) / (a.std(dim=1, keepdim=True) + 1e-8)
+                ratio = torch.exp(logp - f_logp[rows, mb])
+                surrogate = torch.min(a * ratio, a * ratio.clamp(1 - config.clip_range,
+                                                                 1 + config.clip_range))
+                loss = (-surrogate.mean(dim=1) - config.ent_coef * entropy.mean(dim=1)
+                        + VF_COEF * ((f_ret[rows, mb] - values) ** 2).mean(dim=1)).sum()
+                optim.zero_grad()
+                loss.backward()
+                _clip_per_policy(model, MAX_GRAD_NORM)
+                optim.step()
+        if report is not None:
+            for i, s in enumerate(subtasks):
+                report(s.name, (rollout + 1) * e * t, int(episodes[i]), int(successes[i]))
+    return [_export(model, i, world, s, config) for i, s in enumerate(subtasks)]
+
+
+def _clip_per_policy(model: _Stacked, max_norm: float) -> None:
+    """Clip each policy's gradient to ``max_norm`` (its own total norm, as SB3)."""
+    grads = [p.grad for p in model.parameters() if p.grad is not None]
+    sq = torch.zeros(model.k)
+    for g in grads:
+        sq += g.pow(2).reshape(model.k, -1).sum(dim=1)
+    coef = (max_norm / (sq.sqrt() + 1e-6)).clamp(max=1.0)
+    for g in grads:
+        g.mul_(coef.reshape(-1, *([1] * (g.dim() - 1))))
+
+
+def _export(model: _Stacked, i: int, world: World, subtask: Subtask, config: PpoConfig,
+            ) -> Any:
+    """Policy ``i`` of the stack as the SB3 policy :func:`make_policy` builds."""
+    policy = make_policy(world, subtask, config)
+    state = policy.state_dict()
+    with torch.no_grad():
+        for j, (w, b) in enumerate(zip(model.pi_w, model.pi_b, strict=True)):
+            state[f"mlp_extractor.inner.policy_net.{2 * j}.weight"] = w[i].T.clone()
+            state[f"mlp_extractor.inner.policy_net.{2 * j}.bias"] = b[i, 0].clone()
+        for j, (w, b) in enumerate(zip(model.vf_w, model.vf_b, strict=True)):
+            state[f"mlp_extractor.inner.value_net.{2 * j}.weight"] = w[i].T.clone()
+            state[f"mlp_extractor.inner.value_net.{2 * j}.bias"] = b[i, 0].clone()
+        state["action_net.linear.weight"] = model.act_w[i].T.clone()
+        state["action_net.linear.bias"] = model.act_b[i, 0].clone()
+        state["action_net.score"] = model.score[i].clone()
+        state["value_net.weight"] = model.val_w[i].T.clone()
+        state["value_net.bias"] = model.val_b[i, 0].clone()
+    policy.load_state_dict(state)
+    policy.set_training_mode(False)
+    return policy

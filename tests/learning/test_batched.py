@@ -1,0 +1,141 @@
+"""The batched learner: same features and network as the SB3 learner, exported as
+its policy, deterministic, independent of its batch mates, and as good."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+import torch
+
+from moprl.learning.batched import (
+    _Stacked,
+    batched_features,
+    padded_distances,
+    train_batched,
+)
+from moprl.learning.ppo import (
+    OneHotCrop,
+    PpoConfig,
+    estimate,
+    extractor_kwargs,
+    observation_space,
+    pick_mode,
+    train_policy,
+)
+from moprl.learning.train import train_run
+from moprl.subtasks import generate
+from moprl.subtasks.env import SubtaskBatch
+from moprl.world import load_world
+
+WORLD = load_world("four-rooms")
+SUBS = {s.name: s for s in generate(WORLD)}
+CFG = PpoConfig(learner="batched")
+
+
+def _states(name: str, n: int = 48, steps: int = 6) -> torch.Tensor:
+    batch = SubtaskBatch(WORLD, SUBS[name], n, seed=2)
+    batch.reset()
+    rng = np.random.default_rng(1)
+    for _ in range(steps):
+        res = batch.step(rng.integers(0, 4, n))
+        batch.reset(indices=res.done)
+    return torch.as_tensor(batch.observe())
+
+
+@pytest.mark.parametrize("name", ["start->d2", "d1->p", "d3->g", "g->d4"])
+def test_features_equal_the_sb3_extractor(name: str) -> None:
+    """Exactly OneHotCrop's output, excluded cells and obstacles included."""
+    obs = _states(name)
+    sub = SUBS[name]
+    ref = OneHotCrop(observation_space(sub), **extractor_kwargs(WORLD, sub, CFG))(obs.float())
+    dist = padded_distances(WORLD, sub).expand(obs.shape[0], -1, -1)
+    got = batched_features(obs, dist, CFG.window, CFG.codes)
+    assert torch.equal(ref, got)
+    assert got[:, -16:].abs().sum() > 0  # the per-action features are not all zero
+
+
+def test_exported_policy_acts_as_the_stacked_model() -> None:
+    """Each exported SB3 policy computes its slice's logits and values."""
+    names = ["start->d1", "d1->p", "d3->g"]
+    policies = train_batched(WORLD, [SUBS[n] for n in names], 256, [5, 6, 7], CFG)
+    model = _Stacked(3, 216, CFG.net_arch, [5, 6, 7])
+    # rebuild the stack from the exports and compare both ways on real states
+    for i, (n, pol) in enumerate(zip(names, policies, strict=True)):
+        obs = _states(n)
+        sd = pol.state_dict()
+        with torch.no_grad():
+            for j in range(2):
+                model.pi_w[j][i] = sd[f"mlp_extractor.inner.policy_net.{2 * j}.weight"].T
+                model.pi_b[j][i, 0] = sd[f"mlp_extractor.inner.policy_net.{2 * j}.bias"]
+                model.vf_w[j][i] = sd[f"mlp_extractor.inner.value_net.{2 * j}.weight"].T
+                model.vf_b[j][i, 0] = sd[f"mlp_extractor.inner.value_net.{2 * j}.bias"]
+            model.act_w[i] = sd["action_net.linear.weight"].T
+            model.act_b[i, 0] = sd["action_net.linear.bias"]
+            model.score[i] = sd["action_net.score"]
+            model.val_w[i] = sd["value_net.weight"].T
+            model.val_b[i, 0] = sd["value_net.bias"]
+            feats = batched_features(obs, padded_distances(WORLD, SUBS[n]).expand(
+                obs.shape[0], -1, -1), CFG.window, CFG.codes)
+            x = torch.zeros(3, obs.shape[0], feats.shape[1])
+            x[i] = feats
+            logits, values = model(x)
+            dist = pol.get_distribution(obs.float())
+            ref_logits = dist.distribution.logits
+            ref_values = pol.predict_values(obs.float())[:, 0]
+        assert torch.allclose(torch.log_softmax(logits[i], -1), ref_logits, atol=1e-5)
+        assert torch.allclose(values[i], ref_values, atol=1e-5)
+        assert float(sd["action_net.score"].abs().sum()) > 0  # it was trained
+
+
+def test_deterministic_and_independent_of_batch_mates() -> None:
+    """The same seeds give the same weights; a policy trained next to other
+    subtasks is the one trained next to different ones (one seed per slice)."""
+    a, b, c = (SUBS[n] for n in ("d1->p", "d3->g", "g->d4"))
+    first = train_batched(WORLD, [a, b, c], 512, [1, 2, 3], CFG)
+    again = train_batched(WORLD, [a, b, c], 512, [1, 2, 3], CFG)
+    other = train_batched(WORLD, [SUBS["p->d3"], b, c], 512, [9, 2, 3], CFG)
+    for x, y in zip(first, again, strict=True):
+        assert all(torch.equal(v, y.state_dict()[k]) for k, v in x.state_dict().items())
+    for x, y in zip(first[1:], other[1:], strict=True):
+        assert all(torch.equal(v, y.state_dict()[k]) for k, v in x.state_dict().items())
+    assert not torch.equal(first[0].state_dict()["action_net.score"],
+                           other[0].state_dict()["action_net.score"])
+
+
+def test_train_run_batched_same_for_any_workers_and_resumes(tmp_path: Path) -> None:
+    subs = [SUBS[n] for n in ("start->d1", "d1->p", "d3->g")]
+    cfg = replace(CFG, group=2)  # two groups: {start->d1, d1->p}, {d3->g}
+    one = train_run(WORLD, subs, tmp_path / "one", 256, 30, workers=1, seed=4, config=cfg)
+    two = train_run(WORLD, subs, tmp_path / "two", 256, 30, workers=2, seed=4, config=cfg)
+    assert {k: v.to_json() for k, v in one.statistics.items()} == \
+        {k: v.to_json() for k, v in two.statistics.items()}
+    again = train_run(WORLD, subs, tmp_path / "one", 256, 30, workers=1, seed=4, config=cfg)
+    assert again.trained == [] and sorted(again.skipped) == sorted(s.name for s in subs)
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(1500)
+def test_batched_matches_the_sb3_learner() -> None:
+    """On r2's and r4's subtasks at the thesis's 5,000 steps, seeds 0-2: every
+    batched policy reaches 0.9, and its mean is within 0.03 of the SB3 learner's."""
+    names = ["p->d3", "d3->p", "d3->g", "g->d4"]
+    batched, sb3 = [], []
+    for seed in (0, 1, 2):
+        seeds = [100 * seed + i for i in range(len(names))]
+        pols = train_batched(WORLD, [SUBS[n] for n in names], 5000, seeds, CFG)
+        for n, pol, sd in zip(names, pols, seeds, strict=True):
+            greedy = pick_mode(pol, WORLD, SUBS[n], 300, sd + 2)
+            st = estimate(pol, WORLD, SUBS[n], 600, sd + 1, deterministic=greedy)
+            assert st.success >= 0.9, (n, seed, st.success)
+            batched.append(st.success)
+            ref = train_policy(WORLD, SUBS[n], 5000, sd, PpoConfig())
+            greedy = pick_mode(ref, WORLD, SUBS[n], 300, sd + 2)
+            sb3.append(estimate(ref, WORLD, SUBS[n], 600, sd + 1,
+                                deterministic=greedy).success)
+    assert np.mean(batched) >= np.mean(sb3) - 0.03, (np.mean(batched), np.mean(sb3))
