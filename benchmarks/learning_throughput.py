@@ -1,15 +1,19 @@
-"""Learning throughput: our batched VecEnv vs SB3's DummyVecEnv, and a full training run.
+"""Learning throughput: the SB3 learner against the batched one, side by side.
 
-1. PPO environment steps per second on one subtask with the same hyper-parameters,
-   (a) on :class:`moprl.learning.vecenv.SubtaskVecEnv` (one numpy step for all
-   episodes) and (b) on SB3's ``DummyVecEnv`` over the Gymnasium
-   :class:`moprl.subtasks.env.SubtaskEnv` (a Python loop over episodes).
-2. Wall time of ``moprl train four-rooms --subtasks small`` at the thesis's budget
-   (5,000 steps per subtask, 600 evaluation episodes each), all cores, and the mean
-   estimated success of the 20 subtasks.
+1. PPO environment steps per second on one core (one process, one torch thread),
+   the default hyper-parameters: (a) the SB3 learner on one subtask (d1->p), the
+   reference; (b) the batched learner (:mod:`moprl.learning.batched`) training
+   ``--group`` four-room subtasks at once, counted over all of them.
+2. The environments alone: SB3's ``DummyVecEnv`` over the Gymnasium
+   :class:`moprl.subtasks.env.SubtaskEnv` against our :class:`SubtaskVecEnv`.
+3. End to end: ``moprl train four-rooms --subtasks small`` (20 x 5,000 steps, 600
+   evaluation episodes each, all cores) with each learner, and with ``--nine``
+   ``moprl train nine-rooms --subtasks nine-rooms/all`` (68 x 40,000 steps) with the
+   batched learner (``--nine-sb3`` adds the SB3 learner: about 25 minutes).
 
-Run: ``python benchmarks/learning_throughput.py [--steps 20000] [--skip-train]``.
-Target: the training run <= 60 s on 2 cores.
+Run: ``python benchmarks/learning_throughput.py [--steps 5120] [--nine] [--skip-train]``.
+Targets (the throughput issue): >= 5x the SB3 learner's steps/s per core; four-room
+set <= 10 s, nine-room set <= 5 minutes on 2 cores.
 """
 
 from __future__ import annotations
@@ -21,26 +25,13 @@ import sys
 import tempfile
 import time
 
-from stable_baselines3 import PPO
 from stable_baselines3.common.vec_env import DummyVecEnv
 
-from moprl.learning.ppo import OneHotCrop, PpoConfig
+from moprl.learning.ppo import PpoConfig
 from moprl.learning.vecenv import SubtaskVecEnv
 from moprl.subtasks import generate
 from moprl.subtasks.env import SubtaskEnv
 from moprl.world import load_world
-
-
-def ppo_steps_per_second(env: object, steps: int, cfg: PpoConfig) -> float:
-    model = PPO("MlpPolicy", env, n_steps=cfg.n_steps, batch_size=cfg.batch_size,  # type: ignore[arg-type]
-                n_epochs=cfg.n_epochs, learning_rate=cfg.learning_rate, gamma=cfg.gamma,
-                seed=0, device="cpu", verbose=0,
-                policy_kwargs={"net_arch": list(cfg.net_arch),
-                               "features_extractor_class": OneHotCrop,
-                               "features_extractor_kwargs": {"radius": cfg.window}})
-    t0 = time.perf_counter()
-    model.learn(total_timesteps=steps)
-    return steps / (time.perf_counter() - t0)
 
 
 def raw_steps_per_second(env: object, seconds: float = 2.0) -> float:
@@ -58,10 +49,50 @@ def raw_steps_per_second(env: object, seconds: float = 2.0) -> float:
     return steps / (time.perf_counter() - t0)
 
 
+def batched_steps_per_second(world: object, steps: int, group: int) -> float:
+    """Environment steps/s of the batched learner over ``group`` subtasks."""
+    from moprl.learning.batched import train_batched
+
+    subs = generate(world)[:group]  # type: ignore[arg-type]
+    cfg = PpoConfig(learner="batched")
+    t0 = time.perf_counter()
+    train_batched(world, subs, steps, list(range(len(subs))), cfg)  # type: ignore[arg-type]
+    rollouts = -(-steps // (cfg.n_envs * cfg.n_steps))
+    return len(subs) * rollouts * cfg.n_envs * cfg.n_steps / (time.perf_counter() - t0)
+
+
+def sb3_steps_per_second(world: object, sub: object, steps: int) -> float:
+    """Environment steps/s of the default SB3 learner on one subtask."""
+    from moprl.learning.ppo import train_policy
+
+    cfg = PpoConfig()
+    t0 = time.perf_counter()
+    train_policy(world, sub, steps, 0, cfg)  # type: ignore[arg-type]
+    rollouts = -(-steps // (cfg.n_envs * cfg.n_steps))
+    return rollouts * cfg.n_envs * cfg.n_steps / (time.perf_counter() - t0)
+
+
+def train_wall(world: str, subtasks: str, learner: str) -> tuple[float, list[float]]:
+    """Wall time of one `moprl train` and its estimated successes."""
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        proc = subprocess.run([sys.executable, "-m", "moprl.cli", "train", world,
+                               "--subtasks", subtasks, "--out", f"{tmp}/run", "--json",
+                               "--learner", learner, "--no-optimum"],
+                              capture_output=True, text=True, check=True)
+        wall = time.perf_counter() - t0
+    doc = json.loads(proc.stdout)
+    return wall, [v["success"] for v in doc["statistics"].values()]
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--steps", type=int, default=20_000, help="PPO steps per measurement")
-    parser.add_argument("--skip-train", action="store_true", help="skip the full training run")
+    parser.add_argument("--steps", type=int, default=5120, help="PPO steps per subtask")
+    parser.add_argument("--group", type=int, default=10, help="subtasks per batched model")
+    parser.add_argument("--skip-train", action="store_true", help="skip the `moprl train` runs")
+    parser.add_argument("--nine", action="store_true", help="also train the nine-room set")
+    parser.add_argument("--nine-sb3", action="store_true",
+                        help="and the nine-room set with the SB3 learner (slow)")
     args = parser.parse_args()
     import torch
 
@@ -69,31 +100,33 @@ def main() -> None:
     world = load_world("four-rooms")
     sub = next(s for s in generate(world) if s.name == "d1->p")
     cfg = PpoConfig()
-    ours = ppo_steps_per_second(SubtaskVecEnv(world, sub, cfg.n_envs, seed=0), args.steps, cfg)
-    dummy = DummyVecEnv([lambda: SubtaskEnv(world, sub) for _ in range(cfg.n_envs)])
-    ref = ppo_steps_per_second(dummy, args.steps, cfg)
+    sb3 = sb3_steps_per_second(world, sub, args.steps)
+    batched = batched_steps_per_second(world, args.steps, args.group)
+    print("| learner, one core | env steps/s | x SB3 learner |")
+    print("|---|---:|---:|")
+    print(f"| SB3 PPO, one subtask (reference) | {sb3:,.0f} | 1.00 |")
+    print(f"| batched PPO, {args.group} subtasks in one model | {batched:,.0f} | "
+          f"{batched / sb3:.2f} |")
     raw_ours = raw_steps_per_second(SubtaskVecEnv(world, sub, cfg.n_envs, seed=0))
     raw_ref = raw_steps_per_second(
         DummyVecEnv([lambda: SubtaskEnv(world, sub) for _ in range(cfg.n_envs)]))
-    print("| subtask d1->p, 16 envs | env steps/s | ratio |")
+    print("\n| environments only, 16 episodes, random actions | steps/s | ratio |")
     print("|---|---:|---:|")
-    print(f"| PPO, SB3 DummyVecEnv over SubtaskEnv (reference) | {ref:,.0f} | 1.00 |")
-    print(f"| PPO, moprl SubtaskVecEnv (batched core) | {ours:,.0f} | {ours / ref:.2f} |")
-    print(f"| random actions, DummyVecEnv (reference) | {raw_ref:,.0f} | 1.00 |")
-    print(f"| random actions, SubtaskVecEnv | {raw_ours:,.0f} | {raw_ours / raw_ref:.2f} |")
+    print(f"| SB3 DummyVecEnv over SubtaskEnv (reference) | {raw_ref:,.0f} | 1.00 |")
+    print(f"| moprl SubtaskVecEnv | {raw_ours:,.0f} | {raw_ours / raw_ref:.2f} |")
     if args.skip_train:
         return
-    with tempfile.TemporaryDirectory() as tmp:
-        t0 = time.perf_counter()
-        proc = subprocess.run([sys.executable, "-m", "moprl.cli", "train", "four-rooms",
-                               "--subtasks", "small", "--out", f"{tmp}/run", "--json"],
-                              capture_output=True, text=True, check=True)
-        wall = time.perf_counter() - t0
-    doc = json.loads(proc.stdout)
-    succ = [v["success"] for v in doc["statistics"].values()]
-    print(f"\nmoprl train four-rooms --subtasks small (5,000 steps x 20, 600 episodes each): "
-          f"{wall:.1f} s wall (target <= 60 s); mean estimated success "
-          f"{sum(succ) / len(succ):.3f}, min {min(succ):.3f}, max {max(succ):.3f}")
+    runs = [("four-rooms", "small", "sb3"), ("four-rooms", "small", "batched")]
+    if args.nine:
+        runs.append(("nine-rooms", "nine-rooms/all", "batched"))
+    if args.nine_sb3:
+        runs.append(("nine-rooms", "nine-rooms/all", "sb3"))
+    print("\n| `moprl train`, all cores | learner | wall s | mean success | worst |")
+    print("|---|---|---:|---:|---:|")
+    for w, s, learner in runs:
+        wall, succ = train_wall(w, s, learner)
+        print(f"| {w} {s} | {learner} | {wall:.1f} | {sum(succ) / len(succ):.3f} | "
+              f"{min(succ):.3f} |")
 
 
 if __name__ == "__main__":
