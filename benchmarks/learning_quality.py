@@ -123,7 +123,7 @@ def main() -> None:
     ap.add_argument("--steps", type=int, help="per subtask (default: the thesis's budget)")
     ap.add_argument("--preset", nargs="+", default=["default"], choices=["default", "thesis"])
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--learner", choices=["sb3", "batched"], default="sb3")
+    ap.add_argument("--learner", choices=["sb3", "batched"], default="batched")
     ap.add_argument("--json", metavar="FILE", help="also write the results as JSON")
     args = ap.parse_args()
     seeds = [int(s) for s in args.seeds.split(",")]

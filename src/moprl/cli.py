@@ -323,7 +323,7 @@ def cmd_train(args: argparse.Namespace) -> int:
     from moprl.learning.store import run_optima
 
     config = PpoConfig.preset(args.preset)
-    if args.learner != config.learner:
+    if args.learner is not None and args.learner != config.learner:
         from dataclasses import replace
 
         if args.learner == "batched" and (not config.action_features or config.crop_features):
@@ -704,10 +704,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="learner: default (distance shaping, per-action risk/progress "
                         "features, greedy or sampled execution picked per subtask) or thesis "
                         "(the thesis's rewards +1/-1/-1/-0.03, one-hot crop, sampled)")
-    p.add_argument("--learner", choices=["sb3", "batched"], default="sb3",
-                   help="sb3 (default: stable-baselines3's PPO, one process per subtask) or "
-                        "batched (the same PPO and network for groups of 10 subtasks in one "
-                        "batched model: several times faster)")
+    p.add_argument("--learner", choices=["sb3", "batched"],
+                   help="batched (the default preset's: the same PPO and network for groups "
+                        "of 10 subtasks in one batched model, several times faster) or sb3 "
+                        "(stable-baselines3's PPO, one process per subtask; the thesis "
+                        "preset's)")
     p.add_argument("--no-optimum", action="store_true",
                    help="do not compute the exact optimum of each subtask for the summary")
     p.add_argument("--json", action="store_true", help="print JSON on stdout")

@@ -78,10 +78,12 @@ def test_default_and_thesis_presets() -> None:
     assert not isinstance(make_policy(WORLD, sub, thesis), ActionScorerPolicy)
     # manifests written before these settings existed read back as the thesis setup
     old = {k: v for k, v in default.to_json().items()
-           if k not in ("action_features", "crop_features", "pick_mode")}
+           if k not in ("action_features", "crop_features", "pick_mode", "learner", "codes")}
     old["rewards"] = {"goal": 1.0, "collision": -1.0, "leave": -1.0, "step": -0.03}
     back = PpoConfig.from_json(old)
     assert not back.action_features and back.crop_features and not back.pick_mode
+    assert back.learner == "sb3" and back.codes == 7
+    assert default.learner == "batched" and thesis.learner == "sb3"
     assert PpoConfig.from_json(default.to_json()) == default
 
 

@@ -166,8 +166,10 @@ def test_resume_after_kill(tmp_path: Path) -> None:
     from moprl.subtasks import dumps_subtasks
 
     subs.write_text(dumps_subtasks(TINY, WORLD))
+    # one job per subtask (the SB3 learner), so that the run can stop between them
     cmd = _moprl("train", "four-rooms", "--subtasks", str(subs), "--steps", "2048",
-                 "--episodes", "20", "--workers", "1", "--out", str(out), "--json")
+                 "--episodes", "20", "--workers", "1", "--out", str(out), "--json",
+                 "--learner", "sb3")
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                             start_new_session=True)
     first = None
@@ -232,7 +234,8 @@ def test_workers_die_with_a_killed_parent(tmp_path: Path) -> None:
 
     subs.write_text(dumps_subtasks(TINY, WORLD))
     cmd = _moprl("train", "four-rooms", "--subtasks", str(subs), "--steps", "200000",
-                 "--episodes", "20", "--workers", "2", "--out", str(tmp_path / "run"))
+                 "--episodes", "20", "--workers", "2", "--out", str(tmp_path / "run"),
+                 "--learner", "sb3")  # one job per subtask: both workers busy
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     kids: set[int] = set()
     try:

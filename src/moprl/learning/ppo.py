@@ -296,9 +296,10 @@ class PpoConfig:
         held-apart episodes (see :func:`pick_mode`); ``False``: always sampled.
     :param codes: number of cell codes one-hot encoded (runs written before the
         excluded-cell code existed used 7).
-    :param learner: ``"sb3"`` (stable-baselines3's PPO, one process per subtask) or
-        ``"batched"`` (:mod:`moprl.learning.batched`: the same algorithm and
-        network for ``group`` subtasks at once in one process).
+    :param learner: ``"batched"`` (default; :mod:`moprl.learning.batched`: the same
+        algorithm and network for ``group`` subtasks at once in one process) or
+        ``"sb3"`` (stable-baselines3's PPO, one process per subtask; the thesis
+        preset, and runs written before the batched learner existed).
     :param group: subtasks per batched model.
     """
 
@@ -319,7 +320,7 @@ class PpoConfig:
     rewards: Rewards = field(default_factory=lambda: DEFAULT_REWARDS)
     pick_mode: bool = True
     codes: int = NUM_CODES
-    learner: str = "sb3"
+    learner: str = "batched"
     group: int = 10
 
     def to_json(self) -> dict[str, Any]:
@@ -354,7 +355,7 @@ class PpoConfig:
             return PpoConfig()
         if name == "thesis":
             return PpoConfig(action_features=False, crop_features=True, rewards=THESIS_REWARDS,
-                             pick_mode=False)
+                             pick_mode=False, learner="sb3")
         raise MoprlError(f"unknown learner preset {name!r} (default or thesis)")
 
 
