@@ -44,12 +44,14 @@ from moprl.learning.ppo import (
     ACTION_FEATURES,
     SCORE_GAIN,
     PpoConfig,
+    action_features,
+    agent_index,
     crop_distances,
     make_policy,
+    window_features,
 )
 from moprl.subtasks.env import SubtaskBatch
 from moprl.subtasks.spec import Subtask
-from moprl.world.core import MOVES, CellCode
 from moprl.world.spec import World
 
 #: Adam's epsilon and the other SB3 PPO defaults the default learner relies on.
@@ -70,42 +72,9 @@ def batched_features(obs: torch.Tensor, dist: torch.Tensor, radius: int,
     :return: ``(N, (2r+1)^2 * num_codes + 16)`` float features.
     """
     idx = obs.long().clamp(0, num_codes - 1)
-    b, h, w = idx.shape
-    agent = (idx == int(CellCode.AGENT)).flatten(1).float().argmax(dim=1)
-    feats = []
-    if radius > 0:
-        r = radius
-        padded = nn.functional.pad(idx, (r, r, r, r), value=int(CellCode.WALL))
-        patches = padded.unfold(1, 2 * r + 1, 1).unfold(2, 2 * r + 1, 1)
-        window = patches.reshape(b, h * w, -1)[torch.arange(b), agent]
-        feats.append(nn.functional.one_hot(window, num_codes).flatten(1).float())
-
-    def cross(x: torch.Tensor) -> torch.Tensor:
-        p = nn.functional.pad(x, (1, 1, 1, 1))
-        return p[:, :-2, 1:-1] + p[:, 2:, 1:-1] + p[:, 1:-1, :-2] + p[:, 1:-1, 2:]
-
-    obstacle = (idx == int(CellCode.OBSTACLE)).float()
-    enterable = (idx == int(CellCode.FLOOR)).float()
-    free_nbrs = cross(enterable)
-    moves_in = torch.where(free_nbrs > 0, obstacle / free_nbrs.clamp(min=1.0), 0.0)
-    stays = obstacle * (free_nbrs == 0).float()
-    risk = nn.functional.pad((enterable * cross(moves_in) + stays).clamp(max=1.0),
-                             (1, 1, 1, 1))
-    wall = nn.functional.pad((idx == int(CellCode.WALL)).float(), (1, 1, 1, 1))
-    excluded = (idx == int(CellCode.OUTSIDE)).float()
-    outside = nn.functional.pad(excluded, (1, 1, 1, 1), value=1.0)
-    ay, ax = agent // w + 1, agent % w + 1
-    rows = torch.arange(b)
-    here = dist[rows, ay, ax]
-    out = []
-    for dx, dy in MOVES:
-        ty, tx = ay + dy, ax + dx
-        blocked = wall[rows, ty, tx]
-        leave = outside[rows, ty, tx]
-        there = torch.where(blocked > 0, here, dist[rows, ty, tx])
-        progress = (here - there).clamp(-1.0, 1.0) * (1.0 - leave) - leave
-        out.append(torch.stack([risk[rows, ty, tx], progress, blocked, leave], dim=1))
-    feats.append(torch.cat(out, dim=1))
+    agent = agent_index(idx)
+    feats = [window_features(idx, agent, radius, num_codes)] if radius > 0 else []
+    feats.append(action_features(idx, agent, dist))
     return torch.cat(feats, dim=1)
 
 

@@ -137,48 +137,75 @@ class OneHotCrop(BaseFeaturesExtractor):
         idx = observations.long().clamp_(0, self.num_codes - 1)
         feats = [nn.functional.one_hot(idx, self.num_codes).flatten(1).float()] \
             if self.crop else []
-        b, h, w = idx.shape
-        agent = (idx == int(CellCode.AGENT)).flatten(1).float().argmax(dim=1)
+        agent = agent_index(idx)
         if self.radius > 0:
-            r = self.radius
-            padded = nn.functional.pad(idx, (r, r, r, r), value=int(CellCode.WALL))
-            patches = padded.unfold(1, 2 * r + 1, 1).unfold(2, 2 * r + 1, 1)  # b,h,w,k,k
-            window = patches.reshape(b, h * w, -1)[torch.arange(b), agent]
-            feats.append(nn.functional.one_hot(window, self.num_codes).flatten(1).float())
+            feats.append(window_features(idx, agent, self.radius, self.num_codes))
         if self.action_features:
-            feats.append(self._action_features(idx, agent))
+            dist: torch.Tensor = self.distance  # type: ignore[assignment]
+            feats.append(action_features(idx, agent, dist))
         return torch.cat(feats, dim=1)
 
-    def _action_features(self, idx: torch.Tensor, agent: torch.Tensor) -> torch.Tensor:
-        b, _, w = idx.shape
 
-        def cross(x: torch.Tensor) -> torch.Tensor:  # sum over the 4 neighbours, padded
-            p = nn.functional.pad(x, (1, 1, 1, 1))
-            return p[:, :-2, 1:-1] + p[:, 2:, 1:-1] + p[:, 1:-1, :-2] + p[:, 1:-1, 2:]
+def agent_index(idx: torch.Tensor) -> torch.Tensor:
+    """Row-major index of the agent's cell in each ``(h, w)`` crop of ``idx``."""
+    return (idx == int(CellCode.AGENT)).flatten(1).float().argmax(dim=1)
 
-        obstacle = (idx == int(CellCode.OBSTACLE)).float()
-        enterable = (idx == int(CellCode.FLOOR)).float()
-        free_nbrs = cross(enterable)
-        moves_in = torch.where(free_nbrs > 0, obstacle / free_nbrs.clamp(min=1.0), 0.0)
-        stays = obstacle * (free_nbrs == 0).float()
-        risk = (enterable * cross(moves_in) + stays).clamp(max=1.0)
-        risk = nn.functional.pad(risk, (1, 1, 1, 1))
-        wall = nn.functional.pad((idx == int(CellCode.WALL)).float(), (1, 1, 1, 1))
-        excluded = (idx == int(CellCode.OUTSIDE)).float()
-        outside = nn.functional.pad(excluded, (1, 1, 1, 1), value=1.0)
-        dist: torch.Tensor = self.distance  # type: ignore[assignment]
-        ay, ax = agent // w + 1, agent % w + 1
-        rows = torch.arange(b)
-        here = dist[ay, ax]
-        out = []
-        for dx, dy in MOVES:
-            ty, tx = ay + dy, ax + dx
-            blocked = wall[rows, ty, tx]
-            leave = outside[rows, ty, tx]
-            there = torch.where(blocked > 0, here, dist[ty, tx])
-            progress = (here - there).clamp(-1.0, 1.0) * (1.0 - leave) - leave
-            out.append(torch.stack([risk[rows, ty, tx], progress, blocked, leave], dim=1))
-        return torch.cat(out, dim=1)
+
+def window_features(idx: torch.Tensor, agent: torch.Tensor, radius: int, num_codes: int,
+                    ) -> torch.Tensor:
+    """One-hot codes of the ``(2r+1) x (2r+1)`` window around the agent (walls beyond
+    the crop)."""
+    b, h, w = idx.shape
+    r = radius
+    padded = nn.functional.pad(idx, (r, r, r, r), value=int(CellCode.WALL))
+    patches = padded.unfold(1, 2 * r + 1, 1).unfold(2, 2 * r + 1, 1)  # b,h,w,k,k
+    window = patches.reshape(b, h * w, -1)[torch.arange(b), agent]
+    return nn.functional.one_hot(window, num_codes).flatten(1).float()
+
+
+def action_features(idx: torch.Tensor, agent: torch.Tensor, dist: torch.Tensor,
+                    ) -> torch.Tensor:
+    """Risk, progress, blocked and leave for each of the four moves (see
+    :class:`OneHotCrop`).
+
+    :param idx: ``(b, h, w)`` cell codes.
+    :param agent: the agent's row-major cell per crop.
+    :param dist: the padded ``(h + 2, w + 2)`` distances to the goal, one map for
+        all crops or ``(b, h + 2, w + 2)`` one per crop.
+    """
+    b, _, w = idx.shape
+
+    def cross(x: torch.Tensor) -> torch.Tensor:  # sum over the 4 neighbours, padded
+        p = nn.functional.pad(x, (1, 1, 1, 1))
+        return p[:, :-2, 1:-1] + p[:, 2:, 1:-1] + p[:, 1:-1, :-2] + p[:, 1:-1, 2:]
+
+    obstacle = (idx == int(CellCode.OBSTACLE)).float()
+    enterable = (idx == int(CellCode.FLOOR)).float()
+    free_nbrs = cross(enterable)
+    moves_in = torch.where(free_nbrs > 0, obstacle / free_nbrs.clamp(min=1.0), 0.0)
+    stays = obstacle * (free_nbrs == 0).float()
+    risk = (enterable * cross(moves_in) + stays).clamp(max=1.0)
+    risk = nn.functional.pad(risk, (1, 1, 1, 1))
+    wall = nn.functional.pad((idx == int(CellCode.WALL)).float(), (1, 1, 1, 1))
+    excluded = (idx == int(CellCode.OUTSIDE)).float()
+    outside = nn.functional.pad(excluded, (1, 1, 1, 1), value=1.0)
+    rows = torch.arange(b)
+    per_crop = dist.dim() == 3
+
+    def at(y: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
+        return dist[rows, y, x] if per_crop else dist[y, x]
+
+    ay, ax = agent // w + 1, agent % w + 1
+    here = at(ay, ax)
+    out = []
+    for dx, dy in MOVES:
+        ty, tx = ay + dy, ax + dx
+        blocked = wall[rows, ty, tx]
+        leave = outside[rows, ty, tx]
+        there = torch.where(blocked > 0, here, at(ty, tx))
+        progress = (here - there).clamp(-1.0, 1.0) * (1.0 - leave) - leave
+        out.append(torch.stack([risk[rows, ty, tx], progress, blocked, leave], dim=1))
+    return torch.cat(out, dim=1)
 
 
 #: The learners :class:`PpoConfig` can select.

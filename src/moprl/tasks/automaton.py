@@ -560,17 +560,9 @@ def _product(f: Formula, parts: list[Formula], letters: Iterable[Iterable[str]] 
     frontier = np.zeros(1, dtype=np.int64)
     while frontier.size:
         if len(codes) > max_states:
-            raise DfaTooLargeError(
-                f"the task's automaton has more than {max_states:,} states (found while "
-                f"building it from {str(f)[:80]!r}); the limit keeps it from exhausting "
-                "memory: simplify the task, or raise the limit with the environment "
-                f"variable MOPRL_MAX_DFA_STATES (e.g. MOPRL_MAX_DFA_STATES={max_states * 10})")
+            raise _too_many_states(f, max_states)
         if len(codes) * alphabet.size > MAX_TABLE_CELLS:
-            raise DfaTooLargeError(
-                f"the task's automaton needs more than {MAX_TABLE_CELLS:,} transitions "
-                f"({len(codes):,} states x {alphabet.size:,} letters); give the letters "
-                "that can occur (a world or run) instead of every subset of the atoms, "
-                "or simplify the task")
+            raise _too_many_cells(len(codes), alphabet.size)
         nxt = np.zeros((frontier.size, alphabet.size), dtype=np.int64)
         for d, r, part in zip(dfas, radix.tolist(), contrib, strict=True):
             nxt += part[(frontier // r) % d.num_states]
@@ -632,18 +624,10 @@ def _compile(f: Formula, letters: Iterable[Iterable[str]] | None, max_states: in
     try:
         while q < len(states):
             if len(states) > max_states:
-                raise DfaTooLargeError(
-                    f"the task's automaton has more than {max_states:,} states (found while "
-                    f"building it from {str(f)[:80]!r}); the limit keeps it from exhausting "
-                    "memory: simplify the task, or raise the limit with the environment "
-                    f"variable MOPRL_MAX_DFA_STATES (e.g. MOPRL_MAX_DFA_STATES={max_states * 10})")
+                raise _too_many_states(f, max_states)
             cells += alphabet.size
             if cells > MAX_TABLE_CELLS:
-                raise DfaTooLargeError(
-                    f"the task's automaton needs more than {MAX_TABLE_CELLS:,} transitions "
-                    f"({q:,} states explored x {alphabet.size:,} letters); give the letters "
-                    "that can occur (a world or run) instead of every subset of the atoms, "
-                    "or simplify the task")
+                raise _too_many_cells(q, alphabet.size)
             if status is None and q % 64 == 0 and time.monotonic() - started > 1.0:
                 status = _progress_status()
             if status is not None and q % 64 == 0:
@@ -655,6 +639,21 @@ def _compile(f: Formula, letters: Iterable[Iterable[str]] | None, max_states: in
         if status is not None:
             status.stop()
     return _finish(f, atoms, alphabet, states, rows, nnf)
+
+
+def _too_many_states(f: Formula, max_states: int) -> DfaTooLargeError:
+    return DfaTooLargeError(
+        f"the task's automaton has more than {max_states:,} states (found while building "
+        f"it from {str(f)[:80]!r}); the limit keeps it from exhausting memory: simplify "
+        "the task, or raise the limit with the environment variable MOPRL_MAX_DFA_STATES "
+        f"(e.g. MOPRL_MAX_DFA_STATES={max_states * 10})")
+
+
+def _too_many_cells(states: int, letters: int) -> DfaTooLargeError:
+    return DfaTooLargeError(
+        f"the task's automaton needs more than {MAX_TABLE_CELLS:,} transitions ({states:,} "
+        f"states x {letters:,} letters); give the letters that can occur (a world or run) "
+        "instead of every subset of the atoms, or simplify the task")
 
 
 def _progress_status() -> Any:
