@@ -532,19 +532,7 @@ def _product(f: Formula, parts: list[Formula], letters: Iterable[Iterable[str]] 
     its own (over the letters projected onto its atoms), the reachable synchronous
     product explored with numpy (one array step per breadth-first layer), then
     minimised."""
-    atoms = tuple(sorted(f.atoms))
-    bit = {a: 1 << i for i, a in enumerate(atoms)}
-    if letters is None:
-        if len(atoms) > MAX_FULL_ALPHABET_ATOMS:
-            raise MoprlError(f"the formula has {len(atoms)} atoms: give the letters that can "
-                             f"occur (the full alphabet has 2^{len(atoms)} letters)")
-        alphabet = np.arange(1 << len(atoms), dtype=np.int64)
-    else:
-        letter_sets = [frozenset(lt) for lt in letters]
-        masks = {sum(bit.get(a, 0) for a in lt) for lt in letter_sets}
-        if not masks:
-            raise MoprlError("the alphabet is empty")
-        alphabet = np.array(sorted(masks), dtype=np.int64)
+    atoms, bit, alphabet = _alphabet(f, letters)
     names = [frozenset(a for a in atoms if m & bit[a]) for m in alphabet.tolist()]
     dfas = [_compile(p, names, max_states) for p in parts]
     sizes = [d.num_states for d in dfas]
@@ -597,19 +585,25 @@ def _product(f: Formula, parts: list[Formula], letters: Iterable[Iterable[str]] 
     return _minimal(f, atoms, alphabet, table, accepting, describe)
 
 
-def _compile(f: Formula, letters: Iterable[Iterable[str]] | None, max_states: int) -> Dfa:
+def _alphabet(f: Formula, letters: Iterable[Iterable[str]] | None,
+              ) -> tuple[tuple[str, ...], dict[str, int], NDArray[np.int64]]:
+    """The formula's atoms (bit order), their bits and the alphabet as sorted masks:
+    the given letters projected onto the atoms, or every subset of them."""
     atoms = tuple(sorted(f.atoms))
     bit = {a: 1 << i for i, a in enumerate(atoms)}
     if letters is None:
         if len(atoms) > MAX_FULL_ALPHABET_ATOMS:
             raise MoprlError(f"the formula has {len(atoms)} atoms: give the letters that can "
                              f"occur (the full alphabet has 2^{len(atoms)} letters)")
-        alphabet = np.arange(1 << len(atoms), dtype=np.int64)
-    else:
-        masks = {sum(bit.get(a, 0) for a in set(letter)) for letter in letters}
-        if not masks:
-            raise MoprlError("the alphabet is empty")
-        alphabet = np.array(sorted(masks), dtype=np.int64)
+        return atoms, bit, np.arange(1 << len(atoms), dtype=np.int64)
+    masks = {sum(bit.get(a, 0) for a in set(letter)) for letter in letters}
+    if not masks:
+        raise MoprlError("the alphabet is empty")
+    return atoms, bit, np.array(sorted(masks), dtype=np.int64)
+
+
+def _compile(f: Formula, letters: Iterable[Iterable[str]] | None, max_states: int) -> Dfa:
+    atoms, _, alphabet = _alphabet(f, letters)
     nnf = _Nnf(atoms)
     root = nnf.build(f)
     prog = _Progression(nnf)
