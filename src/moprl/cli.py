@@ -375,8 +375,6 @@ def cmd_optimal(args: argparse.Namespace) -> int:
 
     world = load_world(args.world)
     subtasks = load_subtasks(args.subtasks, world)
-    if args.max_steps < 1:
-        raise MoprlError("--max-steps must be at least 1")
     rows: list[dict[str, Any]] = []
     console = Console(stderr=True)
     with Progress(console=console, disable=args.json or not console.is_terminal,

@@ -213,30 +213,22 @@ def train_batched(world: World, subtasks: Sequence[Subtask], steps: int, seeds: 
             acts = actions.numpy()
             rew = np.zeros((k, e), dtype=np.float64)
             done = np.zeros((k, e), dtype=bool)
-            trunc_obs = []
-            trunc_mask = np.zeros((k, e), dtype=bool)
+            trunc = np.zeros((k, e), dtype=bool)
             for i, env in enumerate(envs):
                 res = env.step(acts[i].astype(np.int64))
-                rew[i] = res.reward
-                done[i] = res.done
-                trunc_mask[i] = res.truncated & ~res.terminated
-                if trunc_mask[i].any():
-                    trunc_obs.append((i, env.observe()[trunc_mask[i]]))
+                rew[i], done[i] = res.reward, res.done
+                trunc[i] = res.truncated & ~res.terminated
                 episodes[i] += int(res.done.sum())
                 successes[i] += int(res.reached.sum())
-                if res.done.any():
-                    env.reset(indices=res.done)
             r = torch.as_tensor(rew, dtype=torch.float32)
-            if trunc_obs:  # bootstrap truncated episodes with V(last observation)
+            if trunc.any():  # bootstrap truncated episodes with V(last observation)
                 with torch.no_grad():
-                    for i, last_obs in trunc_obs:
-                        f = batched_features(torch.as_tensor(last_obs),
-                                             dist[i].expand(last_obs.shape[0], -1, -1),
-                                             config.window, config.codes)
-                        full = torch.zeros(k, f.shape[0], n_feat)
-                        full[i] = f
-                        _, v = model(full)
-                        r[i, torch.as_tensor(trunc_mask[i])] += gamma * v[i]
+                    _, v = model(features(np.concatenate([env.observe() for env in envs])))
+                mask = torch.as_tensor(trunc)
+                r[mask] += gamma * v[mask]
+            for i, env in enumerate(envs):
+                if done[i].any():
+                    env.reset(indices=done[i])
             buf_obs[step], buf_act[step], buf_logp[step] = obs_now, actions, logp
             buf_val[step], buf_rew[step], buf_start[step] = values, r, starts
             starts = torch.as_tensor(done, dtype=torch.float32)

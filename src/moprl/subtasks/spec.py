@@ -25,7 +25,7 @@ Subtask files are TOML::
 :func:`generate` writes one subtask for every ordered pair of *waypoints* of each
 room (its start and labelled cells, and the doors next to it) with the room's
 bounding box (walls included) as area, and excludes every other door or labelled
-cell of that box (:func:`other_waypoints`): stepping onto another waypoint never
+cell of that box: stepping onto another waypoint never
 helps reach the goal, and keeping it out of the area keeps its letter out of the
 letters before completion, so ordering tasks (``F d1 & F d2``) can use the room.
 Subtask names are unique by construction (:func:`generate` qualifies clashes).
@@ -196,12 +196,6 @@ def _marked_in(world: World, area: Area) -> frozenset[Cell]:
     region = world.door[y0:y0 + h, x0:x0 + w] | world.labelled[y0:y0 + h, x0:x0 + w]
     ys, xs = np.nonzero(region)
     return frozenset((int(x) + x0, int(y) + y0) for y, x in zip(ys, xs, strict=True))
-
-
-def other_waypoints(world: World, area: Area, start: Cell, goal: Cell) -> frozenset[Cell]:
-    """The doors and labelled cells inside ``area`` other than ``start`` and ``goal``
-    (what a generated room subtask excludes)."""
-    return _marked_in(world, area) - {start, goal}
 
 
 def unique_name(candidates: Sequence[str], taken: set[str]) -> str:
