@@ -19,7 +19,8 @@ import time
 
 import torch
 
-from moprl.learning.ppo import PpoConfig, train_policy
+from moprl.learning.config import PpoConfig
+from moprl.learning.ppo import train_policy
 from moprl.subtasks import builtin_set
 from moprl.world import load_world
 

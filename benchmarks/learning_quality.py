@@ -34,7 +34,8 @@ def _job(args: tuple[str, str, str, int, int, str]) -> tuple[str, int, float, bo
     world_name, set_name, name, seed, steps, preset = args
     import torch
 
-    from moprl.learning.ppo import PpoConfig, estimate, pick_mode, train_policy
+    from moprl.learning.config import PpoConfig
+    from moprl.learning.ppo import estimate, pick_mode, train_policy
 
     torch.set_num_threads(1)
     world = load_world(world_name)
@@ -54,7 +55,7 @@ def _batched(world_name: str, set_name: str, seeds: list[int], steps: int, prese
     import tempfile
     from dataclasses import replace
 
-    from moprl.learning.ppo import PpoConfig
+    from moprl.learning.config import PpoConfig
     from moprl.learning.train import train_run
 
     world = load_world(world_name)

@@ -27,7 +27,7 @@ import time
 
 from stable_baselines3.common.vec_env import DummyVecEnv
 
-from moprl.learning.ppo import PpoConfig
+from moprl.learning.config import PpoConfig
 from moprl.learning.vecenv import SubtaskVecEnv
 from moprl.subtasks import generate
 from moprl.subtasks.env import SubtaskEnv

@@ -12,9 +12,13 @@ import json
 import sys
 import time
 from collections.abc import Callable, Sequence
-from typing import Any
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 from moprl.errors import MoprlError
+
+if TYPE_CHECKING:
+    from moprl.subtasks.spec import Subtask
 
 EXIT_OK, EXIT_UNSAT, EXIT_BAD_INPUT = 0, 1, 2
 
@@ -270,7 +274,6 @@ def cmd_subtasks_generate(args: argparse.Namespace) -> int:
     subs = generate(world)
     text = dumps_subtasks(subs, world)
     if args.output:
-        from pathlib import Path
 
         if Path(args.output).exists() and not args.force:
             raise MoprlError(f"{args.output} exists; pass --force to overwrite it")
@@ -284,11 +287,47 @@ def cmd_subtasks_generate(args: argparse.Namespace) -> int:
 
 
 def _default_run_dir(world: Any, subtasks_arg: str | None, seed: int) -> str:
-    from pathlib import Path
 
     tag = Path(subtasks_arg).stem if subtasks_arg else "all"
     tag = tag.split("/")[-1]
     return str(Path("runs") / f"{world.name}-{tag}-seed{seed}")
+
+
+class _Background:
+    """``fn(*args)`` in a daemon thread (its numpy work overlaps the caller's
+    waiting); :meth:`result` joins it and returns its value or raises its error."""
+
+    def __init__(self, fn: Callable[..., Any], *args: Any) -> None:
+        import threading
+
+        self._out: list[Any] = []
+        self._error: list[BaseException] = []
+
+        def run() -> None:
+            try:
+                self._out.append(fn(*args))
+            except BaseException as exc:  # re-raised in the caller's thread
+                self._error.append(exc)
+
+        self._thread = threading.Thread(target=run, name="moprl-background", daemon=True)
+        self._thread.start()
+
+    def result(self) -> Any:
+        self._thread.join()
+        if self._error:
+            raise self._error[0]
+        return self._out[0]
+
+
+def _kept_optima(out: str | Path, subtasks: Sequence[Subtask], cap: int) -> bool:
+    """Whether the run directory ``out`` already keeps these subtasks' optima."""
+    from moprl.learning.store import RunError, read_manifest, stored_optima
+
+    try:
+        doc = read_manifest(Path(out))
+    except (RunError, OSError):
+        return False
+    return stored_optima(doc, {s.name for s in subtasks}, cap) is not None
 
 
 def cmd_train(args: argparse.Namespace) -> int:
@@ -319,8 +358,8 @@ def cmd_train(args: argparse.Namespace) -> int:
             progress.update(row, completed=done,
                             info=f"{episodes} episodes, success {rate:.2f}")
 
-    from moprl.learning.ppo import PpoConfig
-    from moprl.learning.store import run_optima
+    from moprl.learning.config import PpoConfig
+    from moprl.learning.store import compute_optima, run_optima
 
     config = PpoConfig.preset(args.preset)
     if args.learner is not None and args.learner != config.learner:
@@ -329,12 +368,16 @@ def cmd_train(args: argparse.Namespace) -> int:
         if args.learner == "batched" and (not config.action_features or config.crop_features):
             raise MoprlError("--learner batched needs the default preset's features")
         config = replace(config, learner=args.learner)
+    # the exact optima do not depend on training: computed alongside it
+    optimum_job = None if args.no_optimum or _kept_optima(out, subtasks, config.max_steps) \
+        else _Background(compute_optima, world, subtasks, config.max_steps)
     with progress:
         summary = train_run(world, subtasks, out, steps, args.episodes, args.workers,
                             args.backend, args.seed, args.force, config=config,
                             on_progress=on_progress, ray_address=args.ray_address)
     stats = summary.statistics
-    optima = run_optima(summary.out) if not args.no_optimum else {}
+    optima = {} if args.no_optimum else run_optima(
+        summary.out, None if optimum_job is None else optimum_job.result())
     if args.json:
         _print_json({"run": str(summary.out), "world": world.name, "steps": steps,
                      "trained": summary.trained, "skipped": summary.skipped,
@@ -495,7 +538,6 @@ DEMO_TASKS = ("F g | F p", "F (g & F p)", "F g", "F g & G !r3",
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
-    from pathlib import Path
 
     from moprl.control import path_report, simulate_path
     from moprl.learning.store import load_run

@@ -14,14 +14,17 @@ pytest.importorskip("stable_baselines3")
 import torch
 
 from moprl.learning.batched import (
+    _Adam,
     _Stacked,
     batched_features,
+    estimate_stacked,
     padded_distances,
     train_batched,
+    train_stacked,
 )
+from moprl.learning.config import PpoConfig
 from moprl.learning.ppo import (
     OneHotCrop,
-    PpoConfig,
     estimate,
     extractor_kwargs,
     observation_space,
@@ -91,6 +94,44 @@ def test_exported_policy_acts_as_the_stacked_model() -> None:
         assert torch.allclose(torch.log_softmax(logits[i], -1), ref_logits, atol=1e-5)
         assert torch.allclose(values[i], ref_values, atol=1e-5)
         assert float(sd["action_net.score"].abs().sum()) > 0  # it was trained
+
+
+def test_adam_is_torch_adam() -> None:
+    """The written-out Adam takes the steps ``torch.optim.Adam`` takes."""
+    gen = torch.Generator().manual_seed(0)
+    start = [torch.randn(3, 5, 4, generator=gen), torch.randn(3, 1, 4, generator=gen)]
+    ours = [torch.nn.Parameter(t.clone()) for t in start]
+    ref = [torch.nn.Parameter(t.clone()) for t in start]
+    opt, ref_opt = _Adam(ours, lr=2e-3, eps=1e-5), torch.optim.Adam(ref, lr=2e-3, eps=1e-5)
+    for step in range(30):
+        grads = [torch.randn(t.shape, generator=gen) * (step + 1) for t in start]
+        for p, q, g in zip(ours, ref, grads, strict=True):
+            p.grad, q.grad = g.clone(), g.clone()
+        opt.step()
+        ref_opt.step()
+    for p, q, t in zip(ours, ref, start, strict=True):
+        assert not torch.equal(p, t)
+        assert torch.allclose(p, q, rtol=1e-6, atol=1e-7)
+
+
+def test_stacked_estimate_is_the_policy_estimate() -> None:
+    """Greedy estimation of the whole stack at once gives what ``estimate`` gives
+    each exported policy with the same seed (the same episodes and actions); sampled
+    estimation is the same in distribution."""
+    names = ["start->d1", "d1->p", "d3->g"]
+    subs = [SUBS[n] for n in names]
+    model = train_stacked(WORLD, subs, 2048, [5, 6, 7], CFG)
+    policies = train_batched(WORLD, subs, 2048, [5, 6, 7], CFG)
+    greedy = estimate_stacked(model, WORLD, subs, 200, [11, 12, 13], [True] * 3, CFG)
+    sampled = estimate_stacked(model, WORLD, subs, 400, [11, 12, 13], [False] * 3, CFG)
+    for i, (sub, pol) in enumerate(zip(subs, policies, strict=True)):
+        ref = estimate(pol, WORLD, sub, 200, 11 + i, deterministic=True)
+        assert greedy[i].successes == ref.successes and greedy[i].cost == ref.cost
+        assert greedy[i].deterministic and not sampled[i].deterministic
+        ref = estimate(pol, WORLD, sub, 400, 11 + i, deterministic=False)
+        assert abs(sampled[i].success - ref.success) < 0.08
+        assert sampled[i].episodes == 400 and sampled[i].max_steps == CFG.max_steps
+    assert {round(st.success, 2) for st in greedy} != {0.0}  # they learned something
 
 
 def test_deterministic_and_independent_of_batch_mates() -> None:

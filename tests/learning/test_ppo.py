@@ -8,15 +8,16 @@ import pytest
 pytest.importorskip("stable_baselines3")
 import torch
 
+from moprl.learning.config import PpoConfig
 from moprl.learning.ppo import (
     ActionScorerPolicy,
     OneHotCrop,
-    PpoConfig,
     crop_distances,
     estimate,
     make_policy,
     observation_space,
     train_policy,
+    window_features,
 )
 from moprl.subtasks import Subtask, generate
 from moprl.subtasks.env import THESIS_REWARDS
@@ -54,6 +55,24 @@ def test_action_features_by_hand() -> None:
     f = _features(sub, crop)
     assert f[0, 2] == 1.0 and f[0, 0] == 0.0 and f[0, 1] == 0.0
     assert f[1, 0] == 1.0  # right: (9,8) boxed in by walls, obstacles and the agent
+
+
+def test_window_features_by_hand() -> None:
+    """The one-hot window around the agent, cell by cell, walls beyond the crop."""
+    rng = np.random.default_rng(3)
+    idx = torch.as_tensor(rng.integers(0, 7, (5, 6, 7)))
+    agents = [(0, 0), (5, 6), (2, 3), (0, 6), (4, 1)]  # corners, edges, inside
+    for b, (y, x) in enumerate(agents):
+        idx[b, y, x] = int(CellCode.AGENT)
+    flat = torch.tensor([y * 7 + x for y, x in agents])
+    got = window_features(idx, flat, 2, 8).reshape(5, 5, 5, 8).argmax(-1)
+    for b, (y, x) in enumerate(agents):
+        for dy in range(-2, 3):
+            for dx in range(-2, 3):
+                yy, xx = y + dy, x + dx
+                want = int(idx[b, yy, xx]) if 0 <= yy < 6 and 0 <= xx < 7 \
+                    else int(CellCode.WALL)
+                assert int(got[b, dy + 2, dx + 2]) == want, (b, dy, dx)
 
 
 def test_action_features_leave_the_area() -> None:

@@ -17,7 +17,8 @@ import pytest
 pytest.importorskip("stable_baselines3")
 
 from moprl.errors import MoprlError
-from moprl.learning.ppo import PpoConfig, estimate, make_policy, train_policy
+from moprl.learning.config import PpoConfig
+from moprl.learning.ppo import estimate, make_policy, train_policy
 from moprl.learning.store import load_run, read_manifest, verify_weights
 from moprl.learning.train import train_run
 from moprl.learning.vecenv import SubtaskVecEnv

@@ -113,3 +113,29 @@ def test_too_large_is_refused() -> None:
         optimum(world, big, 100)
     with pytest.raises(MoprlError, match="at least 1"):
         optimum(world, big, 0)
+
+
+def test_stopping_at_the_fixed_point_is_exact(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Backward induction stops once a step repeats the last bit for bit: the same
+    numbers and policy as running every step, a longer cap gives the same numbers
+    and repeats the last policy row, and caps before that point still differ."""
+    world = load_world("four-rooms")
+    sub = next(s for s in builtin_set("four-rooms/small", world) if s.name == "d1->p")
+    fast, fast_policy = solve(world, sub, 100, keep_policy=True)
+    with monkeypatch.context() as m:  # no early stop: every one of the 100 steps
+        m.setattr(np, "array_equal", lambda *_: False)
+        full, full_policy = solve(world, sub, 100, keep_policy=True)
+    assert (fast.success, fast.cost) == (full.success, full.cost)
+    assert fast_policy is not None and full_policy is not None
+    assert (fast_policy.actions == full_policy.actions).all()
+    sub = next(s for s in builtin_set("four-rooms/small", world) if s.name == "p->d3")
+    short = [optimum(world, sub, cap) for cap in (8, 10, 12, 20)]
+    assert [o.success for o in short] == sorted(o.success for o in short)
+    assert len({o.success for o in short}) == 4 and short[-1].success < 1.0
+    long, policy = solve(world, sub, 160, keep_policy=True)
+    ref = optimum(world, sub, 100)
+    assert (long.success, long.cost) == (ref.success, ref.cost) and ref.success == 1.0
+    assert policy is not None
+    last = np.flatnonzero((policy.actions[1:] != policy.actions[:-1]).any(axis=1))
+    assert last.size and last[-1] + 1 < 100  # the policy stopped changing before 100
+    assert (policy.actions[100:] == policy.actions[99]).all()

@@ -29,7 +29,8 @@ from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from torch import nn
 
 from moprl.control.controller import CAUSES, Simulation
-from moprl.learning.ppo import OneHotCrop, PpoConfig
+from moprl.learning.config import PpoConfig
+from moprl.learning.ppo import OneHotCrop
 from moprl.learning.vecenv import BatchVecEnv
 from moprl.subtasks.env import NUM_CODES
 from moprl.tasks.automaton import Dfa

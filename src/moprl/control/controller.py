@@ -246,7 +246,8 @@ def load_path_policies(run: Run, path: Sequence[Subtask], seed: int = 0) -> list
     from safetensors import SafetensorError
     from safetensors.torch import load_file
 
-    from moprl.learning.ppo import PpoConfig, make_policy
+    from moprl.learning.config import PpoConfig
+    from moprl.learning.ppo import make_policy
     from moprl.learning.store import RunError, verify_weights
 
     torch.manual_seed(seed)

@@ -94,7 +94,8 @@ def _baseline_job(method: str, task: str, seed: int, steps: int, episodes: int,
     from moprl.control import simulate
     from moprl.control.controller import torch_policy
     from moprl.control.report import path_report
-    from moprl.learning.ppo import PpoConfig, estimate, train_policy
+    from moprl.learning.config import PpoConfig
+    from moprl.learning.ppo import estimate, train_policy
     from moprl.tasks import compile
     from moprl.world import load_world
 

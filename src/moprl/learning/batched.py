@@ -40,16 +40,17 @@ from numpy.typing import NDArray
 from torch import nn
 
 from moprl.errors import MoprlError
+from moprl.learning.config import PpoConfig
 from moprl.learning.ppo import (
     ACTION_FEATURES,
     SCORE_GAIN,
-    PpoConfig,
     action_features,
     agent_index,
     crop_distances,
     make_policy,
     window_features,
 )
+from moprl.learning.store import SubtaskStats
 from moprl.subtasks.env import SubtaskBatch
 from moprl.subtasks.spec import Subtask
 from moprl.world.spec import World
@@ -124,19 +125,65 @@ class _Stacked(nn.Module):
                 self.act_w[i] = _orthogonal(last, 4, 0.01, gen)
                 self.val_w[i] = _orthogonal(last, 1, 1.0, gen)
 
-    def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """``x``: ``(K, B, F)`` -> logits ``(K, B, 4)``, values ``(K, B)``."""
+    def logits(self, x: torch.Tensor) -> torch.Tensor:
+        """``x``: ``(K, B, F)`` -> action logits ``(K, B, 4)`` (the actor only)."""
         h = x
         for w, b in zip(self.pi_w, self.pi_b, strict=True):
             h = torch.tanh(torch.baddbmm(b, h, w))
         feats = x[:, :, -4 * ACTION_FEATURES:].reshape(self.k, x.shape[1], 4, ACTION_FEATURES)
-        logits = torch.baddbmm(self.act_b, h, self.act_w) + torch.einsum(
+        out: torch.Tensor = torch.baddbmm(self.act_b, h, self.act_w) + torch.einsum(
             "kbaf,kf->kba", feats, SCORE_GAIN * self.score)
+        return out
+
+    def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """``x``: ``(K, B, F)`` -> logits ``(K, B, 4)``, values ``(K, B)``."""
+        logits = self.logits(x)
         v = x
         for w, b in zip(self.vf_w, self.vf_b, strict=True):
             v = torch.tanh(torch.baddbmm(b, v, w))
         values = torch.baddbmm(self.val_b, v, self.val_w).squeeze(-1)
         return logits, values
+
+
+class _Adam:
+    """Adam (Kingma & Ba, ICLR 2015) exactly as ``torch.optim.Adam`` computes it
+    without weight decay or AMSGrad (its single-tensor path): ``m <- lerp(m, g,
+    1 - b1)``, ``v <- b2 v + (1 - b2) g^2``, ``p <- p - lr / (1 - b1^t) * m /
+    (sqrt(v) / sqrt(1 - b2^t) + eps)``. Written out because constructing any
+    ``torch.optim`` optimizer imports ``torch._dynamo`` (about 1 s in every worker
+    process, a tenth of a four-room training run).
+
+    :param params: the parameters.
+    :param lr: step size.
+    :param eps: the denominator's epsilon.
+    :param betas: decay rates of the first and second moments.
+    """
+
+    def __init__(self, params: Sequence[nn.Parameter], lr: float, eps: float,
+                 betas: tuple[float, float] = (0.9, 0.999)) -> None:
+        self.params = list(params)
+        self.lr, self.eps, self.betas = lr, eps, betas
+        self.m = [torch.zeros_like(p) for p in self.params]
+        self.v = [torch.zeros_like(p) for p in self.params]
+        self.t = 0
+
+    def zero_grad(self) -> None:
+        for p in self.params:
+            p.grad = None
+
+    @torch.no_grad()
+    def step(self) -> None:
+        self.t += 1
+        b1, b2 = self.betas
+        size = self.lr / (1 - b1 ** self.t)
+        root = math.sqrt(1 - b2 ** self.t)
+        for p, m, v in zip(self.params, self.m, self.v, strict=True):
+            if p.grad is None:
+                continue
+            g = p.grad
+            m.lerp_(g, 1 - b1)
+            v.mul_(b2).addcmul_(g, g, value=1 - b2)
+            p.addcdiv_(m, (v.sqrt() / root).add_(self.eps), value=-size)
 
 
 def _orthogonal(rows: int, cols: int, gain: float, gen: torch.Generator) -> torch.Tensor:
@@ -165,6 +212,15 @@ def train_batched(world: World, subtasks: Sequence[Subtask], steps: int, seeds: 
     :return: one SB3 policy per subtask (as :func:`make_policy` builds), trained.
     """
     config = config if config is not None else PpoConfig(learner="batched")
+    model = train_stacked(world, subtasks, steps, seeds, config, report)
+    return [_export(model, i, world, s, config) for i, s in enumerate(subtasks)]
+
+
+def train_stacked(world: World, subtasks: Sequence[Subtask], steps: int, seeds: Sequence[int],
+                  config: PpoConfig,
+                  report: Callable[[str, int, int, int], None] | None = None) -> _Stacked:
+    """:func:`train_batched`'s training: the trained stack itself (slice ``i`` is
+    subtask ``i``'s policy; :func:`export_state` gives its SB3 weights)."""
     if not config.action_features or config.crop_features:
         raise MoprlError("the batched learner needs action features and no one-hot crop")
     shapes = {s.area[2:] for s in subtasks}
@@ -188,7 +244,7 @@ def train_batched(world: World, subtasks: Sequence[Subtask], steps: int, seeds: 
     obs_now = features(np.concatenate([env.observe() for env in envs]))
     n_feat = obs_now.shape[-1]
     model = _Stacked(k, n_feat, config.net_arch, seeds)
-    optim = torch.optim.Adam(model.parameters(), lr=config.learning_rate, eps=ADAM_EPS)
+    optim = _Adam(list(model.parameters()), lr=config.learning_rate, eps=ADAM_EPS)
     n_rollouts = max(1, math.ceil(steps / (e * t))) if steps > 0 else 0
     batch = min(config.batch_size, e * t)
     episodes = np.zeros(k, dtype=np.int64)
@@ -271,7 +327,94 @@ def train_batched(world: World, subtasks: Sequence[Subtask], steps: int, seeds: 
         if report is not None:
             for i, s in enumerate(subtasks):
                 report(s.name, (rollout + 1) * e * t, int(episodes[i]), int(successes[i]))
-    return [_export(model, i, world, s, config) for i, s in enumerate(subtasks)]
+    return model
+
+
+@torch.no_grad()
+def estimate_stacked(model: _Stacked, world: World, subtasks: Sequence[Subtask],
+                     episodes: int, seeds: Sequence[int], deterministic: Sequence[bool],
+                     config: PpoConfig) -> list[SubtaskStats]:
+    """:func:`~moprl.learning.ppo.estimate` for every policy of a stack at once:
+    ``episodes`` episodes of each subtask (``SubtaskBatch`` seeded with its seed, as
+    ``estimate`` does), each step one batched forward pass over the unfinished
+    episodes of all subtasks. Sampled actions come from a numpy Generator per
+    subtask (Gumbel-max over the logits), greedy ones are the logits' argmax.
+
+    :param model: the trained stack (slice ``i``: ``subtasks[i]``).
+    :param world: the world.
+    :param subtasks: the subtasks.
+    :param episodes: episodes per subtask.
+    :param seeds: one seed per subtask (episodes and action sampling).
+    :param deterministic: per subtask, greedy instead of sampled actions.
+    :param config: the hyper-parameters (step cap, window, codes).
+    :return: one estimate per subtask, as ``estimate`` returns it.
+    """
+    k = len(subtasks)
+    batches = [SubtaskBatch(world, s, episodes, seed=sd, max_steps=config.max_steps)
+               for s, sd in zip(subtasks, seeds, strict=True)]
+    for b in batches:
+        b.reset()
+    rngs = [np.random.default_rng([int(sd), 11]) for sd in seeds]
+    dist = torch.stack([padded_distances(world, s) for s in subtasks])
+    active = np.ones((k, episodes), dtype=bool)
+    success = np.zeros((k, episodes), dtype=bool)
+    steps = np.zeros((k, episodes), dtype=np.int64)
+    actions = np.zeros(episodes, dtype=np.int64)
+    while active.any():
+        live = [np.flatnonzero(a) for a in active]
+        counts = np.array([x.size for x in live])
+        owner = torch.as_tensor(np.repeat(np.arange(k), counts))
+        slot = torch.as_tensor(np.concatenate([np.arange(c) for c in counts]))
+        obs = np.concatenate([b.view.observe(b.core, x) for b, x in zip(batches, live,
+                                                                         strict=True)])
+        feats = batched_features(torch.as_tensor(obs), dist[owner], config.window,
+                                 config.codes)  # only the unfinished episodes
+        padded = torch.zeros(k, int(counts.max()), feats.shape[1])  # padding is ignored
+        padded[owner, slot] = feats
+        logits = model.logits(padded).numpy()
+        for i, (b, x) in enumerate(zip(batches, live, strict=True)):
+            if not x.size:
+                continue
+            lg = logits[i, :x.size]
+            if not deterministic[i]:
+                lg = lg + rngs[i].gumbel(size=lg.shape)
+            actions[:] = 0
+            actions[x] = lg.argmax(axis=1)
+            res = b.step(actions, active[i])
+            done = res.done & active[i]
+            success[i] |= res.reached & active[i]
+            steps[i, done] = b.core.steps[done]
+            active[i] &= ~done
+    out = []
+    for i in range(k):
+        n = int(success[i].sum())
+        costs = steps[i, success[i]].astype(np.float64)
+        out.append(SubtaskStats(n / episodes, float(costs.mean()) if n else math.nan,
+                                float(costs.std()) if n else math.nan, episodes, n,
+                                bool(deterministic[i]), config.max_steps))
+    return out
+
+
+def export_state(model: _Stacked, i: int, world: World, subtask: Subtask,
+                 ) -> dict[str, torch.Tensor]:
+    """Policy ``i`` of the stack as the state dict of the SB3 policy
+    :func:`~moprl.learning.ppo.make_policy` builds (what a run stores)."""
+    dist = padded_distances(world, subtask)
+    state = {f"{part}features_extractor.distance": dist.clone()
+             for part in ("", "pi_", "vf_")}
+    with torch.no_grad():
+        for j, (w, b) in enumerate(zip(model.pi_w, model.pi_b, strict=True)):
+            state[f"mlp_extractor.inner.policy_net.{2 * j}.weight"] = w[i].T.clone()
+            state[f"mlp_extractor.inner.policy_net.{2 * j}.bias"] = b[i, 0].clone()
+        for j, (w, b) in enumerate(zip(model.vf_w, model.vf_b, strict=True)):
+            state[f"mlp_extractor.inner.value_net.{2 * j}.weight"] = w[i].T.clone()
+            state[f"mlp_extractor.inner.value_net.{2 * j}.bias"] = b[i, 0].clone()
+        state["action_net.score"] = model.score[i].clone()
+        state["action_net.linear.weight"] = model.act_w[i].T.clone()
+        state["action_net.linear.bias"] = model.act_b[i, 0].clone()
+        state["value_net.weight"] = model.val_w[i].T.clone()
+        state["value_net.bias"] = model.val_b[i, 0].clone()
+    return {k: v.contiguous() for k, v in state.items()}
 
 
 def _clip_per_policy(model: _Stacked, max_norm: float) -> None:
@@ -289,19 +432,6 @@ def _export(model: _Stacked, i: int, world: World, subtask: Subtask, config: Ppo
             ) -> Any:
     """Policy ``i`` of the stack as the SB3 policy :func:`make_policy` builds."""
     policy = make_policy(world, subtask, config)
-    state = policy.state_dict()
-    with torch.no_grad():
-        for j, (w, b) in enumerate(zip(model.pi_w, model.pi_b, strict=True)):
-            state[f"mlp_extractor.inner.policy_net.{2 * j}.weight"] = w[i].T.clone()
-            state[f"mlp_extractor.inner.policy_net.{2 * j}.bias"] = b[i, 0].clone()
-        for j, (w, b) in enumerate(zip(model.vf_w, model.vf_b, strict=True)):
-            state[f"mlp_extractor.inner.value_net.{2 * j}.weight"] = w[i].T.clone()
-            state[f"mlp_extractor.inner.value_net.{2 * j}.bias"] = b[i, 0].clone()
-        state["action_net.linear.weight"] = model.act_w[i].T.clone()
-        state["action_net.linear.bias"] = model.act_b[i, 0].clone()
-        state["action_net.score"] = model.score[i].clone()
-        state["value_net.weight"] = model.val_w[i].T.clone()
-        state["value_net.bias"] = model.val_b[i, 0].clone()
-    policy.load_state_dict(state)
+    policy.load_state_dict(export_state(model, i, world, subtask))
     policy.set_training_mode(False)
     return policy

@@ -58,7 +58,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import replace
 from functools import partial
 from typing import Any
 
@@ -71,14 +71,11 @@ from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, MlpExtractor
 from torch import nn
 
-from moprl.errors import MoprlError
+from moprl.learning.config import PpoConfig
 from moprl.learning.store import SubtaskStats
 from moprl.learning.vecenv import SubtaskVecEnv
 from moprl.subtasks.env import (
-    DEFAULT_REWARDS,
     NUM_CODES,
-    THESIS_REWARDS,
-    Rewards,
     SubtaskBatch,
     goal_distances,
     in_area_mask,
@@ -155,11 +152,13 @@ def window_features(idx: torch.Tensor, agent: torch.Tensor, radius: int, num_cod
                     ) -> torch.Tensor:
     """One-hot codes of the ``(2r+1) x (2r+1)`` window around the agent (walls beyond
     the crop)."""
-    b, h, w = idx.shape
+    b, _, w = idx.shape
     r = radius
     padded = nn.functional.pad(idx, (r, r, r, r), value=int(CellCode.WALL))
-    patches = padded.unfold(1, 2 * r + 1, 1).unfold(2, 2 * r + 1, 1)  # b,h,w,k,k
-    window = patches.reshape(b, h * w, -1)[torch.arange(b), agent]
+    offsets = torch.arange(2 * r + 1)
+    ys = (agent // w)[:, None, None] + offsets[None, :, None]  # b, k, 1
+    xs = (agent % w)[:, None, None] + offsets[None, None, :]  # b, 1, k
+    window = padded[torch.arange(b)[:, None, None], ys, xs].reshape(b, -1)
     return nn.functional.one_hot(window, num_codes).flatten(1).float()
 
 
@@ -208,8 +207,6 @@ def action_features(idx: torch.Tensor, agent: torch.Tensor, dist: torch.Tensor,
     return torch.cat(out, dim=1)
 
 
-#: The learners :class:`PpoConfig` can select.
-LEARNERS = ("sb3", "batched")
 #: Features per action appended by :class:`OneHotCrop` (risk, progress, blocked, leave).
 ACTION_FEATURES = 4
 #: Gain of the shared per-action score weights: Adam moves a weight by about the
@@ -299,93 +296,6 @@ def crop_distances(world: World, subtask: Subtask, avoid: frozenset[Cell] = froz
     return [float(v) for v in dist[flat]]
 
 
-@dataclass(frozen=True)
-class PpoConfig:
-    """PPO hyper-parameters (see the module doc for the reasoning).
-
-    :param n_envs: parallel episodes per update.
-    :param n_steps: rollout length per episode slot.
-    :param batch_size: minibatch size.
-    :param n_epochs: passes over each rollout.
-    :param learning_rate: Adam step size.
-    :param gamma: discount factor.
-    :param gae_lambda: GAE parameter.
-    :param ent_coef: entropy bonus.
-    :param clip_range: PPO clipping.
-    :param net_arch: hidden layers of the policy and value MLPs.
-    :param max_steps: episode cap during training and estimation.
-    :param window: radius of the agent-centred window of :class:`OneHotCrop`.
-    :param action_features: the per-action risk/progress/blocked/leave features of
-        :class:`OneHotCrop`, scored by :class:`ActionScorerPolicy`'s head.
-    :param crop_features: the one-hot crop in :class:`OneHotCrop`'s features.
-    :param rewards: the reward of each event and the shaping weight.
-    :param pick_mode: choose greedy or sampled execution per subtask on
-        held-apart episodes (see :func:`pick_mode`); ``False``: always sampled.
-    :param codes: number of cell codes one-hot encoded (runs written before the
-        excluded-cell code existed used 7).
-    :param learner: ``"batched"`` (default; :mod:`moprl.learning.batched`: the same
-        algorithm and network for ``group`` subtasks at once in one process) or
-        ``"sb3"`` (stable-baselines3's PPO, one process per subtask; the thesis
-        preset, and runs written before the batched learner existed).
-    :param group: subtasks per batched model.
-    """
-
-    n_envs: int = 16
-    n_steps: int = 16
-    batch_size: int = 64
-    n_epochs: int = 10
-    learning_rate: float = 2e-3
-    gamma: float = 0.99
-    gae_lambda: float = 0.95
-    ent_coef: float = 0.01
-    clip_range: float = 0.2
-    net_arch: tuple[int, ...] = (64, 64)
-    max_steps: int = 100
-    window: int = 2
-    action_features: bool = True
-    crop_features: bool = False
-    rewards: Rewards = field(default_factory=lambda: DEFAULT_REWARDS)
-    pick_mode: bool = True
-    codes: int = NUM_CODES
-    learner: str = "batched"
-    group: int = 10
-
-    def to_json(self) -> dict[str, Any]:
-        """JSON-ready dict."""
-        d = asdict(self)
-        d["net_arch"] = list(self.net_arch)
-        return d
-
-    @staticmethod
-    def from_json(d: dict[str, Any]) -> PpoConfig:
-        """Inverse of :meth:`to_json`."""
-        d = dict(d)
-        d["net_arch"] = tuple(d.get("net_arch", (64, 64)))
-        # runs written before these settings existed used the thesis's setup
-        d["rewards"] = Rewards(**d.get("rewards", {}))
-        d.setdefault("action_features", False)
-        d.setdefault("crop_features", True)
-        d.setdefault("pick_mode", False)
-        d.setdefault("codes", 7)
-        d.setdefault("learner", "sb3")
-        d.setdefault("group", 10)
-        if d["learner"] not in LEARNERS:
-            raise MoprlError(f"unknown learner {d['learner']!r} ({' or '.join(LEARNERS)})")
-        return PpoConfig(**d)
-
-    @staticmethod
-    def preset(name: str) -> PpoConfig:
-        """A named configuration: ``"default"`` (this module's learner) or
-        ``"thesis"`` (the thesis's rewards, no shaping, no action features, always
-        sampled execution: the setup its numbers come from, with our rollouts)."""
-        if name == "default":
-            return PpoConfig()
-        if name == "thesis":
-            return PpoConfig(action_features=False, crop_features=True, rewards=THESIS_REWARDS,
-                             pick_mode=False, learner="sb3")
-        raise MoprlError(f"unknown learner preset {name!r} (default or thesis)")
-
-
 def observation_space(subtask: Subtask) -> spaces.Box:
     """The crop space of a subtask."""
     _, _, w, h = subtask.area
@@ -428,7 +338,7 @@ class _Progress(BaseCallback):
 
 
 def train_policy(world: World, subtask: Subtask, steps: int, seed: int,
-                 config: PpoConfig = PpoConfig(),
+                 config: PpoConfig | None = None,
                  report: Callable[[int, int, int], None] | None = None,
                  avoid: frozenset[Cell] = frozenset()) -> ActorCriticPolicy:
     """Train a PPO policy for ``subtask`` for ``steps`` environment steps.
@@ -437,11 +347,12 @@ def train_policy(world: World, subtask: Subtask, steps: int, seed: int,
     :param subtask: the subtask.
     :param steps: training budget in environment steps.
     :param seed: seed of PPO and of the environments.
-    :param config: hyper-parameters.
+    :param config: hyper-parameters (default: :class:`PpoConfig`'s defaults).
     :param report: called after each rollout with (steps, episodes, successes).
     :param avoid: cells that end a training episode as a failure.
     :return: the trained policy.
     """
+    config = config if config is not None else PpoConfig()
     torch.set_num_threads(1)
     rewards = replace(config.rewards, gamma=config.gamma)
     env = SubtaskVecEnv(world, subtask, config.n_envs, seed=seed, max_steps=config.max_steps,
@@ -498,8 +409,11 @@ def estimate(policy: ActorCriticPolicy, world: World, subtask: Subtask, episodes
     active = np.ones(episodes, dtype=bool)
     success = np.zeros(episodes, dtype=bool)
     steps = np.zeros(episodes, dtype=np.int64)
+    view, core = batch.view, batch.core
+    actions = np.zeros(episodes, dtype=np.int64)
     while active.any():
-        actions = policy_actions(policy, batch.observe(), deterministic)
+        live = np.flatnonzero(active)  # finished episodes need no policy call
+        actions[live] = policy_actions(policy, view.observe(core, live), deterministic)
         res = batch.step(actions, active)
         done = res.done & active
         success |= res.reached & active
@@ -519,6 +433,12 @@ def pick_mode(policy: ActorCriticPolicy, world: World, subtask: Subtask, episode
     success is higher, or equal at a lower mean cost."""
     greedy = estimate(policy, world, subtask, episodes, seed, max_steps, True, avoid)
     sampled = estimate(policy, world, subtask, episodes, seed, max_steps, False, avoid)
+    return greedy_wins(greedy, sampled)
+
+
+def greedy_wins(greedy: SubtaskStats, sampled: SubtaskStats) -> bool:
+    """:func:`pick_mode`'s rule: greedy when its success is higher, or equal at a
+    lower mean cost."""
     if greedy.success != sampled.success:
         return greedy.success > sampled.success
     return bool(greedy.successes) and greedy.cost < sampled.cost

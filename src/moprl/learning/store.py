@@ -297,29 +297,53 @@ def verify_weights(run: str | Path, name: str, manifest: dict[str, Any]) -> Path
     return path
 
 
-def run_optima(run: str | Path) -> dict[str, dict[str, Any] | None]:
-    """The exact optimum of every subtask of a run at its estimation cap (see
-    :mod:`moprl.subtasks.optimal`), ``None`` where too large. Computed once and
-    kept in the manifest under ``"optimum"`` (recomputed if the cap changed)."""
+def compute_optima(world: World, subtasks: Sequence[Subtask], cap: int,
+                   ) -> dict[str, dict[str, Any] | None]:
+    """The exact optimum (success, cost) of each subtask within ``cap`` steps (see
+    :mod:`moprl.subtasks.optimal`), ``None`` where its state space is too large."""
     from moprl.subtasks.optimal import TooLargeError, optimum
 
-    loaded = load_run(run)
-    doc = loaded.manifest
-    cap = int(doc.get("hyperparameters", {}).get("max_steps", 100))
-    kept = doc.get("optimum")
-    if isinstance(kept, dict) and kept.get("max_steps") == cap \
-            and isinstance(kept.get("subtasks"), dict) \
-            and set(kept["subtasks"]) == {s.name for s in loaded.subtasks}:
-        out: dict[str, dict[str, Any] | None] = kept["subtasks"]
-        return out
-    out = {}
-    for s in loaded.subtasks:
+    out: dict[str, dict[str, Any] | None] = {}
+    for s in subtasks:
         try:
-            opt = optimum(loaded.world, s, cap)
+            opt = optimum(world, s, cap)
             out[s.name] = {"success": opt.success,
                            "cost": None if opt.cost != opt.cost else opt.cost}
         except TooLargeError:
             out[s.name] = None
+    return out
+
+
+def stored_optima(doc: dict[str, Any], names: set[str], cap: int,
+                  ) -> dict[str, dict[str, Any] | None] | None:
+    """The optima a manifest keeps, if they are for these subtasks and this cap."""
+    kept = doc.get("optimum")
+    if isinstance(kept, dict) and kept.get("max_steps") == cap \
+            and isinstance(kept.get("subtasks"), dict) and set(kept["subtasks"]) == names:
+        out: dict[str, dict[str, Any] | None] = kept["subtasks"]
+        return out
+    return None
+
+
+def run_optima(run: str | Path, computed: dict[str, dict[str, Any] | None] | None = None,
+               ) -> dict[str, dict[str, Any] | None]:
+    """The exact optimum of every subtask of a run at its estimation cap (see
+    :func:`compute_optima`). Computed once and kept in the manifest under
+    ``"optimum"`` (recomputed if the cap changed).
+
+    :param run: the run directory.
+    :param computed: the optima at the run's cap when already computed (e.g. while
+        the run trained); computed here otherwise.
+    """
+    loaded = load_run(run)
+    doc = loaded.manifest
+    cap = int(doc.get("hyperparameters", {}).get("max_steps", 100))
+    names = {s.name for s in loaded.subtasks}
+    kept = stored_optima(doc, names, cap)
+    if kept is not None:
+        return kept
+    out = computed if computed is not None and set(computed) == names \
+        else compute_optima(loaded.world, loaded.subtasks, cap)
     doc = read_manifest(run)  # the latest copy, changed only by this key
     doc["optimum"] = {"max_steps": cap, "subtasks": out}
     write_manifest(run, doc)

@@ -88,60 +88,86 @@ def run_job(job: Job, progress: Any = None) -> list[dict[str, Any]]:
     """Train, estimate and save the job's subtasks; returns their manifest entries."""
     import torch
 
-    from moprl.learning.ppo import PpoConfig, train_policy
+    from moprl.learning.config import PpoConfig
     from moprl.subtasks.spec import subtasks_from_records
 
     torch.set_num_threads(1)
     world = loads_world(job.world_toml, "<run world>")
     subtasks = subtasks_from_records(list(job.subtasks), world, "<job>")
     config = PpoConfig.from_json(job.config)
-    t0 = time.perf_counter()
     if config.learner == "batched":
-        from moprl.learning.batched import train_batched
+        return _run_batched(job, world, subtasks, config, progress)
+    from moprl.learning.ppo import estimate, pick_mode, train_policy
 
-        def report_all(name: str, steps: int, episodes: int, successes: int) -> None:
-            if progress is not None and name in job.save:
-                progress.put((name, steps, episodes, successes))
+    (subtask,) = subtasks
+    seed = job.seeds[0]
 
-        policies = train_batched(world, subtasks, job.steps, job.seeds, config, report_all)
-    else:
-        (subtask,) = subtasks
+    def report(steps: int, episodes: int, successes: int) -> None:
+        if progress is not None:
+            progress.put((subtask.name, steps, episodes, successes))
 
-        def report(steps: int, episodes: int, successes: int) -> None:
-            if progress is not None:
-                progress.put((subtask.name, steps, episodes, successes))
-
-        policies = [train_policy(world, subtask, job.steps, job.seeds[0], config, report)]
-    trained = (time.perf_counter() - t0) / len(subtasks)
-    return [_estimate_and_save(job, world, sub, pol, sd, config, trained, progress)
-            for sub, pol, sd in zip(subtasks, policies, job.seeds, strict=True)
-            if sub.name in job.save]
-
-
-def _estimate_and_save(job: Job, world: World, subtask: Subtask, policy: Any, seed: int,
-                       config: Any, train_seconds: float, progress: Any) -> dict[str, Any]:
-    """Pick the execution mode, estimate, write the weights: one manifest entry."""
-    from safetensors.torch import save
-
-    from moprl.io import atomic_write_bytes
-    from moprl.learning.ppo import estimate, pick_mode
-    from moprl.learning.store import sha256_file
-
+    t0 = time.perf_counter()
+    policy = train_policy(world, subtask, job.steps, seed, config, report)
     t1 = time.perf_counter()
     greedy = config.pick_mode and pick_mode(policy, world, subtask, PICK_EPISODES,
                                             seed + 2, config.max_steps)
     stats = estimate(policy, world, subtask, job.episodes, seed + 1,
                      max_steps=config.max_steps, deterministic=greedy)
     t2 = time.perf_counter()
+    return [_save(job, subtask, policy.state_dict(), stats, t1 - t0, t2 - t1, progress)]
+
+
+def _run_batched(job: Job, world: World, subtasks: Sequence[Subtask], config: Any,
+                 progress: Any) -> list[dict[str, Any]]:
+    """:func:`run_job` for a group: one stacked model trained and estimated at once
+    (the mode choice and the estimate as :func:`run_job`'s SB3 path makes them,
+    with the same seeds)."""
+    from moprl.learning.batched import estimate_stacked, export_state, train_stacked
+    from moprl.learning.ppo import greedy_wins
+
+    def report(name: str, steps: int, episodes: int, successes: int) -> None:
+        if progress is not None and name in job.save:
+            progress.put((name, steps, episodes, successes))
+
+    k = len(subtasks)
+    t0 = time.perf_counter()
+    model = train_stacked(world, subtasks, job.steps, job.seeds, config, report)
+    t1 = time.perf_counter()
+    if config.pick_mode:
+        pick = [sd + 2 for sd in job.seeds]
+        greedy = estimate_stacked(model, world, subtasks, PICK_EPISODES, pick, [True] * k,
+                                  config)
+        sampled = estimate_stacked(model, world, subtasks, PICK_EPISODES, pick, [False] * k,
+                                   config)
+        modes = [greedy_wins(g, s) for g, s in zip(greedy, sampled, strict=True)]
+    else:
+        modes = [False] * k
+    stats = estimate_stacked(model, world, subtasks, job.episodes,
+                             [sd + 1 for sd in job.seeds], modes, config)
+    t2 = time.perf_counter()
+    return [_save(job, sub, export_state(model, i, world, sub), stats[i], (t1 - t0) / k,
+                  (t2 - t1) / k, progress)
+            for i, sub in enumerate(subtasks) if sub.name in job.save]
+
+
+def _save(job: Job, subtask: Subtask, state: dict[str, Any], stats: SubtaskStats,
+          train_seconds: float, estimate_seconds: float, progress: Any) -> dict[str, Any]:
+    """Write a subtask's weights (safetensors, atomically): its manifest entry."""
+    from safetensors.torch import save
+
+    from moprl.io import atomic_write_bytes
+    from moprl.learning.store import sha256_file
+
     rel = weights_file(subtask.name)
     path = Path(job.out) / rel
-    state = {k: v.detach().clone().contiguous() for k, v in policy.state_dict().items()}
-    atomic_write_bytes(path, save(state, metadata={"subtask": subtask.name}))
+    tensors = {k: v.detach().clone().contiguous() for k, v in state.items()}
+    atomic_write_bytes(path, save(tensors, metadata={"subtask": subtask.name}))
     if progress is not None:
         progress.put((subtask.name, job.steps, -1, -1))
     return {"name": subtask.name, "statistics": stats.to_json(),
             "weights": {"file": rel, "sha256": sha256_file(path)},
-            "seconds": {"train": round(train_seconds, 3), "estimate": round(t2 - t1, 3)}}
+            "seconds": {"train": round(train_seconds, 3),
+                        "estimate": round(estimate_seconds, 3)}}
 
 
 def make_jobs(world: World, subtasks: Sequence[Subtask], pending: Sequence[Subtask],
@@ -227,7 +253,7 @@ def train_run(world: World, subtasks: Sequence[Subtask], out: str | Path, steps:
         ``episodes == -1`` marks a finished subtask.
     :param ray_address: a Ray cluster address (default: a local ``ray.init()``).
     """
-    from moprl.learning.ppo import PpoConfig
+    from moprl.learning.config import PpoConfig
 
     cfg = config if config is not None else PpoConfig()
     if steps < 0 or episodes < 1:

@@ -271,37 +271,43 @@ def solve(world: World, subtask: Subtask, max_steps: int = 100,
     reach = target == goal
     cont = t_index >= 0
     n_s = n_agent * n_place
+    # what each action leads to, fixed over time, as a row of ext = [v, g] extended
+    # by a failure row (0, 0) and a success row (1, 0): the state (target cell, same
+    # placement) where the move continues the episode (inside the area, no collision
+    # with the obstacles after they moved), the success row where it reaches the goal
+    fail, win = n_s, n_s + 1
+    nxt = np.full((n_agent, n_place, 4), fail, dtype=np.int64)
+    place = np.arange(n_place)
+    for a in range(4):
+        nxt[:, :, a] = np.where(reach[:, a:a + 1], win, fail)
+        ok = cont[:, a:a + 1] & ~occupied[np.where(cont[:, a], t_index[:, a], 0)]  # (A, P)
+        i, p = np.nonzero(ok)
+        nxt[i, p, a] = t_index[i, a] * n_place + place[p]
+    nxt = nxt.reshape(n_s, 4)
+    ext = np.zeros((n_s + 2, 2))
+    ext[win, 0] = 1.0
+    policy = np.zeros((max_steps, n_s), dtype=np.int8) if keep_policy else None
+    rows = np.arange(n_s)
     v = np.zeros(n_s)
     g = np.zeros(n_s)
-    policy = np.zeros((max_steps, n_s), dtype=np.int8) if keep_policy else None
-    safe_t = np.where(cont, t_index, 0)
     for t in range(1, max_steps + 1):
-        vv = v.reshape(n_agent, n_place)
-        gg = g.reshape(n_agent, n_place)
-        qv = np.empty((n_s, 4))
-        qg = np.empty((n_s, 4))
-        for a in range(4):
-            nxt_v = np.where(cont[:, a:a + 1], vv[safe_t[:, a]], 0.0)
-            nxt_g = np.where(cont[:, a:a + 1], gg[safe_t[:, a]], 0.0)
-            nxt_v = np.where(reach[:, a:a + 1], 1.0, nxt_v)
-            free = ~occupied[safe_t[:, a]] | ~cont[:, a:a + 1]
-            # collision: the target cell holds an obstacle after the obstacles moved
-            hit = np.zeros((n_agent, n_place), dtype=bool)
-            hit[cont[:, a]] = ~free[cont[:, a]]
-            nxt_v = np.where(hit, 0.0, nxt_v)
-            nxt_g = np.where(hit, 0.0, nxt_g)
-            qv[:, a] = nxt_v.ravel()
-            qg[:, a] = nxt_g.ravel()
-        ev = trans @ qv
-        eg = trans @ qg + ev  # E[(1 + T') 1{success}]
+        ext[:n_s, 0], ext[:n_s, 1] = v, g
+        e = trans @ ext[nxt].reshape(n_s, 8)  # obstacles move, then the agent
+        ev = e[:, 0::2]
+        eg = e[:, 1::2] + ev  # E[(1 + T') 1{success}]
         best = ev.max(axis=1, keepdims=True)
         tie = ev >= best * (1.0 - TIE_TOLERANCE) - 1e-300
         choice = np.where(tie, eg, np.inf).argmin(axis=1)
-        rows = np.arange(n_s)
-        v = ev[rows, choice]
-        g = eg[rows, choice]
+        v_new = ev[rows, choice]
+        g_new = eg[rows, choice]
         if policy is not None:
             policy[t - 1] = choice
+        if np.array_equal(v_new, v) and np.array_equal(g_new, g):
+            # a fixed point, bit for bit: every later step repeats this one exactly
+            if policy is not None:
+                policy[t:] = choice
+            break
+        v, g = v_new, g_new
     # the spawn: uniform over placements with no obstacle on the start cell
     s_idx = a_index[start]
     init = ~occupied[s_idx]

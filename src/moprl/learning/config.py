@@ -1,0 +1,108 @@
+"""PPO hyper-parameters: :class:`PpoConfig`, without importing torch.
+
+The command line, the run manifest and the planners read and write these
+settings; keeping them apart from :mod:`moprl.learning.ppo` (which imports torch
+and stable-baselines3, about 2 s) keeps commands that only need the settings fast.
+What each setting does and why it has its default: :mod:`moprl.learning.ppo`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+from moprl.errors import MoprlError
+from moprl.subtasks.env import DEFAULT_REWARDS, NUM_CODES, THESIS_REWARDS, Rewards
+
+#: The learners :class:`PpoConfig` can select.
+LEARNERS = ("sb3", "batched")
+
+
+@dataclass(frozen=True)
+class PpoConfig:
+    """PPO hyper-parameters (the reasoning: :mod:`moprl.learning.ppo`).
+
+    :param n_envs: parallel episodes per update.
+    :param n_steps: rollout length per episode slot.
+    :param batch_size: minibatch size.
+    :param n_epochs: passes over each rollout.
+    :param learning_rate: Adam step size.
+    :param gamma: discount factor.
+    :param gae_lambda: GAE parameter.
+    :param ent_coef: entropy bonus.
+    :param clip_range: PPO clipping.
+    :param net_arch: hidden layers of the policy and value MLPs.
+    :param max_steps: episode cap during training and estimation.
+    :param window: radius of the agent-centred window of
+        :class:`~moprl.learning.ppo.OneHotCrop`.
+    :param action_features: the per-action risk/progress/blocked/leave features of
+        :class:`~moprl.learning.ppo.OneHotCrop`, scored by
+        :class:`~moprl.learning.ppo.ActionScorerPolicy`'s head.
+    :param crop_features: the one-hot crop in :class:`~moprl.learning.ppo.OneHotCrop`'s
+        features.
+    :param rewards: the reward of each event and the shaping weight.
+    :param pick_mode: choose greedy or sampled execution per subtask on
+        held-apart episodes (see :func:`~moprl.learning.ppo.pick_mode`); ``False``: always sampled.
+    :param codes: number of cell codes one-hot encoded (runs written before the
+        excluded-cell code existed used 7).
+    :param learner: ``"batched"`` (default; :mod:`moprl.learning.batched`: the same
+        algorithm and network for ``group`` subtasks at once in one process) or
+        ``"sb3"`` (stable-baselines3's PPO, one process per subtask; the thesis
+        preset, and runs written before the batched learner existed).
+    :param group: subtasks per batched model.
+    """
+
+    n_envs: int = 16
+    n_steps: int = 16
+    batch_size: int = 64
+    n_epochs: int = 10
+    learning_rate: float = 2e-3
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+    ent_coef: float = 0.01
+    clip_range: float = 0.2
+    net_arch: tuple[int, ...] = (64, 64)
+    max_steps: int = 100
+    window: int = 2
+    action_features: bool = True
+    crop_features: bool = False
+    rewards: Rewards = field(default_factory=lambda: DEFAULT_REWARDS)
+    pick_mode: bool = True
+    codes: int = NUM_CODES
+    learner: str = "batched"
+    group: int = 10
+
+    def to_json(self) -> dict[str, Any]:
+        """JSON-ready dict."""
+        d = asdict(self)
+        d["net_arch"] = list(self.net_arch)
+        return d
+
+    @staticmethod
+    def from_json(d: dict[str, Any]) -> PpoConfig:
+        """Inverse of :meth:`to_json`."""
+        d = dict(d)
+        d["net_arch"] = tuple(d.get("net_arch", (64, 64)))
+        # runs written before these settings existed used the thesis's setup
+        d["rewards"] = Rewards(**d.get("rewards", {}))
+        d.setdefault("action_features", False)
+        d.setdefault("crop_features", True)
+        d.setdefault("pick_mode", False)
+        d.setdefault("codes", 7)
+        d.setdefault("learner", "sb3")
+        d.setdefault("group", 10)
+        if d["learner"] not in LEARNERS:
+            raise MoprlError(f"unknown learner {d['learner']!r} ({' or '.join(LEARNERS)})")
+        return PpoConfig(**d)
+
+    @staticmethod
+    def preset(name: str) -> PpoConfig:
+        """A named configuration: ``"default"`` (this module's learner) or
+        ``"thesis"`` (the thesis's rewards, no shaping, no action features, always
+        sampled execution: the setup its numbers come from, with our rollouts)."""
+        if name == "default":
+            return PpoConfig()
+        if name == "thesis":
+            return PpoConfig(action_features=False, crop_features=True, rewards=THESIS_REWARDS,
+                             pick_mode=False, learner="sb3")
+        raise MoprlError(f"unknown learner preset {name!r} (default or thesis)")
