@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
 pytest.importorskip("stable_baselines3")
 import torch
 
-from moprl.learning.config import PpoConfig
+from moprl.errors import MoprlError
+from moprl.learning.config import PpoConfig, lr_fraction
 from moprl.learning.ppo import (
     ActionScorerPolicy,
     OneHotCrop,
@@ -97,13 +100,37 @@ def test_default_and_thesis_presets() -> None:
     assert not isinstance(make_policy(WORLD, sub, thesis), ActionScorerPolicy)
     # manifests written before these settings existed read back as the thesis setup
     old = {k: v for k, v in default.to_json().items()
-           if k not in ("action_features", "crop_features", "pick_mode", "learner", "codes")}
+           if k not in ("action_features", "crop_features", "pick_mode", "learner", "codes",
+                        "lr_schedule")}
     old["rewards"] = {"goal": 1.0, "collision": -1.0, "leave": -1.0, "step": -0.03}
     back = PpoConfig.from_json(old)
     assert not back.action_features and back.crop_features and not back.pick_mode
-    assert back.learner == "sb3" and back.codes == 7
+    assert back.learner == "sb3" and back.codes == 7 and back.lr_schedule == "constant"
+    assert default.lr_schedule == "linear" and thesis.lr_schedule == "constant"
+    with pytest.raises(MoprlError, match="lr_schedule"):
+        PpoConfig.from_json({**default.to_json(), "lr_schedule": "cosine"})
     assert default.learner == "batched" and thesis.learner == "sb3"
     assert PpoConfig.from_json(default.to_json()) == default
+
+
+def test_linear_step_size_in_both_learners(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The step size of each update: 1, 1 - 1/R, ..., 1/R of the setting over R
+    rollouts with the linear schedule, in the SB3 learner as in the batched one."""
+    from moprl.learning import ppo
+
+    cfg = PpoConfig(learner="sb3")
+    assert [lr_fraction(cfg, r, 5) for r in range(5)] == pytest.approx([1.0, 0.8, 0.6, 0.4, 0.2])
+    assert lr_fraction(replace(cfg, lr_schedule="constant"), 4, 5) == 1.0
+    seen: list[float] = []
+    original = ppo.PPO.train
+
+    def train(self: ppo.PPO) -> None:
+        seen.append(self.lr_schedule(self._current_progress_remaining))
+        original(self)
+
+    monkeypatch.setattr(ppo.PPO, "train", train)
+    train_policy(WORLD, SUBS["d3->d4"], 1200, 0, cfg)  # 5 rollouts of 256 steps
+    assert seen == pytest.approx([cfg.learning_rate * f for f in (1.0, 0.8, 0.6, 0.4, 0.2)])
 
 
 def test_thesis_preset_still_trains() -> None:

@@ -40,7 +40,7 @@ from numpy.typing import NDArray
 from torch import nn
 
 from moprl.errors import MoprlError
-from moprl.learning.config import PpoConfig
+from moprl.learning.config import PpoConfig, lr_fraction
 from moprl.learning.ppo import (
     ACTION_FEATURES,
     SCORE_GAIN,
@@ -252,6 +252,7 @@ def train_stacked(world: World, subtasks: Sequence[Subtask], steps: int, seeds: 
     gamma, lam = config.gamma, config.gae_lambda
     last_done = torch.ones(k, e)  # every slot starts an episode
     for rollout in range(n_rollouts):
+        optim.lr = config.learning_rate * lr_fraction(config, rollout, n_rollouts)
         buf_obs = torch.zeros(t, k, e, n_feat)
         buf_act = torch.zeros(t, k, e, dtype=torch.long)
         buf_logp = torch.zeros(t, k, e)

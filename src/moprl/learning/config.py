@@ -16,6 +16,8 @@ from moprl.subtasks.env import DEFAULT_REWARDS, NUM_CODES, THESIS_REWARDS, Rewar
 
 #: The learners :class:`PpoConfig` can select.
 LEARNERS = ("sb3", "batched")
+#: The step-size schedules :class:`PpoConfig` can select.
+LR_SCHEDULES = ("constant", "linear")
 
 
 @dataclass(frozen=True)
@@ -50,6 +52,8 @@ class PpoConfig:
         ``"sb3"`` (stable-baselines3's PPO, one process per subtask; the thesis
         preset, and runs written before the batched learner existed).
     :param group: subtasks per batched model.
+    :param lr_schedule: ``"constant"`` or ``"linear"`` (the step size falls linearly
+        over the rollouts, see :func:`lr_fraction`).
     """
 
     n_envs: int = 16
@@ -71,6 +75,7 @@ class PpoConfig:
     codes: int = NUM_CODES
     learner: str = "batched"
     group: int = 10
+    lr_schedule: str = "linear"
 
     def to_json(self) -> dict[str, Any]:
         """JSON-ready dict."""
@@ -91,6 +96,10 @@ class PpoConfig:
         d.setdefault("codes", 7)
         d.setdefault("learner", "sb3")
         d.setdefault("group", 10)
+        d.setdefault("lr_schedule", "constant")
+        if d["lr_schedule"] not in LR_SCHEDULES:
+            raise MoprlError(f"unknown lr_schedule {d['lr_schedule']!r} "
+                             f"({' or '.join(LR_SCHEDULES)})")
         if d["learner"] not in LEARNERS:
             raise MoprlError(f"unknown learner {d['learner']!r} ({' or '.join(LEARNERS)})")
         return PpoConfig(**d)
@@ -104,5 +113,15 @@ class PpoConfig:
             return PpoConfig()
         if name == "thesis":
             return PpoConfig(action_features=False, crop_features=True, rewards=THESIS_REWARDS,
-                             pick_mode=False, learner="sb3")
+                             pick_mode=False, learner="sb3", lr_schedule="constant")
         raise MoprlError(f"unknown learner preset {name!r} (default or thesis)")
+
+
+def lr_fraction(config: PpoConfig, rollout: int, rollouts: int) -> float:
+    """The fraction of ``learning_rate`` used for the update after rollout
+    ``rollout`` (0-based) of ``rollouts``: 1 when constant; ``1 - rollout /
+    rollouts`` when linear (the full step first, ``1 / rollouts`` of it last, as
+    CleanRL anneals it)."""
+    if config.lr_schedule == "linear":
+        return 1.0 - rollout / max(1, rollouts)
+    return 1.0

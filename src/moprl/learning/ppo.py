@@ -71,7 +71,7 @@ from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, MlpExtractor
 from torch import nn
 
-from moprl.learning.config import PpoConfig
+from moprl.learning.config import PpoConfig, lr_fraction
 from moprl.learning.store import SubtaskStats
 from moprl.learning.vecenv import SubtaskVecEnv
 from moprl.subtasks.env import (
@@ -360,8 +360,16 @@ def train_policy(world: World, subtask: Subtask, steps: int, seed: int,
     n_steps = config.n_steps
     batch = min(config.batch_size, n_steps * config.n_envs)
     policy_class = ActionScorerPolicy if config.action_features else ActorCriticPolicy
+    size = n_steps * config.n_envs
+    rollouts = max(1, math.ceil(steps / size))
+
+    def learning_rate(remaining: float) -> float:
+        # SB3 passes 1 - timesteps / steps after each rollout: back to its index
+        done = max(0, round((1.0 - remaining) * steps / size) - 1) if steps else 0
+        return config.learning_rate * lr_fraction(config, done, rollouts)
+
     model = PPO(policy_class, env, n_steps=n_steps, batch_size=batch, n_epochs=config.n_epochs,
-                learning_rate=config.learning_rate, gamma=config.gamma,
+                learning_rate=learning_rate, gamma=config.gamma,
                 gae_lambda=config.gae_lambda, ent_coef=config.ent_coef,
                 clip_range=config.clip_range, seed=seed, device="cpu", verbose=0,
                 policy_kwargs={"net_arch": list(config.net_arch),
