@@ -287,19 +287,26 @@ def solve(world: World, subtask: Subtask, max_steps: int = 100,
     ext = np.zeros((n_s + 2, 2))
     ext[win, 0] = 1.0
     policy = np.zeros((max_steps, n_s), dtype=np.int8) if keep_policy else None
-    rows = np.arange(n_s)
     v = np.zeros(n_s)
     g = np.zeros(n_s)
     for t in range(1, max_steps + 1):
         ext[:n_s, 0], ext[:n_s, 1] = v, g
         e = trans @ ext[nxt].reshape(n_s, 8)  # obstacles move, then the agent
-        ev = e[:, 0::2]
-        eg = e[:, 1::2] + ev  # E[(1 + T') 1{success}]
-        best = ev.max(axis=1, keepdims=True)
-        tie = ev >= best * (1.0 - TIE_TOLERANCE) - 1e-300
-        choice = np.where(tie, eg, np.inf).argmin(axis=1)
-        v_new = ev[rows, choice]
-        g_new = eg[rows, choice]
+        cols = np.ascontiguousarray(e.T)  # (8, S): success and steps per action
+        ev = [cols[2 * a] for a in range(4)]
+        eg = [cols[2 * a + 1] + ev[a] for a in range(4)]  # E[(1 + T') 1{success}]
+        # column by column (a reduction over 4 columns is slow in numpy): among the
+        # actions within TIE_TOLERANCE of the best success, the first of least cost
+        floor = np.maximum(np.maximum(ev[0], ev[1]), np.maximum(ev[2], ev[3]))
+        floor = floor * (1.0 - TIE_TOLERANCE) - 1e-300
+        choice = np.zeros(n_s, dtype=np.int8)
+        g_new = np.where(ev[0] >= floor, eg[0], np.inf)
+        v_new = ev[0].copy()
+        for a in range(1, 4):
+            better = (ev[a] >= floor) & (eg[a] < g_new)
+            np.putmask(choice, better, a)
+            np.putmask(g_new, better, eg[a])
+            np.putmask(v_new, better, ev[a])
         if policy is not None:
             policy[t - 1] = choice
         if np.array_equal(v_new, v) and np.array_equal(g_new, g):
