@@ -7,10 +7,31 @@ obstacles, plan over the product of the subtask graph and the automaton of a
 finite-trace LTL task for every Pareto-optimal (success probability, cost)
 sequence of subtasks, and run the chosen sequence as a controller.
 
-The top-level package imports nothing heavy; import the concept modules
+Importing the package registers the built-in worlds with Gymnasium
+(``moprl/FourRooms-v0``, ``moprl/NineRooms-v0``, ``moprl/LShape-v0``, entry point
+:class:`moprl.world.env.GridWorldEnv`), as ``import minigrid`` does; it imports
+nothing heavier than Gymnasium (never torch). Import the concept modules
 (:mod:`moprl.world`, :mod:`moprl.tasks`, :mod:`moprl.planning`) directly.
 """
 
 __version__ = "0.1.0"
 
 __all__ = ["__version__"]
+
+#: Gymnasium id -> built-in world.
+GYMNASIUM_IDS = {"moprl/FourRooms-v0": "four-rooms", "moprl/NineRooms-v0": "nine-rooms",
+                 "moprl/LShape-v0": "l-shape"}
+
+
+def _register() -> None:
+    """Register the built-in worlds with Gymnasium (idempotent; the env module
+    loads only when an env is made)."""
+    import gymnasium
+
+    for env_id, name in GYMNASIUM_IDS.items():
+        if env_id not in gymnasium.registry:
+            gymnasium.register(env_id, entry_point="moprl.world.env:GridWorldEnv",
+                               kwargs={"world": name})
+
+
+_register()

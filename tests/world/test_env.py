@@ -7,7 +7,6 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-import moprl.world  # noqa: F401  (registers the envs)
 from moprl.world import CellCode, WorldBatch, load_world
 from moprl.world.env import GridWorldEnv
 
@@ -22,6 +21,23 @@ def test_check_env(env_id: str) -> None:
     assert (obs == CellCode.AGENT).sum() == 1
     img = env.render()
     assert img.ndim == 3 and img.shape[2] == 3
+
+
+def test_import_moprl_alone_registers_without_torch() -> None:
+    """``import moprl`` registers every id, as ``import minigrid`` does, without
+    importing torch or the env module (which loads when an env is made)."""
+    import subprocess
+    import sys
+
+    code = ("import sys, gymnasium, moprl\n"
+            "ids = [i for i in gymnasium.registry if i.startswith('moprl/')]\n"
+            "heavy = [m for m in ('torch', 'moprl.world.env') if m in sys.modules]\n"
+            "env = gymnasium.make('moprl/LShape-v0')\n"
+            "print(sorted(ids), heavy, type(env.unwrapped).__name__)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.strip()
+    assert out == ("['moprl/FourRooms-v0', 'moprl/LShape-v0', 'moprl/NineRooms-v0'] [] "
+                   "GridWorldEnv")
 
 
 def test_from_toml_file(tmp_path: object) -> None:

@@ -30,7 +30,7 @@ from torch import nn
 
 from moprl.control.controller import CAUSES, Simulation
 from moprl.learning.config import PpoConfig
-from moprl.learning.ppo import OneHotCrop
+from moprl.learning.ppo import OneHotCrop, sb3_learning_rate
 from moprl.learning.vecenv import BatchVecEnv
 from moprl.subtasks.env import NUM_CODES
 from moprl.tasks.automaton import Dfa
@@ -188,7 +188,7 @@ def train_product_policy(world: World, dfa: Dfa, steps: int, seed: int, mode: st
     env = ProductVecEnv(ProductBatch(world, dfa, config.n_envs, mode, seed))
     model = PPO("MlpPolicy", env, n_steps=config.n_steps,
                 batch_size=min(config.batch_size, config.n_steps * config.n_envs),
-                n_epochs=config.n_epochs, learning_rate=config.learning_rate,
+                n_epochs=config.n_epochs, learning_rate=sb3_learning_rate(config, steps),
                 gamma=config.gamma, gae_lambda=config.gae_lambda, ent_coef=config.ent_coef,
                 seed=seed, device="cpu", verbose=0,
                 policy_kwargs={"net_arch": list(config.net_arch),

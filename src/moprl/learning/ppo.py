@@ -16,7 +16,8 @@ compared on 300 held-apart episodes each and the better one is estimated and
 used by the controller (:func:`pick_mode`).
 
 Rollouts: 16 parallel episodes x 16 steps (256 samples per update, about 20
-updates in 5,000 steps), minibatches of 64, 10 epochs, learning rate 2e-3,
+updates in 5,000 steps), minibatches of 64, 10 epochs, learning rate 2e-3 falling
+linearly over the rollouts (the last update uses 1/20 of it at 5,000 steps),
 gamma 0.99. Torch uses one thread per worker process.
 
 What each lever gave (four-room small set, 5,000 steps, 600 estimation episodes;
@@ -42,8 +43,13 @@ What each lever gave (four-room small set, 5,000 steps, 600 estimation episodes;
 - room subtasks with their other waypoints excluded, same learner: 0.911-0.976,
   one collapse (d1->d2, seed 3, 0.000: it learned to step out of its start door,
   which pure potential shaping pays -1 + 0.3 x 8 = +1.4 at once);
-- no shaping on failure transitions (the default): 0.978-0.982, worst 0.892
-  (seed 2), no collapse in 100 runs; that run 0.997.
+- no shaping on failure transitions: 0.978-0.982, worst 0.892 (seed 2), no
+  collapse in 100 runs; that run 0.997. With the batched learner (same algorithm,
+  another random stream): 0.968-0.982, worst 0.823 (g->d4, seed 2: its last
+  updates undid a good policy, 0.83 sampled and 0.00 greedy);
+- the step size falling linearly to 1/20 over the rollouts (the default, both
+  learners): seeds 0-4 0.979-0.983, worst 0.918; seeds 5-9 0.972-0.982, worst
+  0.908 (batched learner); that run 0.993 greedy.
 
 The thesis's setup stays available as ``PpoConfig.preset("thesis")``
 (``moprl train --preset thesis``): the text's rewards (+1 / -1 / -1 / -0.03), the
@@ -337,6 +343,21 @@ class _Progress(BaseCallback):
             self.report(int(self.num_timesteps), env.episodes_done, env.episode_successes)
 
 
+def sb3_learning_rate(config: PpoConfig, steps: int) -> Callable[[float], float]:
+    """``config``'s step-size schedule as SB3 takes it: a function of the remaining
+    progress, which SB3 computes as ``1 - timesteps / steps`` after each rollout of
+    ``n_envs x n_steps`` (mapped back to the rollout's index for
+    :func:`~moprl.learning.config.lr_fraction`)."""
+    size = config.n_envs * config.n_steps
+    rollouts = max(1, math.ceil(steps / size))
+
+    def learning_rate(remaining: float) -> float:
+        done = max(0, round((1.0 - remaining) * steps / size) - 1) if steps else 0
+        return config.learning_rate * lr_fraction(config, done, rollouts)
+
+    return learning_rate
+
+
 def train_policy(world: World, subtask: Subtask, steps: int, seed: int,
                  config: PpoConfig | None = None,
                  report: Callable[[int, int, int], None] | None = None,
@@ -360,16 +381,8 @@ def train_policy(world: World, subtask: Subtask, steps: int, seed: int,
     n_steps = config.n_steps
     batch = min(config.batch_size, n_steps * config.n_envs)
     policy_class = ActionScorerPolicy if config.action_features else ActorCriticPolicy
-    size = n_steps * config.n_envs
-    rollouts = max(1, math.ceil(steps / size))
-
-    def learning_rate(remaining: float) -> float:
-        # SB3 passes 1 - timesteps / steps after each rollout: back to its index
-        done = max(0, round((1.0 - remaining) * steps / size) - 1) if steps else 0
-        return config.learning_rate * lr_fraction(config, done, rollouts)
-
     model = PPO(policy_class, env, n_steps=n_steps, batch_size=batch, n_epochs=config.n_epochs,
-                learning_rate=learning_rate, gamma=config.gamma,
+                learning_rate=sb3_learning_rate(config, steps), gamma=config.gamma,
                 gae_lambda=config.gae_lambda, ent_coef=config.ent_coef,
                 clip_range=config.clip_range, seed=seed, device="cpu", verbose=0,
                 policy_kwargs={"net_arch": list(config.net_arch),

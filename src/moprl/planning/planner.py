@@ -71,7 +71,7 @@ class Plan:
         return bool(self.paths)
 
     def to_json(self) -> dict[str, Any]:
-        """``{"task": ..., "pareto": [...]}`` (``moprl plan --json``, docs/semantics.md)."""
+        """``{"task": ..., "pareto": [...]}`` (``moprl plan --json``, docs/design.md)."""
         return {"task": self.task, "pareto": [p.to_json() for p in self.paths]}
 
     def safest(self) -> ParetoPath:

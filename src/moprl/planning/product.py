@@ -1,4 +1,4 @@
-"""The product of a high-level model and a task's DFA, with the product rule (docs/semantics.md).
+"""The product of a high-level model and a task's DFA, with the product rule (docs/design.md).
 
 Product vertices are ``(HLM vertex, DFA state)``, built breadth-first and only as
 far as they are reachable from ``(start, δ(q0, start letter))``.

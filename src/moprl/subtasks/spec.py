@@ -1,7 +1,7 @@
 """Subtask specifications: ``start cell -> goal cell`` inside an operation area.
 
 A subtask's policy sees only its operation area ``(x, y, w, h)`` (a rectangle of
-cells, walls included). Semantics (docs/semantics.md, "Subtasks"):
+cells, walls included). Semantics (docs/design.md, "Subtasks"):
 
 - *completion letter*: the goal cell's letter (or the explicit ``labels``);
 - *excluded cells* (``exclude``): cells of the area that count as outside it;

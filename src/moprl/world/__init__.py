@@ -24,18 +24,3 @@ __all__ = [
     "load_world",
     "loads_world",
 ]
-
-
-def _register() -> None:
-    """Register the built-in worlds with Gymnasium (idempotent)."""
-    import gymnasium
-
-    for env_id, name in (("moprl/FourRooms-v0", "four-rooms"),
-                         ("moprl/NineRooms-v0", "nine-rooms"),
-                         ("moprl/LShape-v0", "l-shape")):
-        if env_id not in gymnasium.registry:
-            gymnasium.register(env_id, entry_point="moprl.world.env:GridWorldEnv",
-                               kwargs={"world": name})
-
-
-_register()

@@ -1,6 +1,6 @@
 """The batched world core: N copies of one world stepped together in numpy.
 
-Rules (docs/semantics.md, "Worlds"), applied to every world of the batch at once:
+Rules (docs/design.md, "Worlds"), applied to every world of the batch at once:
 
 1. **Obstacles move first**, one after another in a fixed order (obstacle 0 of
    room 1 first). Each makes a forced one-cell move up, right, down or left, chosen

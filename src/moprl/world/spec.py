@@ -16,7 +16,7 @@ A world is a rectangular grid of single-character cells::
     [obstacles]                # room label -> number of moving obstacles
     r1 = 1
 
-Semantics (docs/semantics.md, "Worlds"):
+Semantics (docs/design.md, "Worlds"):
 
 - ``#`` is a wall, ``.`` a floor cell, any other character a declared symbol.
   Cells outside the grid behave like walls.
