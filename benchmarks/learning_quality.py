@@ -22,7 +22,8 @@ from typing import Any
 
 import numpy as np
 
-from moprl.learning.train import PICK_EPISODES, default_steps, subtask_seed
+from moprl.defaults import PICK_EPISODES
+from moprl.learning.train import default_steps, subtask_seed
 from moprl.subtasks import builtin_set
 from moprl.subtasks.optimal import TooLargeError, optimum
 from moprl.world import load_world

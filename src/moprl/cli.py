@@ -15,6 +15,13 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from moprl.defaults import (
+    CONTROLLER_STEPS,
+    DEFAULT_STEPS,
+    EPISODES,
+    FOUR_ROOM_TASKS,
+    THESIS_STEPS,
+)
 from moprl.errors import MoprlError
 
 if TYPE_CHECKING:
@@ -330,11 +337,35 @@ def _kept_optima(out: str | Path, subtasks: Sequence[Subtask], cap: int) -> bool
     return stored_optima(doc, {s.name for s in subtasks}, cap) is not None
 
 
+def _learner_config(args: argparse.Namespace) -> Any:
+    """The effective learner settings: ``--preset``, then ``--config FILE``, then
+    ``--learner``."""
+    from moprl.learning.config import PpoConfig, config_from_mapping, load_config
+
+    config = PpoConfig.preset(args.preset)
+    if args.config is not None:
+        config = load_config(args.config, config)
+    if args.learner is not None and args.learner != config.learner:
+        config = config_from_mapping(config, {"learner": args.learner}, "--learner")
+    return config
+
+
 def cmd_train(args: argparse.Namespace) -> int:
     from moprl.learning.train import default_steps, train_run
     from moprl.subtasks import load_subtasks
     from moprl.world import load_world
 
+    config = _learner_config(args)
+    if args.print_config:
+        from moprl.learning.config import dumps_config
+
+        if args.json:
+            _print_json(config.to_json())
+        else:
+            print(dumps_config(config), end="")
+        return EXIT_OK
+    if args.world is None:
+        raise MoprlError("moprl train needs a WORLD (a built-in world name or a TOML file)")
     world = load_world(args.world)
     subtasks = load_subtasks(args.subtasks, world)
     steps = args.steps if args.steps is not None else default_steps(world)
@@ -358,16 +389,8 @@ def cmd_train(args: argparse.Namespace) -> int:
             progress.update(row, completed=done,
                             info=f"{episodes} episodes, success {rate:.2f}")
 
-    from moprl.learning.config import PpoConfig
     from moprl.learning.store import compute_optima, run_optima
 
-    config = PpoConfig.preset(args.preset)
-    if args.learner is not None and args.learner != config.learner:
-        from dataclasses import replace
-
-        if args.learner == "batched" and (not config.action_features or config.crop_features):
-            raise MoprlError("--learner batched needs the default preset's features")
-        config = replace(config, learner=args.learner)
     # the exact optima do not depend on training: computed alongside it
     optimum_job = None if args.no_optimum or _kept_optima(out, subtasks, config.max_steps) \
         else _Background(compute_optima, world, subtasks, config.max_steps)
@@ -533,10 +556,6 @@ def _write_gif(world: Any, sim: Any, out: str) -> None:
     plt.close(fig)
 
 
-DEMO_TASKS = ("F g | F p", "F (g & F p)", "F g", "F g & G !r3",
-              "F (g & F (p & F (g & F start)))")
-
-
 def cmd_demo(args: argparse.Namespace) -> int:
 
     from moprl.control import path_report, simulate_path
@@ -550,13 +569,14 @@ def cmd_demo(args: argparse.Namespace) -> int:
     world = load_world("four-rooms")
     subtasks = load_subtasks("four-rooms/small", world)
     out = Path(args.out)
-    print(f"training the 20 small four-room subtasks (5,000 steps each) into {out / 'run'} "
-          "(reused if present)...", file=sys.stderr)
-    train_run(world, subtasks, out / "run", 5000, 600, args.workers, seed=args.seed)
+    steps = THESIS_STEPS[world.name]
+    print(f"training the 20 small four-room subtasks ({steps:,} steps each) into "
+          f"{out / 'run'} (reused if present)...", file=sys.stderr)
+    train_run(world, subtasks, out / "run", steps, EPISODES, args.workers, seed=args.seed)
     run = load_run(out / "run")
     hlm = hlm_from_world(run.world, run.subtasks, run.stats_pairs())
     rows: list[dict[str, Any]] = []
-    for i, task in enumerate(DEMO_TASKS, start=1):
+    for i, task in enumerate(FOUR_ROOM_TASKS, start=1):
         result = plan(hlm, task)
         if not result.satisfiable:
             rows.append({"task": task, "choice": "-", "unsat": result.explain()})
@@ -592,7 +612,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
                  if cb.get("delta") is not None else "n/a")
         table.add_row(r["task"], f"{r['choice']}: {len(r['path'])} subtasks",
                       f"{e['success']:.3f} / {e['cost']:.1f}", f"{m['success']:.3f} / {mc}",
-                      f"±0.05 @ {r['hoeffding']['confidence']:.3f}",
+                      f"±{r['hoeffding']['epsilon']} @ {r['hoeffding']['confidence']:.3f}",
                       f"[{r['clopper_pearson']['low']:.3f}, {r['clopper_pearson']['high']:.3f}]",
                       bound)
     _console().print(table)
@@ -721,15 +741,18 @@ def build_parser() -> argparse.ArgumentParser:
                     "mean cost of successes) and store weights (safetensors) and a manifest "
                     "in the run directory. Rerunning the same command resumes: finished "
                     "subtasks are not retrained.")
-    p.add_argument("world", metavar="WORLD", help="a built-in world name or a TOML file")
+    p.add_argument("world", metavar="WORLD", nargs="?",
+                   help="a built-in world name or a TOML file")
     p.add_argument("--subtasks", metavar="SET|FILE",
                    help="a built-in set (four-rooms/small, four-rooms/big, nine-rooms/all, or "
                         "small/big for short), a TOML subtask file; default: generated")
     p.add_argument("--steps", type=_int_in(0), metavar="N",
-                   help="training steps per subtask (default: the thesis's budget, 5000 for "
-                        "four-rooms, 40000 for nine-rooms, 10000 otherwise)")
-    p.add_argument("--episodes", type=_int_in(1, MAX_EPISODES), default=600, metavar="N",
-                   help="evaluation episodes per subtask (default 600)")
+                   help="training steps per subtask (default: the thesis's budget, "
+                        f"{THESIS_STEPS['four-rooms']} for four-rooms, "
+                        f"{THESIS_STEPS['nine-rooms']} for nine-rooms, {DEFAULT_STEPS} "
+                        "otherwise)")
+    p.add_argument("--episodes", type=_int_in(1, MAX_EPISODES), default=EPISODES, metavar="N",
+                   help=f"evaluation episodes per subtask (default {EPISODES})")
     p.add_argument("--workers", type=_int_in(1, 256),
                    metavar="K", help="worker processes (default: cores)")
     p.add_argument("--backend", choices=["local", "ray"], default="local",
@@ -749,6 +772,12 @@ def build_parser() -> argparse.ArgumentParser:
                         "of 10 subtasks in one batched model, several times faster) or sb3 "
                         "(stable-baselines3's PPO, one process per subtask; the thesis "
                         "preset's)")
+    p.add_argument("--config", metavar="TOML",
+                   help="learner settings on top of --preset: any PpoConfig field by name "
+                        "and a [rewards] table (see --print-config); kept in the manifest")
+    p.add_argument("--print-config", action="store_true",
+                   help="print the effective learner settings as TOML (JSON with --json) "
+                        "and exit; a file for --config")
     p.add_argument("--no-optimum", action="store_true",
                    help="do not compute the exact optimum of each subtask for the summary")
     p.add_argument("--json", action="store_true", help="print JSON on stdout")
@@ -806,9 +835,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="safest (default), cheapest or a rank 1..N of the Pareto front")
     p.add_argument("--all", action="store_true", help="simulate every Pareto path")
     p.add_argument("--episodes", type=_int_in(1, MAX_EPISODES),
-                   default=600, help="episodes (default 600)")
+                   default=EPISODES, help=f"episodes (default {EPISODES})")
     p.add_argument("--max-steps", type=_int_in(1, 1_000_000),
-                   default=300, help="step cap (default 300)")
+                   default=CONTROLLER_STEPS,
+                   help=f"step cap of an episode (default {CONTROLLER_STEPS})")
     p.add_argument("--seed", type=_int_in(0, 2**63 - 1),
                    default=0, help="simulation seed (default 0)")
     p.add_argument("--deterministic", action="store_true",
@@ -826,7 +856,7 @@ def build_parser() -> argparse.ArgumentParser:
                     "estimated and measured performance and guarantees; writes plots.")
     p.add_argument("--out", default="runs/demo", help="output directory (default runs/demo)")
     p.add_argument("--episodes", type=_int_in(1, MAX_EPISODES),
-                   default=600, help="episodes per path (default 600)")
+                   default=EPISODES, help=f"episodes per path (default {EPISODES})")
     p.add_argument("--workers", type=_int_in(1, 256),
                    help="training worker processes (default: cores)")
     p.add_argument("--seed", type=_int_in(0, 2**63 - 1), default=0, help="seed (default 0)")

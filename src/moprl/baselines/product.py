@@ -29,6 +29,7 @@ from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from torch import nn
 
 from moprl.control.controller import CAUSES, Simulation
+from moprl.defaults import CONTROLLER_STEPS, EPISODES
 from moprl.learning.config import PpoConfig
 from moprl.learning.ppo import OneHotCrop, sb3_learning_rate
 from moprl.learning.vecenv import BatchVecEnv
@@ -82,7 +83,7 @@ class ProductBatch:
     """
 
     def __init__(self, world: World, dfa: Dfa, n: int, mode: str = "flat",
-                 seed: int | None = None, max_steps: int = 300) -> None:
+                 seed: int | None = None, max_steps: int = CONTROLLER_STEPS) -> None:
         if mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}")
         self.world, self.dfa, self.n, self.mode = world, dfa, n, mode
@@ -204,8 +205,9 @@ def train_product_policy(world: World, dfa: Dfa, steps: int, seed: int, mode: st
 
 
 @torch.no_grad()
-def simulate_product(world: World, dfa: Dfa, policy: ActorCriticPolicy, episodes: int = 600,
-                     seed: int = 0, max_steps: int = 300, deterministic: bool = False,
+def simulate_product(world: World, dfa: Dfa, policy: ActorCriticPolicy,
+                     episodes: int = EPISODES, seed: int = 0,
+                     max_steps: int = CONTROLLER_STEPS, deterministic: bool = False,
                      ) -> Simulation:
     """Run the product policy as a controller (same outcome semantics as
     :func:`moprl.control.simulate`)."""

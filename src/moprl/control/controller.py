@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from moprl.defaults import CONTROLLER_STEPS, EPISODES
 from moprl.learning.store import Run
 from moprl.subtasks.env import CropView, in_area_mask
 from moprl.subtasks.spec import Subtask
@@ -111,7 +112,7 @@ def chunk_seed(seed: int, k: int) -> int:
 
 
 def simulate(world: World, path: Sequence[Subtask], policies: Sequence[Policy], dfa: Dfa,
-             episodes: int = 600, seed: int = 0, max_steps: int = 300,
+             episodes: int = EPISODES, seed: int = 0, max_steps: int = CONTROLLER_STEPS,
              deterministic: bool = False, record: bool = False,
              on_step: Callable[[int, int], None] | None = None,
              subtask_caps: Sequence[int | None] | None = None) -> Simulation:
@@ -273,8 +274,8 @@ def load_path_policies(run: Run, path: Sequence[Subtask], seed: int = 0) -> list
     return out
 
 
-def simulate_path(run: Run, result: Any, path: Any, episodes: int = 600, seed: int = 0,
-                  deterministic: bool = False, max_steps: int = 300,
+def simulate_path(run: Run, result: Any, path: Any, episodes: int = EPISODES, seed: int = 0,
+                  deterministic: bool = False, max_steps: int = CONTROLLER_STEPS,
                   record: bool = False, dfa: Dfa | None = None) -> tuple[Simulation, Dfa]:
     """Simulate one Pareto path of a plan made over a trained run.
 

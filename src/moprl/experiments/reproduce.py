@@ -26,11 +26,16 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from moprl.defaults import (
+    EPISODES,
+    FOUR_ROOM_TASKS,
+    NINE_ROOM_TASKS,
+    TASK_STEPS,
+    THESIS_SEEDS,
+    THESIS_STEPS,
+)
 from moprl.io import atomic_write_text
 
-FOUR_TASKS = ("F g | F p", "F (g & F p)", "F g", "F g & G !r3",
-              "F (g & F (p & F (g & F start)))")
-NINE_TASKS = ("F g | F y", "(!R4 U p) & (!R7 U g)", "F y & F c & F p & F g")
 METHODS = ("moprl-small", "moprl-big", "dirl", "spectrl", "flat")
 SECTIONS = ("comparison", "pareto", "scalability", "pac")
 
@@ -64,8 +69,9 @@ class Budget:
     label: str
 
 
-FULL = Budget(100_000, 40_000, 600, 3, "the thesis's budgets")
-QUICK = Budget(40_000, 4_000, 600, 1, "QUICK: reduced budgets (40,000 steps per task and "
+FULL = Budget(TASK_STEPS, THESIS_STEPS["nine-rooms"], EPISODES, THESIS_SEEDS,
+              "the thesis's budgets")
+QUICK = Budget(40_000, 4_000, EPISODES, 1, "QUICK: reduced budgets (40,000 steps per task and "
                                       "method, 4,000 per nine-room subtask, 1 seed)")
 TINY = Budget(512, 256, 40, 1, "TINY: smoke-test budgets, numbers are meaningless")
 
@@ -156,16 +162,16 @@ def comparison(out: Path, budget: Budget, workers: int,
             run_dir = out / "runs" / f"{method}-seed{seed}"
             steps = budget.task_steps // n_subs
             train_run(world, load_subtasks(set_name, world), run_dir, steps,
-                      min(600, budget.episodes), workers, seed=seed)
+                      min(EPISODES, budget.episodes), workers, seed=seed)
             run = load_run(run_dir)
-            for task in FOUR_TASKS:
+            for task in FOUR_ROOM_TASKS:
                 log(f"comparison: {method}, seed {seed}: {task}")
                 res = _simulate_run_path(run, task, budget.episodes, seed)
                 records.append({"method": method, "task": task, "seed": seed,
                                 "success": res["success"], "cost": res["cost"],
                                 "train_steps": budget.task_steps, "path": res["path"]})
     jobs = [(m, t, s) for s in range(budget.seeds) for m in ("dirl", "spectrl", "flat")
-            for t in FOUR_TASKS]
+            for t in FOUR_ROOM_TASKS]
     log(f"comparison: {len(jobs)} baseline trainings on {workers} workers")
     import multiprocessing as mp
 
@@ -193,11 +199,11 @@ def pareto(out: Path, budget: Budget, workers: int,
     run_dir = out / "runs" / "nine-rooms-seed0"
     log("pareto: training the 68 nine-room subtasks")
     train_run(world, load_subtasks("nine-rooms/all", world), run_dir, budget.nine_steps,
-              min(600, budget.episodes), workers, seed=0)
+              min(EPISODES, budget.episodes), workers, seed=0)
     run = load_run(run_dir)
     hlm = hlm_from_world(world, run.subtasks, run.stats_pairs())
     records = []
-    for task in NINE_TASKS:
+    for task in NINE_ROOM_TASKS:
         result = plan(hlm, task)
         for rank, path in enumerate(result.paths, start=1):
             log(f"pareto: {task}: path {rank}/{len(result.paths)}")
@@ -256,8 +262,8 @@ def pac(out: Path, budget: Budget, log: Callable[[str], None]) -> list[dict[str,
     from moprl.learning.store import load_run
 
     records = []
-    for world_name, tasks, run_name in (("four-rooms", FOUR_TASKS, "moprl-small-seed0"),
-                                        ("nine-rooms", NINE_TASKS, "nine-rooms-seed0")):
+    for world_name, tasks, run_name in (("four-rooms", FOUR_ROOM_TASKS, "moprl-small-seed0"),
+                                        ("nine-rooms", NINE_ROOM_TASKS, "nine-rooms-seed0")):
         run_dir = out / "runs" / run_name
         if not (run_dir / "manifest.json").is_file():
             log(f"pac: no run {run_dir} (run the comparison/pareto sections first)")
@@ -299,11 +305,11 @@ def report_markdown(results: dict[str, Any], budget: Budget, command: str) -> st
                   f"Success / cost of {budget.episodes} controller episodes, mean over "
                   f"{budget.seeds} seed(s); the thesis's Table A.1 in parentheses (flat PPO: "
                   "not in the thesis).", "",
-                  "| method | " + " | ".join(_md(t) for t in FOUR_TASKS) + " |",
-                  "|---|" + "---|" * len(FOUR_TASKS)]
+                  "| method | " + " | ".join(_md(t) for t in FOUR_ROOM_TASKS) + " |",
+                  "|---|" + "---|" * len(FOUR_ROOM_TASKS)]
         for method in METHODS:
             cells = []
-            for i, task in enumerate(FOUR_TASKS):
+            for i, task in enumerate(FOUR_ROOM_TASKS):
                 rs = [r for r in recs if r["method"] == method and r["task"] == task]
                 if not rs:
                     cells.append("–")
@@ -382,11 +388,12 @@ def plot_comparison(records: list[dict[str, Any]], out: Path) -> None:
     width = 0.16
     for k, method in enumerate(METHODS):
         vals = []
-        for task in FOUR_TASKS:
+        for task in FOUR_ROOM_TASKS:
             rs = [r["success"] for r in records if r["method"] == method and r["task"] == task]
             vals.append(statistics.mean(rs) if rs else 0.0)
-        ax.bar(np.arange(len(FOUR_TASKS)) + (k - 2) * width, vals, width, label=method)
-    ax.set_xticks(range(len(FOUR_TASKS)), [f"task {i + 1}" for i in range(len(FOUR_TASKS))])
+        ax.bar(np.arange(len(FOUR_ROOM_TASKS)) + (k - 2) * width, vals, width, label=method)
+    n_tasks = len(FOUR_ROOM_TASKS)
+    ax.set_xticks(range(n_tasks), [f"task {i + 1}" for i in range(n_tasks)])
     ax.set_ylabel("success probability")
     ax.set_ylim(0, 1)
     ax.legend(fontsize=7, ncol=5)
@@ -424,7 +431,7 @@ def reproduce(out: str | Path, budget: Budget, sections: tuple[str, ...] = SECTI
         results["pareto"] = pareto(out, budget, workers, log)
         from moprl.planning.plots import plot_front
 
-        for i, task in enumerate(NINE_TASKS, start=1):
+        for i, task in enumerate(NINE_ROOM_TASKS, start=1):
             rs = [r for r in results["pareto"] if r["task"] == task and not r.get("unsat")]
             if rs:
                 plot_front([("estimated", [(r["estimated"]["cost"], r["estimated"]["success"])

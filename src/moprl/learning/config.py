@@ -8,9 +8,15 @@ What each setting does and why it has its default: :mod:`moprl.learning.ppo`.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+import json
+import math
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass, field, replace
+from dataclasses import fields as dataclass_fields
+from pathlib import Path
 from typing import Any
 
+from moprl.defaults import SUBTASK_STEPS
 from moprl.errors import MoprlError
 from moprl.subtasks.env import DEFAULT_REWARDS, NUM_CODES, THESIS_REWARDS, Rewards
 
@@ -66,7 +72,7 @@ class PpoConfig:
     ent_coef: float = 0.01
     clip_range: float = 0.2
     net_arch: tuple[int, ...] = (64, 64)
-    max_steps: int = 100
+    max_steps: int = SUBTASK_STEPS
     window: int = 2
     action_features: bool = True
     crop_features: bool = False
@@ -125,3 +131,119 @@ def lr_fraction(config: PpoConfig, rollout: int, rollouts: int) -> float:
     if config.lr_schedule == "linear":
         return 1.0 - rollout / max(1, rollouts)
     return 1.0
+
+
+def _field_types() -> dict[str, str]:
+    from dataclasses import fields
+
+    return {f.name: str(f.type) for f in fields(PpoConfig)}
+
+
+def _checked(name: str, value: Any, kind: str, where: str) -> Any:
+    """``value`` as the type ``kind`` of setting ``name`` (a clear error otherwise)."""
+    what = {"bool": "true or false", "float": "a number", "str": "a string",
+            "tuple[int, ...]": "a list of positive integers"}.get(kind, kind)
+    bad = MoprlError(f"{where}: {name} must be {what}, not {value!r}")
+    if kind == "bool":
+        if not isinstance(value, bool):
+            raise bad
+        return value
+    if kind == "int":
+        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+            raise MoprlError(f"{where}: {name} must be a positive integer, not {value!r}")
+        return value
+    if kind == "float":
+        if isinstance(value, bool) or not isinstance(value, int | float) \
+                or not math.isfinite(value):
+            raise bad
+        return float(value)
+    if kind == "str":
+        if not isinstance(value, str):
+            raise bad
+        return value
+    if kind == "tuple[int, ...]":
+        if not isinstance(value, list) or not value or any(
+                isinstance(v, bool) or not isinstance(v, int) or v < 1 for v in value):
+            raise bad
+        return tuple(value)
+    raise bad  # pragma: no cover - every field's type is listed above
+
+
+def config_from_mapping(base: PpoConfig, settings: Mapping[str, Any],
+                        where: str = "config") -> PpoConfig:
+    """``base`` with the settings of a (TOML-read) mapping: PpoConfig's fields by name
+    and a ``[rewards]`` table with :class:`~moprl.subtasks.env.Rewards`'s fields.
+    Unknown names, wrong types and unknown choices are errors naming ``where``."""
+    types = _field_types()
+    values: dict[str, Any] = {}
+    for name, value in settings.items():
+        if name not in types:
+            raise MoprlError(f"{where}: unknown setting {name!r} (known: "
+                             f"{', '.join(sorted(types))})")
+        if name == "rewards":
+            if not isinstance(value, dict):
+                raise MoprlError(f"{where}: rewards must be a table")
+            r_types = {f.name: str(f.type) for f in dataclass_fields(Rewards)}
+            r_values = {}
+            for key, v in value.items():
+                if key not in r_types:
+                    raise MoprlError(f"{where}: unknown reward setting {key!r} (known: "
+                                     f"{', '.join(sorted(r_types))})")
+                r_values[key] = _checked(f"rewards.{key}", v, r_types[key], where)
+            values["rewards"] = replace(base.rewards, **r_values)
+            continue
+        kind = types[name]
+        if name in ("learning_rate", "gamma", "gae_lambda", "clip_range") and \
+                isinstance(value, int | float) and not isinstance(value, bool) and value <= 0:
+            raise MoprlError(f"{where}: {name} must be positive, not {value!r}")
+        if name == "window":  # 0 is allowed: no window
+            if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+                raise MoprlError(f"{where}: window must be an integer >= 0, not {value!r}")
+            values[name] = value
+            continue
+        values[name] = _checked(name, value, kind, where)
+    choices = {"learner": LEARNERS, "lr_schedule": LR_SCHEDULES}
+    for name, allowed in choices.items():
+        if name in values and values[name] not in allowed:
+            raise MoprlError(f"{where}: {name} must be {' or '.join(allowed)}, "
+                             f"not {values[name]!r}")
+    out = replace(base, **values)
+    if out.learner == "batched" and (not out.action_features or out.crop_features):
+        raise MoprlError(f"{where}: the batched learner needs action_features = true and "
+                         "crop_features = false")
+    return out
+
+
+def load_config(path: str | Path, base: PpoConfig) -> PpoConfig:
+    """``base`` with the settings of a TOML file (see :func:`config_from_mapping`)."""
+    import tomllib
+
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise MoprlError(f"{path}: cannot read the learner settings ({exc})") from None
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise MoprlError(f"{path}: not TOML ({exc})") from None
+    return config_from_mapping(base, doc, str(path))
+
+
+def dumps_config(config: PpoConfig) -> str:
+    """The settings as TOML that :func:`load_config` reads back to ``config``."""
+
+    def value(v: Any) -> str:
+        if isinstance(v, bool):
+            return "true" if v else "false"
+        if isinstance(v, tuple | list):
+            return "[" + ", ".join(str(x) for x in v) + "]"
+        if isinstance(v, str):
+            return json.dumps(v)
+        return repr(v)
+
+    lines = ["# moprl learner settings (moprl train --config FILE)"]
+    data = config.to_json()
+    rewards = data.pop("rewards")
+    lines += [f"{k} = {value(v)}" for k, v in data.items()]
+    lines += ["", "[rewards]"] + [f"{k} = {value(v)}" for k, v in rewards.items()]
+    return "\n".join(lines) + "\n"

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from moprl.defaults import DEFAULT_STEPS, EPISODES, PICK_EPISODES, THESIS_STEPS
 from moprl.errors import MoprlError
 from moprl.learning.store import (
     LOCK,
@@ -39,13 +40,6 @@ from moprl.learning.store import (
 )
 from moprl.subtasks.spec import Subtask
 from moprl.world.spec import World, loads_world
-
-#: The thesis's per-subtask budgets (steps) by world name; others get DEFAULT_STEPS.
-THESIS_STEPS = {"four-rooms": 5_000, "nine-rooms": 40_000}
-DEFAULT_STEPS = 10_000
-#: Episodes per execution mode on which greedy vs sampled is chosen (kept apart
-#: from the estimate's episodes).
-PICK_EPISODES = 300
 
 
 def default_steps(world: World) -> int:
@@ -233,7 +227,7 @@ def _check_compatible(out: Path, manifest: dict[str, Any], world: World,
 
 
 def train_run(world: World, subtasks: Sequence[Subtask], out: str | Path, steps: int,
-              episodes: int = 600, workers: int | None = None, backend: str = "local",
+              episodes: int = EPISODES, workers: int | None = None, backend: str = "local",
               seed: int = 0, force: bool = False, config: Any = None,
               on_progress: Callable[[str, int, int, int], None] | None = None,
               ray_address: str | None = None) -> TrainSummary:

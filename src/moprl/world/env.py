@@ -30,6 +30,7 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
+from moprl.defaults import CONTROLLER_STEPS
 from moprl.world.core import CellCode, WorldBatch, key_from_generator
 from moprl.world.render import ascii_map, cell_colors, rgb_array
 from moprl.world.spec import World, load_world
@@ -51,7 +52,8 @@ class GridWorldEnv(gym.Env[NDArray[np.uint8], np.int64]):
     metadata = {"render_modes": ["ansi", "rgb_array"], "render_fps": 8}  # noqa: RUF012
 
     def __init__(self, world: World | str | Path = "four-rooms", render_mode: str | None = None,
-                 max_steps: int = 300, goal: str | None = None, goal_reward: float = 1.0,
+                 max_steps: int = CONTROLLER_STEPS, goal: str | None = None,
+                 goal_reward: float = 1.0,
                  collision_reward: float = -1.0, step_reward: float = 0.0,
                  cell_px: int = 16) -> None:
         self.world = world if isinstance(world, World) else load_world(world)

@@ -48,6 +48,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from moprl.errors import WorldError
+from moprl.tasks.syntax import KEYWORDS
 
 Cell = tuple[int, int]
 Letter = frozenset[str]
@@ -56,7 +57,7 @@ WALL_CHAR = "#"
 FLOOR_CHAR = "."
 START_LABEL = "start"
 #: Words that the task language reserves; a label may not be one of them.
-RESERVED_WORDS = frozenset({"true", "false", "X", "F", "G", "U", "R", "W", "M", "xor"})
+RESERVED_WORDS = KEYWORDS
 _LABEL_RE = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
 _PREFIX_RE = re.compile(r"[A-Za-z_][A-Za-z_]*\Z")
 
