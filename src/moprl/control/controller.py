@@ -55,6 +55,8 @@ class Simulation:
     :param deterministic: whether actions were greedy.
     :param max_steps: the step cap.
     :param trajectories: optional agent/obstacle cells per step of episode 0.
+    :param stage: per episode, the index of the path's subtask it ended in (the
+        path's length when it completed every subtask); empty when not recorded.
     """
 
     episodes: int
@@ -65,6 +67,20 @@ class Simulation:
     max_steps: int
     trajectories: list[tuple[tuple[int, int], list[tuple[int, int]]]] = field(
         default_factory=list)
+    stage: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+
+    def stage_rates(self, n_stages: int) -> list[tuple[int, int]]:
+        """Per subtask of the path: (episodes that started it, episodes that
+        completed it); an episode whose task was accepted inside a subtask counts
+        as completing it."""
+        if self.stage.size != self.episodes:
+            raise ValueError("this simulation did not record stages")
+        out = []
+        for i in range(n_stages):
+            started = int(np.count_nonzero(self.stage >= i))
+            done = int(np.count_nonzero((self.stage > i) | ((self.stage == i) & self.success)))
+            out.append((started, done))
+        return out
 
     @property
     def successes(self) -> int:
@@ -144,7 +160,7 @@ def simulate(world: World, path: Sequence[Subtask], policies: Sequence[Policy], 
         return Simulation(episodes, np.concatenate([p.success for p in parts]),
                           np.concatenate([p.steps for p in parts]),
                           [c for p in parts for c in p.cause], deterministic, max_steps,
-                          parts[0].trajectories)
+                          parts[0].trajectories, np.concatenate([p.stage for p in parts]))
     core = WorldBatch(world, episodes, seed)
     core.reset()
     stages = [CropView(world, core, s) for s in path]
@@ -222,7 +238,8 @@ def simulate(world: World, path: Sequence[Subtask], policies: Sequence[Policy], 
         active = live
         if on_step is not None:
             on_step(t, int(active.sum()))
-    return Simulation(episodes, success, steps, cause, deterministic, max_steps, traj)
+    return Simulation(episodes, success, steps, cause, deterministic, max_steps, traj,
+                      stage)
 
 
 def torch_policy(policy: Any, greedy: bool = False) -> Policy:
