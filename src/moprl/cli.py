@@ -19,7 +19,6 @@ from moprl.defaults import (
     CONTROLLER_STEPS,
     DEFAULT_STEPS,
     EPISODES,
-    FOUR_ROOM_TASKS,
     THESIS_STEPS,
 )
 from moprl.errors import MoprlError
@@ -193,24 +192,9 @@ def cmd_task(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _pick(result: Any, pick: str) -> Any:
-    """A Pareto path by choice: ``safest``, ``cheapest`` or a 1-based rank."""
-    if pick == "safest":
-        return result.safest()
-    if pick == "cheapest":
-        return result.cheapest()
-    try:
-        k = int(pick)
-    except ValueError:
-        raise MoprlError(f"--pick must be safest, cheapest or a rank, not {pick!r}") from None
-    if not 1 <= k <= len(result.paths):
-        raise MoprlError(f"--pick {k}: the front has {len(result.paths)} path(s)")
-    return result.paths[k - 1]
-
-
 def _load_hlm_source(args: argparse.Namespace) -> tuple[Any, str]:
     """The HLM and task from ``plan``'s positional arguments."""
-    from moprl.planning import hlm_from_world, load_hlm
+    from moprl.planning import load_hlm
 
     if args.hlm:
         if len(args.args) != 1:
@@ -219,12 +203,13 @@ def _load_hlm_source(args: argparse.Namespace) -> tuple[Any, str]:
     if len(args.args) != 2:
         raise MoprlError("give RUN TASK (a run directory and a task), or --hlm FILE TASK")
     from moprl.learning.store import load_run
+    from moprl.pipeline import run_model
 
-    run = load_run(args.args[0])
-    return hlm_from_world(run.world, run.subtasks, run.stats_pairs()), args.args[1]
+    return run_model(load_run(args.args[0])), args.args[1]
 
 
 def cmd_plan(args: argparse.Namespace) -> int:
+    from moprl.pipeline import pick_path
     from moprl.planning import plan
     from moprl.tasks import parse
 
@@ -238,7 +223,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
         if args.json:
             _print_json(result.to_json())
         raise _Unsat(result.explain())
-    _pick(result, args.pick)  # a rank beyond the front is an error, --draw or not
+    picked = pick_path(result, args.pick)  # a rank beyond the front is an error, --draw or not
     if args.plot:
         from moprl.planning.plots import plot_plan_front
 
@@ -248,7 +233,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
             raise MoprlError("--draw needs a world: plan from a RUN, not --hlm")
         from moprl.planning.plots import draw_path
 
-        draw_path(result, _pick(result, args.pick), args.draw)
+        draw_path(result, picked, args.draw)
     if args.json:
         _print_json(result.to_json())
         return EXIT_OK
@@ -477,37 +462,29 @@ def cmd_optimal(args: argparse.Namespace) -> int:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from moprl.control import path_report, simulate_path
     from moprl.learning.store import load_run
-    from moprl.planning import hlm_from_world, plan
+    from moprl.pipeline import evaluate_paths, pick_path, plan_task
 
     run = load_run(args.run)
-    hlm = hlm_from_world(run.world, run.subtasks, run.stats_pairs())
-    result = plan(hlm, args.task)
+    result = plan_task(run, args.task)
     if not result.satisfiable:
         raise _Unsat(result.explain())
-    chosen = list(result.paths) if args.all else [_pick(result, args.pick)]
-    reports = []
-    dfa = None
-    for path in chosen:
-        sim, dfa = simulate_path(run, result, path, args.episodes, args.seed,
-                                 args.deterministic, args.max_steps, record=bool(args.gif),
-                                 dfa=dfa)
-        rep = path_report(args.task, list(path.subtasks), (path.success, path.cost),
-                          run.world, dfa, sim)
-        reports.append(rep)
-        if args.gif and len(chosen) == 1:
-            _write_gif(run.world, sim, args.gif)
+    chosen = list(result.paths) if args.all else [pick_path(result, args.pick)]
+    evals = evaluate_paths(run, result, chosen, args.episodes, args.seed, args.deterministic,
+                           args.max_steps, record=bool(args.gif))
+    reports = [ev.report for ev in evals]
+    if args.gif and len(chosen) == 1:
+        _write_gif(run.world, evals[0].simulation, args.gif)
     if args.plot:
         from moprl.planning.plots import plot_front
 
-        plot_front([("estimated", [(r["estimated"]["cost"], r["estimated"]["success"])
-                                   for r in reports]),
-                    ("measured", [(r["measured"]["cost"] or 0.0, r["measured"]["success"])
+        plot_front([("estimated", [(r.estimated.cost, r.estimated.success) for r in reports]),
+                    ("measured", [(r.measured.cost or 0.0, r.measured.success)
                                   for r in reports])], args.plot,
                    title=f"estimated vs measured: {args.task}")
     if args.json:
-        _print_json(reports[0] if len(reports) == 1 else {"task": args.task, "paths": reports})
+        docs = [r.to_json() for r in reports]
+        _print_json(docs[0] if len(docs) == 1 else {"task": args.task, "paths": docs})
         return EXIT_OK
     from rich.table import Table
 
@@ -517,17 +494,17 @@ def cmd_run(args: argparse.Namespace) -> int:
                 "Hoeffding (eps, conf)", "Clopper-Pearson 95%", "cost bound", "failures"):
         table.add_column(col)
     for r in reports:
-        m, e, cb = r["measured"], r["estimated"], r["cost_bound"]
-        mc = m["cost"]
-        fails = ", ".join(f"{k} {v}" for k, v in m["failures"].items() if v) or "none"
-        bound = (f"[{cb['lower']}, {cb['upper']:.0f}] eps {cb['epsilon']:.1f} "
-                 f"conf {1 - cb['delta']:.3f}" if cb.get("delta") is not None else "n/a")
-        table.add_row(" ".join(r["path"]), f"{e['success']:.3f}", f"{m['success']:.3f}",
-                      f"{m['success'] - e['success']:+.3f}", f"{e['cost']:.1f}",
-                      "n/a" if mc is None else f"{mc:.1f} ± {m['cost_std']:.1f}",
-                      "" if mc is None else f"{mc - e['cost']:+.1f}",
-                      f"±{r['hoeffding']['epsilon']} @ {r['hoeffding']['confidence']:.3f}",
-                      f"[{r['clopper_pearson']['low']:.3f}, {r['clopper_pearson']['high']:.3f}]",
+        m, e, cb = r.measured, r.estimated, r.cost_bound
+        fails = ", ".join(f"{k} {v}" for k, v in m.failures.items() if v) or "none"
+        bound = (f"[{cb.lower}, {cb.upper:.0f}] eps {cb.epsilon:.1f} conf {1 - cb.delta:.3f}"
+                 if cb.delta is not None and cb.upper is not None and cb.epsilon is not None
+                 else "n/a")
+        table.add_row(" ".join(r.path), f"{e.success:.3f}", f"{m.success:.3f}",
+                      f"{m.success - e.success:+.3f}", f"{e.cost:.1f}",
+                      "n/a" if m.cost is None else f"{m.cost:.1f} ± {m.cost_std:.1f}",
+                      "" if m.cost is None else f"{m.cost - e.cost:+.1f}",
+                      f"±{r.hoeffding.epsilon} @ {r.hoeffding.confidence:.3f}",
+                      f"[{r.clopper_pearson.low:.3f}, {r.clopper_pearson.high:.3f}]",
                       bound, fails)
     _console().print(table)
     return EXIT_OK
@@ -557,44 +534,13 @@ def _write_gif(world: Any, sim: Any, out: str) -> None:
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
+    from moprl.experiments.demo import demo
 
-    from moprl.control import path_report, simulate_path
-    from moprl.learning.store import load_run
-    from moprl.learning.train import train_run
-    from moprl.planning import hlm_from_world, plan
-    from moprl.planning.plots import draw_path, plot_front
-    from moprl.subtasks import load_subtasks
-    from moprl.world import load_world
-
-    world = load_world("four-rooms")
-    subtasks = load_subtasks("four-rooms/small", world)
     out = Path(args.out)
-    steps = THESIS_STEPS[world.name]
-    print(f"training the 20 small four-room subtasks ({steps:,} steps each) into "
-          f"{out / 'run'} (reused if present)...", file=sys.stderr)
-    train_run(world, subtasks, out / "run", steps, EPISODES, args.workers, seed=args.seed)
-    run = load_run(out / "run")
-    hlm = hlm_from_world(run.world, run.subtasks, run.stats_pairs())
-    rows: list[dict[str, Any]] = []
-    for i, task in enumerate(FOUR_ROOM_TASKS, start=1):
-        result = plan(hlm, task)
-        if not result.satisfiable:
-            rows.append({"task": task, "choice": "-", "unsat": result.explain()})
-            continue
-        picks = [("cheapest", result.cheapest()), ("safest", result.safest())]
-        if result.cheapest() is result.safest():
-            picks = picks[:1]
-        plot_front([("estimated", [(p.cost, p.success) for p in result.paths])],
-                   out / f"task{i}-front.png", title=f"Pareto front: {task}")
-        for choice, path in picks:
-            draw_path(result, path, out / f"task{i}-{choice}.png")
-            sim, dfa = simulate_path(run, result, path, args.episodes, args.seed)
-            rep = path_report(task, list(path.subtasks), (path.success, path.cost), world,
-                              dfa, sim)
-            rep["choice"] = choice
-            rows.append(rep)
+    rows = demo(out, args.episodes, args.workers, args.seed,
+                log=lambda msg: print(msg, file=sys.stderr))
     if args.json:
-        _print_json({"run": str(out / "run"), "results": rows})
+        _print_json({"run": str(out / "run"), "results": [r.to_json() for r in rows]})
         return EXIT_OK
     from rich.table import Table
 
@@ -602,21 +548,23 @@ def cmd_demo(args: argparse.Namespace) -> int:
     for col in ("task", "path", "est. p / cost", "meas. p / cost", "Hoeffding", "CP 95%",
                 "cost bound"):
         table.add_column(col)
-    for r in rows:
-        if "unsat" in r:
-            table.add_row(r["task"], "no plan", "", "", "", "", "")
+    reports = []
+    for row in rows:
+        r = row.report
+        if r is None:
+            table.add_row(row.task, "no plan", "", "", "", "", "")
             continue
-        m, e, cb = r["measured"], r["estimated"], r["cost_bound"]
-        mc = "n/a" if m["cost"] is None else f"{m['cost']:.1f}"
-        bound = (f"[{cb['lower']}, {cb['upper']:.0f}] @ {1 - cb['delta']:.2f}"
-                 if cb.get("delta") is not None else "n/a")
-        table.add_row(r["task"], f"{r['choice']}: {len(r['path'])} subtasks",
-                      f"{e['success']:.3f} / {e['cost']:.1f}", f"{m['success']:.3f} / {mc}",
-                      f"±{r['hoeffding']['epsilon']} @ {r['hoeffding']['confidence']:.3f}",
-                      f"[{r['clopper_pearson']['low']:.3f}, {r['clopper_pearson']['high']:.3f}]",
-                      bound)
+        reports.append(r)
+        m, e, cb = r.measured, r.estimated, r.cost_bound
+        mc = "n/a" if m.cost is None else f"{m.cost:.1f}"
+        bound = (f"[{cb.lower}, {cb.upper:.0f}] @ {1 - cb.delta:.2f}"
+                 if cb.delta is not None and cb.upper is not None else "n/a")
+        table.add_row(r.task, f"{r.choice}: {len(r.path)} subtasks",
+                      f"{e.success:.3f} / {e.cost:.1f}", f"{m.success:.3f} / {mc}",
+                      f"±{r.hoeffding.epsilon} @ {r.hoeffding.confidence:.3f}",
+                      f"[{r.clopper_pearson.low:.3f}, {r.clopper_pearson.high:.3f}]", bound)
     _console().print(table)
-    inside = [r["estimate_inside_clopper_pearson"] for r in rows if "unsat" not in r]
+    inside = [r.estimate_inside_clopper_pearson for r in reports]
     print(f"estimate inside the measured Clopper-Pearson interval: {sum(inside)} of "
           f"{len(inside)} paths; plots in {out}/")
     return EXIT_OK

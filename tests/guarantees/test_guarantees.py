@@ -6,6 +6,7 @@ import math
 
 import pytest
 
+from moprl.control.controller import Simulation
 from moprl.guarantees import (
     clopper_pearson,
     empirical_bernstein,
@@ -63,10 +64,8 @@ def test_unsatisfiable_and_immediate() -> None:
     assert shortest_task_cost(w, compile("F start", letters=w.letters)) == 0
 
 
-def _sim(costs: list[int], failures: int = 0) -> object:
+def _sim(costs: list[int], failures: int = 0) -> Simulation:
     import numpy as np
-
-    from moprl.control.controller import Simulation
 
     n = len(costs) + failures
     success = np.array([True] * len(costs) + [False] * failures)
@@ -83,14 +82,16 @@ def test_cost_bound_known_values() -> None:
 
     w = load_world("four-rooms")
     dfa = compile("F g", letters=w.letters)
-    out = cost_bound(w, dfa, _sim([30] * 15 + [50] * 3 + [80] * 2))  # type: ignore[arg-type]
+    out = cost_bound(w, dfa, _sim([30] * 15 + [50] * 3 + [80] * 2)).to_json()
     assert out["lower"] == 24 and out["k"] == 4 and out["upper"] == 96.0
     assert out["above"] == {"2a": 5, "3a": 2, "4a": 0}
     assert out["n"] == 20 and out["epsilon"] == pytest.approx(4.8)
     assert out["delta"] == 1.0  # 2 exp(-0.1778) = 1.67, capped
     assert out["mean"] == pytest.approx((30 * 15 + 50 * 3 + 80 * 2) / 20)
     # 600 successes of 30 steps: k = 2 (nothing above 2a), b = 48, eps = 2.4
-    out = cost_bound(w, dfa, _sim([30] * 600))  # type: ignore[arg-type]
+    bound = cost_bound(w, dfa, _sim([30] * 600))
+    assert bound.empirical_bernstein is not None and bound.empirical_bernstein.low <= 30.0
+    out = bound.to_json()
     assert out["k"] == 2 and out["upper"] == 48.0 and out["n"] == 600
     assert out["delta"] == pytest.approx(2 * math.exp(-2 * 600 * 2.4**2 / 24**2))
     assert out["empirical_bernstein"]["low"] <= 30.0 <= out["empirical_bernstein"]["high"]
@@ -104,7 +105,11 @@ def test_run_report_known_values() -> None:
     w = load_world("four-rooms")
     dfa = compile("F g", letters=w.letters)
     sim = _sim([30] * 480, failures=120)
-    rep = path_report("F g", ["a", "b"], (0.85, 29.0), w, dfa, sim)  # type: ignore[arg-type]
+    report = path_report("F g", ["a", "b"], (0.85, 29.0), w, dfa, sim, choice="safest")
+    assert report.measured.success == 0.8 and not report.estimate_inside_clopper_pearson
+    rep = report.to_json()
+    assert rep["choice"] == "safest" and rep["path"] == ["a", "b"]
+    assert "choice" not in path_report("F g", ["a"], (0.8, 29.0), w, dfa, sim).to_json()
     assert rep["measured"]["success"] == 0.8 and rep["measured"]["successes"] == 480
     assert rep["measured"]["failures"]["collision"] == 120
     assert rep["hoeffding"]["delta"] == pytest.approx(2 * math.exp(-3))

@@ -1,11 +1,15 @@
-"""The measured performance of a controller with its PAC guarantees."""
+"""The measured performance of a controller with its PAC guarantees, as typed
+records (each with ``to_json()``, the form ``moprl run --json`` prints)."""
 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
 from typing import Any
 
 from moprl.control.controller import Simulation
+from moprl.defaults import HOEFFDING_EPS
 from moprl.guarantees import (
     clopper_pearson,
     empirical_bernstein,
@@ -21,8 +25,181 @@ def _num(x: float) -> float | None:
     return None if x != x or math.isinf(x) else float(x)
 
 
-def cost_bound(world: World, dfa: Dfa, sim: Simulation, eps_share: float = 0.05,
-               ) -> dict[str, Any]:
+@dataclass(frozen=True)
+class Estimated:
+    """What the plan predicts for a path.
+
+    :param success: the product of its subtasks' estimated successes.
+    :param cost: the sum of their estimated costs (steps).
+    """
+
+    success: float
+    cost: float
+
+    def to_json(self) -> dict[str, Any]:
+        """JSON-ready dict."""
+        return {"success": self.success, "cost": self.cost}
+
+
+@dataclass(frozen=True)
+class Measured:
+    """What the controller did.
+
+    :param success: measured success probability (successes / episodes).
+    :param cost: mean steps of the successful episodes (``None`` without success).
+    :param cost_std: their standard deviation (``None`` without success).
+    :param episodes: episodes run.
+    :param successes: successful episodes.
+    :param failures: episodes per failure cause (every cause of
+        :data:`~moprl.control.controller.CAUSES`).
+    :param actions: ``"deterministic"`` or ``"stochastic"``.
+    :param step_cap: the episode's step cap.
+    """
+
+    success: float
+    cost: float | None
+    cost_std: float | None
+    episodes: int
+    successes: int
+    failures: Mapping[str, int]
+    actions: str
+    step_cap: int
+
+    def to_json(self) -> dict[str, Any]:
+        """JSON-ready dict."""
+        return {"success": self.success, "cost": self.cost, "cost_std": self.cost_std,
+                "episodes": self.episodes, "successes": self.successes,
+                "failures": dict(self.failures), "actions": self.actions,
+                "step_cap": self.step_cap}
+
+
+@dataclass(frozen=True)
+class HoeffdingBound:
+    """Two-sided Hoeffding: ``P(|p̂ - p| >= epsilon) <= delta``.
+
+    :param epsilon: the half-width.
+    :param delta: ``2 exp(-2 n epsilon^2)``.
+    :param confidence: ``1 - delta``.
+    :param low: ``max(0, p̂ - epsilon)``.
+    :param high: ``min(1, p̂ + epsilon)``.
+    """
+
+    epsilon: float
+    delta: float
+    confidence: float
+    low: float
+    high: float
+
+    def to_json(self) -> dict[str, Any]:
+        """JSON-ready dict."""
+        return {"epsilon": self.epsilon, "delta": self.delta, "confidence": self.confidence,
+                "low": self.low, "high": self.high}
+
+
+@dataclass(frozen=True)
+class ConfidenceInterval:
+    """An interval holding the true value with the given confidence.
+
+    :param confidence: e.g. 0.95.
+    :param low: lower end.
+    :param high: upper end.
+    """
+
+    confidence: float
+    low: float
+    high: float
+
+    def to_json(self) -> dict[str, Any]:
+        """JSON-ready dict (``low``/``high`` first for the empirical-Bernstein form)."""
+        return {"confidence": self.confidence, "low": self.low, "high": self.high}
+
+
+@dataclass(frozen=True)
+class CostBound:
+    """The thesis's cost guarantee (section 3.5, Tables 5.10-5.12), see :func:`cost_bound`.
+
+    :param lower: ``a``, the obstacle-free shortest cost of the task (``None``: no
+        way to satisfy it).
+    :param upper: ``b = k a`` (``None`` when there is no bound).
+    :param epsilon: ``0.05 b``.
+    :param delta: ``2 exp(-2 n eps^2 / (b - a)^2)``.
+    :param n: successes with cost in ``[a, b]`` (all successes without a bound).
+    :param k: the multiple of ``a`` chosen.
+    :param above: successes costing more than 2a, 3a and 4a.
+    :param mean: mean cost of the ``n`` successes.
+    :param empirical_bernstein: the empirical-Bernstein interval at ``delta``.
+    """
+
+    lower: int | None
+    upper: float | None
+    epsilon: float | None
+    delta: float | None
+    n: int
+    k: int | None = None
+    above: Mapping[str, int] = field(default_factory=dict)
+    mean: float | None = None
+    empirical_bernstein: ConfidenceInterval | None = None
+
+    def to_json(self) -> dict[str, Any]:
+        """JSON-ready dict."""
+        if self.k is None:
+            return {"lower": self.lower, "upper": self.upper, "epsilon": self.epsilon,
+                    "delta": self.delta, "n": self.n}
+        out: dict[str, Any] = {"lower": self.lower, "upper": self.upper, "k": self.k,
+                               "epsilon": self.epsilon, "delta": self.delta, "n": self.n,
+                               "above": dict(self.above), "mean": self.mean}
+        if self.empirical_bernstein is not None:
+            eb = self.empirical_bernstein
+            out["empirical_bernstein"] = {"low": eb.low, "high": eb.high,
+                                          "confidence": eb.confidence}
+        return out
+
+
+@dataclass(frozen=True)
+class PathReport:
+    """Everything ``moprl run`` reports for one simulated path.
+
+    :param task: the task's text.
+    :param path: the subtasks' names in order.
+    :param estimated: the plan's prediction.
+    :param measured: the controller's outcome.
+    :param hoeffding: Hoeffding's bound on the success.
+    :param clopper_pearson: the exact binomial interval of the success.
+    :param cost_bound: the thesis's cost guarantee.
+    :param choice: how the path was picked (``"cheapest"``, ``"safest"``, a rank),
+        when a caller says so.
+    """
+
+    task: str
+    path: tuple[str, ...]
+    estimated: Estimated
+    measured: Measured
+    hoeffding: HoeffdingBound
+    clopper_pearson: ConfidenceInterval
+    cost_bound: CostBound
+    choice: str | None = None
+
+    @property
+    def estimate_inside_clopper_pearson(self) -> bool:
+        """Whether the estimated success lies inside the measured interval."""
+        cp = self.clopper_pearson
+        return bool(cp.low <= self.estimated.success <= cp.high)
+
+    def to_json(self) -> dict[str, Any]:
+        """JSON-ready dict (``moprl run --json``)."""
+        out: dict[str, Any] = {
+            "task": self.task, "path": list(self.path), "estimated": self.estimated.to_json(),
+            "measured": self.measured.to_json(), "hoeffding": self.hoeffding.to_json(),
+            "clopper_pearson": self.clopper_pearson.to_json(),
+            "cost_bound": self.cost_bound.to_json(),
+            "estimate_inside_clopper_pearson": self.estimate_inside_clopper_pearson}
+        if self.choice is not None:
+            out["choice"] = self.choice
+        return out
+
+
+def cost_bound(world: World, dfa: Dfa, sim: Simulation, eps_share: float = HOEFFDING_EPS,
+               ) -> CostBound:
     """The thesis's cost guarantee (section 3.5, Tables 5.10-5.12).
 
     ``a`` is the obstacle-free shortest cost of the task; ``b = k a`` with ``k``
@@ -33,10 +210,8 @@ def cost_bound(world: World, dfa: Dfa, sim: Simulation, eps_share: float = 0.05,
     """
     a = shortest_task_cost(world, dfa)
     costs = sim.costs
-    out: dict[str, Any] = {"lower": a}
     if a is None or a == 0 or costs.size == 0:
-        out.update({"upper": None, "epsilon": None, "delta": None, "n": int(costs.size)})
-        return out
+        return CostBound(a, None, None, None, int(costs.size))
     above = {f"{k}a": int((costs > k * a).sum()) for k in (2, 3, 4)}
     k = 2
     while k < 100 and int((costs > k * a).sum()) != int((costs > (k + 1) * a).sum()):
@@ -46,35 +221,26 @@ def cost_bound(world: World, dfa: Dfa, sim: Simulation, eps_share: float = 0.05,
     n = int(inside.size)
     eps = eps_share * b
     delta = hoeffding_cost_delta(n, float(a), b, eps) if n else None
-    out.update({"upper": b, "k": k, "epsilon": eps, "delta": delta, "n": n,
-                "above": above, "mean": _num(float(inside.mean())) if n else None})
+    eb = None
     if n >= 2 and delta is not None and delta < 1:
-        eb = empirical_bernstein(inside.tolist(), float(a), b, delta)
-        out["empirical_bernstein"] = {"low": eb.low, "high": eb.high,
-                                      "confidence": eb.confidence}
-    return out
+        iv = empirical_bernstein(inside.tolist(), float(a), b, delta)
+        eb = ConfidenceInterval(iv.confidence, iv.low, iv.high)
+    return CostBound(a, b, eps, delta, n, k, above,
+                     _num(float(inside.mean())) if n else None, eb)
 
 
-def path_report(task: str, names: list[str], estimated: tuple[float, float],
-                world: World, dfa: Dfa, sim: Simulation, eps: float = 0.05,
-                confidence: float = 0.95) -> dict[str, Any]:
-    """Everything ``moprl run --json`` prints for one simulated path."""
+def path_report(task: str, names: Sequence[str], estimated: tuple[float, float],
+                world: World, dfa: Dfa, sim: Simulation, eps: float = HOEFFDING_EPS,
+                confidence: float = 0.95, choice: str | None = None) -> PathReport:
+    """The report of one simulated path (see :class:`PathReport`)."""
     n, k = sim.episodes, sim.successes
     p = sim.success_rate
     delta = hoeffding_delta(n, eps)
     cp = clopper_pearson(k, n, confidence)
-    return {
-        "task": task, "path": names,
-        "estimated": {"success": estimated[0], "cost": estimated[1]},
-        "measured": {"success": p, "cost": _num(sim.cost), "cost_std": _num(sim.cost_std),
-                     "episodes": n, "successes": k, "failures": sim.failures(),
-                     "actions": "deterministic" if sim.deterministic else "stochastic",
-                     "step_cap": sim.max_steps},
-        "hoeffding": {"epsilon": eps, "delta": delta, "confidence": 1 - delta,
-                      "low": max(0.0, p - eps), "high": min(1.0, p + eps)},
-        "clopper_pearson": {"confidence": confidence, "low": cp.low, "high": cp.high},
-        "cost_bound": cost_bound(world, dfa, sim),
-        "estimate_inside_clopper_pearson": bool(cp.low <= estimated[0] <= cp.high),
-    }
-
-
+    measured = Measured(p, _num(sim.cost), _num(sim.cost_std), n, k, sim.failures(),
+                        "deterministic" if sim.deterministic else "stochastic", sim.max_steps)
+    return PathReport(task, tuple(names), Estimated(*estimated), measured,
+                      HoeffdingBound(eps, delta, 1 - delta, max(0.0, p - eps),
+                                     min(1.0, p + eps)),
+                      ConfidenceInterval(confidence, cp.low, cp.high),
+                      cost_bound(world, dfa, sim), choice)

@@ -78,18 +78,15 @@ TINY = Budget(512, 256, 40, 1, "TINY: smoke-test budgets, numbers are meaningles
 
 def _simulate_run_path(run: Any, task: str, episodes: int, seed: int,
                        pick: str = "safest") -> dict[str, Any]:
-    from moprl.control import path_report, simulate_path
-    from moprl.planning import hlm_from_world, plan
+    from moprl.pipeline import evaluate, plan_task
 
-    result = plan(hlm_from_world(run.world, run.subtasks, run.stats_pairs()), task)
+    result = plan_task(run, task)
     if not result.satisfiable:
         return {"success": 0.0, "cost": None, "path": [], "unsat": True}
-    path = result.safest() if pick == "safest" else result.cheapest()
-    sim, dfa = simulate_path(run, result, path, episodes, seed)
-    rep = path_report(task, list(path.subtasks), (path.success, path.cost), run.world, dfa,
-                      sim)
-    return {"success": sim.success_rate, "cost": rep["measured"]["cost"],
-            "path": list(path.subtasks), "report": rep}
+    ev = evaluate(run, result, pick, episodes, seed)
+    rep = ev.report
+    return {"success": rep.measured.success, "cost": rep.measured.cost,
+            "path": list(rep.path), "report": rep.to_json()}
 
 
 def _baseline_job(method: str, task: str, seed: int, steps: int, episodes: int,
@@ -141,7 +138,7 @@ def _baseline_job(method: str, task: str, seed: int, steps: int, episodes: int,
         raise ValueError(method)
     rep = path_report(task, names, (m.nan, m.nan), world, dfa, sim)
     return {"method": method, "task": task, "seed": seed, "success": sim.success_rate,
-            "cost": rep["measured"]["cost"], "train_steps": steps, "path": names,
+            "cost": rep.measured.cost, "train_steps": steps, "path": names,
             "seconds": round(time.perf_counter() - t0, 1)}
 
 
@@ -188,10 +185,9 @@ def comparison(out: Path, budget: Budget, workers: int,
 def pareto(out: Path, budget: Budget, workers: int,
            log: Callable[[str], None]) -> list[dict[str, Any]]:
     """Thesis Tables 5.3-5.5: every nine-room Pareto path, estimated vs measured."""
-    from moprl.control import path_report, simulate_path
     from moprl.learning.store import load_run
     from moprl.learning.train import train_run
-    from moprl.planning import hlm_from_world, plan
+    from moprl.pipeline import evaluate_paths, plan_task
     from moprl.subtasks import load_subtasks
     from moprl.world import load_world
 
@@ -201,17 +197,16 @@ def pareto(out: Path, budget: Budget, workers: int,
     train_run(world, load_subtasks("nine-rooms/all", world), run_dir, budget.nine_steps,
               min(EPISODES, budget.episodes), workers, seed=0)
     run = load_run(run_dir)
-    hlm = hlm_from_world(world, run.subtasks, run.stats_pairs())
     records = []
     for task in NINE_ROOM_TASKS:
-        result = plan(hlm, task)
+        result = plan_task(run, task)
         for rank, path in enumerate(result.paths, start=1):
             log(f"pareto: {task}: path {rank}/{len(result.paths)}")
-            sim, dfa = simulate_path(run, result, path, budget.episodes, 0)
-            rep = path_report(task, list(path.subtasks), (path.success, path.cost), world,
-                              dfa, sim)
-            records.append({"task": task, "rank": rank, "estimated": rep["estimated"],
-                            "measured": rep["measured"], "path": list(path.subtasks)})
+            (ev,) = evaluate_paths(run, result, [path], budget.episodes, 0)
+            records.append({"task": task, "rank": rank,
+                            "estimated": ev.report.estimated.to_json(),
+                            "measured": ev.report.measured.to_json(),
+                            "path": list(path.subtasks)})
         if not result.paths:
             records.append({"task": task, "rank": 0, "unsat": result.explain()})
     return records

@@ -1,0 +1,85 @@
+"""``moprl demo``: the main job end to end on four rooms.
+
+Train the 20 small four-room subtasks at the thesis's budget (reused when the run
+directory already holds them), plan the thesis's five four-room tasks, draw each
+Pareto front and the cheapest and safest path on the map, and simulate both paths
+as controllers with their guarantees (the same seed for every path).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from moprl.control.report import PathReport
+from moprl.defaults import EPISODES, FOUR_ROOM_TASKS, THESIS_STEPS
+
+#: The demo's world and subtask set.
+WORLD = "four-rooms"
+SUBTASKS = "four-rooms/small"
+
+
+@dataclass(frozen=True)
+class DemoRow:
+    """One row of the demo: a simulated path of a task, or a task without a plan.
+
+    :param task: the task.
+    :param report: the simulated path's report (``None`` when unsatisfiable).
+    :param unsat: why no subtask sequence satisfies the task.
+    """
+
+    task: str
+    report: PathReport | None = None
+    unsat: str | None = None
+
+    def to_json(self) -> dict[str, Any]:
+        """JSON-ready dict (``moprl demo --json``)."""
+        if self.report is None:
+            return {"task": self.task, "choice": "-", "unsat": self.unsat}
+        return self.report.to_json()
+
+
+def demo(out: str | Path, episodes: int = EPISODES, workers: int | None = None,
+         seed: int = 0, log: Callable[[str], None] = print) -> list[DemoRow]:
+    """Run the demo into ``out`` (the run in ``out/run``, plots beside it).
+
+    :param out: output directory.
+    :param episodes: controller episodes per path.
+    :param workers: training worker processes (default: cores).
+    :param seed: the run's seed and the simulations' seed.
+    :param log: progress messages.
+    """
+    from moprl.learning.store import load_run
+    from moprl.learning.train import train_run
+    from moprl.pipeline import evaluate_paths, plan_task
+    from moprl.planning.plots import draw_path, plot_front
+    from moprl.subtasks import load_subtasks
+    from moprl.world import load_world
+
+    world = load_world(WORLD)
+    out = Path(out)
+    steps = THESIS_STEPS[world.name]
+    log(f"training the 20 small four-room subtasks ({steps:,} steps each) into "
+        f"{out / 'run'} (reused if present)...")
+    train_run(world, load_subtasks(SUBTASKS, world), out / "run", steps, EPISODES, workers,
+              seed=seed)
+    run = load_run(out / "run")
+    rows = []
+    for i, task in enumerate(FOUR_ROOM_TASKS, start=1):
+        result = plan_task(run, task)
+        if not result.satisfiable:
+            rows.append(DemoRow(task, unsat=result.explain()))
+            continue
+        picks = [("cheapest", result.cheapest()), ("safest", result.safest())]
+        if result.cheapest() is result.safest():
+            picks = picks[:1]
+        plot_front([("estimated", [(p.cost, p.success) for p in result.paths])],
+                   out / f"task{i}-front.png", title=f"Pareto front: {task}")
+        for choice, path in picks:
+            draw_path(result, path, out / f"task{i}-{choice}.png")
+        evals = evaluate_paths(run, result, [p for _, p in picks], episodes, seed,
+                               choices=[c for c, _ in picks])
+        rows.extend(DemoRow(task, ev.report) for ev in evals)
+    return rows

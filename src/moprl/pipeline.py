@@ -1,0 +1,126 @@
+"""The application layer: a trained run, a task and a pick in, a typed report out.
+
+The chain every front end needs (``moprl run``, ``moprl demo``, ``moprl
+reproduce``, a script) lives here once::
+
+    run = load_run("runs/four-rooms-small-seed0")
+    ev = evaluate(run, "F g & G !r3", pick="safest", episodes=600)
+    ev.report.measured.success, ev.report.clopper_pearson.low
+
+:func:`run_model` builds a run's high-level model from its world, subtasks and
+estimated statistics; :func:`plan_task` plans a task over it; :func:`pick_path`
+picks a Pareto path (``"safest"``, ``"cheapest"`` or a 1-based rank);
+:func:`evaluate_paths` simulates paths as controllers (the task's DFA compiled
+once) and reports them with their guarantees (:class:`~moprl.control.report.PathReport`).
+Torch is imported only when policies are loaded.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from moprl.control.controller import Simulation, simulate_path
+from moprl.control.report import PathReport, path_report
+from moprl.defaults import CONTROLLER_STEPS, EPISODES
+from moprl.errors import MoprlError
+from moprl.learning.store import Run
+from moprl.planning import Hlm, ParetoPath, Plan, hlm_from_world, plan
+from moprl.tasks.automaton import Dfa
+
+
+class Unsatisfiable(Exception):
+    """No subtask sequence of the run satisfies the task (``moprl`` exits with 1)."""
+
+
+def run_model(run: Run) -> Hlm:
+    """The high-level model of a trained run: its subtasks with their estimated
+    success and cost (subtasks never completed are left out by the planner)."""
+    return hlm_from_world(run.world, run.subtasks, run.stats_pairs())
+
+
+def plan_task(run: Run, task: str) -> Plan:
+    """Every Pareto-optimal subtask sequence of ``run`` for ``task``."""
+    return plan(run_model(run), task)
+
+
+def pick_path(result: Plan, pick: str | int) -> ParetoPath:
+    """A Pareto path of ``result``: ``"safest"``, ``"cheapest"`` or a 1-based rank
+    (by cost, as the front is sorted).
+
+    :raises Unsatisfiable: when the front is empty.
+    :raises MoprlError: for an unknown pick or a rank beyond the front.
+    """
+    if not result.satisfiable:
+        raise Unsatisfiable(result.explain())
+    if pick == "safest":
+        return result.safest()
+    if pick == "cheapest":
+        return result.cheapest()
+    try:
+        k = int(pick)
+    except ValueError:
+        raise MoprlError(f"--pick must be safest, cheapest or a rank, not {pick!r}") from None
+    if not 1 <= k <= len(result.paths):
+        raise MoprlError(f"--pick {k}: the front has {len(result.paths)} path(s)")
+    return result.paths[k - 1]
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """One simulated Pareto path.
+
+    :param path: the path (its subtasks and estimated success and cost).
+    :param simulation: the controller's episodes.
+    :param report: the measured performance with its guarantees.
+    """
+
+    path: ParetoPath
+    simulation: Simulation
+    report: PathReport
+
+
+def evaluate_paths(run: Run, result: Plan, paths: Sequence[ParetoPath],
+                   episodes: int = EPISODES, seed: int = 0, deterministic: bool = False,
+                   max_steps: int = CONTROLLER_STEPS, record: bool = False,
+                   choices: Sequence[str | None] | None = None) -> list[Evaluation]:
+    """Simulate each path of ``result`` as a controller over ``run``'s policies and
+    report it (the task's DFA is compiled once for all of them).
+
+    :param run: the trained run.
+    :param result: the plan the paths belong to.
+    :param paths: paths of ``result.paths``.
+    :param episodes: controller episodes per path.
+    :param seed: simulation seed (the same for every path).
+    :param deterministic: greedy actions for every subtask (otherwise each subtask
+        acts in the mode it was estimated with).
+    :param max_steps: step cap of an episode.
+    :param record: keep episode 0's trajectory (for animations).
+    :param choices: per path, how it was picked (kept in its report).
+    """
+    labels = list(choices) if choices is not None else [None] * len(paths)
+    if len(labels) != len(paths):
+        raise ValueError(f"{len(labels)} choices for {len(paths)} paths")
+    out = []
+    dfa: Dfa | None = None
+    for path, choice in zip(paths, labels, strict=True):
+        sim, dfa = simulate_path(run, result, path, episodes, seed, deterministic, max_steps,
+                                 record=record, dfa=dfa)
+        rep = path_report(result.task, path.subtasks, (path.success, path.cost), run.world,
+                          dfa, sim, choice=choice)
+        out.append(Evaluation(path, sim, rep))
+    return out
+
+
+def evaluate(run: Run, task: str | Plan, pick: str | int = "safest",
+             episodes: int = EPISODES, seed: int = 0, deterministic: bool = False,
+             max_steps: int = CONTROLLER_STEPS, record: bool = False) -> Evaluation:
+    """Plan ``task`` over ``run`` (unless a plan is given), pick a path and simulate
+    it (see :func:`evaluate_paths`).
+
+    :raises Unsatisfiable: when no subtask sequence satisfies the task.
+    """
+    result = task if isinstance(task, Plan) else plan_task(run, task)
+    path = pick_path(result, pick)
+    return evaluate_paths(run, result, [path], episodes, seed, deterministic, max_steps,
+                          record, [str(pick)])[0]
