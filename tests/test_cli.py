@@ -348,3 +348,77 @@ def test_show_with_subtasks(tmp_path: Path, capsys: pytest.CaptureFixture[str]) 
     assert out.read_bytes()[:4] == b"\x89PNG"
     assert main(["show", "four-rooms", "--subtasks", "small", "--json"]) == 0
     assert len(json.loads(capsys.readouterr().out)["subtasks"]) == 20
+
+
+def test_print_config_round_trips(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """--print-config writes a file --config reads back; settings stack on the preset."""
+    from moprl.learning.config import PpoConfig
+
+    assert main(["train", "--print-config"]) == 0
+    text = capsys.readouterr().out
+    (tmp_path / "all.toml").write_text(text)
+    assert main(["train", "--config", str(tmp_path / "all.toml"), "--print-config",
+                 "--json"]) == 0
+    assert json.loads(capsys.readouterr().out) == PpoConfig().to_json()
+    (tmp_path / "some.toml").write_text("learning_rate = 1e-3\nnet_arch = [32]\n"
+                                        "[rewards]\nshaping = 0.0\n")
+    assert main(["train", "--preset", "thesis", "--config", str(tmp_path / "some.toml"),
+                 "--print-config", "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    thesis = PpoConfig.preset("thesis").to_json()
+    assert doc["learning_rate"] == 0.001 and doc["net_arch"] == [32]
+    assert doc["rewards"]["shaping"] == 0.0 and doc["rewards"]["step"] == -0.03
+    assert {k: v for k, v in doc.items() if k not in ("learning_rate", "net_arch")} == \
+        {k: v for k, v in thesis.items() if k not in ("learning_rate", "net_arch")}
+
+
+@pytest.mark.parametrize(("content", "message"), [
+    ("lr = 1\n", "unknown setting 'lr'"),
+    ("learning_rate = 'fast'\n", "learning_rate must be a number"),
+    ("n_envs = 0\n", "n_envs must be a positive integer"),
+    ("pick_mode = 1\n", "pick_mode must be true or false"),
+    ("learner = 'jax'\n", "learner must be sb3 or batched"),
+    ("crop_features = true\n", "the batched learner needs"),
+    ("[rewards]\ngoal = 'x'\n", "rewards.goal must be a number"),
+    ("[rewards]\nbonus = 1\n", "unknown reward setting 'bonus'"),
+    ("net_arch = [64, -1]\n", "net_arch must be a list of positive integers"),
+    ("n_envs = \n", "not TOML"),
+])
+def test_bad_config_exit_2(tmp_path: Path, content: str, message: str,
+                           capsys: pytest.CaptureFixture[str]) -> None:
+    path = tmp_path / "ppo.toml"
+    path.write_text(content)
+    assert main(["train", "four-rooms", "--config", str(path), "--out",
+                 str(tmp_path / "run")]) == 2
+    err = capsys.readouterr().err
+    assert message in err and str(path) in err and "Traceback" not in err
+    assert not (tmp_path / "run").exists()  # refused before anything was written
+
+
+def test_train_needs_a_world(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["train"]) == 2
+    assert "needs a WORLD" in capsys.readouterr().err
+
+
+def test_config_is_kept_in_the_manifest(tmp_path: Path,
+                                        capsys: pytest.CaptureFixture[str]) -> None:
+    pytest.importorskip("stable_baselines3")
+    from moprl.subtasks import dumps_subtasks, generate
+    from moprl.world import load_world
+
+    world = load_world("four-rooms")
+    subs = tmp_path / "subs.toml"
+    subs.write_text(dumps_subtasks([s for s in generate(world) if s.name == "start->d1"],
+                                   world))
+    cfg = tmp_path / "ppo.toml"
+    cfg.write_text("n_epochs = 2\nlr_schedule = 'constant'\n")
+    run = tmp_path / "run"
+    args = ["train", "four-rooms", "--subtasks", str(subs), "--steps", "256", "--episodes",
+            "10", "--workers", "1", "--out", str(run), "--no-optimum", "--json"]
+    assert main([*args, "--config", str(cfg)]) == 0
+    capsys.readouterr()
+    manifest = json.loads((run / "manifest.json").read_text())
+    assert manifest["hyperparameters"]["n_epochs"] == 2
+    assert manifest["hyperparameters"]["lr_schedule"] == "constant"
+    assert main(args) == 2  # other settings than the run's: refused, nothing retrained
+    assert "other settings" in capsys.readouterr().err

@@ -19,6 +19,8 @@ from moprl.defaults import (
     CONTROLLER_STEPS,
     DEFAULT_STEPS,
     EPISODES,
+    MAX_STATES,
+    SUBTASK_STEPS,
     THESIS_STEPS,
 )
 from moprl.errors import MoprlError
@@ -49,6 +51,75 @@ def _print_json(doc: Any) -> None:
 
 
 # ------------------------------------------------------------------- commands
+# ------------------------------------------------ argument types and shared options
+#: Most episodes one command simulates or estimates (memory is bounded by chunks).
+MAX_EPISODES = 10_000_000
+
+
+def _int_in(lo: int, hi: int | None = None) -> Callable[[str], int]:
+    """An argparse type: a whole number in ``[lo, hi]`` (a clear message otherwise,
+    exit status 2 through argparse)."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+        if value < lo or (hi is not None and value > hi):
+            bound = f"at least {lo:,}" if hi is None else f"between {lo:,} and {hi:,}"
+            raise argparse.ArgumentTypeError(f"must be {bound} (got {value:,})")
+        return value
+
+    return parse
+
+
+def _json_flag(help: str = "print JSON on stdout") -> argparse.ArgumentParser:
+    """Parent parser: ``--json``."""
+    p = argparse.ArgumentParser(add_help=False)
+    p.add_argument("--json", action="store_true", help=help)
+    return p
+
+
+def _seed_option(help: str) -> argparse.ArgumentParser:
+    """Parent parser: ``--seed`` (a whole number, default 0)."""
+    p = argparse.ArgumentParser(add_help=False)
+    p.add_argument("--seed", type=_int_in(0, 2**63 - 1), default=0, help=help)
+    return p
+
+
+def _episodes_option(help: str, metavar: str | None = None) -> argparse.ArgumentParser:
+    """Parent parser: ``--episodes`` (default :data:`~moprl.defaults.EPISODES`)."""
+    p = argparse.ArgumentParser(add_help=False)
+    p.add_argument("--episodes", type=_int_in(1, MAX_EPISODES), default=EPISODES,
+                   metavar=metavar, help=help)
+    return p
+
+
+def _workers_option(help: str, metavar: str | None = None) -> argparse.ArgumentParser:
+    """Parent parser: ``--workers`` (default: the command's)."""
+    p = argparse.ArgumentParser(add_help=False)
+    p.add_argument("--workers", type=_int_in(1, 256), metavar=metavar, help=help)
+    return p
+
+
+def _out_option(help: str, default: str | None = None, metavar: str | None = None,
+                ) -> argparse.ArgumentParser:
+    """Parent parser: ``--out``."""
+    p = argparse.ArgumentParser(add_help=False)
+    p.add_argument("--out", default=default, metavar=metavar, help=help)
+    return p
+
+
+def _parser_worlds(sub: Any) -> None:
+    """The ``moprl worlds`` command line."""
+    parents = [_json_flag()]
+    p = sub.add_parser(
+        "worlds", parents=parents,
+        help="list the built-in worlds",
+                       description="List the built-in worlds with their size, rooms, doors "
+                                   "and obstacles.")
+    p.set_defaults(func=cmd_worlds)
+
+
 def cmd_worlds(args: argparse.Namespace) -> int:
     from moprl.world import BUILTIN_WORLDS, load_world
 
@@ -90,6 +161,24 @@ def _room_overlay(world: Any) -> list[str]:
                 row.append(digits[r % len(digits)])
         rows.append("".join(row))
     return rows
+
+
+def _parser_show(sub: Any) -> None:
+    """The ``moprl show`` command line."""
+    parents = [_seed_option("seed of the obstacle spawn drawn in the picture (default 0)"),
+               _out_option("write a picture of the world to this PNG file", metavar="PNG"),
+               _json_flag()]
+    p = sub.add_parser(
+        "show", parents=parents,
+        help="print a world's map and legend, optionally draw it",
+                       description="Print the ASCII map of WORLD next to its room map, a legend "
+                                   "of rooms, labelled cells and doors, and with --out draw it "
+                                   "as a PNG (walls, doors, coloured goals, start, rooms).")
+    p.add_argument("world", metavar="WORLD",
+                   help="a built-in world name (see 'moprl worlds') or a TOML file")
+    p.add_argument("--subtasks", metavar="SET|FILE",
+                   help="also list and draw a subtask set (built-in name or TOML file)")
+    p.set_defaults(func=cmd_show)
 
 
 def cmd_show(args: argparse.Namespace) -> int:
@@ -144,6 +233,24 @@ def cmd_show(args: argparse.Namespace) -> int:
     if args.out:
         print(f"\nwrote {args.out}")
     return EXIT_OK
+
+
+def _parser_task(sub: Any) -> None:
+    """The ``moprl task`` command line."""
+    parents = [_json_flag()]
+    p = sub.add_parser(
+        "task", parents=parents,
+        help="parse a finite-trace LTL task and build its automaton",
+                       description="Parse FORMULA (LTLf in Spot syntax: ! X X[!] F G U R W M & "
+                                   "xor | -> <->), print it fully parenthesised, its atoms, "
+                                   "the size of its minimal DFA and whether it is a pure "
+                                   "safety or guarantee task.")
+    p.add_argument("formula", metavar="FORMULA", help='e.g. "F g & G !r3"')
+    p.add_argument("--world", metavar="WORLD",
+                   help="build the automaton over the letters this world produces (and warn "
+                        "about atoms it never produces)")
+    p.add_argument("--dot", metavar="FILE", help="write the automaton in Graphviz dot")
+    p.set_defaults(func=cmd_task)
 
 
 def cmd_task(args: argparse.Namespace) -> int:
@@ -208,6 +315,29 @@ def _load_hlm_source(args: argparse.Namespace) -> tuple[Any, str]:
     return run_model(load_run(args.args[0])), args.args[1]
 
 
+def _parser_plan(sub: Any) -> None:
+    """The ``moprl plan`` command line."""
+    parents = [_json_flag('print {"task": ..., "pareto": [{"success", "cost", "subtasks"}]}')]
+    p = sub.add_parser(
+        "plan", parents=parents,
+        help="every Pareto-optimal (success, cost) subtask sequence for a task",
+        description="Build the product of the subtask graph (from a trained RUN directory, or "
+                    "an abstract --hlm JSON file) and the task's automaton, and find every "
+                    "Pareto-optimal subtask sequence for (success probability, cost). "
+                    "Exit 1 if no subtask sequence satisfies the task.",
+        usage="moprl plan (RUN | --hlm FILE) TASK [options]")
+    p.add_argument("args", nargs="+", metavar="RUN TASK",
+                   help="a run directory and a task, or just the task with --hlm")
+    p.add_argument("--hlm", metavar="FILE", help="an abstract high-level model (JSON)")
+    p.add_argument("--algorithm", choices=["boa", "martins"], default="boa",
+                   help="Pareto search: BOA* (default) or Martins' label setting")
+    p.add_argument("--plot", metavar="PNG", help="plot the Pareto front to this PNG")
+    p.add_argument("--draw", metavar="PNG", help="draw the picked path on the map (RUN only)")
+    p.add_argument("--pick", default="safest",
+                   help="path to --draw: safest (default), cheapest or a rank 1..N")
+    p.set_defaults(func=cmd_plan)
+
+
 def cmd_plan(args: argparse.Namespace) -> int:
     from moprl.pipeline import pick_path
     from moprl.planning import plan
@@ -255,6 +385,25 @@ def cmd_plan(args: argparse.Namespace) -> int:
         if path:
             console.print(f"wrote {path} ({what})")
     return EXIT_OK
+
+
+def _parser_subtasks(sub: Any) -> None:
+    """The ``moprl subtasks`` command line."""
+    p = sub.add_parser("subtasks", help="subtask sets: generate one from a world",
+                       description="Subtask sets. 'generate' writes one subtask for every "
+                                   "ordered pair of waypoints (start, doors, labelled cells) "
+                                   "of each room, with the room's bounding box as area.")
+    ssub = p.add_subparsers(dest="subcommand", metavar="SUBCOMMAND", required=True)
+    parents = [_json_flag()]
+    g = ssub.add_parser(
+        "generate", parents=parents,
+        help="generate every waypoint-pair subtask of a world",
+                        description="Print (or write with -o) the generated subtasks of WORLD "
+                                    "as a TOML subtask file.")
+    g.add_argument("world", metavar="WORLD", help="a built-in world name or a TOML file")
+    g.add_argument("-o", "--output", metavar="FILE", help="write the TOML file here")
+    g.add_argument("--force", action="store_true", help="overwrite FILE if it exists")
+    g.set_defaults(func=cmd_subtasks_generate)
 
 
 def cmd_subtasks_generate(args: argparse.Namespace) -> int:
@@ -333,6 +482,57 @@ def _learner_config(args: argparse.Namespace) -> Any:
     if args.learner is not None and args.learner != config.learner:
         config = config_from_mapping(config, {"learner": args.learner}, "--learner")
     return config
+
+
+def _parser_train(sub: Any) -> None:
+    """The ``moprl train`` command line."""
+    parents = [_seed_option("run seed (default 0)"),
+               _episodes_option(f"evaluation episodes per subtask (default {EPISODES})",
+                                metavar="N"),
+               _workers_option("worker processes (default: cores)", metavar="K"),
+               _out_option("run directory (default runs/WORLD-SET-seedS)", metavar="RUN"),
+               _json_flag()]
+    p = sub.add_parser(
+        "train", parents=parents,
+        help="learn one PPO policy per subtask and estimate it",
+        description="Train one PPO policy per subtask (stable-baselines3) in parallel "
+                    "workers, estimate each with --episodes batched episodes (success rate, "
+                    "mean cost of successes) and store weights (safetensors) and a manifest "
+                    "in the run directory. Rerunning the same command resumes: finished "
+                    "subtasks are not retrained.")
+    p.add_argument("world", metavar="WORLD", nargs="?",
+                   help="a built-in world name or a TOML file")
+    p.add_argument("--subtasks", metavar="SET|FILE",
+                   help="a built-in set (four-rooms/small, four-rooms/big, nine-rooms/all, or "
+                        "small/big for short), a TOML subtask file; default: generated")
+    p.add_argument("--steps", type=_int_in(0), metavar="N",
+                   help="training steps per subtask (default: the thesis's budget, "
+                        f"{THESIS_STEPS['four-rooms']} for four-rooms, "
+                        f"{THESIS_STEPS['nine-rooms']} for nine-rooms, {DEFAULT_STEPS} "
+                        "otherwise)")
+    p.add_argument("--backend", choices=["local", "ray"], default="local",
+                   help="local worker processes (default) or Ray tasks")
+    p.add_argument("--ray-address", metavar="ADDR", help="Ray cluster address (default: local)")
+    p.add_argument("--force", action="store_true",
+                   help="retrain subtasks whose stored weights are missing or fail their hash")
+    p.add_argument("--preset", choices=["default", "thesis"], default="default",
+                   help="learner: default (distance shaping, per-action risk/progress "
+                        "features, greedy or sampled execution picked per subtask) or thesis "
+                        "(the thesis's rewards +1/-1/-1/-0.03, one-hot crop, sampled)")
+    p.add_argument("--learner", choices=["sb3", "batched"],
+                   help="batched (the default preset's: the same PPO and network for groups "
+                        "of 10 subtasks in one batched model, several times faster) or sb3 "
+                        "(stable-baselines3's PPO, one process per subtask; the thesis "
+                        "preset's)")
+    p.add_argument("--config", metavar="TOML",
+                   help="learner settings on top of --preset: any PpoConfig field by name "
+                        "and a [rewards] table (see --print-config); kept in the manifest")
+    p.add_argument("--print-config", action="store_true",
+                   help="print the effective learner settings as TOML (JSON with --json) "
+                        "and exit; a file for --config")
+    p.add_argument("--no-optimum", action="store_true",
+                   help="do not compute the exact optimum of each subtask for the summary")
+    p.set_defaults(func=cmd_train)
 
 
 def cmd_train(args: argparse.Namespace) -> int:
@@ -416,6 +616,29 @@ def cmd_train(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _parser_optimal(sub: Any) -> None:
+    """The ``moprl optimal`` command line."""
+    parents = [_json_flag("print a JSON list of {name, start, goal, area, success, cost, ...}")]
+    p = sub.add_parser(
+        "optimal", parents=parents,
+        help="the exact optimum of each subtask (success, cost)",
+        description="Solve each subtask's MDP exactly (backward induction over the agent's "
+                    "cell and the cells of the obstacles of the area's rooms, with the world's "
+                    "dynamics) and print the best achievable success probability within "
+                    "--max-steps steps and the expected steps of the successful episodes of a "
+                    "success-optimal policy. Subtasks whose state space exceeds --max-states "
+                    "are reported as too large.")
+    p.add_argument("world", metavar="WORLD", help="a built-in world name or a TOML file")
+    p.add_argument("--subtasks", metavar="SET|FILE",
+                   help="a built-in set or a TOML subtask file (default: generated)")
+    p.add_argument("--max-steps", type=_int_in(1, 1_000_000), default=SUBTASK_STEPS,
+                   metavar="N",
+                   help=f"step cap per episode (default {SUBTASK_STEPS}, the estimation cap)")
+    p.add_argument("--max-states", type=_int_in(1), default=MAX_STATES, metavar="N",
+                   help=f"refuse subtasks with more states than this (default {MAX_STATES:,})")
+    p.set_defaults(func=cmd_optimal)
+
+
 def cmd_optimal(args: argparse.Namespace) -> int:
     from rich.console import Console
     from rich.progress import Progress
@@ -459,6 +682,34 @@ def cmd_optimal(args: argparse.Namespace) -> int:
         if r["success"] is None:
             print(f"moprl: {r['error']}", file=sys.stderr)
     return EXIT_OK
+
+
+def _parser_run(sub: Any) -> None:
+    """The ``moprl run`` command line."""
+    parents = [_seed_option("simulation seed (default 0)"),
+               _episodes_option(f"episodes (default {EPISODES})"),
+               _json_flag()]
+    p = sub.add_parser(
+        "run", parents=parents,
+        help="simulate a planned path as a controller and report PAC guarantees",
+        description="Plan TASK over a trained RUN, pick a Pareto path, run its subtask "
+                    "policies as a controller (the task's automaton monitors every step) for "
+                    "--episodes batched episodes and report estimated vs measured success and "
+                    "cost, failure causes, Hoeffding and Clopper-Pearson intervals and the "
+                    "thesis's cost bound.")
+    p.add_argument("run", metavar="RUN", help="a run directory from 'moprl train'")
+    p.add_argument("task", metavar="TASK", help='e.g. "F g & G !r3"')
+    p.add_argument("--pick", default="safest",
+                   help="safest (default), cheapest or a rank 1..N of the Pareto front")
+    p.add_argument("--all", action="store_true", help="simulate every Pareto path")
+    p.add_argument("--max-steps", type=_int_in(1, 1_000_000),
+                   default=CONTROLLER_STEPS,
+                   help=f"step cap of an episode (default {CONTROLLER_STEPS})")
+    p.add_argument("--deterministic", action="store_true",
+                   help="greedy actions (default: sampled, as in the thesis)")
+    p.add_argument("--plot", metavar="PNG", help="plot estimated and measured fronts")
+    p.add_argument("--gif", metavar="GIF", help="animate episode 0 of the picked path")
+    p.set_defaults(func=cmd_run)
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -533,6 +784,23 @@ def _write_gif(world: Any, sim: Any, out: str) -> None:
     plt.close(fig)
 
 
+def _parser_demo(sub: Any) -> None:
+    """The ``moprl demo`` command line."""
+    parents = [_seed_option("seed (default 0)"),
+               _episodes_option(f"episodes per path (default {EPISODES})"),
+               _workers_option("training worker processes (default: cores)"),
+               _out_option("output directory (default runs/demo)", default="runs/demo"),
+               _json_flag()]
+    p = sub.add_parser(
+        "demo", parents=parents,
+        help="the main job end to end on four rooms (a few minutes)",
+        description="Train the 20 small four-room subtasks at the thesis's budget (reused on "
+                    "a second call), plan the thesis's five four-room tasks, simulate the "
+                    "cheapest and the safest path of each and print one table with "
+                    "estimated and measured performance and guarantees; writes plots.")
+    p.set_defaults(func=cmd_demo)
+
+
 def cmd_demo(args: argparse.Namespace) -> int:
     from moprl.experiments.demo import demo
 
@@ -570,6 +838,31 @@ def cmd_demo(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _parser_reproduce(sub: Any) -> None:
+    """The ``moprl reproduce`` command line."""
+    parents = [_workers_option("parallel workers (default 2)"),
+               _out_option("output directory", default="reproduction"),
+               _json_flag("print results JSON on stdout")]
+    p = sub.add_parser(
+        "reproduce", parents=parents,
+        help="the thesis's experiments and a report",
+        description="Run the thesis's experiments (comparison with DiRL-style, "
+                    "SPECTRL-style and flat PPO baselines; nine-room Pareto paths; planning "
+                    "scalability; PAC guarantees) and write DIR/report.md, DIR/results.json "
+                    "and figures. The full run uses the thesis's budgets; --quick reduced ones "
+                    "(under 15 minutes on 2 cores) and says so in the report.")
+    p.add_argument("--quick", action="store_true", help="reduced budgets (about 10 minutes)")
+    p.add_argument("--tiny", action="store_true", help=argparse.SUPPRESS)
+    p.add_argument("--seeds", type=_int_in(1, 100),
+                   help="seeds to average over (default 3; quick 1)")
+    p.add_argument("--only", metavar="SECTIONS",
+                   help="comma-separated subset of comparison,pareto,scalability,pac")
+    p.add_argument("--config", metavar="TOML",
+                   help="learner settings of every method, as for 'moprl train --config' "
+                        "(default: the default preset's)")
+    p.set_defaults(func=cmd_reproduce)
+
+
 def cmd_reproduce(args: argparse.Namespace) -> int:
     from moprl.experiments.reproduce import FULL, QUICK, SECTIONS, TINY, reproduce
 
@@ -591,35 +884,20 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     def log(msg: str) -> None:
         console.print(f"[{time.time() - t0:7.1f} s] {msg}")
 
-    command = "moprl reproduce " + " ".join(sys.argv[2:]) if len(sys.argv) > 2 else \
-        "moprl reproduce"
-    results = reproduce(args.out, budget, sections, args.workers or 2, log, command)
+    import shlex
+
+    command = shlex.join(["moprl", *args.argv])
+    config = None
+    if args.config is not None:
+        from moprl.learning.config import PpoConfig, load_config
+
+        config = load_config(args.config, PpoConfig())
+    results = reproduce(args.out, budget, sections, args.workers or 2, log, command, config)
     if args.json:
         _print_json(results)
     else:
         print(f"wrote {args.out}/report.md and results.json in {results['seconds']} s")
     return EXIT_OK
-
-
-# ---------------------------------------------------------------- the parser
-#: Most episodes one command simulates or estimates (memory is bounded by chunks).
-MAX_EPISODES = 10_000_000
-
-
-def _int_in(lo: int, hi: int | None = None) -> Callable[[str], int]:
-    """An argparse type: a whole number in ``[lo, hi]`` (a clear message otherwise,
-    exit status 2 through argparse)."""
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
-        if value < lo or (hi is not None and value > hi):
-            bound = f"at least {lo:,}" if hi is None else f"between {lo:,} and {hi:,}"
-            raise argparse.ArgumentTypeError(f"must be {bound} (got {value:,})")
-        return value
-
-    return parse
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -635,200 +913,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"moprl {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
 
-    p = sub.add_parser("worlds", help="list the built-in worlds",
-                       description="List the built-in worlds with their size, rooms, doors "
-                                   "and obstacles.")
-    p.add_argument("--json", action="store_true", help="print JSON on stdout")
-    p.set_defaults(func=cmd_worlds)
-
-    p = sub.add_parser("show", help="print a world's map and legend, optionally draw it",
-                       description="Print the ASCII map of WORLD next to its room map, a legend "
-                                   "of rooms, labelled cells and doors, and with --out draw it "
-                                   "as a PNG (walls, doors, coloured goals, start, rooms).")
-    p.add_argument("world", metavar="WORLD",
-                   help="a built-in world name (see 'moprl worlds') or a TOML file")
-    p.add_argument("--out", metavar="PNG", help="write a picture of the world to this PNG file")
-    p.add_argument("--seed", type=_int_in(0, 2**63 - 1), default=0,
-                   help="seed of the obstacle spawn drawn in the picture (default 0)")
-    p.add_argument("--subtasks", metavar="SET|FILE",
-                   help="also list and draw a subtask set (built-in name or TOML file)")
-    p.add_argument("--json", action="store_true", help="print JSON on stdout")
-    p.set_defaults(func=cmd_show)
-
-    p = sub.add_parser("task", help="parse a finite-trace LTL task and build its automaton",
-                       description="Parse FORMULA (LTLf in Spot syntax: ! X X[!] F G U R W M & "
-                                   "xor | -> <->), print it fully parenthesised, its atoms, "
-                                   "the size of its minimal DFA and whether it is a pure "
-                                   "safety or guarantee task.")
-    p.add_argument("formula", metavar="FORMULA", help='e.g. "F g & G !r3"')
-    p.add_argument("--world", metavar="WORLD",
-                   help="build the automaton over the letters this world produces (and warn "
-                        "about atoms it never produces)")
-    p.add_argument("--dot", metavar="FILE", help="write the automaton in Graphviz dot")
-    p.add_argument("--json", action="store_true", help="print JSON on stdout")
-    p.set_defaults(func=cmd_task)
-
-    p = sub.add_parser("subtasks", help="subtask sets: generate one from a world",
-                       description="Subtask sets. 'generate' writes one subtask for every "
-                                   "ordered pair of waypoints (start, doors, labelled cells) "
-                                   "of each room, with the room's bounding box as area.")
-    ssub = p.add_subparsers(dest="subcommand", metavar="SUBCOMMAND", required=True)
-    g = ssub.add_parser("generate", help="generate every waypoint-pair subtask of a world",
-                        description="Print (or write with -o) the generated subtasks of WORLD "
-                                    "as a TOML subtask file.")
-    g.add_argument("world", metavar="WORLD", help="a built-in world name or a TOML file")
-    g.add_argument("-o", "--output", metavar="FILE", help="write the TOML file here")
-    g.add_argument("--force", action="store_true", help="overwrite FILE if it exists")
-    g.add_argument("--json", action="store_true", help="print JSON on stdout")
-    g.set_defaults(func=cmd_subtasks_generate)
-
-    p = sub.add_parser(
-        "train", help="learn one PPO policy per subtask and estimate it",
-        description="Train one PPO policy per subtask (stable-baselines3) in parallel "
-                    "workers, estimate each with --episodes batched episodes (success rate, "
-                    "mean cost of successes) and store weights (safetensors) and a manifest "
-                    "in the run directory. Rerunning the same command resumes: finished "
-                    "subtasks are not retrained.")
-    p.add_argument("world", metavar="WORLD", nargs="?",
-                   help="a built-in world name or a TOML file")
-    p.add_argument("--subtasks", metavar="SET|FILE",
-                   help="a built-in set (four-rooms/small, four-rooms/big, nine-rooms/all, or "
-                        "small/big for short), a TOML subtask file; default: generated")
-    p.add_argument("--steps", type=_int_in(0), metavar="N",
-                   help="training steps per subtask (default: the thesis's budget, "
-                        f"{THESIS_STEPS['four-rooms']} for four-rooms, "
-                        f"{THESIS_STEPS['nine-rooms']} for nine-rooms, {DEFAULT_STEPS} "
-                        "otherwise)")
-    p.add_argument("--episodes", type=_int_in(1, MAX_EPISODES), default=EPISODES, metavar="N",
-                   help=f"evaluation episodes per subtask (default {EPISODES})")
-    p.add_argument("--workers", type=_int_in(1, 256),
-                   metavar="K", help="worker processes (default: cores)")
-    p.add_argument("--backend", choices=["local", "ray"], default="local",
-                   help="local worker processes (default) or Ray tasks")
-    p.add_argument("--ray-address", metavar="ADDR", help="Ray cluster address (default: local)")
-    p.add_argument("--seed", type=_int_in(0, 2**63 - 1), default=0, help="run seed (default 0)")
-    p.add_argument("--out", metavar="RUN",
-                   help="run directory (default runs/WORLD-SET-seedS)")
-    p.add_argument("--force", action="store_true",
-                   help="retrain subtasks whose stored weights are missing or fail their hash")
-    p.add_argument("--preset", choices=["default", "thesis"], default="default",
-                   help="learner: default (distance shaping, per-action risk/progress "
-                        "features, greedy or sampled execution picked per subtask) or thesis "
-                        "(the thesis's rewards +1/-1/-1/-0.03, one-hot crop, sampled)")
-    p.add_argument("--learner", choices=["sb3", "batched"],
-                   help="batched (the default preset's: the same PPO and network for groups "
-                        "of 10 subtasks in one batched model, several times faster) or sb3 "
-                        "(stable-baselines3's PPO, one process per subtask; the thesis "
-                        "preset's)")
-    p.add_argument("--config", metavar="TOML",
-                   help="learner settings on top of --preset: any PpoConfig field by name "
-                        "and a [rewards] table (see --print-config); kept in the manifest")
-    p.add_argument("--print-config", action="store_true",
-                   help="print the effective learner settings as TOML (JSON with --json) "
-                        "and exit; a file for --config")
-    p.add_argument("--no-optimum", action="store_true",
-                   help="do not compute the exact optimum of each subtask for the summary")
-    p.add_argument("--json", action="store_true", help="print JSON on stdout")
-    p.set_defaults(func=cmd_train)
-
-    p = sub.add_parser(
-        "optimal", help="the exact optimum of each subtask (success, cost)",
-        description="Solve each subtask's MDP exactly (backward induction over the agent's "
-                    "cell and the cells of the obstacles of the area's rooms, with the world's "
-                    "dynamics) and print the best achievable success probability within "
-                    "--max-steps steps and the expected steps of the successful episodes of a "
-                    "success-optimal policy. Subtasks whose state space exceeds --max-states "
-                    "are reported as too large.")
-    p.add_argument("world", metavar="WORLD", help="a built-in world name or a TOML file")
-    p.add_argument("--subtasks", metavar="SET|FILE",
-                   help="a built-in set or a TOML subtask file (default: generated)")
-    p.add_argument("--max-steps", type=_int_in(1, 1_000_000), default=100, metavar="N",
-                   help="step cap per episode (default 100, the estimation cap)")
-    p.add_argument("--max-states", type=_int_in(1), default=3_000_000, metavar="N",
-                   help="refuse subtasks with more states than this (default 3,000,000)")
-    p.add_argument("--json", action="store_true",
-                   help="print a JSON list of {name, start, goal, area, success, cost, ...}")
-    p.set_defaults(func=cmd_optimal)
-
-    p = sub.add_parser(
-        "plan", help="every Pareto-optimal (success, cost) subtask sequence for a task",
-        description="Build the product of the subtask graph (from a trained RUN directory, or "
-                    "an abstract --hlm JSON file) and the task's automaton, and find every "
-                    "Pareto-optimal subtask sequence for (success probability, cost). "
-                    "Exit 1 if no subtask sequence satisfies the task.",
-        usage="moprl plan (RUN | --hlm FILE) TASK [options]")
-    p.add_argument("args", nargs="+", metavar="RUN TASK",
-                   help="a run directory and a task, or just the task with --hlm")
-    p.add_argument("--hlm", metavar="FILE", help="an abstract high-level model (JSON)")
-    p.add_argument("--algorithm", choices=["boa", "martins"], default="boa",
-                   help="Pareto search: BOA* (default) or Martins' label setting")
-    p.add_argument("--plot", metavar="PNG", help="plot the Pareto front to this PNG")
-    p.add_argument("--draw", metavar="PNG", help="draw the picked path on the map (RUN only)")
-    p.add_argument("--pick", default="safest",
-                   help="path to --draw: safest (default), cheapest or a rank 1..N")
-    p.add_argument("--json", action="store_true",
-                   help='print {"task": ..., "pareto": [{"success", "cost", "subtasks"}]}')
-    p.set_defaults(func=cmd_plan)
-
-    p = sub.add_parser(
-        "run", help="simulate a planned path as a controller and report PAC guarantees",
-        description="Plan TASK over a trained RUN, pick a Pareto path, run its subtask "
-                    "policies as a controller (the task's automaton monitors every step) for "
-                    "--episodes batched episodes and report estimated vs measured success and "
-                    "cost, failure causes, Hoeffding and Clopper-Pearson intervals and the "
-                    "thesis's cost bound.")
-    p.add_argument("run", metavar="RUN", help="a run directory from 'moprl train'")
-    p.add_argument("task", metavar="TASK", help='e.g. "F g & G !r3"')
-    p.add_argument("--pick", default="safest",
-                   help="safest (default), cheapest or a rank 1..N of the Pareto front")
-    p.add_argument("--all", action="store_true", help="simulate every Pareto path")
-    p.add_argument("--episodes", type=_int_in(1, MAX_EPISODES),
-                   default=EPISODES, help=f"episodes (default {EPISODES})")
-    p.add_argument("--max-steps", type=_int_in(1, 1_000_000),
-                   default=CONTROLLER_STEPS,
-                   help=f"step cap of an episode (default {CONTROLLER_STEPS})")
-    p.add_argument("--seed", type=_int_in(0, 2**63 - 1),
-                   default=0, help="simulation seed (default 0)")
-    p.add_argument("--deterministic", action="store_true",
-                   help="greedy actions (default: sampled, as in the thesis)")
-    p.add_argument("--plot", metavar="PNG", help="plot estimated and measured fronts")
-    p.add_argument("--gif", metavar="GIF", help="animate episode 0 of the picked path")
-    p.add_argument("--json", action="store_true", help="print JSON on stdout")
-    p.set_defaults(func=cmd_run)
-
-    p = sub.add_parser(
-        "demo", help="the main job end to end on four rooms (a few minutes)",
-        description="Train the 20 small four-room subtasks at the thesis's budget (reused on "
-                    "a second call), plan the thesis's five four-room tasks, simulate the "
-                    "cheapest and the safest path of each and print one table with "
-                    "estimated and measured performance and guarantees; writes plots.")
-    p.add_argument("--out", default="runs/demo", help="output directory (default runs/demo)")
-    p.add_argument("--episodes", type=_int_in(1, MAX_EPISODES),
-                   default=EPISODES, help=f"episodes per path (default {EPISODES})")
-    p.add_argument("--workers", type=_int_in(1, 256),
-                   help="training worker processes (default: cores)")
-    p.add_argument("--seed", type=_int_in(0, 2**63 - 1), default=0, help="seed (default 0)")
-    p.add_argument("--json", action="store_true", help="print JSON on stdout")
-    p.set_defaults(func=cmd_demo)
-
-    p = sub.add_parser(
-        "reproduce", help="the thesis's experiments and a report",
-        description="Run the thesis's experiments (comparison with DiRL-style, "
-                    "SPECTRL-style and flat PPO baselines; nine-room Pareto paths; planning "
-                    "scalability; PAC guarantees) and write DIR/report.md, DIR/results.json "
-                    "and figures. The full run uses the thesis's budgets; --quick reduced ones "
-                    "(under 15 minutes on 2 cores) and says so in the report.")
-    p.add_argument("--quick", action="store_true", help="reduced budgets (about 10 minutes)")
-    p.add_argument("--tiny", action="store_true", help=argparse.SUPPRESS)
-    p.add_argument("--seeds", type=_int_in(1, 100),
-                   help="seeds to average over (default 3; quick 1)")
-    p.add_argument("--only", metavar="SECTIONS",
-                   help="comma-separated subset of comparison,pareto,scalability,pac")
-    p.add_argument("--out", default="reproduction", help="output directory")
-    p.add_argument("--workers", type=_int_in(1, 256), help="parallel workers (default 2)")
-    p.add_argument("--json", action="store_true", help="print results JSON on stdout")
-    p.set_defaults(func=cmd_reproduce)
-
+    for register in (_parser_worlds, _parser_show, _parser_task, _parser_subtasks,
+                     _parser_train, _parser_optimal, _parser_plan, _parser_run, _parser_demo,
+                     _parser_reproduce):
+        register(sub)
     return parser
 
 
@@ -836,6 +924,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``moprl`` command; returns the exit status."""
     parser = build_parser()
     args = parser.parse_args(argv)
+    args.argv = list(argv) if argv is not None else sys.argv[1:]  # as the command was given
     try:
         _check_early(args)
         status: int = args.func(args)

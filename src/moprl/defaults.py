@@ -16,6 +16,8 @@ HOEFFDING_EPS = 0.05
 CONTROLLER_STEPS = 300
 #: Step cap of a subtask episode in training and estimation (the thesis: 100).
 SUBTASK_STEPS = 100
+#: Largest subtask MDP (agent cells x obstacle placements) solved exactly.
+MAX_STATES = 3_000_000
 #: Episodes per execution mode on which greedy vs sampled is chosen for a subtask
 #: (kept apart from the estimate's episodes).
 PICK_EPISODES = 300

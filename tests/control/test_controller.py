@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import ClassVar
 
 import numpy as np
+import pytest
 from numpy.typing import NDArray
 
 from moprl.control import simulate
@@ -165,3 +166,16 @@ def test_large_runs_are_simulated_in_chunks(monkeypatch: object) -> None:
     assert 0 < whole.successes < 25  # obstacles make the obstacle-blind policy fail sometimes
     assert sum(whole.failures().values()) == 25 - whole.successes
     assert ctl.chunk_seed(3, 1) != ctl.chunk_seed(3, 2) != 3
+
+
+def test_stage_rates_by_hand() -> None:
+    """Episodes that ended in subtask 0, 1 (one of them accepted there) and after the
+    last: started/completed per subtask."""
+    from moprl.control.controller import Simulation
+
+    stage = np.array([0, 1, 1, 2, 2, 2])
+    success = np.array([False, False, True, True, True, True])
+    sim = Simulation(6, success, np.full(6, 9), [""] * 6, False, 300, [], stage)
+    assert sim.stage_rates(2) == [(6, 5), (5, 4)]
+    with pytest.raises(ValueError, match="did not record stages"):
+        Simulation(6, success, np.full(6, 9), [""] * 6, False, 300).stage_rates(2)

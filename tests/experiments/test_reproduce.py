@@ -62,3 +62,27 @@ def test_sections_merge_across_runs(tmp_path: Path) -> None:
     again = reproduce(tmp_path, QUICK, ("scalability",), log=lambda _: None)
     assert again["comparison"] == earlier and "scalability" in again
     assert "0.50 / 30.0" in (tmp_path / "report.md").read_text()
+
+
+def test_report_names_the_command_and_learner(tmp_path: Path) -> None:
+    """The report quotes the command as main() got it (not the process's argv), and
+    sections kept from an earlier run must share its learner settings."""
+    cfg = tmp_path / "ppo.toml"
+    cfg.write_text("n_epochs = 4\n")
+    out = tmp_path / "out"
+    assert main(["reproduce", "--quick", "--only", "scalability", "--out", str(out),
+                 "--config", str(cfg)]) == 0
+    report = (out / "report.md").read_text()
+    assert f"moprl reproduce --quick --only scalability --out {out} --config {cfg}" in report
+    doc = json.loads((out / "results.json").read_text())
+    assert doc["learner"]["n_epochs"] == 4 and doc["learner"]["learner"] == "batched"
+    doc["comparison"] = [{"method": "flat", "task": "F g", "seed": 0, "success": 0.5,
+                          "cost": 30.0, "train_steps": 1}]
+    (out / "results.json").write_text(json.dumps(doc))
+    # other learner settings: the earlier comparison is not mixed in
+    assert main(["reproduce", "--quick", "--only", "scalability", "--out", str(out)]) == 0
+    assert "comparison" not in json.loads((out / "results.json").read_text())
+    bad = tmp_path / "bad.toml"
+    bad.write_text("n_epochs = 0\n")
+    assert main(["reproduce", "--quick", "--only", "scalability", "--out", str(out),
+                 "--config", str(bad)]) == 2

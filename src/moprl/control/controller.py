@@ -27,7 +27,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
@@ -39,6 +39,11 @@ from moprl.subtasks.spec import Subtask
 from moprl.tasks.automaton import Dfa
 from moprl.world.core import WorldBatch
 from moprl.world.spec import World
+
+if TYPE_CHECKING:
+    from stable_baselines3.common.policies import ActorCriticPolicy
+
+    from moprl.planning.planner import ParetoPath, Plan
 
 CAUSES = ("collision", "task violated", "left area", "step cap", "path ended")
 Policy = Callable[[NDArray[np.uint8], bool], NDArray[np.int64]]
@@ -242,7 +247,7 @@ def simulate(world: World, path: Sequence[Subtask], policies: Sequence[Policy], 
                       stage)
 
 
-def torch_policy(policy: Any, greedy: bool = False) -> Policy:
+def torch_policy(policy: ActorCriticPolicy, greedy: bool = False) -> Policy:
     """Wrap an SB3 policy as a controller action function.
 
     :param policy: the SB3 policy.
@@ -291,7 +296,8 @@ def load_path_policies(run: Run, path: Sequence[Subtask], seed: int = 0) -> list
     return out
 
 
-def simulate_path(run: Run, result: Any, path: Any, episodes: int = EPISODES, seed: int = 0,
+def simulate_path(run: Run, result: Plan, path: ParetoPath, episodes: int = EPISODES,
+                  seed: int = 0,
                   deterministic: bool = False, max_steps: int = CONTROLLER_STEPS,
                   record: bool = False, dfa: Dfa | None = None) -> tuple[Simulation, Dfa]:
     """Simulate one Pareto path of a plan made over a trained run.

@@ -22,7 +22,7 @@ import statistics
 import time
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -35,6 +35,7 @@ from moprl.defaults import (
     THESIS_STEPS,
 )
 from moprl.io import atomic_write_text
+from moprl.learning.config import PpoConfig
 
 METHODS = ("moprl-small", "moprl-big", "dirl", "spectrl", "flat")
 SECTIONS = ("comparison", "pareto", "scalability", "pac")
@@ -90,32 +91,32 @@ def _simulate_run_path(run: Any, task: str, episodes: int, seed: int,
 
 
 def _baseline_job(method: str, task: str, seed: int, steps: int, episodes: int,
-                  ) -> dict[str, Any]:
+                  config: dict[str, Any] | None = None) -> dict[str, Any]:
     """One (method, task, seed) cell of the comparison for DiRL, SPECTRL, flat PPO."""
     import math as m
 
     from moprl.control import simulate
     from moprl.control.controller import torch_policy
     from moprl.control.report import path_report
-    from moprl.learning.config import PpoConfig
     from moprl.learning.ppo import estimate, train_policy
     from moprl.tasks import compile
     from moprl.world import load_world
 
     world = load_world("four-rooms")
     dfa = compile(task, letters=world.letters)
+    base = PpoConfig.from_json(config) if config is not None else PpoConfig()
     t0 = time.perf_counter()
     if method in ("spectrl", "flat"):
         from moprl.baselines.product import simulate_product, train_product_policy
 
-        policy = train_product_policy(world, dfa, steps, seed, method)
+        policy = train_product_policy(world, dfa, steps, seed, method, base)
         sim = simulate_product(world, dfa, policy, episodes, seed + 1000)
         names = [method]
     elif method == "dirl":
         from moprl.baselines.dirl import DIRL_REWARDS, decompose, dijkstra
 
         start, edges = decompose(world, dfa)
-        cfg = PpoConfig(rewards=DIRL_REWARDS, max_steps=150)
+        cfg = replace(base, rewards=DIRL_REWARDS, max_steps=150)
         per_edge = max(1, steps // max(1, len(edges)))
         policies, success = [], []
         for i, e in enumerate(edges):
@@ -142,9 +143,9 @@ def _baseline_job(method: str, task: str, seed: int, steps: int, episodes: int,
             "seconds": round(time.perf_counter() - t0, 1)}
 
 
-def comparison(out: Path, budget: Budget, workers: int,
-               log: Callable[[str], None]) -> list[dict[str, Any]]:
-    """Thesis Table A.1 with our numbers."""
+def comparison(out: Path, budget: Budget, workers: int, log: Callable[[str], None],
+               config: PpoConfig | None = None) -> list[dict[str, Any]]:
+    """Thesis Table A.1 with our numbers (every method with the learner ``config``)."""
     from moprl.learning.store import load_run
     from moprl.learning.train import train_run
     from moprl.subtasks import load_subtasks
@@ -159,7 +160,7 @@ def comparison(out: Path, budget: Budget, workers: int,
             run_dir = out / "runs" / f"{method}-seed{seed}"
             steps = budget.task_steps // n_subs
             train_run(world, load_subtasks(set_name, world), run_dir, steps,
-                      min(EPISODES, budget.episodes), workers, seed=seed)
+                      min(EPISODES, budget.episodes), workers, seed=seed, config=config)
             run = load_run(run_dir)
             for task in FOUR_ROOM_TASKS:
                 log(f"comparison: {method}, seed {seed}: {task}")
@@ -174,7 +175,8 @@ def comparison(out: Path, budget: Budget, workers: int,
 
     with ProcessPoolExecutor(max_workers=max(1, workers),
                              mp_context=mp.get_context("spawn")) as ex:
-        futures = [ex.submit(_baseline_job, m, t, s, budget.task_steps, budget.episodes)
+        cfg = None if config is None else config.to_json()
+        futures = [ex.submit(_baseline_job, m, t, s, budget.task_steps, budget.episodes, cfg)
                    for m, t, s in jobs]
         for k, f in enumerate(futures):
             records.append(f.result())
@@ -182,8 +184,8 @@ def comparison(out: Path, budget: Budget, workers: int,
     return records
 
 
-def pareto(out: Path, budget: Budget, workers: int,
-           log: Callable[[str], None]) -> list[dict[str, Any]]:
+def pareto(out: Path, budget: Budget, workers: int, log: Callable[[str], None],
+           config: PpoConfig | None = None) -> list[dict[str, Any]]:
     """Thesis Tables 5.3-5.5: every nine-room Pareto path, estimated vs measured."""
     from moprl.learning.store import load_run
     from moprl.learning.train import train_run
@@ -195,7 +197,7 @@ def pareto(out: Path, budget: Budget, workers: int,
     run_dir = out / "runs" / "nine-rooms-seed0"
     log("pareto: training the 68 nine-room subtasks")
     train_run(world, load_subtasks("nine-rooms/all", world), run_dir, budget.nine_steps,
-              min(EPISODES, budget.episodes), workers, seed=0)
+              min(EPISODES, budget.episodes), workers, seed=0, config=config)
     run = load_run(run_dir)
     records = []
     for task in NINE_ROOM_TASKS:
@@ -398,32 +400,39 @@ def plot_comparison(records: list[dict[str, Any]], out: Path) -> None:
 
 def reproduce(out: str | Path, budget: Budget, sections: tuple[str, ...] = SECTIONS,
               workers: int = 2, log: Callable[[str], None] = print,
-              command: str = "moprl reproduce") -> dict[str, Any]:
+              command: str = "moprl reproduce", config: PpoConfig | None = None,
+              ) -> dict[str, Any]:
     """Run the chosen sections and write ``report.md``, ``results.json`` and figures.
 
     Sections not run now but present in ``out/results.json`` from an earlier run
-    with the same budget are kept, so a reproduction can be done in parts.
+    with the same budget and learner settings are kept, so a reproduction can be
+    done in parts.
+
+    :param config: the learner settings of every method (default: the defaults).
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    results: dict[str, Any] = {"budget": budget.__dict__, "sections": list(sections)}
+    cfg = config if config is not None else PpoConfig()
+    results: dict[str, Any] = {"budget": budget.__dict__, "learner": cfg.to_json(),
+                               "sections": list(sections)}
     previous = out / "results.json"
     if previous.is_file():  # sections run earlier with the same budget are kept
         try:
             old = json.loads(previous.read_text(encoding="utf-8"))
         except (OSError, ValueError):
             old = {}
-        if old.get("budget") == budget.__dict__:
+        if old.get("budget") == budget.__dict__ and \
+                old.get("learner", PpoConfig().to_json()) == results["learner"]:
             for name in SECTIONS:
                 if name not in sections and name in old:
                     results[name] = old[name]
             results["sections"] = [n for n in SECTIONS if n in results or n in sections]
     t0 = time.perf_counter()
     if "comparison" in sections:
-        results["comparison"] = comparison(out, budget, workers, log)
+        results["comparison"] = comparison(out, budget, workers, log, cfg)
         plot_comparison(results["comparison"], out / "comparison.png")
     if "pareto" in sections:
-        results["pareto"] = pareto(out, budget, workers, log)
+        results["pareto"] = pareto(out, budget, workers, log, cfg)
         from moprl.planning.plots import plot_front
 
         for i, task in enumerate(NINE_ROOM_TASKS, start=1):

@@ -20,10 +20,11 @@ from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 from moprl.defaults import DEFAULT_STEPS, EPISODES, PICK_EPISODES, THESIS_STEPS
 from moprl.errors import MoprlError
+from moprl.learning.config import PpoConfig
 from moprl.learning.store import (
     LOCK,
     RunError,
@@ -40,6 +41,13 @@ from moprl.learning.store import (
 )
 from moprl.subtasks.spec import Subtask
 from moprl.world.spec import World, loads_world
+
+
+class Progress(Protocol):
+    """Where a job reports progress: ``(subtask, steps, episodes, successes)``
+    tuples (``episodes == -1``: the subtask is finished); a queue."""
+
+    def put(self, item: tuple[str, int, int, int]) -> None: ...
 
 
 def default_steps(world: World) -> int:
@@ -78,11 +86,10 @@ class Job:
     save: tuple[str, ...]
 
 
-def run_job(job: Job, progress: Any = None) -> list[dict[str, Any]]:
+def run_job(job: Job, progress: Progress | None = None) -> list[dict[str, Any]]:
     """Train, estimate and save the job's subtasks; returns their manifest entries."""
     import torch
 
-    from moprl.learning.config import PpoConfig
     from moprl.subtasks.spec import subtasks_from_records
 
     torch.set_num_threads(1)
@@ -111,8 +118,8 @@ def run_job(job: Job, progress: Any = None) -> list[dict[str, Any]]:
     return [_save(job, subtask, policy.state_dict(), stats, t1 - t0, t2 - t1, progress)]
 
 
-def _run_batched(job: Job, world: World, subtasks: Sequence[Subtask], config: Any,
-                 progress: Any) -> list[dict[str, Any]]:
+def _run_batched(job: Job, world: World, subtasks: Sequence[Subtask], config: PpoConfig,
+                 progress: Progress | None) -> list[dict[str, Any]]:
     """:func:`run_job` for a group: one stacked model trained and estimated at once
     (the mode choice and the estimate as :func:`run_job`'s SB3 path makes them,
     with the same seeds)."""
@@ -145,7 +152,8 @@ def _run_batched(job: Job, world: World, subtasks: Sequence[Subtask], config: An
 
 
 def _save(job: Job, subtask: Subtask, state: dict[str, Any], stats: SubtaskStats,
-          train_seconds: float, estimate_seconds: float, progress: Any) -> dict[str, Any]:
+          train_seconds: float, estimate_seconds: float, progress: Progress | None,
+          ) -> dict[str, Any]:
     """Write a subtask's weights (safetensors, atomically): its manifest entry."""
     from safetensors.torch import save
 
@@ -165,7 +173,8 @@ def _save(job: Job, subtask: Subtask, state: dict[str, Any], stats: SubtaskStats
 
 
 def make_jobs(world: World, subtasks: Sequence[Subtask], pending: Sequence[Subtask],
-              steps: int, episodes: int, seed: int, config: Any, out: Path) -> list[Job]:
+              steps: int, episodes: int, seed: int, config: PpoConfig, out: Path,
+              ) -> list[Job]:
     """The jobs for the pending subtasks: one each with the SB3 learner; with the
     batched one, fixed groups of ``config.group`` subtasks of one crop shape, taken
     in order from the *whole* set, so that a group (and so every result) does not
@@ -228,7 +237,7 @@ def _check_compatible(out: Path, manifest: dict[str, Any], world: World,
 
 def train_run(world: World, subtasks: Sequence[Subtask], out: str | Path, steps: int,
               episodes: int = EPISODES, workers: int | None = None, backend: str = "local",
-              seed: int = 0, force: bool = False, config: Any = None,
+              seed: int = 0, force: bool = False, config: PpoConfig | None = None,
               on_progress: Callable[[str, int, int, int], None] | None = None,
               ray_address: str | None = None) -> TrainSummary:
     """Train every pending subtask into run directory ``out``.
@@ -247,8 +256,6 @@ def train_run(world: World, subtasks: Sequence[Subtask], out: str | Path, steps:
         ``episodes == -1`` marks a finished subtask.
     :param ray_address: a Ray cluster address (default: a local ``ray.init()``).
     """
-    from moprl.learning.config import PpoConfig
-
     cfg = config if config is not None else PpoConfig()
     if steps < 0 or episodes < 1:
         raise MoprlError("--steps must be >= 0 and --episodes >= 1")
@@ -273,7 +280,7 @@ def train_run(world: World, subtasks: Sequence[Subtask], out: str | Path, steps:
 
 def _train_locked(world: World, subtasks: Sequence[Subtask], out: Path, steps: int,
                   episodes: int, workers: int | None, backend: str, seed: int, force: bool,
-                  cfg: Any, on_progress: Callable[[str, int, int, int], None] | None,
+                  cfg: PpoConfig, on_progress: Callable[[str, int, int, int], None] | None,
                   ray_address: str | None, read_only: bool = False) -> TrainSummary:
     """:func:`train_run` while holding the run directory's lock (or, for a
     directory this process cannot write, only if nothing is left to do)."""

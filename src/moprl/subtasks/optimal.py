@@ -39,14 +39,13 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
+from moprl.defaults import MAX_STATES
 from moprl.errors import MoprlError
 from moprl.subtasks.env import in_area_mask
 from moprl.subtasks.spec import Subtask
 from moprl.world.core import WorldBatch
 from moprl.world.spec import Cell, World
 
-#: Default bound on the number of states (agent cells x obstacle placements).
-MAX_STATES = 3_000_000
 #: Relative tolerance under which two actions' success probabilities are a tie.
 TIE_TOLERANCE = 1e-9
 

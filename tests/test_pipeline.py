@@ -1,0 +1,69 @@
+"""The application layer: picking a path, and one evaluation chain for every caller."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from moprl.errors import MoprlError
+from moprl.pipeline import Unsatisfiable, evaluate, evaluate_paths, pick_path, run_model
+from moprl.planning import loads_hlm, plan
+
+HLM = """{"start": "s", "start_labels": ["start"], "subtasks": [
+  {"name": "fast", "from": "s", "to": "g", "labels": ["g"], "success": 0.7, "cost": 5},
+  {"name": "a", "from": "s", "to": "m", "labels": ["m"], "success": 0.99, "cost": 6},
+  {"name": "b", "from": "m", "to": "g", "labels": ["g"], "success": 0.99, "cost": 6}]}"""
+
+
+def test_pick_path() -> None:
+    result = plan(loads_hlm(HLM), "F g")
+    assert [p.subtasks for p in result.paths] == [("fast",), ("a", "b")]
+    assert pick_path(result, "cheapest").subtasks == ("fast",)
+    assert pick_path(result, "safest").subtasks == ("a", "b")
+    assert pick_path(result, 2) is pick_path(result, "2") is result.paths[1]
+    for bad, message in ((0, "the front has 2"), ("3", "the front has 2"),
+                         ("best", "must be safest, cheapest or a rank")):
+        with pytest.raises(MoprlError, match=message):
+            pick_path(result, bad)
+    with pytest.raises(Unsatisfiable):
+        pick_path(plan(loads_hlm(HLM), "F x & G !g"), "safest")
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory: pytest.TempPathFactory) -> object:
+    pytest.importorskip("stable_baselines3")
+    from moprl.learning.store import load_run
+    from moprl.learning.train import train_run
+    from moprl.subtasks import generate
+    from moprl.world import load_world
+
+    world = load_world("four-rooms")
+    subs = [s for s in generate(world) if s.name in ("start->d1", "d1->p", "start->d2")]
+    out = Path(tmp_path_factory.mktemp("run")) / "run"
+    train_run(world, subs, out, 1024, 60, workers=1, seed=3)
+    return load_run(out)
+
+
+def test_evaluate_is_the_chain(run: object) -> None:
+    """evaluate() = plan over the run's model, pick, simulate, report: the numbers the
+    controller and the report give when called one by one."""
+    from moprl.control import path_report, simulate_path
+    from moprl.learning.store import Run
+
+    assert isinstance(run, Run)
+    ev = evaluate(run, "F p", "safest", episodes=80, seed=5)
+    result = plan(run_model(run), "F p")
+    (path,) = result.paths
+    sim, dfa = simulate_path(run, result, path, 80, 5)
+    ref = path_report("F p", path.subtasks, (path.success, path.cost), run.world, dfa, sim,
+                      choice="safest")
+    assert ev.report == ref and ev.report.path == ("start->d1", "d1->p")
+    assert ev.report.estimated.success == pytest.approx(
+        run.statistics["start->d1"].success * run.statistics["d1->p"].success)
+    assert ev.simulation.stage_rates(2)[0][0] == 80  # every episode starts the first one
+    again = evaluate_paths(run, result, [path, path], episodes=80, seed=5)
+    assert [e.report.measured for e in again] == [ev.report.measured] * 2
+    assert again[0].report.choice is None and "choice" not in again[0].report.to_json()
+    with pytest.raises(Unsatisfiable):
+        evaluate(run, "F g", "safest", episodes=10)  # no subtask reaches g
