@@ -179,3 +179,16 @@ def test_stage_rates_by_hand() -> None:
     assert sim.stage_rates(2) == [(6, 5), (5, 4)]
     with pytest.raises(ValueError, match="did not record stages"):
         Simulation(6, success, np.full(6, 9), [""] * 6, False, 300).stage_rates(2)
+
+
+def test_simulation_json() -> None:
+    from moprl.control.controller import CAUSES, Simulation
+
+    sim = Simulation(4, np.array([True, True, False, False]), np.array([10, 20, 300, 5]),
+                     ["", "", "step cap", "collision"], True, 300)
+    doc = sim.to_json()
+    assert doc == {"episodes": 4, "successes": 2, "success": 0.5, "cost": 15.0,
+                   "failures": {c: int(c in ("step cap", "collision")) for c in CAUSES},
+                   "deterministic": True, "max_steps": 300}
+    none = Simulation(1, np.array([False]), np.array([3]), ["collision"], False, 300)
+    assert none.to_json()["cost"] is None

@@ -27,7 +27,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -49,7 +49,7 @@ CAUSES = ("collision", "task violated", "left area", "step cap", "path ended")
 Policy = Callable[[NDArray[np.uint8], bool], NDArray[np.int64]]
 
 
-@dataclass
+@dataclass(frozen=True)
 class Simulation:
     """Outcome of simulating a controller.
 
@@ -73,6 +73,14 @@ class Simulation:
     trajectories: list[tuple[tuple[int, int], list[tuple[int, int]]]] = field(
         default_factory=list)
     stage: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+
+    def to_json(self) -> dict[str, Any]:
+        """JSON-ready summary (the per-episode arrays are left out)."""
+        cost = self.cost
+        return {"episodes": self.episodes, "successes": self.successes,
+                "success": self.success_rate, "cost": None if cost != cost else cost,
+                "failures": self.failures(), "deterministic": self.deterministic,
+                "max_steps": self.max_steps}
 
     def stage_rates(self, n_stages: int) -> list[tuple[int, int]]:
         """Per subtask of the path: (episodes that started it, episodes that
