@@ -56,9 +56,15 @@ def test_evaluate_is_the_chain(run: object) -> None:
     result = plan(run_model(run), "F p")
     (path,) = result.paths
     sim, dfa = simulate_path(run, result, path, 80, 5)
+    est = [run.statistics[n].success for n in path.subtasks]
     ref = path_report("F p", path.subtasks, (path.success, path.cost), run.world, dfa, sim,
-                      choice="safest")
+                      choice="safest", subtask_success=est)
     assert ev.report == ref and ev.report.path == ("start->d1", "d1->p")
+    first, second = ev.report.stages  # where the episodes were lost, subtask by subtask
+    assert (first.subtask, first.estimated, first.started) == ("start->d1", est[0], 80)
+    assert first.completed == second.started and second.estimated == est[1]
+    assert second.completed == ev.report.measured.successes
+    assert ev.report.to_json()["stages"][1]["measured"] == second.completed / second.started
     assert ev.report.estimated.success == pytest.approx(
         run.statistics["start->d1"].success * run.statistics["d1->p"].success)
     assert ev.simulation.stage_rates(2)[0][0] == 80  # every episode starts the first one

@@ -758,6 +758,16 @@ def cmd_run(args: argparse.Namespace) -> int:
                       f"[{r.clopper_pearson.low:.3f}, {r.clopper_pearson.high:.3f}]",
                       bound, fails)
     _console().print(table)
+    if len(reports) == 1 and reports[0].stages:  # where the path loses its episodes
+        stages = Table(title="per subtask: estimated vs measured success (completed of "
+                             "started)")
+        for col in ("subtask", "est. p", "meas. p", "completed / started"):
+            stages.add_column(col, justify="left" if col == "subtask" else "right")
+        for st in reports[0].stages:
+            stages.add_row(st.subtask, f"{st.estimated:.3f}",
+                           "-" if st.measured is None else f"{st.measured:.3f}",
+                           f"{st.completed} / {st.started}")
+        _console().print(stages)
     return EXIT_OK
 
 

@@ -106,8 +106,9 @@ def evaluate_paths(run: Run, result: Plan, paths: Sequence[ParetoPath],
     for path, choice in zip(paths, labels, strict=True):
         sim, dfa = simulate_path(run, result, path, episodes, seed, deterministic, max_steps,
                                  record=record, dfa=dfa)
+        estimates = [run.statistics[n].success for n in path.subtasks]
         rep = path_report(result.task, path.subtasks, (path.success, path.cost), run.world,
-                          dfa, sim, choice=choice)
+                          dfa, sim, choice=choice, subtask_success=estimates)
         out.append(Evaluation(path, sim, rep))
     return out
 

@@ -156,6 +156,33 @@ class CostBound:
 
 
 @dataclass(frozen=True)
+class StageReport:
+    """One subtask of a simulated path: its estimate against what the controller did.
+
+    :param subtask: the subtask's name.
+    :param estimated: its estimated success (as the plan used it).
+    :param started: episodes that started it.
+    :param completed: episodes that completed it (or had the task accepted in it).
+    """
+
+    subtask: str
+    estimated: float
+    started: int
+    completed: int
+
+    @property
+    def measured(self) -> float | None:
+        """``completed / started`` (``None`` when no episode started it)."""
+        return self.completed / self.started if self.started else None
+
+    def to_json(self) -> dict[str, Any]:
+        """JSON-ready dict."""
+        return {"subtask": self.subtask, "estimated": self.estimated,
+                "started": self.started, "completed": self.completed,
+                "measured": self.measured}
+
+
+@dataclass(frozen=True)
 class PathReport:
     """Everything ``moprl run`` reports for one simulated path.
 
@@ -168,6 +195,7 @@ class PathReport:
     :param cost_bound: the thesis's cost guarantee.
     :param choice: how the path was picked (``"cheapest"``, ``"safest"``, a rank),
         when a caller says so.
+    :param stages: per subtask, estimated against measured success (when known).
     """
 
     task: str
@@ -178,6 +206,7 @@ class PathReport:
     clopper_pearson: ConfidenceInterval
     cost_bound: CostBound
     choice: str | None = None
+    stages: tuple[StageReport, ...] = ()
 
     @property
     def estimate_inside_clopper_pearson(self) -> bool:
@@ -193,6 +222,8 @@ class PathReport:
             "clopper_pearson": self.clopper_pearson.to_json(),
             "cost_bound": self.cost_bound.to_json(),
             "estimate_inside_clopper_pearson": self.estimate_inside_clopper_pearson}
+        if self.stages:
+            out["stages"] = [st.to_json() for st in self.stages]
         if self.choice is not None:
             out["choice"] = self.choice
         return out
@@ -231,16 +262,26 @@ def cost_bound(world: World, dfa: Dfa, sim: Simulation, eps_share: float = HOEFF
 
 def path_report(task: str, names: Sequence[str], estimated: tuple[float, float],
                 world: World, dfa: Dfa, sim: Simulation, eps: float = HOEFFDING_EPS,
-                confidence: float = 0.95, choice: str | None = None) -> PathReport:
-    """The report of one simulated path (see :class:`PathReport`)."""
+                confidence: float = 0.95, choice: str | None = None,
+                subtask_success: Sequence[float] | None = None) -> PathReport:
+    """The report of one simulated path (see :class:`PathReport`).
+
+    :param subtask_success: the estimated success of each subtask of the path; with
+        it (and a simulation that recorded stages) the report has per-subtask stages.
+    """
     n, k = sim.episodes, sim.successes
     p = sim.success_rate
     delta = hoeffding_delta(n, eps)
     cp = clopper_pearson(k, n, confidence)
+    stages: tuple[StageReport, ...] = ()
+    if subtask_success is not None and sim.stage.size == n:
+        stages = tuple(StageReport(name, est, started, done) for name, est, (started, done)
+                       in zip(names, subtask_success, sim.stage_rates(len(names)),
+                              strict=True))
     measured = Measured(p, _num(sim.cost), _num(sim.cost_std), n, k, sim.failures(),
                         "deterministic" if sim.deterministic else "stochastic", sim.max_steps)
     return PathReport(task, tuple(names), Estimated(*estimated), measured,
                       HoeffdingBound(eps, delta, 1 - delta, max(0.0, p - eps),
                                      min(1.0, p + eps)),
                       ConfidenceInterval(confidence, cp.low, cp.high),
-                      cost_bound(world, dfa, sim), choice)
+                      cost_bound(world, dfa, sim), choice, stages)
