@@ -23,9 +23,9 @@ from __future__ import annotations
 import json
 import os
 import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -113,14 +113,164 @@ class Run:
         return out
 
 
+@dataclass(frozen=True)
+class WeightsRecord:
+    """Where a subtask's weights are and their SHA-256.
+
+    :param file: path relative to the run directory.
+    :param sha256: hex digest of the file.
+    """
+
+    file: str
+    sha256: str
+
+    def to_json(self) -> dict[str, str]:
+        """JSON-ready dict."""
+        return {"file": self.file, "sha256": self.sha256}
+
+
+#: The manifest's keys in the order they are written (any others are kept after them).
+_MANIFEST_KEYS = ("format", "version", "world", "subtasks", "statistics", "weights", "config",
+                  "seeds", "hyperparameters", "versions", "timing", "optimum")
+
+
+@dataclass(frozen=True)
+class Manifest:
+    """A run's ``manifest.json`` (docs/design.md, "File formats"), typed; changed only
+    by building a new one (``with_*``), written with :func:`write_manifest`.
+
+    :param world_name: the world's name.
+    :param world_toml: the world as TOML (the run's own copy).
+    :param subtasks: the subtask specs as written (``Subtask.to_dict``).
+    :param statistics: estimates of the finished subtasks.
+    :param weights: the finished subtasks' weights files.
+    :param settings: the training settings (steps, episodes, seed, PPO), as
+        ``moprl train`` checks them on resume (``"config"`` in the file).
+    :param seeds: the run's seed and each subtask's.
+    :param hyperparameters: the learner settings (``PpoConfig.to_json``).
+    :param versions: package versions that trained the run.
+    :param timing: per subtask, seconds of training and estimation.
+    :param optimum: the exact optima kept for the summary.
+    :param extra: any other keys of the file, kept as they are.
+    """
+
+    world_name: str
+    world_toml: str
+    subtasks: tuple[Mapping[str, Any], ...]
+    statistics: Mapping[str, SubtaskStats] = field(default_factory=dict)
+    weights: Mapping[str, WeightsRecord] = field(default_factory=dict)
+    settings: Mapping[str, Any] | None = None
+    seeds: Mapping[str, Any] | None = None
+    hyperparameters: Mapping[str, Any] | None = None
+    versions: Mapping[str, str] | None = None
+    timing: Mapping[str, Mapping[str, float]] | None = None
+    optimum: Mapping[str, Any] | None = None
+    extra: Mapping[str, Any] = field(default_factory=dict)
+
+    @staticmethod
+    def new(world: World, subtasks: Sequence[Subtask]) -> Manifest:
+        """A fresh manifest for a world and its subtasks (nothing trained yet)."""
+        return Manifest(world.name, world.to_toml(), tuple(s.to_dict() for s in subtasks))
+
+    @staticmethod
+    def from_json(doc: Mapping[str, Any], where: str = MANIFEST) -> Manifest:
+        """Parse a manifest document (format and version already checked).
+
+        :raises RunError: for a malformed world, subtask list, statistics or weights.
+        """
+        world = doc.get("world")
+        if not isinstance(world, dict) or not isinstance(world.get("toml"), str):
+            raise RunError(f"{where}: world must be an object with the world's TOML")
+        subtasks = doc.get("subtasks")
+        if not isinstance(subtasks, list) or not all(isinstance(r, dict) for r in subtasks):
+            raise RunError(f"{where}: subtasks must be a list of subtask objects")
+        raw_stats = doc.get("statistics", {})
+        raw_weights = doc.get("weights", {})
+        if not isinstance(raw_stats, dict) or not isinstance(raw_weights, dict):
+            raise RunError(f"{where}: statistics and weights must be objects")
+        weights = {}
+        for name, rec in raw_weights.items():
+            if not isinstance(rec, dict) or not isinstance(rec.get("file"), str) \
+                    or not isinstance(rec.get("sha256"), str):
+                raise RunError(f"{where}: weights of {name!r} need a file and a sha256")
+            weights[name] = WeightsRecord(rec["file"], rec["sha256"])
+
+        def table(key: str) -> Mapping[str, Any] | None:
+            value = doc.get(key)
+            if value is not None and not isinstance(value, dict):
+                raise RunError(f"{where}: {key} must be an object")
+            return value
+
+        return Manifest(str(world.get("name", "")), world["toml"], tuple(subtasks),
+                        {k: parse_stats(k, v, where) for k, v in raw_stats.items()}, weights,
+                        table("config"), table("seeds"), table("hyperparameters"),
+                        table("versions"), table("timing"), table("optimum"),
+                        {k: v for k, v in doc.items() if k not in _MANIFEST_KEYS})
+
+    def to_json(self) -> dict[str, Any]:
+        """The document :func:`write_manifest` writes."""
+        out: dict[str, Any] = {
+            "format": FORMAT, "version": VERSION,
+            "world": {"name": self.world_name, "toml": self.world_toml},
+            "subtasks": [dict(r) for r in self.subtasks],
+            "statistics": {k: v.to_json() for k, v in self.statistics.items()},
+            "weights": {k: v.to_json() for k, v in self.weights.items()}}
+        for key, value in (("config", self.settings), ("seeds", self.seeds),
+                           ("hyperparameters", self.hyperparameters),
+                           ("versions", self.versions), ("timing", self.timing),
+                           ("optimum", self.optimum)):
+            if value is not None:
+                out[key] = _plain(value)
+        out.update(self.extra)
+        return out
+
+    def with_settings(self, settings: Mapping[str, Any], seeds: Mapping[str, Any],
+                      hyperparameters: Mapping[str, Any], versions: Mapping[str, str],
+                      ) -> Manifest:
+        """This manifest with the settings of the training about to run."""
+        return replace(self, settings=settings, seeds=seeds,
+                       hyperparameters=hyperparameters, versions=versions)
+
+    def with_result(self, name: str, statistics: SubtaskStats, weights: WeightsRecord,
+                    seconds: Mapping[str, float]) -> Manifest:
+        """This manifest with one more finished subtask."""
+        return replace(self, statistics={**self.statistics, name: statistics},
+                       weights={**self.weights, name: weights},
+                       timing={**(self.timing or {}), name: seconds})
+
+    def without(self, name: str) -> Manifest:
+        """This manifest with subtask ``name``'s results dropped (to retrain it)."""
+        return replace(self, statistics={k: v for k, v in self.statistics.items() if k != name},
+                       weights={k: v for k, v in self.weights.items() if k != name})
+
+    def with_optimum(self, optimum: Mapping[str, Any]) -> Manifest:
+        """This manifest with the exact optima kept for the summary."""
+        return replace(self, optimum=optimum)
+
+
+def _plain(value: Any) -> Any:
+    """Mappings and sequences as plain dicts and lists (for JSON)."""
+    if isinstance(value, Mapping):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_plain(v) for v in value]
+    return value
+
+
+def load_manifest(run: str | Path) -> Manifest:
+    """Read, check and parse a run's manifest (see :func:`read_manifest`)."""
+    return Manifest.from_json(read_manifest(run), str(manifest_path(run)))
+
+
 def manifest_path(run: str | Path) -> Path:
     """Path of a run's manifest."""
     return Path(run) / MANIFEST
 
 
-def write_manifest(run: str | Path, manifest: dict[str, Any]) -> None:
+def write_manifest(run: str | Path, manifest: Manifest | dict[str, Any]) -> None:
     """Write ``manifest.json`` atomically, then its backup copy (atomically too)."""
-    text = json.dumps(manifest, indent=2, sort_keys=False) + "\n"
+    doc = manifest.to_json() if isinstance(manifest, Manifest) else manifest
+    text = json.dumps(doc, indent=2, sort_keys=False) + "\n"
     atomic_write_text(manifest_path(run), text)
     atomic_write_text(Path(run) / BACKUP, text)
 
@@ -205,7 +355,8 @@ def _parse_manifest(path: Path) -> dict[str, Any]:
     return doc
 
 
-def _stats(name: str, rec: Any, where: str) -> SubtaskStats:
+def parse_stats(name: str, rec: Any, where: str) -> SubtaskStats:
+    """A subtask's statistics from their JSON form (checked; old forms get defaults)."""
     if not isinstance(rec, dict):
         raise RunError(f"{where}: statistics of {name!r} must be an object")
     try:
@@ -246,15 +397,13 @@ def load_run(run: str | Path) -> Run:
     for name, rec in raw.items():
         if name not in names:
             raise RunError(f"{where}: statistics for unknown subtask {name!r}")
-        stats[name] = _stats(name, rec, where)
+        stats[name] = parse_stats(name, rec, where)
     return Run(Path(run), world, subtasks, stats, doc)
 
 
 def new_manifest(world: World, subtasks: Sequence[Subtask]) -> dict[str, Any]:
-    """A fresh manifest for a world and its subtasks (no statistics yet)."""
-    return {"format": FORMAT, "version": VERSION,
-            "world": {"name": world.name, "toml": world.to_toml()},
-            "subtasks": [s.to_dict() for s in subtasks], "statistics": {}, "weights": {}}
+    """A fresh manifest document for a world and its subtasks (no statistics yet)."""
+    return Manifest.new(world, subtasks).to_json()
 
 
 # ------------------------------------------------------------------ weights
@@ -277,13 +426,17 @@ def weights_file(name: str) -> str:
     return f"policies/{safe}-{hashlib.sha1(name.encode()).hexdigest()[:8]}.safetensors"
 
 
-def verify_weights(run: str | Path, name: str, manifest: dict[str, Any]) -> Path:
+def verify_weights(run: str | Path, name: str, manifest: Manifest | dict[str, Any]) -> Path:
     """The weights path of subtask ``name`` after checking its recorded hash.
 
     :raises RunError: if the file is missing or its SHA-256 differs from the
         manifest's (corrupted or tampered: it is never loaded).
     """
-    entry = manifest.get("weights", {}).get(name)
+    if isinstance(manifest, Manifest):
+        record = manifest.weights.get(name)
+        entry: Any = None if record is None else record.to_json()
+    else:
+        entry = manifest.get("weights", {}).get(name)
     if not isinstance(entry, dict) or "file" not in entry or "sha256" not in entry:
         raise RunError(f"{run}: no weights recorded for subtask {name!r}")
     path = Path(run) / str(entry["file"])
@@ -344,7 +497,6 @@ def run_optima(run: str | Path, computed: dict[str, dict[str, Any] | None] | Non
         return kept
     out = computed if computed is not None and set(computed) == names \
         else compute_optima(loaded.world, loaded.subtasks, cap)
-    doc = read_manifest(run)  # the latest copy, changed only by this key
-    doc["optimum"] = {"max_steps": cap, "subtasks": out}
-    write_manifest(run, doc)
+    latest = load_manifest(run)  # the latest copy, changed only by this key
+    write_manifest(run, latest.with_optimum({"max_steps": cap, "subtasks": out}))
     return out

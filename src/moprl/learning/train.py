@@ -26,12 +26,15 @@ from moprl.defaults import DEFAULT_STEPS, EPISODES, PICK_EPISODES, THESIS_STEPS
 from moprl.errors import MoprlError
 from moprl.learning.config import PpoConfig
 from moprl.learning.store import (
+    BACKUP,
     LOCK,
+    Manifest,
     RunError,
     SubtaskStats,
+    WeightsRecord,
     load_run,
     manifest_path,
-    new_manifest,
+    parse_stats,
     read_backup,
     read_manifest,
     run_lock,
@@ -222,12 +225,12 @@ class TrainSummary:
     seconds: float
 
 
-def _check_compatible(out: Path, manifest: dict[str, Any], world: World,
+def _check_compatible(out: Path, manifest: Manifest, world: World,
                       subtasks: Sequence[Subtask], config: dict[str, Any]) -> None:
-    old = manifest.get("config", {})
-    if manifest.get("world", {}).get("toml") != world.to_toml():
+    old = dict(manifest.settings or {})
+    if manifest.world_toml != world.to_toml():
         raise MoprlError(f"{out} holds a run of another world; choose another --out")
-    if manifest.get("subtasks") != [s.to_dict() for s in subtasks]:
+    if [dict(r) for r in manifest.subtasks] != [s.to_dict() for s in subtasks]:
         raise MoprlError(f"{out} holds a run with other subtasks; choose another --out")
     if old and old != config:
         diff = sorted(k for k in set(old) | set(config) if old.get(k) != config.get(k))
@@ -286,28 +289,29 @@ def _train_locked(world: World, subtasks: Sequence[Subtask], out: Path, steps: i
     directory this process cannot write, only if nothing is left to do)."""
     settings = {"steps": steps, "episodes": episodes, "seed": seed, "ppo": cfg.to_json()}
     restored = False
+    where = str(manifest_path(out))
     if manifest_path(out).is_file() or read_backup(out) is not None:
         try:
-            manifest = read_manifest(out)
+            manifest = Manifest.from_json(read_manifest(out), where)
         except RunError:
             backup = read_backup(out)
             if not force or backup is None:
                 raise
-            manifest = backup  # restored from the backup copy (written below)
+            # restored from the backup copy (written below)
+            manifest = Manifest.from_json(backup, str(out / BACKUP))
             restored = True
         _check_compatible(out, manifest, world, subtasks, settings)
     elif any(p.name != LOCK for p in out.iterdir()):
         raise MoprlError(f"{out} exists and is not a moprl run; choose another --out")
     else:
-        manifest = new_manifest(world, subtasks)
-    manifest["config"] = settings
-    manifest["seeds"] = {"run": seed, "subtasks": {s.name: subtask_seed(seed, s.name)
-                                                    for s in subtasks}}
-    manifest["hyperparameters"] = cfg.to_json()
-    manifest["versions"] = _versions()
+        manifest = Manifest.new(world, subtasks)
+    manifest = manifest.with_settings(
+        settings, {"run": seed, "subtasks": {s.name: subtask_seed(seed, s.name)
+                                             for s in subtasks}},
+        cfg.to_json(), _versions())
     pending, skipped = [], []
     for s in subtasks:
-        if s.name in manifest.get("statistics", {}):
+        if s.name in manifest.statistics:
             try:
                 verify_weights(out, s.name, manifest)
                 skipped.append(s.name)
@@ -315,22 +319,24 @@ def _train_locked(world: World, subtasks: Sequence[Subtask], out: Path, steps: i
             except MoprlError:
                 if not force:
                     raise
-            manifest["statistics"].pop(s.name, None)
-            manifest["weights"].pop(s.name, None)
+            manifest = manifest.without(s.name)
         pending.append(s)
     if read_only:
         if pending or restored:
             raise RunError(f"{out} is not writable and {len(pending)} subtask(s) still need "
                            "training; make it writable or choose another --out")
-    elif pending or restored or manifest != read_manifest_or_none(out):
+    elif pending or restored or manifest.to_json() != read_manifest_or_none(out):
         write_manifest(out, manifest)
     t0 = time.perf_counter()
     jobs = make_jobs(world, subtasks, pending, steps, episodes, seed, cfg, out)
 
     def record(result: dict[str, Any]) -> None:
-        manifest["statistics"][result["name"]] = result["statistics"]
-        manifest["weights"][result["name"]] = result["weights"]
-        manifest.setdefault("timing", {})[result["name"]] = result["seconds"]
+        nonlocal manifest
+        name = result["name"]
+        manifest = manifest.with_result(
+            name, parse_stats(name, result["statistics"], "<job result>"),
+            WeightsRecord(result["weights"]["file"], result["weights"]["sha256"]),
+            result["seconds"])
         write_manifest(out, manifest)
 
     n_workers = max(1, workers or os.cpu_count() or 1)

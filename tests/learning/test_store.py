@@ -1,0 +1,80 @@
+"""The typed run manifest: a lossless round trip, changes only by copying, checks."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from moprl.learning.store import (
+    Manifest,
+    RunError,
+    SubtaskStats,
+    WeightsRecord,
+    load_manifest,
+    write_manifest,
+)
+from moprl.subtasks import generate
+from moprl.world import load_world
+
+WORLD = load_world("four-rooms")
+SUBS = generate(WORLD)[:2]
+
+
+def _doc() -> dict[str, object]:
+    doc = Manifest.new(WORLD, SUBS).to_json()
+    doc.update({
+        "statistics": {SUBS[0].name: {"success": 0.9, "cost": 8.5, "cost_std": 1.0,
+                                      "episodes": 600, "successes": 540,
+                                      "deterministic": True, "max_steps": 100}},
+        "weights": {SUBS[0].name: {"file": "policies/a.safetensors", "sha256": "ab" * 32}},
+        "config": {"steps": 5000, "episodes": 600, "seed": 0, "ppo": {"n_envs": 16}},
+        "seeds": {"run": 0, "subtasks": {SUBS[0].name: 7}},
+        "hyperparameters": {"n_envs": 16}, "versions": {"moprl": "0.1.0"},
+        "timing": {SUBS[0].name: {"train": 1.5, "estimate": 0.25}},
+        "optimum": {"max_steps": 100, "subtasks": {SUBS[0].name: None}},
+        "note": "kept as it is"})  # a key this version does not know
+    return doc
+
+
+def test_round_trip_is_lossless(tmp_path: Path) -> None:
+    doc = _doc()
+    m = Manifest.from_json(doc)
+    assert m.to_json() == doc and list(m.to_json()) == list(doc)  # same keys, same order
+    assert m.statistics[SUBS[0].name].successes == 540
+    assert m.weights[SUBS[0].name] == WeightsRecord("policies/a.safetensors", "ab" * 32)
+    (tmp_path / "run").mkdir()
+    write_manifest(tmp_path / "run", m)
+    assert json.loads((tmp_path / "run" / "manifest.json").read_text()) == doc
+    assert load_manifest(tmp_path / "run") == m
+    assert (tmp_path / "run" / "manifest.backup.json").read_text() == \
+        (tmp_path / "run" / "manifest.json").read_text()
+
+
+def test_changes_make_new_manifests() -> None:
+    m = Manifest.from_json(_doc())
+    name = SUBS[1].name
+    stats = SubtaskStats(0.5, 10.0, 2.0, 600, 300, False, 100)
+    more = m.with_result(name, stats, WeightsRecord("policies/b.safetensors", "cd" * 32),
+                         {"train": 2.0, "estimate": 0.5})
+    assert name not in m.statistics and name not in m.weights  # the original is unchanged
+    assert more.statistics[name] == stats and more.timing is not None
+    assert set(more.timing) == {SUBS[0].name, name}
+    less = more.without(SUBS[0].name)
+    assert set(less.statistics) == set(less.weights) == {name}
+    assert more.with_optimum({"max_steps": 50}).to_json()["optimum"] == {"max_steps": 50}
+
+
+@pytest.mark.parametrize(("key", "value", "message"), [
+    ("world", "four-rooms", "world must be an object"),
+    ("subtasks", {"a": 1}, "subtasks must be a list"),
+    ("weights", {"a": {"file": "x"}}, "need a file and a sha256"),
+    ("statistics", {"a": {"cost": 1}}, "need numeric success"),
+    ("timing", [1, 2], "timing must be an object"),
+])
+def test_malformed_parts_are_refused(key: str, value: object, message: str) -> None:
+    doc = _doc()
+    doc[key] = value
+    with pytest.raises(RunError, match=message):
+        Manifest.from_json(doc, "m.json")
