@@ -26,6 +26,7 @@ from moprl.defaults import (
 from moprl.errors import MoprlError
 
 if TYPE_CHECKING:
+    from moprl.learning.config import PpoConfig
     from moprl.subtasks.spec import Subtask
 
 EXIT_OK, EXIT_UNSAT, EXIT_BAD_INPUT = 0, 1, 2
@@ -471,7 +472,7 @@ def _kept_optima(out: str | Path, subtasks: Sequence[Subtask], cap: int) -> bool
     return stored_optima(doc, {s.name for s in subtasks}, cap) is not None
 
 
-def _learner_config(args: argparse.Namespace) -> Any:
+def _learner_config(args: argparse.Namespace) -> PpoConfig:
     """The effective learner settings: ``--preset``, then ``--config FILE``, then
     ``--learner``."""
     from moprl.learning.config import PpoConfig, config_from_mapping, load_config

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from moprl.tasks.spot import buchi_automaton
+from moprl.world.spec import World
 
 
 @dataclass(frozen=True)
@@ -158,7 +159,7 @@ def thesis_four_rooms_small() -> list[ThesisSubtask]:
             for a, b, lc, lm in FOUR_ROOMS_SMALL]
 
 
-def thesis_nine_rooms(world: Any, original_bugs: bool = True) -> list[ThesisSubtask]:
+def thesis_nine_rooms(world: World, original_bugs: bool = True) -> list[ThesisSubtask]:
     """The nine-room subtasks as the thesis's code listed them (docs/thesis.md):
     every ordered waypoint pair per room with ``L_c`` = [goal label, room] and
     ``LM_c`` = [room] plus the room's goal letter when it holds one. With
