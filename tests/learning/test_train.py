@@ -317,3 +317,19 @@ def test_finished_run_usable_read_only(tmp_path: Path, monkeypatch: pytest.Monke
     assert {p: p.stat().st_mtime_ns for p in out.rglob("*")} == files
     with pytest.raises(MoprlError, match=r"not writable and 2 subtask\(s\) still need"):
         train_run(WORLD, TINY[:2], tmp_path / "run2", steps=64, episodes=5, workers=1, seed=0)
+
+
+def test_progress_reaches_the_parent_from_worker_processes(tmp_path: Path) -> None:
+    """Two jobs on two local workers: every subtask reports its rollouts (steps
+    growing to the budget) and then that it finished."""
+    from dataclasses import replace
+
+    subs = [s for s in SUBS if s.name in ("start->d1", "d3->g")]
+    events: list[tuple[str, int, int, int]] = []
+    train_run(WORLD, subs, tmp_path / "run", 512, 10, workers=2, seed=1,
+              config=replace(PpoConfig(), group=1),
+              on_progress=lambda *e: events.append(e))
+    for s in subs:
+        mine = [e for e in events if e[0] == s.name]
+        assert [e[1] for e in mine if e[2] >= 0] == [256, 512]  # one per rollout
+        assert mine[-1][1:3] == (512, -1)  # then: trained and estimated

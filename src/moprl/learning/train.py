@@ -394,33 +394,44 @@ def watch_parent(parent: int) -> None:
     threading.Thread(target=watch, name="moprl-parent-watch", daemon=True).start()
 
 
+#: The progress queue of a local worker process (set by :func:`_init_worker`).
+_PROGRESS: Any = None
+
+
+def _init_worker(parent: int, progress: Any) -> None:
+    """Local worker initializer: watch the parent, keep the progress queue."""
+    global _PROGRESS
+    watch_parent(parent)
+    _PROGRESS = progress
+
+
+def _run_queued(job: Job) -> list[dict[str, Any]]:
+    """:func:`run_job` reporting to this worker's progress queue."""
+    return run_job(job, _PROGRESS)
+
+
 def _run_local(jobs: list[Job], record: Callable[[dict[str, Any]], None], n_workers: int,
                on_progress: Callable[[str, int, int, int], None] | None) -> None:
     import multiprocessing as mp
-    from multiprocessing.managers import SyncManager
 
     ctx = mp.get_context("spawn")
     parent = os.getpid()
-    manager = SyncManager(ctx=ctx)
-    manager.start(watch_parent, (parent,))
-    with manager:
-        q = manager.Queue()
-        with ProcessPoolExecutor(max_workers=min(n_workers, len(jobs)), mp_context=ctx,
-                                 initializer=watch_parent, initargs=(parent,)) as ex:
-            futures: set[Future[list[dict[str, Any]]]] = {ex.submit(run_job, j, q)
-                                                          for j in jobs}
-            try:
-                while futures:
-                    done, futures = wait(futures, timeout=0.2, return_when=FIRST_COMPLETED)
-                    _drain(q, on_progress)
-                    for f in done:
-                        for result in f.result():
-                            record(result)
+    q = ctx.Queue()  # handed to each worker when it starts (no manager process)
+    with ProcessPoolExecutor(max_workers=min(n_workers, len(jobs)), mp_context=ctx,
+                             initializer=_init_worker, initargs=(parent, q)) as ex:
+        futures: set[Future[list[dict[str, Any]]]] = {ex.submit(_run_queued, j) for j in jobs}
+        try:
+            while futures:
+                done, futures = wait(futures, timeout=0.2, return_when=FIRST_COMPLETED)
                 _drain(q, on_progress)
-            except BaseException:
-                for f in futures:
-                    f.cancel()
-                raise
+                for f in done:
+                    for result in f.result():
+                        record(result)
+            _drain(q, on_progress)
+        except BaseException:
+            for f in futures:
+                f.cancel()
+            raise
 
 
 def _run_ray(jobs: list[Job], record: Callable[[dict[str, Any]], None],
