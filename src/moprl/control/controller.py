@@ -283,12 +283,13 @@ def load_path_policies(run: Run, path: Sequence[Subtask], seed: int = 0) -> list
 
     torch.manual_seed(seed)
     torch.set_num_threads(1)
-    config = PpoConfig.from_json(run.manifest.get("hyperparameters", {}))
+    settings = run.record.hyperparameters if run.record is not None else None
+    config = PpoConfig.from_json(dict(settings or run.manifest.get("hyperparameters", {})))
     cache: dict[str, Policy] = {}
     out = []
     for sub in path:
         if sub.name not in cache:
-            weights = verify_weights(run.path, sub.name, run.manifest)
+            weights = verify_weights(run.path, sub.name, run.record or run.manifest)
             policy = make_policy(run.world, sub, config)
             try:
                 policy.load_state_dict(load_file(str(weights)))

@@ -94,7 +94,8 @@ class Run:
     :param world: the world it was trained in.
     :param subtasks: the subtask specs.
     :param statistics: per-subtask estimates (only for finished subtasks).
-    :param manifest: the raw manifest.
+    :param manifest: the manifest document as read (JSON).
+    :param record: the same, typed (``None`` for a run built in memory).
     """
 
     path: Path
@@ -102,6 +103,7 @@ class Run:
     subtasks: list[Subtask]
     statistics: dict[str, SubtaskStats] = field(default_factory=dict)
     manifest: dict[str, Any] = field(default_factory=dict)
+    record: Manifest | None = None
 
     def stats_pairs(self) -> dict[str, tuple[float, float]]:
         """name -> (success, cost) for planning (subtasks never completed: cost 0,
@@ -398,7 +400,7 @@ def load_run(run: str | Path) -> Run:
         if name not in names:
             raise RunError(f"{where}: statistics for unknown subtask {name!r}")
         stats[name] = parse_stats(name, rec, where)
-    return Run(Path(run), world, subtasks, stats, doc)
+    return Run(Path(run), world, subtasks, stats, doc, Manifest.from_json(doc, where))
 
 
 def new_manifest(world: World, subtasks: Sequence[Subtask]) -> dict[str, Any]:
