@@ -400,7 +400,11 @@ def load_run(run: str | Path) -> Run:
         if name not in names:
             raise RunError(f"{where}: statistics for unknown subtask {name!r}")
         stats[name] = parse_stats(name, rec, where)
-    return Run(Path(run), world, subtasks, stats, doc, Manifest.from_json(doc, where))
+    try:
+        record: Manifest | None = Manifest.from_json(doc, where)
+    except RunError:  # e.g. a damaged weights entry: the subtasks that need it say so
+        record = None
+    return Run(Path(run), world, subtasks, stats, doc, record)
 
 
 def new_manifest(world: World, subtasks: Sequence[Subtask]) -> dict[str, Any]:
