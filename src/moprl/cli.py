@@ -116,8 +116,8 @@ def _parser_worlds(sub: Any) -> None:
     p = sub.add_parser(
         "worlds", parents=parents,
         help="list the built-in worlds",
-                       description="List the built-in worlds with their size, rooms, doors "
-                                   "and obstacles.")
+        description="List the built-in worlds with their size, rooms, doors "
+                    "and obstacles.")
     p.set_defaults(func=cmd_worlds)
 
 
@@ -172,9 +172,9 @@ def _parser_show(sub: Any) -> None:
     p = sub.add_parser(
         "show", parents=parents,
         help="print a world's map and legend, optionally draw it",
-                       description="Print the ASCII map of WORLD next to its room map, a legend "
-                                   "of rooms, labelled cells and doors, and with --out draw it "
-                                   "as a PNG (walls, doors, coloured goals, start, rooms).")
+        description="Print the ASCII map of WORLD next to its room map, a legend "
+                    "of rooms, labelled cells and doors, and with --out draw it "
+                    "as a PNG (walls, doors, coloured goals, start, rooms).")
     p.add_argument("world", metavar="WORLD",
                    help="a built-in world name (see 'moprl worlds') or a TOML file")
     p.add_argument("--subtasks", metavar="SET|FILE",
@@ -242,10 +242,10 @@ def _parser_task(sub: Any) -> None:
     p = sub.add_parser(
         "task", parents=parents,
         help="parse a finite-trace LTL task and build its automaton",
-                       description="Parse FORMULA (LTLf in Spot syntax: ! X X[!] F G U R W M & "
-                                   "xor | -> <->), print it fully parenthesised, its atoms, "
-                                   "the size of its minimal DFA and whether it is a pure "
-                                   "safety or guarantee task.")
+        description="Parse FORMULA (LTLf in Spot syntax: ! X X[!] F G U R W M & "
+                    "xor | -> <->), print it fully parenthesised, its atoms, "
+                    "the size of its minimal DFA and whether it is a pure "
+                    "safety or guarantee task.")
     p.add_argument("formula", metavar="FORMULA", help='e.g. "F g & G !r3"')
     p.add_argument("--world", metavar="WORLD",
                    help="build the automaton over the letters this world produces (and warn "
@@ -391,16 +391,16 @@ def cmd_plan(args: argparse.Namespace) -> int:
 def _parser_subtasks(sub: Any) -> None:
     """The ``moprl subtasks`` command line."""
     p = sub.add_parser("subtasks", help="subtask sets: generate one from a world",
-                       description="Subtask sets. 'generate' writes one subtask for every "
-                                   "ordered pair of waypoints (start, doors, labelled cells) "
-                                   "of each room, with the room's bounding box as area.")
+        description="Subtask sets. 'generate' writes one subtask for every "
+                    "ordered pair of waypoints (start, doors, labelled cells) "
+                    "of each room, with the room's bounding box as area.")
     ssub = p.add_subparsers(dest="subcommand", metavar="SUBCOMMAND", required=True)
     parents = [_json_flag()]
     g = ssub.add_parser(
         "generate", parents=parents,
         help="generate every waypoint-pair subtask of a world",
-                        description="Print (or write with -o) the generated subtasks of WORLD "
-                                    "as a TOML subtask file.")
+        description="Print (or write with -o) the generated subtasks of WORLD "
+                    "as a TOML subtask file.")
     g.add_argument("world", metavar="WORLD", help="a built-in world name or a TOML file")
     g.add_argument("-o", "--output", metavar="FILE", help="write the TOML file here")
     g.add_argument("--force", action="store_true", help="overwrite FILE if it exists")

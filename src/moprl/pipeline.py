@@ -39,9 +39,13 @@ def run_model(run: Run) -> Hlm:
     return hlm_from_world(run.world, run.subtasks, run.stats_pairs())
 
 
-def plan_task(run: Run, task: str) -> Plan:
-    """Every Pareto-optimal subtask sequence of ``run`` for ``task``."""
-    return plan(run_model(run), task)
+def plan_task(run: Run, task: str, model: Hlm | None = None) -> Plan:
+    """Every Pareto-optimal subtask sequence of ``run`` for ``task``.
+
+    :param model: ``run_model(run)`` when the caller plans several tasks (built
+        here otherwise).
+    """
+    return plan(model if model is not None else run_model(run), task)
 
 
 def pick_path(result: Plan, pick: str | int) -> ParetoPath:

@@ -110,7 +110,7 @@ class ConfidenceInterval:
     high: float
 
     def to_json(self) -> dict[str, Any]:
-        """JSON-ready dict (``low``/``high`` first for the empirical-Bernstein form)."""
+        """JSON-ready dict."""
         return {"confidence": self.confidence, "low": self.low, "high": self.high}
 
 

@@ -53,7 +53,7 @@ def demo(out: str | Path, episodes: int = EPISODES, workers: int | None = None,
     """
     from moprl.learning.store import load_run
     from moprl.learning.train import train_run
-    from moprl.pipeline import evaluate_paths, plan_task
+    from moprl.pipeline import evaluate_paths, plan_task, run_model
     from moprl.planning.plots import draw_path, plot_front
     from moprl.subtasks import load_subtasks
     from moprl.world import load_world
@@ -66,9 +66,10 @@ def demo(out: str | Path, episodes: int = EPISODES, workers: int | None = None,
     train_run(world, load_subtasks(SUBTASKS, world), out / "run", steps, EPISODES, workers,
               seed=seed)
     run = load_run(out / "run")
+    model = run_model(run)
     rows = []
     for i, task in enumerate(FOUR_ROOM_TASKS, start=1):
-        result = plan_task(run, task)
+        result = plan_task(run, task, model)
         if not result.satisfiable:
             rows.append(DemoRow(task, unsat=result.explain()))
             continue

@@ -189,7 +189,7 @@ def pareto(out: Path, budget: Budget, workers: int, log: Callable[[str], None],
     """Thesis Tables 5.3-5.5: every nine-room Pareto path, estimated vs measured."""
     from moprl.learning.store import load_run
     from moprl.learning.train import train_run
-    from moprl.pipeline import evaluate_paths, plan_task
+    from moprl.pipeline import evaluate_paths, plan_task, run_model
     from moprl.subtasks import load_subtasks
     from moprl.world import load_world
 
@@ -199,9 +199,10 @@ def pareto(out: Path, budget: Budget, workers: int, log: Callable[[str], None],
     train_run(world, load_subtasks("nine-rooms/all", world), run_dir, budget.nine_steps,
               min(EPISODES, budget.episodes), workers, seed=0, config=config)
     run = load_run(run_dir)
+    model = run_model(run)
     records = []
     for task in NINE_ROOM_TASKS:
-        result = plan_task(run, task)
+        result = plan_task(run, task, model)
         for rank, path in enumerate(result.paths, start=1):
             log(f"pareto: {task}: path {rank}/{len(result.paths)}")
             (ev,) = evaluate_paths(run, result, [path], budget.episodes, 0)

@@ -386,14 +386,8 @@ def estimate_stacked(model: _Stacked, world: World, subtasks: Sequence[Subtask],
             success[i] |= res.reached & active[i]
             steps[i, done] = b.core.steps[done]
             active[i] &= ~done
-    out = []
-    for i in range(k):
-        n = int(success[i].sum())
-        costs = steps[i, success[i]].astype(np.float64)
-        out.append(SubtaskStats(n / episodes, float(costs.mean()) if n else math.nan,
-                                float(costs.std()) if n else math.nan, episodes, n,
-                                bool(deterministic[i]), config.max_steps))
-    return out
+    return [SubtaskStats.from_episodes(success[i], steps[i], deterministic[i],
+                                       config.max_steps) for i in range(k)]
 
 
 def export_state(model: _Stacked, i: int, world: World, subtask: Subtask,

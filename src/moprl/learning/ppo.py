@@ -440,11 +440,7 @@ def estimate(policy: ActorCriticPolicy, world: World, subtask: Subtask, episodes
         success |= res.reached & active
         steps[done] = batch.core.steps[done]
         active &= ~done
-    k = int(success.sum())
-    costs = steps[success].astype(np.float64)
-    cost = float(costs.mean()) if k else math.nan
-    std = float(costs.std()) if k else math.nan
-    return SubtaskStats(k / episodes, cost, std, episodes, k, deterministic, max_steps)
+    return SubtaskStats.from_episodes(success, steps, deterministic, max_steps)
 
 
 def pick_mode(policy: ActorCriticPolicy, world: World, subtask: Subtask, episodes: int,

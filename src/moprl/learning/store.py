@@ -21,6 +21,7 @@ exclusive lock on ``.moprl.lock`` in the directory while it works.
 from __future__ import annotations
 
 import json
+import math
 import os
 import time
 from collections.abc import Iterator, Mapping, Sequence
@@ -28,6 +29,9 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
 
 from moprl.errors import MoprlError
 from moprl.io import atomic_write_text
@@ -67,6 +71,17 @@ class SubtaskStats:
     successes: int = 0
     deterministic: bool = False
     max_steps: int = 100
+
+    @staticmethod
+    def from_episodes(success: NDArray[np.bool_], steps: NDArray[np.int64],
+                      deterministic: bool, max_steps: int) -> SubtaskStats:
+        """The estimate from per-episode outcomes: success rate, and the mean and
+        standard deviation of the successful episodes' steps (``nan`` without any)."""
+        k = int(np.count_nonzero(success))
+        costs = steps[success].astype(np.float64)
+        return SubtaskStats(k / success.size, float(costs.mean()) if k else math.nan,
+                            float(costs.std()) if k else math.nan, int(success.size), k,
+                            bool(deterministic), int(max_steps))
 
     def __eq__(self, other: object) -> bool:
         """Equal when every field is (NaN costs of never-successful policies compare equal)."""
