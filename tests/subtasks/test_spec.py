@@ -60,6 +60,16 @@ def test_big_set() -> None:
     big = builtin_set("four-rooms/big", world)
     assert len(big) == 6 and all(s.area == (0, 0, 15, 15) for s in big)
     assert {(s.start, s.goal) for s in big} >= {((1, 1), (13, 1)), ((13, 13), (13, 1))}
+    # the thesis's declared rooms are enforced: start->p may not enter r3 or r4,
+    # p->g not r1 or r3, start->g anything
+    rooms = {s.name: {a for lt in s.letters_before(world) or () for a in lt
+                      if a.startswith("r")} for s in big}
+    assert rooms["start->p"] == rooms["p->start"] == {"r1", "r2"}
+    assert rooms["p->g"] == rooms["g->p"] == {"r2", "r4"}
+    assert rooms["start->g"] == {"r1", "r2", "r3", "r4"}
+    by = {s.name: s for s in big}
+    assert (1, 13) in by["start->p"].exclude and not by["start->g"].exclude
+    assert not by["start->p"].in_area((13, 13)) and by["start->p"].in_area((3, 7))
 
 
 def test_letters_before_and_completion() -> None:

@@ -246,6 +246,31 @@ def whole_grid(world: World, pairs: Iterable[tuple[Cell, Cell]]) -> list[Subtask
     return [Subtask(default_name(world, a, b), a, b, area) for a, b in pairs]
 
 
+def declared_rooms(world: World, pairs: Iterable[tuple[Cell, Cell]],
+                   rooms: Iterable[str]) -> list[Subtask]:
+    """Whole-grid subtasks that may only pass through the listed rooms.
+
+    The thesis declared, for each of its big four-room subtasks, the room labels
+    that may hold before completion (``[r1, r2]`` for ``start -> p``) without
+    enforcing them. Here the declaration is made true: every cell whose letter
+    holds a room atom (``r`` followed by digits) outside ``rooms`` is excluded, so
+    entering such a room fails the subtask in training, in estimation and in the
+    controller, and the product rule sees only the declared rooms' letters.
+    """
+    allowed = set(rooms)
+    area = (0, 0, world.width, world.height)
+    banned = frozenset(
+        (x, y) for y in range(world.height) for x in range(world.width)
+        if not world.is_wall((x, y))
+        and any(_is_room(a) and a not in allowed for a in world.letter((x, y))))
+    return [Subtask(default_name(world, a, b), a, b, area,
+                    exclude=banned - {a, b}) for a, b in pairs]
+
+
+def _is_room(atom: str) -> bool:
+    return len(atom) > 1 and atom[0] == "r" and atom[1:].isdigit()
+
+
 # ------------------------------------------------------------------- files
 def _cell(value: Any, what: str, where: str) -> Cell:
     if (not isinstance(value, list) or len(value) != 2
@@ -340,7 +365,11 @@ def builtin_set(name: str, world: World) -> list[Subtask]:
         if world.name != "four-rooms":
             raise SubtaskError("subtask set 'four-rooms/big' belongs to world 'four-rooms'")
         s, p, g = (1, 1), (13, 1), (13, 13)
-        return whole_grid(world, [(s, p), (p, s), (s, g), (g, s), (p, g), (g, p)])
+        rooms = {(s, p): {"r1", "r2"}, (s, g): {"r1", "r2", "r3", "r4"},
+                 (p, g): {"r2", "r4"}}
+        return [*itertools.chain.from_iterable(
+            declared_rooms(world, [(a, b), (b, a)], allowed)
+            for (a, b), allowed in rooms.items())]
     raise SubtaskError(f"no built-in subtask set {name!r} (built-in: {', '.join(BUILTIN_SETS)})")
 
 
