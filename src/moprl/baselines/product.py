@@ -6,17 +6,32 @@ episodes that start at the world's start cell (300-step cap, the controller's).
 
 - **flat**: reward 1 when the task is accepted, 0 otherwise (the sparse-reward
   problem MOPRL addresses);
-- **spectrl** (SPECTRL-style shaping, Jothimurugan et al., NeurIPS 2019, as the
-  thesis adapted it): reward +1 whenever the monitor's progress increases (the
-  DFA state's distance to acceptance decreases; acceptance included), -1 on a
-  collision or a task violation, -0.01 per step.
+- **spectrl** (SPECTRL-style, Jothimurugan et al., NeurIPS 2019, as the thesis
+  adapted it: the agent is rewarded when the task monitor's progress increases).
+  SPECTRL's monitor is *quantitative*: a reach predicate is worth the negative
+  distance to its region, so progress is measured inside a monitor state too. Here
+  (:class:`MonitorRewards`): +1 whenever the DFA state's distance to acceptance
+  decreases (acceptance included), -1 on a collision or a task violation, a small
+  step penalty, and potential-based shaping (Ng, Harada & Russell, ICML 1999)
+  ``shaping * (gamma * phi(s') - phi(s))`` with ``phi(q, c) = -(d_q(c) + D * k(q))``:
+  ``d_q(c)`` the obstacle-free steps from cell ``c`` to the nearest cell whose
+  letter makes progress from ``q`` (through cells that do not violate the task),
+  ``k(q)`` the DFA distance to acceptance and ``D`` one more than the longest
+  finite ``d``, so a state nearer acceptance in the monitor is always worth more.
+  Failure transitions get no shaping term (as the MOPRL subtask learner's).
+
+  What it gave (seed 0, 100,000 steps, 600 controller episodes): with +1 per
+  progress, -1 per failure and -0.01 a step but no quantitative part, ``F g`` is 0
+  (476 of 600 episodes end in a collision: over the 300-step cap the step penalty,
+  -3, costs more than a collision); without the step penalty still 0 (543
+  collisions); with the quantitative part see ``docs/results.md``.
 
 An episode ends on acceptance, violation (the DFA rejects) or collision.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -36,6 +51,7 @@ from moprl.learning.vecenv import BatchVecEnv
 from moprl.subtasks.env import NUM_CODES
 from moprl.tasks.automaton import Dfa
 from moprl.world.core import WorldBatch
+from moprl.world.paths import distances_to
 from moprl.world.spec import World
 
 MODES = ("flat", "spectrl")
@@ -52,6 +68,53 @@ def dfa_distances(dfa: Dfa) -> NDArray[np.int64]:
             break
         dist = nxt
     return dist
+
+
+@dataclass(frozen=True)
+class MonitorRewards:
+    """The SPECTRL-style reward (module docstring).
+
+    :param progress: reward when the monitor's distance to acceptance decreases.
+    :param failure: reward of a collision or a task violation.
+    :param step: reward of every step.
+    :param shaping: weight of the potential-based quantitative-monitor term (0: none).
+    :param gamma: discount of the shaping term (the learner's discount).
+    """
+
+    progress: float = 1.0
+    failure: float = -1.0
+    step: float = -0.001
+    shaping: float = 0.3
+    gamma: float = 0.99
+
+
+def monitor_potential(world: World, dfa: Dfa, col: NDArray[np.int64]) -> NDArray[np.float64]:
+    """``phi(q, c) = -(d_q(c) + D * k(q))`` of :class:`MonitorRewards` as a
+    ``(num_states, height, width)`` array (0 in accepting states; ``d_q`` is ``D``
+    where no progress cell can be reached, and in rejecting states).
+
+    :param world: the world.
+    :param dfa: the task's DFA.
+    :param col: DFA column of each of the world's letters (``letter_table`` order).
+    """
+    _, ids = world.letter_table
+    k = dfa_distances(dfa)
+    open_ = ids >= 0
+    raw = np.full((dfa.num_states, world.height, world.width), -1, dtype=np.int64)
+    for q in range(dfa.num_states):
+        if dfa.accepting[q] or dfa.rejecting[q]:
+            continue
+        nxt = dfa.table[q, col]
+        ok = ~dfa.rejecting[nxt]
+        progress = ok & (k[nxt] < k[q])
+        raw[q] = distances_to(world, open_ & progress[ids], open_ & ok[ids])
+    big = int(raw.max(initial=0)) + 1
+    d = np.where(raw < 0, big, raw).astype(np.float64)
+    d[dfa.accepting] = 0.0
+    levels = np.minimum(k, dfa.num_states).astype(np.float64)
+    phi: NDArray[np.float64] = -(d + big * levels[:, None, None])
+    phi[dfa.accepting] = 0.0
+    return phi
 
 
 @dataclass(frozen=True)
@@ -80,18 +143,27 @@ class ProductBatch:
     :param mode: ``"flat"`` or ``"spectrl"`` (the reward).
     :param seed: world seed.
     :param max_steps: step cap (default 300).
+    :param rewards: the SPECTRL-style reward (``mode="spectrl"`` only).
     """
 
     def __init__(self, world: World, dfa: Dfa, n: int, mode: str = "flat",
-                 seed: int | None = None, max_steps: int = CONTROLLER_STEPS) -> None:
+                 seed: int | None = None, max_steps: int = CONTROLLER_STEPS,
+                 rewards: MonitorRewards | None = None) -> None:
         if mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}")
         self.world, self.dfa, self.n, self.mode = world, dfa, n, mode
         self.max_steps = max_steps
+        self.rewards = rewards if rewards is not None else MonitorRewards()
         self.core = WorldBatch(world, n, seed)
         letters, _ = world.letter_table
         self.col = np.array([dfa.column(dfa.mask(lt)) for lt in letters], dtype=np.int64)
         self.dist = dfa_distances(dfa)
+        phi = monitor_potential(world, dfa, self.col)
+        # indexed [q, flat padded cell] like the core's agent positions
+        self.phi = np.zeros((dfa.num_states, (world.height + 2) * self.core.pw))
+        ys, xs = np.mgrid[0:world.height, 0:world.width]
+        self.phi[:, self.core.flat_many(np.stack([xs.ravel(), ys.ravel()], axis=1))] = (
+            phi.reshape(dfa.num_states, -1))
         self.q = np.zeros(n, dtype=np.int64)
 
     def _start_states(self, idx: NDArray[np.int64]) -> None:
@@ -111,6 +183,7 @@ class ProductBatch:
 
     def step(self, actions: NDArray[np.int64], active: NDArray[np.bool_] | None = None,
              ) -> ProductStep:
+        phi_before = self.phi[self.q, self.core.agent]
         collided = self.core.step(actions, active)
         live = ~collided if active is None else active & ~collided
         before = self.dist[self.q]
@@ -124,10 +197,12 @@ class ProductBatch:
         if self.mode == "flat":
             reward[accepted] = 1.0
         else:
-            reward -= 0.01
+            r = self.rewards
+            phi_after = self.phi[self.q, self.core.agent]
+            reward += r.step + r.shaping * (r.gamma * phi_after - phi_before)
             progress = live & ~violated & (self.dist[self.q] < before)
-            reward[progress] += 1.0
-            reward[collided | violated] = -1.0
+            reward[progress] += r.progress
+            reward[collided | violated] = r.failure
         if active is not None:
             reward[~active] = 0.0
         return ProductStep(reward, accepted, violated, collided, truncated)
@@ -182,11 +257,17 @@ class ProductVecEnv(BatchVecEnv):
 
 
 def train_product_policy(world: World, dfa: Dfa, steps: int, seed: int, mode: str,
-                         config: PpoConfig | None = None) -> ActorCriticPolicy:
-    """Train the flat or SPECTRL-style policy for ``steps`` environment steps."""
+                         config: PpoConfig | None = None,
+                         rewards: MonitorRewards | None = None) -> ActorCriticPolicy:
+    """Train the flat or SPECTRL-style policy for ``steps`` environment steps.
+
+    :param rewards: the SPECTRL-style reward (default :class:`MonitorRewards`; its
+        discount is replaced by the learner's).
+    """
     config = config if config is not None else PpoConfig()
     torch.set_num_threads(1)
-    env = ProductVecEnv(ProductBatch(world, dfa, config.n_envs, mode, seed))
+    rewards = replace(rewards if rewards is not None else MonitorRewards(), gamma=config.gamma)
+    env = ProductVecEnv(ProductBatch(world, dfa, config.n_envs, mode, seed, rewards=rewards))
     model = PPO("MlpPolicy", env, n_steps=config.n_steps,
                 batch_size=min(config.batch_size, config.n_steps * config.n_envs),
                 n_epochs=config.n_epochs, learning_rate=sb3_learning_rate(config, steps),

@@ -21,9 +21,6 @@ def distances_from(world: World, source: Cell, passable: NDArray[np.bool_] | Non
                    ) -> NDArray[np.int64]:
     """Steps from ``source`` to every cell without obstacles; -1 where unreachable.
 
-    The search expands whole wavefronts with numpy shifts (one array operation per
-    distance level, no Python loop over cells).
-
     :param world: the world.
     :param source: the ``(x, y)`` cell to start from.
     :param passable: optional ``[y, x]`` mask of cells that may be entered
@@ -31,13 +28,33 @@ def distances_from(world: World, source: Cell, passable: NDArray[np.bool_] | Non
     :return: ``int64`` array of shape ``(height, width)`` indexed ``[y, x]``.
     """
     open_ = ~world.wall if passable is None else passable & ~world.wall
-    dist = np.full(open_.shape, -1, dtype=np.int64)
     x, y = source
     if not (0 <= x < world.width and 0 <= y < world.height) or not open_[y, x]:
         raise ValueError(f"cell {source} is not an open cell of world {world.name!r}")
-    frontier = np.zeros_like(open_)
-    frontier[y, x] = True
-    dist[y, x] = 0
+    sources = np.zeros_like(open_)
+    sources[y, x] = True
+    return distances_to(world, sources, passable)
+
+
+def distances_to(world: World, targets: NDArray[np.bool_],
+                 passable: NDArray[np.bool_] | None = None) -> NDArray[np.int64]:
+    """Steps from every cell to the nearest ``targets`` cell without obstacles (the
+    moves are symmetric, so this is also the distance from the nearest target);
+    -1 where no target can be reached.
+
+    The search expands whole wavefronts with numpy shifts (one array operation per
+    distance level, no Python loop over cells). Target cells count as reached
+    even when they are not ``passable``; every other cell on a path must be.
+
+    :param world: the world.
+    :param targets: ``[y, x]`` mask of target cells (walls are ignored).
+    :param passable: optional ``[y, x]`` mask of cells that may be crossed
+        (default: every non-wall cell).
+    :return: ``int64`` array of shape ``(height, width)`` indexed ``[y, x]``.
+    """
+    open_ = ~world.wall if passable is None else passable & ~world.wall
+    frontier = targets & ~world.wall
+    dist = np.where(frontier, 0, -1).astype(np.int64)
     d = 0
     while frontier.any():
         d += 1
