@@ -11,27 +11,35 @@ episodes that start at the world's start cell (300-step cap, the controller's).
   SPECTRL's monitor is *quantitative*: a reach predicate is worth the negative
   distance to its region, so progress is measured inside a monitor state too. Here
   (:class:`MonitorRewards`): +1 whenever the DFA state's distance to acceptance
-  decreases (acceptance included), -1 on a collision or a task violation, a small
-  step penalty, and potential-based shaping (Ng, Harada & Russell, ICML 1999)
-  ``shaping * (gamma * phi(s') - phi(s))`` with ``phi(q, c) = -(d_q(c) + D * k(q))``:
-  ``d_q(c)`` the obstacle-free steps from cell ``c`` to the nearest cell whose
-  letter makes progress from ``q`` (through cells that do not violate the task),
-  ``k(q)`` the DFA distance to acceptance and ``D`` one more than the longest
-  finite ``d``, so a state nearer acceptance in the monitor is always worth more.
-  Failure transitions get no shaping term (as the MOPRL subtask learner's).
+  decreases (acceptance included), -1 on a collision or a task violation, -0.001
+  a step, and the shaping term ``shaping * (phi(s') - phi(s))`` with
+  ``phi(q, c) = -(d_q(c) + D * k(q))``: ``d_q(c)`` the obstacle-free steps from
+  cell ``c`` to the nearest cell whose letter makes progress from ``q`` (through
+  cells that do not violate the task), ``k(q)`` the DFA distance to acceptance and
+  ``D`` one more than the longest finite ``d``, so a state nearer acceptance in the
+  monitor is always worth more. Failure transitions get no shaping term (as the
+  MOPRL subtask learner's), so failing far from acceptance costs more. The term
+  telescopes over an episode (Ng, Harada & Russell, ICML 1999, with discount 1).
 
-  What it gave (seed 0, 100,000 steps, 600 controller episodes): with +1 per
-  progress, -1 per failure and -0.01 a step but no quantitative part, ``F g`` is 0
-  (476 of 600 episodes end in a collision: over the 300-step cap the step penalty,
-  -3, costs more than a collision); without the step penalty still 0 (543
-  collisions); with the quantitative part see ``docs/results.md``.
+  What each part gave (``F g``, 100,000 steps, 600 controller episodes):
+
+  - +1 per progress, -1 per failure, -0.01 a step, no quantitative part: 0 on
+    seed 0 (476 of 600 episodes end in a collision: over the 300-step cap the step
+    penalty, -3, costs more than a collision); without the step penalty still 0
+    (543 collisions);
+  - the quantitative part, discounted by the learner's 0.99 (``gamma * phi(s') -
+    phi(s)``): 0.907 / 0.793 / 0.02 on seeds 0-2. With negative potentials a
+    discounted term pays ``(1 - gamma) |phi|`` (about 0.16) for standing still,
+    and seed 2 settled on that (444 episodes at the step cap);
+  - undiscounted (the default): 0.895 / 0.918 / 0.848, and ``F g & G !r3`` 0.83
+    on seed 0; a step penalty of 0.01 instead of 0.001 gave 0 (529 step caps).
 
 An episode ends on acceptance, violation (the DFA rejects) or collision.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -78,14 +86,15 @@ class MonitorRewards:
     :param failure: reward of a collision or a task violation.
     :param step: reward of every step.
     :param shaping: weight of the potential-based quantitative-monitor term (0: none).
-    :param gamma: discount of the shaping term (the learner's discount).
+    :param gamma: discount of the shaping term, ``gamma * phi(s') - phi(s)``
+        (default 1: undiscounted, see the module docstring).
     """
 
     progress: float = 1.0
     failure: float = -1.0
     step: float = -0.001
     shaping: float = 0.3
-    gamma: float = 0.99
+    gamma: float = 1.0
 
 
 def monitor_potential(world: World, dfa: Dfa, col: NDArray[np.int64]) -> NDArray[np.float64]:
@@ -261,12 +270,11 @@ def train_product_policy(world: World, dfa: Dfa, steps: int, seed: int, mode: st
                          rewards: MonitorRewards | None = None) -> ActorCriticPolicy:
     """Train the flat or SPECTRL-style policy for ``steps`` environment steps.
 
-    :param rewards: the SPECTRL-style reward (default :class:`MonitorRewards`; its
-        discount is replaced by the learner's).
+    :param rewards: the SPECTRL-style reward (default :class:`MonitorRewards`).
     """
     config = config if config is not None else PpoConfig()
     torch.set_num_threads(1)
-    rewards = replace(rewards if rewards is not None else MonitorRewards(), gamma=config.gamma)
+    rewards = rewards if rewards is not None else MonitorRewards()
     env = ProductVecEnv(ProductBatch(world, dfa, config.n_envs, mode, seed, rewards=rewards))
     model = PPO("MlpPolicy", env, n_steps=config.n_steps,
                 batch_size=min(config.batch_size, config.n_steps * config.n_envs),
