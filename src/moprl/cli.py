@@ -867,7 +867,7 @@ def _parser_reproduce(sub: Any) -> None:
     p.add_argument("--seeds", type=_int_in(1, 100),
                    help="seeds to average over (default 3; quick 1)")
     p.add_argument("--only", metavar="SECTIONS",
-                   help="comma-separated subset of comparison,pareto,scalability,pac")
+                   help="comma-separated subset of comparison,pareto,scalability,pac,curves")
     p.add_argument("--config", metavar="TOML",
                    help="learner settings of every method, as for 'moprl train --config' "
                         "(default: the default preset's)")

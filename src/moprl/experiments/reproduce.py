@@ -11,7 +11,12 @@ Sections (``--only`` picks a subset):
 - ``scalability`` — thesis Table 5.6, Figures 5.8/5.9: product sizes and planning
   times of the ten tests;
 - ``pac`` — thesis Tables 5.9-5.12: Hoeffding and Clopper-Pearson intervals and
-  the cost bound for the eight tasks (safest paths).
+  the cost bound for the eight tasks (safest paths);
+- ``curves`` — learning curves: every method's success on every four-room task
+  after training with each of :attr:`Budget.curve_steps` steps per task (thesis
+  budget 100,000: 25k / 50k / 100k / 200k). Each point is a separate training with
+  that budget (the step-size schedule anneals over the whole budget), so the
+  point at the comparison's budget is the comparison's own result and is reused.
 """
 
 from __future__ import annotations
@@ -38,7 +43,7 @@ from moprl.io import atomic_write_text
 from moprl.learning.config import PpoConfig
 
 METHODS = ("moprl-small", "moprl-big", "dirl", "spectrl", "flat")
-SECTIONS = ("comparison", "pareto", "scalability", "pac")
+SECTIONS = ("comparison", "pareto", "scalability", "pac", "curves")
 
 #: Thesis Table A.1 (success, cost); None where the method never succeeded.
 THESIS_A1: dict[str, tuple[tuple[float, float | None], ...]] = {
@@ -61,6 +66,8 @@ class Budget:
     :param episodes: controller episodes (thesis: 600).
     :param seeds: seeds averaged over (thesis: 3).
     :param label: how the report names this budget.
+    :param curve_steps: training steps per task and method of the learning curves.
+    :param curve_seeds: seeds (0, 1, ...) the learning curves average over.
     """
 
     task_steps: int
@@ -68,13 +75,22 @@ class Budget:
     episodes: int
     seeds: int
     label: str
+    curve_steps: tuple[int, ...] = ()
+    curve_seeds: int = 1
+
+    def to_json(self) -> dict[str, Any]:
+        """The budget as stored in ``results.json`` (lists for tuples)."""
+        out: dict[str, Any] = json.loads(json.dumps(self.__dict__))
+        return out
 
 
 FULL = Budget(TASK_STEPS, THESIS_STEPS["nine-rooms"], EPISODES, THESIS_SEEDS,
-              "the thesis's budgets")
+              "the thesis's budgets", (25_000, 50_000, TASK_STEPS, 200_000), 1)
 QUICK = Budget(40_000, 4_000, EPISODES, 1, "QUICK: reduced budgets (40,000 steps per task and "
-                                      "method, 4,000 per nine-room subtask, 1 seed)")
-TINY = Budget(512, 256, 40, 1, "TINY: smoke-test budgets, numbers are meaningless")
+                                      "method, 4,000 per nine-room subtask, 1 seed)",
+               (10_000, 20_000, 40_000), 1)
+TINY = Budget(512, 256, 40, 1, "TINY: smoke-test budgets, numbers are meaningless",
+              (256, 512), 1)
 
 
 def _simulate_run_path(run: Any, task: str, episodes: int, seed: int,
@@ -143,9 +159,10 @@ def _baseline_job(method: str, task: str, seed: int, steps: int, episodes: int,
             "seconds": round(time.perf_counter() - t0, 1)}
 
 
-def comparison(out: Path, budget: Budget, workers: int, log: Callable[[str], None],
-               config: PpoConfig | None = None) -> list[dict[str, Any]]:
-    """Thesis Table A.1 with our numbers (every method with the learner ``config``)."""
+def _moprl_records(out: Path, steps: int, seeds: range, episodes: int, workers: int,
+                   log: Callable[[str], None], config: PpoConfig | None,
+                   tag: str = "") -> list[dict[str, Any]]:
+    """MOPRL with small and big subtasks: ``steps`` per task split over the subtasks."""
     from moprl.learning.store import load_run
     from moprl.learning.train import train_run
     from moprl.subtasks import load_subtasks
@@ -153,35 +170,93 @@ def comparison(out: Path, budget: Budget, workers: int, log: Callable[[str], Non
 
     world = load_world("four-rooms")
     records: list[dict[str, Any]] = []
-    for seed in range(budget.seeds):
-        for method, set_name, n_subs in (("moprl-small", "four-rooms/small", 20),
-                                         ("moprl-big", "four-rooms/big", 6)):
-            log(f"comparison: {method}, seed {seed}: training")
-            run_dir = out / "runs" / f"{method}-seed{seed}"
-            steps = budget.task_steps // n_subs
-            train_run(world, load_subtasks(set_name, world), run_dir, steps,
-                      min(EPISODES, budget.episodes), workers, seed=seed, config=config)
+    for seed in seeds:
+        for method, set_name in (("moprl-small", "four-rooms/small"),
+                                 ("moprl-big", "four-rooms/big")):
+            log(f"{method}, {steps} steps, seed {seed}: training")
+            run_dir = out / "runs" / f"{method}{tag}-seed{seed}"
+            subtasks = load_subtasks(set_name, world)
+            train_run(world, subtasks, run_dir, max(1, steps // len(subtasks)),
+                      min(EPISODES, episodes), workers, seed=seed, config=config)
             run = load_run(run_dir)
             for task in FOUR_ROOM_TASKS:
-                log(f"comparison: {method}, seed {seed}: {task}")
-                res = _simulate_run_path(run, task, budget.episodes, seed)
+                res = _simulate_run_path(run, task, episodes, seed)
                 records.append({"method": method, "task": task, "seed": seed,
                                 "success": res["success"], "cost": res["cost"],
-                                "train_steps": budget.task_steps, "path": res["path"]})
-    jobs = [(m, t, s) for s in range(budget.seeds) for m in ("dirl", "spectrl", "flat")
-            for t in FOUR_ROOM_TASKS]
-    log(f"comparison: {len(jobs)} baseline trainings on {workers} workers")
+                                "train_steps": steps, "path": res["path"]})
+    return records
+
+
+def _baseline_records(jobs: list[tuple[str, str, int, int]], episodes: int, workers: int,
+                      log: Callable[[str], None], config: PpoConfig | None,
+                      ) -> list[dict[str, Any]]:
+    """``(method, task, seed, steps)`` baseline cells, on ``workers`` processes (longest
+    first, returned in the order given)."""
     import multiprocessing as mp
 
+    log(f"{len(jobs)} baseline trainings on {workers} workers")
+    order = sorted(range(len(jobs)), key=lambda i: -jobs[i][3])
+    cfg = None if config is None else config.to_json()
     with ProcessPoolExecutor(max_workers=max(1, workers),
                              mp_context=mp.get_context("spawn")) as ex:
-        cfg = None if config is None else config.to_json()
-        futures = [ex.submit(_baseline_job, m, t, s, budget.task_steps, budget.episodes, cfg)
-                   for m, t, s in jobs]
-        for k, f in enumerate(futures):
-            records.append(f.result())
-            log(f"comparison: baseline {k + 1}/{len(jobs)} done")
-    return records
+        futures = {i: ex.submit(_baseline_job, jobs[i][0], jobs[i][1], jobs[i][2],
+                                jobs[i][3], episodes, cfg) for i in order}
+        results: dict[int, dict[str, Any]] = {}
+        for k, i in enumerate(order):
+            results[i] = futures[i].result()
+            log(f"baseline {k + 1}/{len(jobs)} done")
+    return [results[i] for i in range(len(jobs))]
+
+
+BASELINES = ("dirl", "spectrl", "flat")
+
+
+def comparison(out: Path, budget: Budget, workers: int, log: Callable[[str], None],
+               config: PpoConfig | None = None) -> list[dict[str, Any]]:
+    """Thesis Table A.1 with our numbers (every method with the learner ``config``)."""
+    seeds = range(budget.seeds)
+    records = _moprl_records(out, budget.task_steps, seeds, budget.episodes, workers,
+                             lambda m: log(f"comparison: {m}"), config)
+    jobs = [(m, t, s, budget.task_steps) for s in seeds for m in BASELINES
+            for t in FOUR_ROOM_TASKS]
+    return records + _baseline_records(jobs, budget.episodes, workers,
+                                       lambda m: log(f"comparison: {m}"), config)
+
+
+def curves(out: Path, budget: Budget, workers: int, log: Callable[[str], None],
+           config: PpoConfig | None = None,
+           reuse: list[dict[str, Any]] | None = None) -> list[dict[str, Any]]:
+    """Success of every method and task after each budget of :attr:`Budget.curve_steps`.
+
+    :param reuse: comparison records (same learner settings); the points at the
+        comparison's budget are taken from them instead of being trained again.
+    """
+    seeds = range(budget.curve_seeds)
+    records: list[dict[str, Any]] = []
+    jobs: list[tuple[str, str, int, int]] = []
+    have = {(r["method"], r["task"], r["seed"]) for r in reuse or []
+            if r.get("train_steps") == budget.task_steps}
+    for steps in budget.curve_steps:
+        kept = [dict(r) for r in reuse or [] if steps == budget.task_steps
+                and r.get("train_steps") == steps and r["seed"] in seeds]
+        records += [r for r in kept if r["method"] in BASELINES]
+        mine = [r for r in kept if r["method"] not in BASELINES]
+        if {(r["method"], r["task"], r["seed"]) for r in mine} == {
+                (m, t, s) for m in METHODS if m not in BASELINES for t in FOUR_ROOM_TASKS
+                for s in seeds}:
+            records += mine
+        else:
+            records += _moprl_records(out, steps, seeds, budget.episodes, workers,
+                                      lambda m: log(f"curves: {m}"), config, f"-{steps}")
+        jobs += [(m, t, s, steps) for s in seeds for m in BASELINES for t in FOUR_ROOM_TASKS
+                 if not (steps == budget.task_steps and (m, t, s) in have)]
+    records += _baseline_records(jobs, budget.episodes, workers,
+                                 lambda m: log(f"curves: {m}"), config)
+    for r in records:
+        r.pop("report", None)
+    return sorted(records, key=lambda r: (METHODS.index(r["method"]),
+                                          FOUR_ROOM_TASKS.index(r["task"]),
+                                          r["train_steps"], r["seed"]))
 
 
 def pareto(out: Path, budget: Budget, workers: int, log: Callable[[str], None],
@@ -369,6 +444,23 @@ def report_markdown(results: dict[str, Any], budget: Budget, command: str) -> st
                          f"{_fmt(conf, 3)} | {cb.get('n')} |")
         lines += ["", "Thesis: n = 600, eps = 0.05 -> confidence 0.90 for success; cost "
                       "bounds with a = obstacle-free shortest cost, b = 3a, eps = 0.05 b.", ""]
+    if "curves" in results:
+        table = curve_table(results["curves"])
+        steps = sorted({n for by in table.values() for n in by})
+        seeds = len({r["seed"] for r in results["curves"]})
+        lines += ["## Learning curves", "",
+                  f"Success of {budget.episodes} controller episodes after training with "
+                  "each budget "
+                  f"(steps per task and method; a separate training per budget), mean over "
+                  f"{seeds} seed(s). Figure: `curves.png`.", "",
+                  "| method | task | " + " | ".join(f"{n:,}" for n in steps) + " |",
+                  "|---|---|" + "---:|" * len(steps)]
+        for method in METHODS:
+            for task in FOUR_ROOM_TASKS:
+                by = table.get((method, task), {})
+                lines.append(f"| {method} | {_md(task)} | "
+                             + " | ".join(_fmt(by.get(n)) for n in steps) + " |")
+        lines.append("")
     return "\n".join(lines) + "\n"
 
 
@@ -399,6 +491,45 @@ def plot_comparison(records: list[dict[str, Any]], out: Path) -> None:
     plt.close(fig)
 
 
+def curve_table(records: list[dict[str, Any]]) -> dict[tuple[str, str], dict[int, float]]:
+    """Mean success over seeds by (method, task) and training steps."""
+    cells: dict[tuple[str, str], dict[int, list[float]]] = {}
+    for r in records:
+        cells.setdefault((r["method"], r["task"]), {}).setdefault(
+            int(r["train_steps"]), []).append(float(r["success"]))
+    return {k: {n: statistics.mean(v) for n, v in sorted(by.items())}
+            for k, by in cells.items()}
+
+
+def plot_curves(records: list[dict[str, Any]], out: Path) -> None:
+    """One panel per task: success against training steps per method (log x axis)."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    from moprl.io import atomic_savefig
+
+    table = curve_table(records)
+    fig, axes = plt.subplots(1, len(FOUR_ROOM_TASKS), figsize=(15, 3.4), sharey=True)
+    for i, (ax, task) in enumerate(zip(axes, FOUR_ROOM_TASKS, strict=True)):
+        for method in METHODS:
+            pts = table.get((method, task))
+            if pts:
+                ax.plot(list(pts), list(pts.values()), marker="o", label=method)
+        ax.set_xscale("log")
+        ticks = sorted({n for by in table.values() for n in by})
+        ax.set_xticks(ticks, [f"{n / 1000:g}k" for n in ticks])
+        ax.minorticks_off()
+        ax.set_title(f"task {i + 1}: {task}", fontsize=8)
+        ax.set_xlabel("training steps per task")
+        ax.set_ylim(-0.02, 1.02)
+    axes[0].set_ylabel("success probability")
+    axes[0].legend(fontsize=7)
+    atomic_savefig(fig, out)
+    plt.close(fig)
+
+
 def reproduce(out: str | Path, budget: Budget, sections: tuple[str, ...] = SECTIONS,
               workers: int = 2, log: Callable[[str], None] = print,
               command: str = "moprl reproduce", config: PpoConfig | None = None,
@@ -414,7 +545,7 @@ def reproduce(out: str | Path, budget: Budget, sections: tuple[str, ...] = SECTI
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     cfg = config if config is not None else PpoConfig()
-    results: dict[str, Any] = {"budget": budget.__dict__, "learner": cfg.to_json(),
+    results: dict[str, Any] = {"budget": budget.to_json(), "learner": cfg.to_json(),
                                "sections": list(sections)}
     previous = out / "results.json"
     if previous.is_file():  # sections run earlier with the same budget are kept
@@ -422,7 +553,7 @@ def reproduce(out: str | Path, budget: Budget, sections: tuple[str, ...] = SECTI
             old = json.loads(previous.read_text(encoding="utf-8"))
         except (OSError, ValueError):
             old = {}
-        if old.get("budget") == budget.__dict__ and \
+        if old.get("budget") == budget.to_json() and \
                 old.get("learner", PpoConfig().to_json()) == results["learner"]:
             for name in SECTIONS:
                 if name not in sections and name in old:
@@ -448,6 +579,10 @@ def reproduce(out: str | Path, budget: Budget, sections: tuple[str, ...] = SECTI
         results["scalability"] = scalability(log)
     if "pac" in sections:
         results["pac"] = pac(out, budget, log)
+    if "curves" in sections:
+        results["curves"] = curves(out, budget, workers, log, cfg,
+                                   results.get("comparison"))
+        plot_curves(results["curves"], out / "curves.png")
     results["seconds"] = round(time.perf_counter() - t0, 1)
     atomic_write_text(out / "results.json", json.dumps(results, indent=2, default=str) + "\n")
     atomic_write_text(out / "report.md", report_markdown(results, budget, command))
