@@ -32,10 +32,21 @@ def test_tiny_reproduction_complete(tmp_path: Path) -> None:
     assert main(["reproduce", "--tiny", "--out", str(tmp_path)]) == 0
     report = (tmp_path / "report.md").read_text()
     for header in ("## Comparison (thesis Table A.1", "## Nine rooms: every Pareto path",
-                   "## Planning scalability", "## PAC guarantees"):
+                   "## Planning scalability", "## PAC guarantees", "## Learning curves"):
         assert header in report
+    # the learning curves: every method x task has a number at every budget, and the
+    # point at the comparison's budget is the comparison's own result
+    curve = report[report.index("## Learning curves"):].splitlines()
+    head = next(ln for ln in curve if ln.startswith("| method | task |"))
+    assert [c.strip() for c in head.split("|")[3:-1]] == ["256", "512"]
+    curve_rows = [ln for ln in curve if re.match(r"\| (moprl|dirl|spectrl|flat)", ln)]
+    assert len(curve_rows) == 25
+    for row in curve_rows:
+        cells = [c.strip() for c in re.split(r"(?<!\\)\|", row)[3:-1]]
+        assert len(cells) == 2 and all(re.fullmatch(r"\d\.\d\d", c) for c in cells), row
     # every comparison cell starts with a measured success value
-    rows = [ln for ln in report.splitlines() if ln.startswith("| moprl") or
+    table = report[:report.index("## Nine rooms")]
+    rows = [ln for ln in table.splitlines() if ln.startswith("| moprl") or
             ln.startswith("| dirl") or ln.startswith("| spectrl") or ln.startswith("| flat")]
     assert len(rows) == 5
     for row in rows:
@@ -46,8 +57,12 @@ def test_tiny_reproduction_complete(tmp_path: Path) -> None:
                                                         "spectrl", "flat"}
     assert all(0 <= r["success"] <= 1 for r in doc["comparison"])
     assert len(doc["pac"]) == 8 and doc["pac"][0]["cost_bound"]["lower"] == 16
-    for name in ("comparison.png", "pareto-task1.png"):
+    for name in ("comparison.png", "pareto-task1.png", "curves.png"):
         assert (tmp_path / name).read_bytes()[:4] == b"\x89PNG"
+    assert {r["train_steps"] for r in doc["curves"]} == {256, 512}
+    at_512 = {(r["method"], r["task"]): r["success"] for r in doc["curves"]
+              if r["train_steps"] == 512}
+    assert at_512 == {(r["method"], r["task"]): r["success"] for r in doc["comparison"]}
 
 
 def test_sections_merge_across_runs(tmp_path: Path) -> None:

@@ -133,7 +133,7 @@ def _baseline_job(method: str, task: str, seed: int, steps: int, episodes: int,
 
         start, edges = decompose(world, dfa)
         cfg = replace(base, rewards=DIRL_REWARDS, max_steps=150)
-        per_edge = max(1, steps // max(1, len(edges)))
+        per_edge = steps // max(1, len(edges))  # 0: untrained policies
         policies, success = [], []
         for i, e in enumerate(edges):
             sub = e.subtask(world)
