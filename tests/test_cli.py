@@ -422,3 +422,20 @@ def test_config_is_kept_in_the_manifest(tmp_path: Path,
     assert manifest["hyperparameters"]["lr_schedule"] == "constant"
     assert main(args) == 2  # other settings than the run's: refused, nothing retrained
     assert "other settings" in capsys.readouterr().err
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="per-thread priorities")
+def test_background_optima_run_at_idle_priority() -> None:
+    """The optimum thread yields the cores to the training workers: its own nice
+    value is 19, the caller's is unchanged (Linux schedules threads separately)."""
+    import os
+    import threading
+
+    from moprl.cli import _Background
+
+    def nice() -> int:
+        return os.getpriority(os.PRIO_PROCESS, threading.get_native_id())
+
+    before = nice()
+    assert _Background(nice, idle=True).result() == 19
+    assert _Background(nice).result() == before and nice() == before

@@ -8,7 +8,9 @@ stdout for scripts.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
+import os
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -437,15 +439,24 @@ def _default_run_dir(world: Any, subtasks_arg: str | None, seed: int) -> str:
 
 class _Background:
     """``fn(*args)`` in a daemon thread (its numpy work overlaps the caller's
-    waiting); :meth:`result` joins it and returns its value or raises its error."""
+    waiting); :meth:`result` joins it and returns its value or raises its error.
 
-    def __init__(self, fn: Callable[..., Any], *args: Any) -> None:
+    With ``idle=True`` the thread runs at the lowest scheduling priority (Linux
+    schedules threads separately), so it takes the cores the training workers
+    leave idle (their start-up, the tail of the last group) instead of slowing
+    them down.
+    """
+
+    def __init__(self, fn: Callable[..., Any], *args: Any, idle: bool = False) -> None:
         import threading
 
         self._out: list[Any] = []
         self._error: list[BaseException] = []
 
         def run() -> None:
+            if idle:  # not Linux-like: the same priority
+                with contextlib.suppress(AttributeError, OSError):
+                    os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), 19)
             try:
                 self._out.append(fn(*args))
             except BaseException as exc:  # re-raised in the caller's thread
@@ -579,7 +590,7 @@ def cmd_train(args: argparse.Namespace) -> int:
 
     # the exact optima do not depend on training: computed alongside it
     optimum_job = None if args.no_optimum or _kept_optima(out, subtasks, config.max_steps) \
-        else _Background(compute_optima, world, subtasks, config.max_steps)
+        else _Background(compute_optima, world, subtasks, config.max_steps, idle=True)
     with progress:
         summary = train_run(world, subtasks, out, steps, args.episodes, args.workers,
                             args.backend, args.seed, args.force, config=config,
