@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -94,3 +95,60 @@ def test_a_damaged_weights_entry_fails_only_where_used(tmp_path: Path) -> None:
     assert run.record is None and run.statistics[SUBS[0].name].successes == 540
     with pytest.raises(RunError, match="no weights recorded"):
         verify_weights(run.path, SUBS[0].name, run.manifest)
+
+
+def test_optima_are_cached_by_world_subtask_and_cap(tmp_path: Path,
+                                                    monkeypatch: pytest.MonkeyPatch) -> None:
+    """A second computation reads every optimum back from the cache (no solve), a
+    damaged entry is solved again and rewritten, another cap or world is another
+    entry, and ``cache=None`` neither reads nor writes."""
+    import moprl.subtasks.optimal as optimal
+    from moprl.learning.store import compute_optima
+    from moprl.subtasks import load_subtasks
+    from moprl.world import load_world
+
+    world = load_world("l-shape")
+    subs = load_subtasks(None, world)[:3]
+    calls: list[str] = []
+    real = optimal.optimum
+
+    def counting(w: Any, s: Any, cap: int, *args: Any, **kw: Any) -> Any:
+        calls.append(s.name)
+        return real(w, s, cap, *args, **kw)
+
+    monkeypatch.setattr(optimal, "optimum", counting)
+    cache = tmp_path / "optima"
+    first = compute_optima(world, subs, 40, cache)
+    assert len(calls) == 3 and len(list(cache.glob("*.json"))) == 3
+    assert all(v is not None and 0.9 < v["success"] <= 1.0 for v in first.values())
+    again = compute_optima(world, subs, 40, cache)
+    assert again == first and len(calls) == 3
+    entry = sorted(cache.glob("*.json"))[0]
+    entry.write_text('{"optimum": {"success": "pickle me"}}')
+    assert compute_optima(world, subs, 40, cache) == first and len(calls) == 4
+    assert json.loads(entry.read_text())["optimum"] is not None
+    shorter = compute_optima(world, subs, 5, cache)
+    assert len(calls) == 7 and len(list(cache.glob("*.json"))) == 6
+    assert any(shorter[n] != first[n] for n in first)
+    compute_optima(world, subs, 40, None)
+    assert len(calls) == 10 and len(list(cache.glob("*.json"))) == 6
+    # the key covers the whole world file, the subtask and the cap
+    from moprl.learning.store import _optimum_key
+    from moprl.world.spec import loads_world
+
+    other = loads_world(world.to_toml().replace("L-shaped", "L-shaped (edited)"))
+    keys = {_optimum_key(w, s, c, 10) for w in (world, other) for s in subs[:2]
+            for c in (40, 41)}
+    assert len(keys) == 8
+
+
+def test_optimum_cache_location(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    from moprl.learning.store import optimum_cache_dir
+
+    monkeypatch.setenv("MOPRL_CACHE_DIR", str(tmp_path))
+    assert optimum_cache_dir() == tmp_path / "optima"
+    monkeypatch.setenv("MOPRL_CACHE_DIR", "")
+    assert optimum_cache_dir() is None
+    monkeypatch.delenv("MOPRL_CACHE_DIR")
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    assert optimum_cache_dir() == tmp_path / "xdg" / "moprl" / "optima"

@@ -28,7 +28,7 @@ from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -471,20 +471,84 @@ def verify_weights(run: str | Path, name: str, manifest: Manifest | dict[str, An
     return path
 
 
+#: Bump when the optimum's computation changes what it returns (invalidates caches).
+OPTIMUM_CACHE_VERSION = 1
+
+
+def optimum_cache_dir() -> Path | None:
+    """Where :func:`compute_optima` keeps optima across runs: ``$MOPRL_CACHE_DIR``
+    (empty: no cache), else ``$XDG_CACHE_HOME/moprl``, else ``~/.cache/moprl``;
+    entries live in its ``optima/`` folder."""
+    explicit = os.environ.get("MOPRL_CACHE_DIR")
+    if explicit is not None:
+        return Path(explicit) / "optima" if explicit else None
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "moprl" / "optima"
+
+
+def _optimum_key(world: World, subtask: Subtask, cap: int, max_states: int) -> str:
+    import hashlib
+
+    doc = {"version": OPTIMUM_CACHE_VERSION, "world": world.to_toml(),
+           "subtask": subtask.to_dict(), "cap": cap, "max_states": max_states}
+    return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()
+
+
+def _read_cached(path: Path) -> tuple[bool, dict[str, Any] | None]:
+    """``(True, optimum)`` for a readable cache entry (the optimum may be ``None``:
+    too large), ``(False, None)`` when it is absent or malformed."""
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return False, None
+    if not isinstance(doc, dict) or "optimum" not in doc:
+        return False, None
+    opt = doc["optimum"]
+    if opt is None:
+        return True, None
+    if (isinstance(opt, dict) and set(opt) == {"success", "cost"}
+            and isinstance(opt["success"], float) and 0.0 <= opt["success"] <= 1.0
+            and (opt["cost"] is None or isinstance(opt["cost"], float))):
+        return True, opt
+    return False, None
+
+
 def compute_optima(world: World, subtasks: Sequence[Subtask], cap: int,
+                   cache: Path | Literal["default"] | None = "default",
                    ) -> dict[str, dict[str, Any] | None]:
     """The exact optimum (success, cost) of each subtask within ``cap`` steps (see
-    :mod:`moprl.subtasks.optimal`), ``None`` where its state space is too large."""
+    :mod:`moprl.subtasks.optimal`), ``None`` where its state space is too large.
+
+    An optimum depends only on the world, the subtask and the cap (not on any seed
+    or policy), so each is kept in a cache folder (:func:`optimum_cache_dir` by
+    default; ``None``: none) under the hash of exactly those, as JSON. An entry that
+    cannot be read is computed again and rewritten; writes are atomic.
+    """
+    from moprl.defaults import MAX_STATES
     from moprl.subtasks.optimal import TooLargeError, optimum
 
+    folder = optimum_cache_dir() if cache == "default" else cache
     out: dict[str, dict[str, Any] | None] = {}
     for s in subtasks:
+        path = None if folder is None else \
+            folder / f"{_optimum_key(world, s, cap, MAX_STATES)}.json"
+        found, kept = (False, None) if path is None else _read_cached(path)
+        if found:
+            out[s.name] = kept
+            continue
         try:
             opt = optimum(world, s, cap)
             out[s.name] = {"success": opt.success,
                            "cost": None if opt.cost != opt.cost else opt.cost}
         except TooLargeError:
             out[s.name] = None
+        if path is not None:
+            try:
+                path.parent.mkdir(parents=True, exist_ok=True)
+                atomic_write_text(path, json.dumps({"subtask": s.name,
+                                                    "optimum": out[s.name]}) + "\n")
+            except OSError:  # an unwritable cache only costs time
+                pass
     return out
 
 
