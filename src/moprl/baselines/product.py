@@ -26,7 +26,8 @@ episodes that start at the world's start cell (300-step cap, the controller's).
   - +1 per progress, -1 per failure, -0.01 a step, no quantitative part: 0 on
     seed 0 (476 of 600 episodes end in a collision: over the 300-step cap the step
     penalty, -3, costs more than a collision); without the step penalty still 0
-    (543 collisions);
+    (147 collisions); with the progress as the only reward (no collision or step
+    term) 0 as well (543 collisions), and 0.922 on ``F g | F p``;
   - the quantitative part, discounted by the learner's 0.99 (``gamma * phi(s') -
     phi(s)``): 0.907 / 0.793 / 0.02 on seeds 0-2. With negative potentials a
     discounted term pays ``(1 - gamma) |phi|`` (about 0.16) for standing still,
