@@ -275,7 +275,6 @@ def train_product_policy(world: World, dfa: Dfa, steps: int, seed: int, mode: st
     """
     config = config if config is not None else PpoConfig()
     torch.set_num_threads(1)
-    rewards = rewards if rewards is not None else MonitorRewards()
     env = ProductVecEnv(ProductBatch(world, dfa, config.n_envs, mode, seed, rewards=rewards))
     model = PPO("MlpPolicy", env, n_steps=config.n_steps,
                 batch_size=min(config.batch_size, config.n_steps * config.n_envs),

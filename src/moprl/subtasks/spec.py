@@ -240,35 +240,24 @@ def generate(world: World) -> list[Subtask]:
     return out
 
 
-def whole_grid(world: World, pairs: Iterable[tuple[Cell, Cell]]) -> list[Subtask]:
-    """Subtasks between the given cells with the whole grid as area."""
-    area = (0, 0, world.width, world.height)
-    return [Subtask(default_name(world, a, b), a, b, area) for a, b in pairs]
-
-
 def declared_rooms(world: World, pairs: Iterable[tuple[Cell, Cell]],
                    rooms: Iterable[str]) -> list[Subtask]:
     """Whole-grid subtasks that may only pass through the listed rooms.
 
     The thesis declared, for each of its big four-room subtasks, the room labels
     that may hold before completion (``[r1, r2]`` for ``start -> p``) without
-    enforcing them. Here the declaration is made true: every cell whose letter
-    holds a room atom (``r`` followed by digits) outside ``rooms`` is excluded, so
-    entering such a room fails the subtask in training, in estimation and in the
-    controller, and the product rule sees only the declared rooms' letters.
+    enforcing them. Here the declaration is made true: every cell of a room outside
+    ``rooms`` (:meth:`World.room_of`) is excluded, so entering such a room fails the
+    subtask in training, in estimation and in the controller, and the product rule
+    sees only the declared rooms' letters. Doors belong to no room and stay.
     """
     allowed = set(rooms)
     area = (0, 0, world.width, world.height)
     banned = frozenset(
         (x, y) for y in range(world.height) for x in range(world.width)
-        if not world.is_wall((x, y))
-        and any(_is_room(a) and a not in allowed for a in world.letter((x, y))))
+        if not world.is_wall((x, y)) and world.room_of((x, y)) not in allowed | {None})
     return [Subtask(default_name(world, a, b), a, b, area,
                     exclude=banned - {a, b}) for a, b in pairs]
-
-
-def _is_room(atom: str) -> bool:
-    return len(atom) > 1 and atom[0] == "r" and atom[1:].isdigit()
 
 
 # ------------------------------------------------------------------- files
