@@ -8,7 +8,6 @@ stdout for scripts.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
 import os
 import sys
@@ -454,9 +453,10 @@ class _Background:
         self._error: list[BaseException] = []
 
         def run() -> None:
-            if idle:  # not Linux-like: the same priority
-                with contextlib.suppress(AttributeError, OSError):
-                    os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), 19)
+            if idle:
+                from moprl.learning.store import lower_thread_priority
+
+                lower_thread_priority()
             try:
                 self._out.append(fn(*args))
             except BaseException as exc:  # re-raised in the caller's thread
@@ -548,7 +548,8 @@ def _parser_train(sub: Any) -> None:
 
 
 def cmd_train(args: argparse.Namespace) -> int:
-    from moprl.learning.train import default_steps, train_run
+    from moprl.learning.store import manifest_path
+    from moprl.learning.train import default_steps, start_local_workers, train_run
     from moprl.subtasks import load_subtasks
     from moprl.world import load_world
 
@@ -567,6 +568,16 @@ def cmd_train(args: argparse.Namespace) -> int:
     subtasks = load_subtasks(args.subtasks, world)
     steps = args.steps if args.steps is not None else default_steps(world)
     out = args.out or _default_run_dir(world, args.subtasks, args.seed)
+    from moprl.learning.store import compute_optima, run_optima
+
+    # the exact optima do not depend on training: computed alongside it, from the
+    # start, by two idle threads (they take the CPU the workers leave: the workers'
+    # start-up, the last group's tail)
+    optimum_job = None if args.no_optimum or _kept_optima(out, subtasks, config.max_steps) \
+        else _Background(compute_optima, world, subtasks, config.max_steps, "default",
+                         min(2, os.cpu_count() or 1), True)
+    if args.backend == "local" and (args.force or not manifest_path(Path(out)).exists()):
+        start_local_workers()  # a new run: its workers' imports overlap what follows
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
 
@@ -586,11 +597,6 @@ def cmd_train(args: argparse.Namespace) -> int:
             progress.update(row, completed=done,
                             info=f"{episodes} episodes, success {rate:.2f}")
 
-    from moprl.learning.store import compute_optima, run_optima
-
-    # the exact optima do not depend on training: computed alongside it
-    optimum_job = None if args.no_optimum or _kept_optima(out, subtasks, config.max_steps) \
-        else _Background(compute_optima, world, subtasks, config.max_steps, idle=True)
     with progress:
         summary = train_run(world, subtasks, out, steps, args.episodes, args.workers,
                             args.backend, args.seed, args.force, config=config,

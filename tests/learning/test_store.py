@@ -152,3 +152,35 @@ def test_optimum_cache_location(monkeypatch: pytest.MonkeyPatch, tmp_path: Path)
     monkeypatch.delenv("MOPRL_CACHE_DIR")
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
     assert optimum_cache_dir() == tmp_path / "xdg" / "moprl" / "optima"
+
+
+def test_optima_with_idle_threads_equal_the_sequential_ones() -> None:
+    """Two idle threads solve the same optima, in the subtasks' order, as one; each
+    solving thread runs at the lowest priority and the caller's is untouched."""
+    import os
+    import threading
+
+    import moprl.subtasks.optimal as optimal
+    from moprl.learning.store import compute_optima
+    from moprl.subtasks import load_subtasks
+    from moprl.world import load_world
+
+    world = load_world("l-shape")
+    subs = load_subtasks(None, world)[:4]
+    one = compute_optima(world, subs, 30, None)
+    seen: dict[int, int] = {}
+    real = optimal.optimum
+
+    def noting(*args: Any, **kw: Any) -> Any:
+        tid = threading.get_native_id()
+        seen[tid] = os.getpriority(os.PRIO_PROCESS, tid)
+        return real(*args, **kw)
+
+    before = os.getpriority(os.PRIO_PROCESS, 0)
+    mp = pytest.MonkeyPatch()
+    with mp.context() as m:
+        m.setattr(optimal, "optimum", noting)
+        two = compute_optima(world, subs, 30, None, threads=2, idle=True)
+    assert two == one and list(two) == [s.name for s in subs]
+    assert seen and set(seen.values()) == {19} and threading.get_native_id() not in seen
+    assert os.getpriority(os.PRIO_PROCESS, 0) == before

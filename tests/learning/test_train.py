@@ -333,3 +333,26 @@ def test_progress_reaches_the_parent_from_worker_processes(tmp_path: Path) -> No
         mine = [e for e in events if e[0] == s.name]
         assert [e[1] for e in mine if e[2] >= 0] == [256, 512]  # one per rollout
         assert mine[-1][1:3] == (512, -1)  # then: trained and estimated
+
+
+def test_a_worker_watches_the_pool_owner_not_its_parent() -> None:
+    """Forked by the fork server, a worker's parent is the server, which outlives the
+    run while any worker holds it: the worker watches the process that started the
+    pool instead and ends (status 1) once that one has ended, or at once when it is
+    already gone."""
+    sleeper = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    code = ("import sys, time; from moprl.learning.train import watch_parent; "
+            "watch_parent(int(sys.argv[1])); time.sleep(60)")
+    watcher = subprocess.Popen([sys.executable, "-c", code, str(sleeper.pid)])
+    try:
+        time.sleep(1.0)
+        assert watcher.poll() is None  # the watched process lives: so does the watcher
+        sleeper.kill()
+        sleeper.wait()
+        assert watcher.wait(timeout=10) == 1
+        gone = subprocess.Popen([sys.executable, "-c", code, str(sleeper.pid)])
+        assert gone.wait(timeout=10) == 1
+    finally:
+        for p in (sleeper, watcher):
+            if p.poll() is None:
+                p.kill()

@@ -139,3 +139,48 @@ def test_stopping_at_the_fixed_point_is_exact(monkeypatch: pytest.MonkeyPatch) -
     last = np.flatnonzero((policy.actions[1:] != policy.actions[:-1]).any(axis=1))
     assert last.size and last[-1] + 1 < 100  # the policy stopped changing before 100
     assert (policy.actions[100:] == policy.actions[99]).all()
+
+
+def test_obstacle_moves_match_the_core() -> None:
+    """The model's obstacle step (all blockers built at once) is the core's: from a
+    fixed placement of the two obstacles of the room with ``p``, with the agent on a
+    cell next to one of them, inside the room or outside it, 20,000 core worlds
+    step once and the next placements' frequencies match the model's row (every one
+    observed has positive probability, each within 5 standard deviations), and each
+    blocker's block equals the one built for that blocker alone."""
+    from moprl.subtasks.optimal import _Room
+    from moprl.world.core import WorldBatch
+
+    world = load_world("four-rooms")
+    n = 20_000
+    core = WorldBatch(world, n, 0)
+    core.reset(seed=7)
+    room = int(world.room[1, 13])  # the room of p = (13, 1)
+    slots = np.flatnonzero(world.obstacle_rooms == room)
+    assert slots.size == 2
+    ys, xs = np.nonzero((world.room == room) & world.free_cells)
+    flat = (ys + 1) * core.pw + xs + 1
+    model = _Room.build(core, flat, 2)
+    obstacles = [core.flat((10, 2)), core.flat((11, 2))]  # side by side
+    blockers = [core.flat((10, 3)), core.flat((12, 2)), core.flat((7, 3))]  # (7, 3): a door
+    local = np.array([model.local[b] for b in blockers], dtype=np.int64)
+    assert local[2] == -1 and (local[:2] >= 0).all()
+    batched = model.transitions(local)
+    start = int(model.code[model.local[obstacles[0]] * flat.size + model.local[obstacles[1]]])
+    for b, (rows, cols, probs), alone in zip(blockers, batched, local, strict=True):
+        (r1, c1, p1), = model.transitions(np.array([alone]))
+        assert (rows == r1).all() and (cols == c1).all() and (probs == p1).all()
+        row = np.zeros(model.place.shape[0])
+        np.add.at(row, cols[rows == start], probs[rows == start])
+        assert row.sum() == pytest.approx(1.0)
+        core.agent[:] = b
+        core.obstacles[:, slots[0]] = obstacles[0]
+        core.obstacles[:, slots[1]] = obstacles[1]
+        core.move_obstacles()
+        after = model.code[model.local[core.obstacles[:, slots[0]]] * flat.size
+                           + model.local[core.obstacles[:, slots[1]]]]
+        seen = np.bincount(after, minlength=row.size) / n
+        assert (row[seen > 0] > 0).all()
+        sd = np.sqrt(row * (1 - row) / n)
+        assert (np.abs(seen - row) <= 5 * sd + 1e-12).all()
+        assert np.count_nonzero(row) >= 4  # a real spread of outcomes, not a fixed move

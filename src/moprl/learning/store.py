@@ -25,7 +25,7 @@ import math
 import os
 import time
 from collections.abc import Iterator, Mapping, Sequence
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Literal
@@ -513,8 +513,19 @@ def _read_cached(path: Path) -> tuple[bool, dict[str, Any] | None]:
     return False, None
 
 
+def lower_thread_priority() -> None:
+    """Run the calling thread at the lowest scheduling priority (nice 19; Linux
+    schedules threads separately), so it takes only the CPU that other work leaves
+    idle. Nothing happens where that is not possible."""
+    import threading
+
+    with suppress(AttributeError, OSError):
+        os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), 19)
+
+
 def compute_optima(world: World, subtasks: Sequence[Subtask], cap: int,
                    cache: Path | Literal["default"] | None = "default",
+                   threads: int = 1, idle: bool = False,
                    ) -> dict[str, dict[str, Any] | None]:
     """The exact optimum (success, cost) of each subtask within ``cap`` steps (see
     :mod:`moprl.subtasks.optimal`), ``None`` where its state space is too large.
@@ -523,33 +534,43 @@ def compute_optima(world: World, subtasks: Sequence[Subtask], cap: int,
     or policy), so each is kept in a cache folder (:func:`optimum_cache_dir` by
     default; ``None``: none) under the hash of exactly those, as JSON. An entry that
     cannot be read is computed again and rewritten; writes are atomic.
+
+    :param threads: subtasks solved at once (numpy and scipy release the GIL for
+        most of the work; two threads are about 1.35x faster than one on two cores).
+    :param idle: solve at the lowest scheduling priority (:func:`lower_thread_priority`).
     """
+    from concurrent.futures import ThreadPoolExecutor
+
     from moprl.defaults import MAX_STATES
     from moprl.subtasks.optimal import TooLargeError, optimum
 
     folder = optimum_cache_dir() if cache == "default" else cache
-    out: dict[str, dict[str, Any] | None] = {}
-    for s in subtasks:
+
+    def one(s: Subtask) -> dict[str, Any] | None:
         path = None if folder is None else \
             folder / f"{_optimum_key(world, s, cap, MAX_STATES)}.json"
         found, kept = (False, None) if path is None else _read_cached(path)
         if found:
-            out[s.name] = kept
-            continue
+            return kept
         try:
             opt = optimum(world, s, cap)
-            out[s.name] = {"success": opt.success,
-                           "cost": None if opt.cost != opt.cost else opt.cost}
+            result = {"success": opt.success,
+                      "cost": None if opt.cost != opt.cost else opt.cost}
         except TooLargeError:
-            out[s.name] = None
+            result = None
         if path is not None:
             try:
                 path.parent.mkdir(parents=True, exist_ok=True)
                 atomic_write_text(path, json.dumps({"subtask": s.name,
-                                                    "optimum": out[s.name]}) + "\n")
+                                                    "optimum": result}) + "\n")
             except OSError:  # an unwritable cache only costs time
                 pass
-    return out
+        return result
+
+    with ThreadPoolExecutor(max(1, threads),
+                            initializer=lower_thread_priority if idle else None) as pool:
+        results = list(pool.map(one, subtasks))
+    return {s.name: r for s, r in zip(subtasks, results, strict=True)}
 
 
 def stored_optima(doc: dict[str, Any], names: set[str], cap: int,

@@ -382,13 +382,36 @@ PARENT_CHECK_SECONDS = 0.5
 
 def watch_parent(parent: int) -> None:
     """Worker initializer: a daemon thread ends this process (``os._exit``) as soon
-    as ``parent`` is no longer its parent (it died, even by ``kill -9``), so no
-    orphan keeps training or writing weights the manifest never records."""
+    as the process ``parent`` (the one that started the pool; not necessarily this
+    process's parent, which is the fork server when there is one) has ended, even by
+    ``kill -9``, so no orphan keeps training or writing weights the manifest never
+    records. It waits on a Linux pidfd where there is one, otherwise it checks every
+    :data:`PARENT_CHECK_SECONDS`."""
+    import select
     import threading
 
+    try:
+        pidfd = os.pidfd_open(parent)
+    except ProcessLookupError:  # already gone
+        os._exit(1)
+    except (AttributeError, OSError):
+        pidfd = -1
+
     def watch() -> None:
-        while os.getppid() == parent:
-            time.sleep(PARENT_CHECK_SECONDS)
+        if pidfd >= 0:  # readable once the process has ended
+            select.select([pidfd], [], [])
+        elif os.getppid() == parent:
+            while os.getppid() == parent:
+                time.sleep(PARENT_CHECK_SECONDS)
+        else:
+            while True:
+                try:
+                    os.kill(parent, 0)
+                except ProcessLookupError:
+                    break
+                except PermissionError:  # alive, someone else's: cannot be ours
+                    break
+                time.sleep(PARENT_CHECK_SECONDS)
         os._exit(1)
 
     threading.Thread(target=watch, name="moprl-parent-watch", daemon=True).start()
@@ -410,11 +433,37 @@ def _run_queued(job: Job) -> list[dict[str, Any]]:
     return run_job(job, _PROGRESS)
 
 
-def _run_local(jobs: list[Job], record: Callable[[dict[str, Any]], None], n_workers: int,
-               on_progress: Callable[[str, int, int, int], None] | None) -> None:
+def _worker_context() -> Any:
+    """How local workers start: from a fork server that has imported torch and the
+    learner once (each spawned worker would import them again, about 1.5 s of CPU
+    each, taken from the optimum thread and the other workers), else spawned. The
+    fork server is a fresh single-threaded process, so the parent's threads are
+    never forked."""
     import multiprocessing as mp
 
-    ctx = mp.get_context("spawn")
+    if "forkserver" not in mp.get_all_start_methods():
+        return mp.get_context("spawn")
+    ctx = mp.get_context("forkserver")
+    ctx.set_forkserver_preload(["torch", "moprl.learning.batched", "moprl.learning.ppo",
+                                "safetensors.torch"])
+    return ctx
+
+
+def start_local_workers() -> None:
+    """Start the local workers' fork server now (where there is one): its imports
+    (about 1.5 s) then overlap the caller's own start-up instead of following it.
+    Harmless when no job runs after all: the server ends with this process."""
+    ctx = _worker_context()
+    if ctx.get_start_method() == "forkserver":
+        from multiprocessing import forkserver
+
+        with contextlib.suppress(OSError):
+            forkserver.ensure_running()
+
+
+def _run_local(jobs: list[Job], record: Callable[[dict[str, Any]], None], n_workers: int,
+               on_progress: Callable[[str, int, int, int], None] | None) -> None:
+    ctx = _worker_context()
     parent = os.getpid()
     q = ctx.Queue()  # handed to each worker when it starts (no manager process)
     with ProcessPoolExecutor(max_workers=min(n_workers, len(jobs)), mp_context=ctx,

@@ -49,6 +49,10 @@ from moprl.world.spec import Cell, World
 #: Relative tolerance under which two actions' success probabilities are a tie.
 TIE_TOLERANCE = 1e-9
 
+#: States per block when transposing the per-action values (a blocked copy stays in
+#: cache and is about 2.5x faster than one strided ``ascontiguousarray``).
+_BLOCK = 2048
+
 
 class TooLargeError(MoprlError):
     """The subtask's state space exceeds the bound."""
@@ -154,24 +158,32 @@ class _Room:
         code[place @ radix] = np.arange(place.shape[0])
         return _Room(flat, k, local, local[core._nbr4[flat]], place, code)
 
-    def transition(self, blocked: int) -> sp.csr_matrix:
-        """The room's obstacle move as a sparse ``(P, P)`` matrix over placements,
-        with the agent on local cell ``blocked`` (-1: not in the room)."""
-        return _room_transition(self.place, self.nbr, self.flat.size, blocked, self.code)
+    def transitions(self, blocked: NDArray[np.int64]) -> list[_Coo]:
+        """The room's obstacle move over placements for each agent cell in
+        ``blocked`` (local cells; -1: the agent is not in the room), as duplicate-free
+        ``(rows, cols, probabilities)`` of a ``(P, P)`` matrix each."""
+        return _room_transitions(self.place, self.nbr, self.flat.size, blocked, self.code)
 
 
-def _room_transition(place: NDArray[np.int64], nbr: NDArray[np.int64], cells: int,
-                     blocked: int, code: NDArray[np.int64]) -> sp.csr_matrix:
-    """Obstacle move of one room (see :meth:`_Room.transition`)."""
+#: A sparse matrix as ``(rows, cols, values)`` arrays.
+_Coo = tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]]
+
+
+def _room_transitions(place: NDArray[np.int64], nbr: NDArray[np.int64], cells: int,
+                      blocked: NDArray[np.int64], code: NDArray[np.int64]) -> list[_Coo]:
+    """Obstacle move of one room for several blockers at once (see
+    :meth:`_Room.transitions`): the obstacles move one after another, each uniformly
+    to a free neighbour cell not taken by the agent or another obstacle (where that
+    one is at the moment), staying put when there is none."""
     n, k = place.shape
-    rows = np.arange(n, dtype=np.int64)
-    cur = place.copy()
-    prob = np.ones(n)
+    nb = blocked.size
+    rows = np.arange(nb * n, dtype=np.int64)  # blocker i's placement p: row i * n + p
+    cur = np.tile(place, (nb, 1))
+    block = np.repeat(blocked, n)
+    prob = np.ones(nb * n)
     for j in range(k):
         cand = nbr[cur[:, j]]  # (m, 4)
-        ok = cand >= 0
-        if blocked >= 0:
-            ok &= cand != blocked
+        ok = (cand >= 0) & (cand != block[:, None])
         for other in range(k):
             if other != j:
                 ok &= cand != cur[:, other:other + 1]
@@ -183,9 +195,17 @@ def _room_transition(place: NDArray[np.int64], nbr: NDArray[np.int64], cells: in
         cur = np.concatenate([cur[stay], moved])
         prob = np.concatenate([prob[stay], prob[r] / count[r]])
         rows = np.concatenate([rows[stay], rows[r]])
+        block = np.concatenate([block[stay], block[r]])
     radix = cells ** np.arange(k - 1, -1, -1, dtype=np.int64)
-    cols = code[cur @ radix] if k else np.zeros(rows.size, dtype=np.int64)
-    return sp.csr_matrix((prob, (rows, cols)), shape=(n, n))
+    cols = rows - rows % n + (code[cur @ radix] if k else 0)
+    m = sp.csr_matrix((prob, (rows, cols)), shape=(nb * n, nb * n))  # sums duplicates
+    out = []
+    for i in range(nb):
+        lo, hi = m.indptr[i * n], m.indptr[(i + 1) * n]
+        counts = np.diff(m.indptr[i * n:(i + 1) * n + 1])
+        out.append((np.repeat(np.arange(n, dtype=np.int64), counts),
+                    m.indices[lo:hi].astype(np.int64) - i * n, m.data[lo:hi]))
+    return out
 
 
 def solve(world: World, subtask: Subtask, max_steps: int = 100,
@@ -251,25 +271,42 @@ def solve(world: World, subtask: Subtask, max_steps: int = 100,
         ok = ai >= 0
         occupied[ai[ok], np.flatnonzero(ok)] = True
 
-    # obstacle transition given the agent's cell: kron over rooms, cached per blocker
-    cache: dict[tuple[int, ...], sp.csr_matrix] = {}
-    blocks = []
-    for c in agent_cells.tolist():
-        key = tuple(int(r.local[c]) for r in per_room)
-        if key not in cache:
-            m: sp.csr_matrix = sp.identity(1, format="csr")
-            for room, b in zip(per_room, key, strict=True):
-                m = sp.kron(m, room.transition(b), format="csr")
-            cache[key] = m
-        blocks.append(cache[key])
-    trans = sp.block_diag(blocks, format="csr")  # (S, S): obstacles move, agent stays
+    # obstacle transition given the agent's cell: the rooms' moves (computed for all
+    # the room's blockers at once) combined as a Kronecker product per blocker key,
+    # placed block-diagonally (one (P, P) block per agent cell), built in one go
+    keys = np.array([[int(r.local[c]) for r in per_room] for c in agent_cells.tolist()],
+                    dtype=np.int64).reshape(n_agent, len(per_room))
+    moves: list[dict[int, _Coo]] = []
+    for ri, room in enumerate(per_room):
+        found = np.unique(keys[:, ri])
+        moves.append(dict(zip(found.tolist(), room.transitions(found), strict=True)))
+    joint: dict[tuple[int, ...], _Coo] = {}
+    parts_r, parts_c, parts_p = [], [], []
+    for cell, key in enumerate(map(tuple, keys.tolist())):
+        if key not in joint:
+            jr, jc = np.zeros(1, np.int64), np.zeros(1, np.int64)
+            jp = np.ones(1)
+            for ri, b in enumerate(key):  # room 0 most significant
+                r2, c2, p2 = moves[ri][b]
+                size = per_room[ri].place.shape[0]
+                jr = (jr[:, None] * size + r2[None, :]).ravel()
+                jc = (jc[:, None] * size + c2[None, :]).ravel()
+                jp = (jp[:, None] * p2[None, :]).ravel()
+            joint[key] = (jr, jc, jp)
+        jr, jc, jp = joint[key]
+        parts_r.append(jr + cell * n_place)
+        parts_c.append(jc + cell * n_place)
+        parts_p.append(jp)
+    n_s = n_agent * n_place
+    trans = sp.csr_matrix((np.concatenate(parts_p),
+                           (np.concatenate(parts_r), np.concatenate(parts_c))),
+                          shape=(n_s, n_s))  # (S, S): obstacles move, agent stays
 
     # the agent's move: target cell per (agent cell, action) and its outcome
     target = core._agent_to[agent_cells]  # (A, 4) flat cells
     t_index = a_index[target]  # -1: goal or outside the model
     reach = target == goal
     cont = t_index >= 0
-    n_s = n_agent * n_place
     # what each action leads to, fixed over time, as a row of ext = [v, g] extended
     # by a failure row (0, 0) and a success row (1, 0): the state (target cell, same
     # placement) where the move continues the episode (inside the area, no collision
@@ -282,16 +319,18 @@ def solve(world: World, subtask: Subtask, max_steps: int = 100,
         ok = cont[:, a:a + 1] & ~occupied[np.where(cont[:, a], t_index[:, a], 0)]  # (A, P)
         i, p = np.nonzero(ok)
         nxt[i, p, a] = t_index[i, a] * n_place + place[p]
-    nxt = nxt.reshape(n_s, 4)
+    nxt = nxt.reshape(-1)  # np.take over rows is several times faster than ext[nxt]
     ext = np.zeros((n_s + 2, 2))
     ext[win, 0] = 1.0
     policy = np.zeros((max_steps, n_s), dtype=np.int8) if keep_policy else None
     v = np.zeros(n_s)
     g = np.zeros(n_s)
+    cols = np.empty((8, n_s))
     for t in range(1, max_steps + 1):
         ext[:n_s, 0], ext[:n_s, 1] = v, g
-        e = trans @ ext[nxt].reshape(n_s, 8)  # obstacles move, then the agent
-        cols = np.ascontiguousarray(e.T)  # (8, S): success and steps per action
+        e = trans @ np.take(ext, nxt, axis=0).reshape(n_s, 8)  # obstacles, then agent
+        for lo in range(0, n_s, _BLOCK):  # (8, S): success and steps per action; a
+            cols[:, lo:lo + _BLOCK] = e[lo:lo + _BLOCK].T  # blocked copy, cache-friendly
         ev = [cols[2 * a] for a in range(4)]
         eg = [cols[2 * a + 1] + ev[a] for a in range(4)]  # E[(1 + T') 1{success}]
         # column by column (a reduction over 4 columns is slow in numpy): among the
