@@ -330,8 +330,15 @@ def test_train_json_and_plan(tmp_path: Path, capsys: pytest.CaptureFixture[str])
     out = json.loads(capsys.readouterr().out)
     (path,) = out["pareto"]  # the only way to p: through d1
     assert path["subtasks"] == ["start->d1", "d1->p"]
-    assert path["success"] == pytest.approx(stats["start->d1"]["success"]
-                                            * stats["d1->p"]["success"])
+    # the plan's model: each subtask measured again from a fresh start with 2,400
+    # controller episodes (kept in the run), the two share no room with obstacles
+    kept = json.loads((run / "pairs.json").read_text())
+    fresh = {r["second"]: r["completed"] / r["started"] for r in kept["pairs"]
+             if r["first"] == ""}
+    assert kept["episodes"] == 2400 and set(fresh) == {"start->d1", "d1->p"}
+    assert path["success"] == pytest.approx(fresh["start->d1"] * fresh["d1->p"])
+    assert abs(path["success"] - stats["start->d1"]["success"]
+               * stats["d1->p"]["success"]) < 0.25  # the 30-episode estimates agree roughly
     assert path["cost"] == pytest.approx(stats["start->d1"]["cost"] + stats["d1->p"]["cost"])
 
 

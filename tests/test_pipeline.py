@@ -56,7 +56,8 @@ def test_evaluate_is_the_chain(run: object) -> None:
     result = plan(run_model(run), "F p")
     (path,) = result.paths
     sim, dfa = simulate_path(run, result, path, 80, 5)
-    est = [run.statistics[n].success for n in path.subtasks]
+    est = list(path.edge_success)  # the conditioned model's, edge by edge
+    assert len(est) == 2 and path.success == pytest.approx(est[0] * est[1])
     ref = path_report("F p", path.subtasks, (path.success, path.cost), run.world, dfa, sim,
                       choice="safest", subtask_success=est)
     assert ev.report == ref and ev.report.path == ("start->d1", "d1->p")
@@ -65,7 +66,10 @@ def test_evaluate_is_the_chain(run: object) -> None:
     assert first.completed == second.started and second.estimated == est[1]
     assert second.completed == ev.report.measured.successes
     assert ev.report.to_json()["stages"][1]["measured"] == second.completed / second.started
-    assert ev.report.estimated.success == pytest.approx(
+    assert ev.report.estimated.success == pytest.approx(path.success)
+    # the thesis's model (independent training estimates) stays available
+    plain = plan(run_model(run, conditioned=False), "F p").paths[0]
+    assert plain.success == pytest.approx(
         run.statistics["start->d1"].success * run.statistics["d1->p"].success)
     assert ev.simulation.stage_rates(2)[0][0] == 80  # every episode starts the first one
     again = evaluate_paths(run, result, [path, path], episodes=80, seed=5)

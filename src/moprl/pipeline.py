@@ -24,8 +24,10 @@ from moprl.control.controller import Simulation, simulate_path
 from moprl.control.report import PathReport, path_report
 from moprl.defaults import CONTROLLER_STEPS, EPISODES
 from moprl.errors import MoprlError
+from moprl.learning.pairs import PAIR_EPISODES, fresh_success, pair_counts, pair_success
 from moprl.learning.store import Run
 from moprl.planning import Hlm, ParetoPath, Plan, hlm_from_world, plan
+from moprl.planning import conditioned as hlm_conditioned
 from moprl.tasks.automaton import Dfa
 
 
@@ -33,10 +35,28 @@ class Unsatisfiable(Exception):
     """No subtask sequence of the run satisfies the task (``moprl`` exits with 1)."""
 
 
-def run_model(run: Run) -> Hlm:
+def run_model(run: Run, conditioned: bool = True, pair_episodes: int = PAIR_EPISODES) -> Hlm:
     """The high-level model of a trained run: its subtasks with their estimated
-    success and cost (subtasks never completed are left out by the planner)."""
-    return hlm_from_world(run.world, run.subtasks, run.stats_pairs())
+    success and cost (subtasks never completed are left out by the planner).
+
+    :param conditioned: let a subtask's success depend on the one before it where
+        both work in a room with obstacles, and take each subtask's success from a
+        fresh start with as many episodes (:mod:`moprl.learning.pairs`: measured once
+        per run with its policies and kept in the run directory; the first call
+        loads torch and takes a fraction of a second per pair). ``False``: the
+        thesis's model, a product of the training's independent estimates.
+    :param pair_episodes: controller episodes per dependent pair.
+    """
+    stats = run.stats_pairs()
+    if not conditioned:
+        return hlm_from_world(run.world, run.subtasks, stats)
+    counts = pair_counts(run, pair_episodes)
+    if not counts:  # no policies to measure with
+        return hlm_from_world(run.world, run.subtasks, stats)
+    fresh = fresh_success(counts)
+    base = hlm_from_world(run.world, run.subtasks,
+                          {n: (fresh.get(n, p), c) for n, (p, c) in stats.items()})
+    return hlm_conditioned(base, pair_success(counts))
 
 
 def plan_task(run: Run, task: str, model: Hlm | None = None) -> Plan:
@@ -110,7 +130,8 @@ def evaluate_paths(run: Run, result: Plan, paths: Sequence[ParetoPath],
     for path, choice in zip(paths, labels, strict=True):
         sim, dfa = simulate_path(run, result, path, episodes, seed, deterministic, max_steps,
                                  record=record, dfa=dfa)
-        estimates = [run.statistics[n].success for n in path.subtasks]
+        estimates = (list(path.edge_success) if path.edge_success
+                     else [run.statistics[n].success for n in path.subtasks])
         rep = path_report(result.task, path.subtasks, (path.success, path.cost), run.world,
                           dfa, sim, choice=choice, subtask_success=estimates)
         out.append(Evaluation(path, sim, rep))

@@ -144,7 +144,8 @@ def simulate(world: World, path: Sequence[Subtask], policies: Sequence[Policy], 
              episodes: int = EPISODES, seed: int = 0, max_steps: int = CONTROLLER_STEPS,
              deterministic: bool = False, record: bool = False,
              on_step: Callable[[int, int], None] | None = None,
-             subtask_caps: Sequence[int | None] | None = None) -> Simulation:
+             subtask_caps: Sequence[int | None] | None = None,
+             start: tuple[int, int] | None = None) -> Simulation:
     """Run the controller of ``path`` for ``episodes`` episodes at once.
 
     :param world: the world.
@@ -160,6 +161,8 @@ def simulate(world: World, path: Sequence[Subtask], policies: Sequence[Policy], 
     :param subtask_caps: per subtask of the path, the most steps it may take (the
         cap it was estimated with; ``None``: only the overall cap), so that the
         plan's estimate describes what the controller does.
+    :param start: the agent's start cell (default: the world's start; the obstacles
+        then spawn off it).
     :raises ValueError: with fewer than one episode.
     """
     if episodes < 1:
@@ -169,13 +172,13 @@ def simulate(world: World, path: Sequence[Subtask], policies: Sequence[Policy], 
         for k, first in enumerate(range(0, episodes, SIM_CHUNK)):
             parts.append(simulate(world, path, policies, dfa, min(SIM_CHUNK, episodes - first),
                                   chunk_seed(seed, k), max_steps, deterministic,
-                                  record and k == 0, on_step, subtask_caps))
+                                  record and k == 0, on_step, subtask_caps, start))
         return Simulation(episodes, np.concatenate([p.success for p in parts]),
                           np.concatenate([p.steps for p in parts]),
                           [c for p in parts for c in p.cause], deterministic, max_steps,
                           parts[0].trajectories, np.concatenate([p.stage for p in parts]))
     core = WorldBatch(world, episodes, seed)
-    core.reset()
+    core.reset(start=start)
     stages = [CropView(world, core, s) for s in path]
     letters, _ = world.letter_table
     col = np.array([dfa.column(dfa.mask(lt)) for lt in letters], dtype=np.int64)

@@ -26,7 +26,7 @@ import itertools
 import json
 import math
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 from moprl.errors import MoprlError
@@ -52,6 +52,8 @@ class HlmEdge:
         ``before`` is ``None``).
     :param success: estimated success probability, in (0, 1].
     :param cost: expected cost (steps) of a successful execution, >= 0.
+    :param subtask: the subtask the edge executes, when that is not ``name`` (the
+        edges of a :func:`conditioned` model: one per predecessor).
     """
 
     name: str
@@ -62,6 +64,12 @@ class HlmEdge:
     possible: frozenset[str]
     success: float
     cost: float
+    subtask: str | None = None
+
+    @property
+    def runs(self) -> str:
+        """The name of the subtask this edge executes."""
+        return self.name if self.subtask is None else self.subtask
 
     def letters_before(self, atoms: Iterable[str]) -> list[Letter]:
         """The letters before completion, projected onto ``atoms`` (deduplicated)."""
@@ -83,6 +91,8 @@ class Hlm:
     :param world: the world, when the model comes from one.
     :param cells: vertex -> cell, when the model comes from a world.
     :param subtasks: the subtask specs by name, when from a world.
+    :param places: vertex -> the place it stands for, where they differ (the vertices
+        of a :func:`conditioned` model are (place, last subtask) pairs).
     """
 
     start: str
@@ -91,6 +101,11 @@ class Hlm:
     world: World | None = None
     cells: Mapping[str, Cell] = field(default_factory=dict)
     subtasks: Mapping[str, Subtask] = field(default_factory=dict)
+    places: Mapping[str, str] = field(default_factory=dict)
+
+    def place(self, vertex: str) -> str:
+        """The place (a base vertex) that ``vertex`` stands for."""
+        return self.places.get(vertex, vertex)
 
     @property
     def vertices(self) -> tuple[str, ...]:
@@ -177,6 +192,59 @@ def hlm_from_world(world: World, subtasks: Sequence[Subtask],
                              s.letters_before(world), s.possible or frozenset(), p, c))
     return Hlm(start, world.letter(world.start), tuple(edges), world,
                {v: c for c, v in names.items()}, {s.name: s for s in subtasks})
+
+
+def conditioned(hlm: Hlm, pairs: Mapping[tuple[str, str], float]) -> Hlm:
+    """The model in which a subtask's success may depend on the subtask before it.
+
+    Each vertex becomes one vertex per way of arriving there: the start, and
+    ``(v, e)`` for every edge ``e`` into ``v``. Edge ``e2`` out of ``v`` becomes one
+    edge per arrival: from the start it keeps ``e2.success`` (a fresh start, as its
+    own estimate); after ``e1`` it has ``pairs[(e1, e2)]`` when given (the success
+    of ``e2`` right after ``e1``; ``0`` removes that edge) and ``e2.success``
+    otherwise. Costs, letters and the product rule are unchanged, so the subtask
+    sequences are exactly the original model's, and with no pairs the Pareto front
+    is the same. Paths still name their subtasks (:attr:`HlmEdge.runs`) and places
+    (:meth:`Hlm.place`).
+
+    :param hlm: the model (edge names as in ``pairs``).
+    :param pairs: ``(first edge, second edge)`` -> the second's success right after
+        the first, in [0, 1].
+    :raises HlmError: on a pair whose edges do not follow each other in ``hlm``.
+    """
+    by_name = {e.name: e for e in hlm.edges}
+    for (a, b), p in pairs.items():
+        if a not in by_name or b not in by_name or by_name[a].target != by_name[b].source:
+            raise HlmError(f"pair ({a!r}, {b!r}): no subtask {b!r} right after {a!r}")
+        if not 0.0 <= p <= 1.0:
+            raise HlmError(f"pair ({a!r}, {b!r}): success {p} is outside [0, 1]")
+    taken = set(hlm.vertices)
+
+    def arrival(e: HlmEdge) -> str:
+        return f"{e.target} after {e.name}"
+
+    places = {hlm.start: hlm.place(hlm.start)}
+    for e in hlm.edges:
+        v = arrival(e)
+        if v in taken:
+            raise HlmError(f"vertex name {v!r} is taken: rename it to condition the model")
+        places[v] = hlm.place(e.target)
+    outgoing: dict[str, list[HlmEdge]] = {}
+    for e in hlm.edges:
+        outgoing.setdefault(e.source, []).append(e)
+    edges = []
+    for e2 in outgoing.get(hlm.start, []):
+        edges.append(replace(e2, target=arrival(e2), subtask=e2.runs))
+    for e1 in hlm.edges:
+        for e2 in outgoing.get(e1.target, []):
+            p = pairs.get((e1.name, e2.name), e2.success)
+            if p > 0:
+                edges.append(replace(e2, name=f"{e2.name} after {e1.name}",
+                                     source=arrival(e1), target=arrival(e2),
+                                     success=p, subtask=e2.runs))
+    cells = {v: hlm.cells[place] for v, place in places.items() if place in hlm.cells}
+    return Hlm(hlm.start, hlm.start_letter, tuple(edges), hlm.world, cells, hlm.subtasks,
+               places)
 
 
 def _str_list(value: Any, what: str, where: str) -> frozenset[str]:

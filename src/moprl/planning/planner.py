@@ -29,6 +29,9 @@ class ParetoPath:
     :param subtasks: the subtask names in execution order.
     :param vertices: the HLM vertices visited, start first.
     :param states: the DFA state after each vertex (start first).
+    :param edges: the HLM edges taken (their names; the subtasks' own names unless
+        the model is :func:`~moprl.planning.hlm.conditioned`).
+    :param edge_success: each edge's estimated success, in path order.
     """
 
     success: float
@@ -36,6 +39,8 @@ class ParetoPath:
     subtasks: tuple[str, ...]
     vertices: tuple[str, ...]
     states: tuple[int, ...]
+    edges: tuple[str, ...] = ()
+    edge_success: tuple[float, ...] = ()
 
     def to_json(self) -> dict[str, Any]:
         """``{"success": p, "cost": c, "subtasks": [...]}``."""
@@ -89,13 +94,18 @@ class Plan:
 
 def _to_path(product: Product, sol: Solution) -> ParetoPath:
     hlm = product.hlm
-    names, vertices, states = [], [product.vertices[0][0]], [product.vertices[0][1]]
+    names, vertices, states = [], [hlm.place(product.vertices[0][0])], [product.vertices[0][1]]
+    edges, success = [], []
     for e in sol.edges:
-        names.append(hlm.edges[int(product.edge_ids[e])].name)
+        edge = hlm.edges[int(product.edge_ids[e])]
+        names.append(edge.runs)
+        edges.append(edge.name)
+        success.append(edge.success)
         v, q = product.vertices[int(product.targets[e])]
-        vertices.append(v)
+        vertices.append(hlm.place(v))
         states.append(q)
-    return ParetoPath(sol.success, sol.cost, tuple(names), tuple(vertices), tuple(states))
+    return ParetoPath(sol.success, sol.cost, tuple(names), tuple(vertices), tuple(states),
+                      tuple(edges), tuple(success))
 
 
 def plan(hlm: Hlm, task: str | Formula, algorithm: str = "boa", text: str | None = None,
@@ -152,10 +162,10 @@ def explain_unsat(result: Plan) -> str:
                     continue
                 text = "{" + ", ".join(sorted(lt)) + "}"
                 target = violating if dfa.is_rejecting(q2) else progressing
-                target.setdefault(text, set()).add(e.name)
+                target.setdefault(text, set()).add(e.runs)
     lines = [f"no subtask sequence satisfies the task {result.task!r}: the product "
-             f"({product.size}) reaches {len(reached_vertices)} of {len(hlm.vertices)} "
-             "vertices and no accepting state"]
+             f"({product.size}) reaches {len({hlm.place(v) for v in reached_vertices})} of "
+             f"{len({hlm.place(v) for v in hlm.vertices})} vertices and no accepting state"]
     if violating:
         parts = [f"{lt} (in {', '.join(sorted(names)[:4])}{', ...' if len(names) > 4 else ''})"
                  for lt, names in sorted(violating.items())]

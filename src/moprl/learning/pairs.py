@@ -1,0 +1,228 @@
+"""Consecutive subtasks estimated together: a subtask's success right after another.
+
+A subtask's own estimate comes from fresh episodes: the agent at its start, the
+obstacles spawned uniformly. In the controller a subtask starts where the one
+before it ended, with the obstacles where that episode left them, and only when it
+succeeded. When both subtasks work in a room with obstacles, that is not the same:
+an agent that has just crossed a room safely tends to find the room's obstacle away
+from the way back (measured on one four-room run: ``g->d4`` completes 0.977 of the
+time right after ``d4->g``, 0.962 from a fresh start). A product of independent
+estimates then misjudges long paths by a few hundredths, more than the measured
+95% interval of 600 episodes allows.
+
+So for every *dependent pair* (``e1``, ``e2``): ``e2`` starts where ``e1`` ends and
+their areas share a room with obstacles, :func:`estimate_pairs` runs the two as a
+two-subtask controller (:func:`moprl.control.controller.simulate`, the same
+dynamics, caps and execution modes) from ``e1``'s start, :data:`PAIR_EPISODES`
+times, and counts how often ``e2`` completes among the episodes in which ``e1`` did.
+Subtasks of rooms that share no obstacles evolve independently of each other, so
+for the other pairs the subtask's success from a fresh start stands; it is measured
+here too, with as many episodes (:data:`FRESH`), since the 600 of its own estimate
+leave it a standard error (about 0.008 at 0.96) that adds up over a long path to as
+much as a 600-episode measurement's. The planner then works over the
+model in which each edge knows its predecessor
+(:func:`moprl.planning.hlm.conditioned`).
+
+The counts are kept in the run directory (``pairs.json``, written atomically) with
+the SHA-256 of the weights they were measured with; they are measured again when a
+policy, the episode count or the set of pairs changes. Costs stay the subtasks' own
+estimates (they already match the controller's to within 3%).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import zlib
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from moprl.defaults import CONTROLLER_STEPS
+from moprl.io import atomic_write_text
+from moprl.learning.store import Run
+from moprl.subtasks.spec import Subtask
+from moprl.world.spec import World
+
+#: Controller episodes per dependent pair (the first subtask's successes are the
+#: second's sample: about this many; four times a subtask's own estimate, so that
+#: the estimate's own noise stays well below a 600-episode measurement's).
+PAIR_EPISODES = 2400
+
+#: The "first subtask" of a subtask measured on its own, from a fresh start.
+FRESH = ""
+
+#: The file in a run directory that keeps the pair counts.
+PAIRS_FILE = "pairs.json"
+
+_FORMAT = "moprl-pairs"
+_VERSION = 1
+
+
+@dataclass(frozen=True)
+class PairCount:
+    """How a subtask did right after another.
+
+    :param first: the first subtask's name.
+    :param second: the second subtask's name (it starts at the first's goal).
+    :param started: episodes in which the first completed (the second started).
+    :param completed: episodes in which the second then completed too.
+    """
+
+    first: str
+    second: str
+    started: int
+    completed: int
+
+    @property
+    def success(self) -> float:
+        """The second's success right after the first (``nan`` when never started)."""
+        return self.completed / self.started if self.started else float("nan")
+
+    def to_json(self) -> dict[str, Any]:
+        """JSON-ready dict."""
+        return {"first": self.first, "second": self.second, "started": self.started,
+                "completed": self.completed}
+
+
+def obstacle_rooms(world: World, subtask: Subtask) -> frozenset[int]:
+    """The rooms with obstacles that have a cell inside ``subtask``'s area."""
+    x, y, w, h = subtask.area
+    rooms = {int(r) for r in np.unique(world.room[y:y + h, x:x + w]) if r >= 0}
+    return frozenset(r for r in rooms if np.any(world.obstacle_rooms == r))
+
+
+def dependent_pairs(world: World, subtasks: Sequence[Subtask],
+                    usable: Sequence[str] | None = None) -> list[tuple[str, str]]:
+    """Every (first, second) such that the second starts at the first's goal and
+    their areas share a room with obstacles, in the subtasks' order.
+
+    :param usable: only subtasks with these names (default: all).
+    """
+    keep = set(usable) if usable is not None else {s.name for s in subtasks}
+    subs = [s for s in subtasks if s.name in keep]
+    rooms = {s.name: obstacle_rooms(world, s) for s in subs}
+    return [(a.name, b.name) for a in subs for b in subs
+            if a.goal == b.start and rooms[a.name] & rooms[b.name]]
+
+
+def pair_seed(seed: int, first: str, second: str) -> int:
+    """The simulation seed of a pair: independent of which other pairs exist."""
+    return (seed * 1_000_003 + zlib.crc32(f"{first}\0{second}".encode())) % (2**31 - 1)
+
+
+def estimate_pairs(run: Run, pairs: Sequence[tuple[str, str]],
+                   episodes: int = PAIR_EPISODES, seed: int = 0,
+                   max_steps: int = CONTROLLER_STEPS) -> list[PairCount]:
+    """Run each pair as a two-subtask controller from the first's start.
+
+    :param run: the trained run (its policies are loaded, hash-verified).
+    :param pairs: (first, second) subtask names; the second must start at the
+        first's goal; first :data:`FRESH`: the second alone, from its start.
+    :param episodes: controller episodes per pair.
+    :param seed: base seed (each pair's own: :func:`pair_seed`).
+    :param max_steps: the controller's overall cap (each subtask also has the cap
+        it was estimated with, as in the controller).
+    :raises ValueError: on a pair that does not chain.
+    """
+    from moprl.control.controller import load_path_policies, simulate
+
+    subs = {s.name: s for s in run.subtasks}
+    dfa = _never_deciding()
+    out = []
+    for first, second in pairs:
+        b = subs[second]
+        path = [b] if first == FRESH else [subs[first], b]
+        if path[0].goal != b.start and len(path) == 2:
+            raise ValueError(f"{second!r} does not start at the goal of {first!r}")
+        s = pair_seed(seed, first, second)
+        policies = load_path_policies(run, path, s)
+        caps = [run.statistics[p.name].max_steps if p.name in run.statistics else None
+                for p in path]
+        sim = simulate(run.world, path, policies, dfa, episodes, s, max_steps,
+                       subtask_caps=caps, start=path[0].start)
+        started, completed = sim.stage_rates(len(path))[-1]
+        out.append(PairCount(first, second, started, completed))
+    return out
+
+
+def _never_deciding() -> Any:
+    """A DFA that neither accepts nor rejects on any letter of a world (it reads one
+    atom no world has), so a simulated path runs until its subtasks end."""
+    from moprl.tasks.automaton import Dfa
+
+    return Dfa(("\0never",), (0, 1), np.array([[0, 1], [1, 1]], dtype=np.int64), 0,
+               np.array([False, True]))
+
+
+def _weights(run: Run, names: set[str]) -> dict[str, str]:
+    weights = run.manifest.get("weights", {})
+    return {n: str(weights.get(n, {}).get("sha256", "")) for n in sorted(names)}
+
+
+def _read(path: Path, episodes: int, wanted: list[tuple[str, str]],
+          weights: Mapping[str, str]) -> list[PairCount] | None:
+    """The kept counts, when they were measured for exactly this request."""
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    if not isinstance(doc, dict) or doc.get("format") != _FORMAT \
+            or doc.get("version") != _VERSION or doc.get("episodes") != episodes \
+            or doc.get("weights") != dict(weights) or not isinstance(doc.get("pairs"), list):
+        return None
+    out = []
+    for rec in doc["pairs"]:
+        if not isinstance(rec, dict):
+            return None
+        first, second = rec.get("first"), rec.get("second")
+        started, completed = rec.get("started"), rec.get("completed")
+        if not (isinstance(first, str) and isinstance(second, str)
+                and isinstance(started, int) and isinstance(completed, int)
+                and 0 <= completed <= started <= episodes):
+            return None
+        out.append(PairCount(first, second, started, completed))
+    if [(c.first, c.second) for c in out] != wanted:
+        return None
+    return out
+
+
+def pair_counts(run: Run, episodes: int = PAIR_EPISODES) -> list[PairCount]:
+    """The counts of every usable subtask of ``run`` from a fresh start and of every
+    dependent pair: read from the run directory when measured with these weights
+    and episodes, otherwise measured (:func:`estimate_pairs`) and kept there (when
+    it is writable). Empty when the run has no policies (statistics only)."""
+    usable = [s.name for s in run.subtasks
+              if s.name in run.statistics and run.statistics[s.name].success > 0]
+    wanted = [(FRESH, n) for n in usable] + dependent_pairs(run.world, run.subtasks, usable)
+    if not wanted:
+        return []
+    weights = _weights(run, {n for pair in wanted for n in pair if n != FRESH})
+    if not all(weights.values()):  # statistics without policies: nothing to run
+        return []
+    path = Path(run.path) / PAIRS_FILE
+    kept = _read(path, episodes, wanted, weights)
+    if kept is not None:
+        return kept
+    seed = int(run.manifest.get("config", {}).get("seed", 0) or 0)
+    counts = estimate_pairs(run, wanted, episodes, seed)
+    doc = {"format": _FORMAT, "version": _VERSION, "episodes": episodes, "seed": seed,
+           "weights": weights, "pairs": [c.to_json() for c in counts]}
+    with contextlib.suppress(OSError):  # a read-only run: measured again next time
+        atomic_write_text(path, json.dumps(doc, indent=1) + "\n")
+    return counts
+
+
+def pair_success(counts: Sequence[PairCount]) -> dict[tuple[str, str], float]:
+    """(first, second) -> the second's success right after the first (pairs whose
+    first never completed are left out: nothing is known about them)."""
+    return {(c.first, c.second): c.success for c in counts
+            if c.started > 0 and c.first != FRESH}
+
+
+def fresh_success(counts: Sequence[PairCount]) -> dict[str, float]:
+    """subtask -> its success from a fresh start, as measured with the pairs."""
+    return {c.second: c.success for c in counts if c.first == FRESH and c.started > 0}
