@@ -326,6 +326,9 @@ def _parser_plan(sub: Any) -> None:
         description="Build the product of the subtask graph (from a trained RUN directory, or "
                     "an abstract --hlm JSON file) and the task's automaton, and find every "
                     "Pareto-optimal subtask sequence for (success probability, cost). "
+                    "Over a RUN, a subtask's success may depend on the one before it: the "
+                    "first plan measures consecutive subtasks with the run's policies "
+                    "(about 10 s for four rooms) and keeps the counts in RUN/pairs.json. "
                     "Exit 1 if no subtask sequence satisfies the task.",
         usage="moprl plan (RUN | --hlm FILE) TASK [options]")
     p.add_argument("args", nargs="+", metavar="RUN TASK",

@@ -59,6 +59,16 @@ def test_tiny_reproduction_complete(tmp_path: Path) -> None:
     assert len(doc["pac"]) == 8 and doc["pac"][0]["cost_bound"]["lower"] == 16
     for name in ("comparison.png", "pareto-task1.png", "curves.png"):
         assert (tmp_path / name).read_bytes()[:4] == b"\x89PNG"
+    # how well the plans predicted the controller, from the records themselves
+    from moprl.experiments.reproduce import agreement
+
+    mine = [r for r in doc["comparison"] if r["method"].startswith("moprl")]
+    found = agreement(mine)
+    assert found is not None and found[2] == sum(1 for r in mine if r["path"])
+    assert (f"interval on {found[0]} of {found[2]} simulated paths; the estimated cost "
+            f"is within 3% (or 1 step) of the measured mean cost on {found[1]} of "
+            f"{found[2]}.") in " ".join(table.split())
+    assert all("clopper_pearson" in r for r in doc["pareto"] if not r.get("unsat"))
     assert {r["train_steps"] for r in doc["curves"]} == {256, 512}
     at_512 = {(r["method"], r["task"]): r["success"] for r in doc["curves"]
               if r["train_steps"] == 512}
@@ -101,3 +111,23 @@ def test_report_names_the_command_and_learner(tmp_path: Path) -> None:
     bad.write_text("n_epochs = 0\n")
     assert main(["reproduce", "--quick", "--only", "scalability", "--out", str(out),
                  "--config", str(bad)]) == 2
+
+
+def test_agreement_counts_inside_and_cost() -> None:
+    """An estimate on the interval's edge is inside; costs agree within 3% or, for
+    short paths, within 1 step; records without an estimate are not counted."""
+    from moprl.experiments.reproduce import agreement
+
+    def rec(p: float, lo: float, hi: float, est_cost: float, cost: float) -> dict[str, object]:
+        return {"estimated": {"success": p, "cost": est_cost}, "success": 0.9, "cost": cost,
+                "clopper_pearson": {"low": lo, "high": hi}}
+
+    records = [rec(0.90, 0.90, 0.95, 100.0, 103.0),  # on the edge; 3% exactly
+               rec(0.89, 0.90, 0.95, 10.0, 11.0),  # outside; 1 step
+               rec(0.93, 0.90, 0.95, 100.0, 103.5),  # inside; 3.5%: too far
+               {"success": 0.0, "cost": None, "path": []}]
+    assert agreement(records) == (2, 2, 3)
+    assert agreement(records[3:]) is None
+    nine = {"estimated": {"success": 0.9, "cost": 20.0}, "clopper_pearson": {"low": 0.8,
+            "high": 0.95}, "measured": {"success": 0.9, "cost": 21.5}}
+    assert agreement([nine]) == (1, 0, 1)  # the nine-room records keep "measured"

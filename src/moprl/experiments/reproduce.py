@@ -181,9 +181,13 @@ def _moprl_records(out: Path, steps: int, seeds: range, episodes: int, workers: 
             run = load_run(run_dir)
             for task in FOUR_ROOM_TASKS:
                 res = _simulate_run_path(run, task, episodes, seed)
-                records.append({"method": method, "task": task, "seed": seed,
-                                "success": res["success"], "cost": res["cost"],
-                                "train_steps": steps, "path": res["path"]})
+                rec = {"method": method, "task": task, "seed": seed,
+                       "success": res["success"], "cost": res["cost"],
+                       "train_steps": steps, "path": res["path"]}
+                if "report" in res:  # the plan's estimate and the measured interval
+                    rec["estimated"] = res["report"]["estimated"]
+                    rec["clopper_pearson"] = res["report"]["clopper_pearson"]
+                records.append(rec)
     return records
 
 
@@ -284,6 +288,7 @@ def pareto(out: Path, budget: Budget, workers: int, log: Callable[[str], None],
             records.append({"task": task, "rank": rank,
                             "estimated": ev.report.estimated.to_json(),
                             "measured": ev.report.measured.to_json(),
+                            "clopper_pearson": ev.report.clopper_pearson.to_json(),
                             "path": list(path.subtasks)})
         if not result.paths:
             records.append({"task": task, "rank": 0, "unsat": result.explain()})
@@ -368,6 +373,35 @@ def _fmt(x: Any, digits: int = 2) -> str:
     return f"{x:.{digits}f}" if isinstance(x, float) else str(x)
 
 
+def agreement(records: list[dict[str, Any]]) -> tuple[int, int, int] | None:
+    """How well plans predicted the controller over the records that keep the plan's
+    estimate and the measured interval: (estimates inside the measured 95%
+    Clopper-Pearson interval, estimated costs within 3% or 1 step of the measured
+    mean cost, paths); ``None`` when no record does."""
+    rs = [r for r in records if r.get("estimated") and r.get("clopper_pearson")]
+    if not rs:
+        return None
+    inside = sum(r["clopper_pearson"]["low"] <= r["estimated"]["success"]
+                 <= r["clopper_pearson"]["high"] for r in rs)
+    costs = 0
+    for r in rs:
+        measured = r["measured"]["cost"] if "measured" in r else r.get("cost")
+        est = r["estimated"]["cost"]
+        if measured is not None and est is not None:
+            costs += abs(est - measured) <= max(1.0, 0.03 * measured)
+    return inside, costs, len(rs)
+
+
+def _agreement_line(records: list[dict[str, Any]]) -> list[str]:
+    found = agreement(records)
+    if found is None:
+        return []
+    inside, costs, n = found
+    return [f"The plan's estimate lies inside the measured 95% Clopper-Pearson interval "
+            f"on {inside} of {n} simulated paths; the estimated cost is within 3% (or 1 "
+            f"step) of the measured mean cost on {costs} of {n}.", ""]
+
+
 def report_markdown(results: dict[str, Any], budget: Budget, command: str) -> str:
     """The report: every table, our numbers next to the thesis's."""
     lines = ["# moprl reproduction of the MOPRL thesis", "",
@@ -396,6 +430,7 @@ def report_markdown(results: dict[str, Any], budget: Budget, command: str) -> st
                 cells.append(f"{p:.2f} / {_fmt(c, 1)}{thesis}")
             lines.append(f"| {method} | " + " | ".join(cells) + " |")
         lines.append("")
+        lines += _agreement_line([r for r in recs if r["method"] not in BASELINES])
     if "pareto" in results:
         lines += ["## Nine rooms: every Pareto path (thesis Tables 5.3-5.5)", "",
                   "| task | rank | est. p | meas. p | diff | est. cost | meas. cost | diff |",
@@ -416,6 +451,7 @@ def report_markdown(results: dict[str, Any], budget: Budget, command: str) -> st
                          f"{_fmt(m['cost'], 1)} | {_fmt(dc, 1)} |")
         lines += ["", f"Largest gaps: {max(gaps_p, default=0):.3f} in probability, "
                       f"{max(gaps_c, default=0):.1f} in cost (thesis: 0.05 and 5.5).", ""]
+        lines += _agreement_line(results["pareto"])
     if "scalability" in results:
         lines += ["## Planning scalability (thesis Table 5.6, Figures 5.8/5.9)", "",
                   "| test | DFA states | product | thesis product | build ms | search ms | "
