@@ -339,6 +339,12 @@ def test_train_json_and_plan(tmp_path: Path, capsys: pytest.CaptureFixture[str])
     assert path["success"] == pytest.approx(fresh["start->d1"] * fresh["d1->p"])
     assert abs(path["success"] - stats["start->d1"]["success"]
                * stats["d1->p"]["success"]) < 0.25  # the 30-episode estimates agree roughly
+    # the thesis's model: the product of the training's own estimates
+    assert main(["plan", str(run), "F p", "--json", "--independent"]) == 0
+    (plain,) = json.loads(capsys.readouterr().out)["pareto"]
+    assert plain["subtasks"] == path["subtasks"]
+    assert plain["success"] == pytest.approx(stats["start->d1"]["success"]
+                                             * stats["d1->p"]["success"])
     assert path["cost"] == pytest.approx(stats["start->d1"]["cost"] + stats["d1->p"]["cost"])
 
 

@@ -96,6 +96,16 @@ def _episodes_option(help: str, metavar: str | None = None) -> argparse.Argument
     return p
 
 
+def _model_option() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(add_help=False)
+    p.add_argument("--independent", action="store_true",
+                   help="plan with the thesis's model: every subtask's success is its own "
+                        "training estimate, whatever came before it (default: the success "
+                        "right after its predecessor where both work in a room with "
+                        "obstacles, measured once per run and kept in RUN/pairs.json)")
+    return p
+
+
 def _workers_option(help: str, metavar: str | None = None) -> argparse.ArgumentParser:
     """Parent parser: ``--workers`` (default: the command's)."""
     p = argparse.ArgumentParser(add_help=False)
@@ -314,12 +324,13 @@ def _load_hlm_source(args: argparse.Namespace) -> tuple[Any, str]:
     from moprl.learning.store import load_run
     from moprl.pipeline import run_model
 
-    return run_model(load_run(args.args[0])), args.args[1]
+    return run_model(load_run(args.args[0]), conditioned=not args.independent), args.args[1]
 
 
 def _parser_plan(sub: Any) -> None:
     """The ``moprl plan`` command line."""
-    parents = [_json_flag('print {"task": ..., "pareto": [{"success", "cost", "subtasks"}]}')]
+    parents = [_json_flag('print {"task": ..., "pareto": [{"success", "cost", "subtasks"}]}'),
+               _model_option()]
     p = sub.add_parser(
         "plan", parents=parents,
         help="every Pareto-optimal (success, cost) subtask sequence for a task",
@@ -709,7 +720,7 @@ def _parser_run(sub: Any) -> None:
     """The ``moprl run`` command line."""
     parents = [_seed_option("simulation seed (default 0)"),
                _episodes_option(f"episodes (default {EPISODES})"),
-               _json_flag()]
+               _json_flag(), _model_option()]
     p = sub.add_parser(
         "run", parents=parents,
         help="simulate a planned path as a controller and report PAC guarantees",
@@ -735,10 +746,10 @@ def _parser_run(sub: Any) -> None:
 
 def cmd_run(args: argparse.Namespace) -> int:
     from moprl.learning.store import load_run
-    from moprl.pipeline import evaluate_paths, pick_path, plan_task
+    from moprl.pipeline import evaluate_paths, pick_path, plan_task, run_model
 
     run = load_run(args.run)
-    result = plan_task(run, args.task)
+    result = plan_task(run, args.task, run_model(run, conditioned=not args.independent))
     if not result.satisfiable:
         raise _Unsat(result.explain())
     chosen = list(result.paths) if args.all else [pick_path(result, args.pick)]
@@ -821,7 +832,7 @@ def _parser_demo(sub: Any) -> None:
                _episodes_option(f"episodes per path (default {EPISODES})"),
                _workers_option("training worker processes (default: cores)"),
                _out_option("output directory (default runs/demo)", default="runs/demo"),
-               _json_flag()]
+               _json_flag(), _model_option()]
     p = sub.add_parser(
         "demo", parents=parents,
         help="the main job end to end on four rooms (a few minutes)",
@@ -837,7 +848,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
     out = Path(args.out)
     rows = demo(out, args.episodes, args.workers, args.seed,
-                log=lambda msg: print(msg, file=sys.stderr))
+                log=lambda msg: print(msg, file=sys.stderr), conditioned=not args.independent)
     if args.json:
         _print_json({"run": str(out / "run"), "results": [r.to_json() for r in rows]})
         return EXIT_OK

@@ -42,7 +42,8 @@ class DemoRow:
 
 
 def demo(out: str | Path, episodes: int = EPISODES, workers: int | None = None,
-         seed: int = 0, log: Callable[[str], None] = print) -> list[DemoRow]:
+         seed: int = 0, log: Callable[[str], None] = print,
+         conditioned: bool = True) -> list[DemoRow]:
     """Run the demo into ``out`` (the run in ``out/run``, plots beside it).
 
     :param out: output directory.
@@ -50,6 +51,8 @@ def demo(out: str | Path, episodes: int = EPISODES, workers: int | None = None,
     :param workers: training worker processes (default: cores).
     :param seed: the run's seed and the simulations' seed.
     :param log: progress messages.
+    :param conditioned: plan with the conditioned model (see
+        :func:`moprl.pipeline.run_model`); ``False``: the thesis's.
     """
     from moprl.learning.store import load_run
     from moprl.learning.train import train_run
@@ -66,7 +69,9 @@ def demo(out: str | Path, episodes: int = EPISODES, workers: int | None = None,
     train_run(world, load_subtasks(SUBTASKS, world), out / "run", steps, EPISODES, workers,
               seed=seed)
     run = load_run(out / "run")
-    model = run_model(run)
+    if conditioned:
+        log("measuring consecutive subtasks with the run's policies (kept in the run)...")
+    model = run_model(run, conditioned=conditioned)
     rows = []
     for i, task in enumerate(FOUR_ROOM_TASKS, start=1):
         result = plan_task(run, task, model)
