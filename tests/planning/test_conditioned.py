@@ -82,7 +82,12 @@ def test_pairs_set_the_success_of_what_follows(case: tuple[dict[str, object],
         assert math.isclose(math.prod(p.edge_success), p.success, rel_tol=1e-9)
     points = [(p.cost, p.success) for p in result.paths]
     assert same(points, front(cond, f, "martins"))
-    assert same(points, front(cond, f, "brute"))
+    try:
+        brute = front(cond, f, "brute")
+    except RuntimeError as exc:  # the line graph has too many simple paths to list
+        assert "too many paths" in str(exc)
+    else:
+        assert same(points, brute)
 
 
 def test_a_better_second_subtask_changes_the_plan() -> None:
