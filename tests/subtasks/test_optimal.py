@@ -184,3 +184,18 @@ def test_obstacle_moves_match_the_core() -> None:
         sd = np.sqrt(row * (1 - row) / n)
         assert (np.abs(seen - row) <= 5 * sd + 1e-12).all()
         assert np.count_nonzero(row) >= 4  # a real spread of outcomes, not a fixed move
+
+
+def test_obstacle_moves_in_chunks_are_the_same(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Building the moves a few blockers at a time (bounded memory for large rooms)
+    gives the same optimum and policy, bit for bit."""
+    import moprl.subtasks.optimal as optimal
+
+    world = load_world("four-rooms")
+    sub = next(s for s in builtin_set("four-rooms/small", world) if s.name == "d3->p")
+    whole, whole_policy = solve(world, sub, 30, keep_policy=True)
+    monkeypatch.setattr(optimal, "_ROWS", 3000)  # two or three blockers per chunk
+    parts, parts_policy = solve(world, sub, 30, keep_policy=True)
+    assert (whole.success, whole.cost) == (parts.success, parts.cost)
+    assert whole_policy is not None and parts_policy is not None
+    assert (whole_policy.actions == parts_policy.actions).all()

@@ -49,6 +49,10 @@ from moprl.world.spec import Cell, World
 #: Relative tolerance under which two actions' success probabilities are a tie.
 TIE_TOLERANCE = 1e-9
 
+#: Placement rows built at once when the obstacle moves are computed for several
+#: blockers (each row grows to up to 4^k candidate moves on the way).
+_ROWS = 100_000
+
 #: States per block when transposing the per-action values (a blocked copy stays in
 #: cache and is about 2.5x faster than one strided ``ascontiguousarray``).
 _BLOCK = 2048
@@ -162,7 +166,10 @@ class _Room:
         """The room's obstacle move over placements for each agent cell in
         ``blocked`` (local cells; -1: the agent is not in the room), as duplicate-free
         ``(rows, cols, probabilities)`` of a ``(P, P)`` matrix each."""
-        return _room_transitions(self.place, self.nbr, self.flat.size, blocked, self.code)
+        per = max(1, _ROWS // self.place.shape[0])  # bounded memory: blockers in chunks
+        return [m for i in range(0, blocked.size, per)
+                for m in _room_transitions(self.place, self.nbr, self.flat.size,
+                                           blocked[i:i + per], self.code)]
 
 
 #: A sparse matrix as ``(rows, cols, values)`` arrays.
