@@ -562,7 +562,9 @@ def _parser_train(sub: Any) -> None:
 
 
 def cmd_train(args: argparse.Namespace) -> int:
-    from moprl.learning.store import manifest_path
+    from functools import partial
+
+    from moprl.learning.store import compute_optima, manifest_path, run_optima
     from moprl.learning.train import default_steps, start_local_workers, train_run
     from moprl.subtasks import load_subtasks
     from moprl.world import load_world
@@ -582,14 +584,12 @@ def cmd_train(args: argparse.Namespace) -> int:
     subtasks = load_subtasks(args.subtasks, world)
     steps = args.steps if args.steps is not None else default_steps(world)
     out = args.out or _default_run_dir(world, args.subtasks, args.seed)
-    from moprl.learning.store import compute_optima, run_optima
-
     # the exact optima do not depend on training: computed alongside it, from the
     # start, by two idle threads (they take the CPU the workers leave: the workers'
     # start-up, the last group's tail)
     optimum_job = None if args.no_optimum or _kept_optima(out, subtasks, config.max_steps) \
-        else _Background(compute_optima, world, subtasks, config.max_steps, "default",
-                         min(2, os.cpu_count() or 1), True)
+        else _Background(partial(compute_optima, threads=min(2, os.cpu_count() or 1),
+                                 idle=True), world, subtasks, config.max_steps)
     if args.backend == "local" and (args.force or not manifest_path(Path(out)).exists()):
         start_local_workers()  # a new run: its workers' imports overlap what follows
     from rich.console import Console

@@ -48,10 +48,8 @@ def run_model(run: Run, conditioned: bool = True, pair_episodes: int = PAIR_EPIS
     :param pair_episodes: controller episodes per dependent pair.
     """
     stats = run.stats_pairs()
-    if not conditioned:
-        return hlm_from_world(run.world, run.subtasks, stats)
-    counts = pair_counts(run, pair_episodes)
-    if not counts:  # no policies to measure with
+    counts = pair_counts(run, pair_episodes) if conditioned else []
+    if not counts:  # the thesis's model (asked for, or no policies to measure with)
         return hlm_from_world(run.world, run.subtasks, stats)
     fresh = fresh_success(counts)
     base = hlm_from_world(run.world, run.subtasks,

@@ -38,7 +38,7 @@ from moprl.subtasks.env import CropView, in_area_mask
 from moprl.subtasks.spec import Subtask
 from moprl.tasks.automaton import Dfa
 from moprl.world.core import WorldBatch
-from moprl.world.spec import World
+from moprl.world.spec import Cell, World
 
 if TYPE_CHECKING:
     from stable_baselines3.common.policies import ActorCriticPolicy
@@ -145,7 +145,7 @@ def simulate(world: World, path: Sequence[Subtask], policies: Sequence[Policy], 
              deterministic: bool = False, record: bool = False,
              on_step: Callable[[int, int], None] | None = None,
              subtask_caps: Sequence[int | None] | None = None,
-             start: tuple[int, int] | None = None) -> Simulation:
+             start: Cell | None = None) -> Simulation:
     """Run the controller of ``path`` for ``episodes`` episodes at once.
 
     :param world: the world.

@@ -44,7 +44,7 @@ import numpy as np
 from moprl.defaults import CONTROLLER_STEPS
 from moprl.io import atomic_write_text
 from moprl.learning.store import Run
-from moprl.subtasks.spec import Subtask
+from moprl.subtasks.spec import Subtask, obstacle_rooms
 from moprl.world.spec import World
 
 #: Controller episodes per dependent pair (the first subtask's successes are the
@@ -88,13 +88,6 @@ class PairCount:
                 "completed": self.completed}
 
 
-def obstacle_rooms(world: World, subtask: Subtask) -> frozenset[int]:
-    """The rooms with obstacles that have a cell inside ``subtask``'s area."""
-    x, y, w, h = subtask.area
-    rooms = {int(r) for r in np.unique(world.room[y:y + h, x:x + w]) if r >= 0}
-    return frozenset(r for r in rooms if np.any(world.obstacle_rooms == r))
-
-
 def dependent_pairs(world: World, subtasks: Sequence[Subtask],
                     usable: Sequence[str] | None = None) -> list[tuple[str, str]]:
     """Every (first, second) such that the second starts at the first's goal and
@@ -104,7 +97,7 @@ def dependent_pairs(world: World, subtasks: Sequence[Subtask],
     """
     keep = set(usable) if usable is not None else {s.name for s in subtasks}
     subs = [s for s in subtasks if s.name in keep]
-    rooms = {s.name: obstacle_rooms(world, s) for s in subs}
+    rooms = {s.name: set(obstacle_rooms(world, s)) for s in subs}
     return [(a.name, b.name) for a in subs for b in subs
             if a.goal == b.start and rooms[a.name] & rooms[b.name]]
 
@@ -136,7 +129,7 @@ def estimate_pairs(run: Run, pairs: Sequence[tuple[str, str]],
     for first, second in pairs:
         b = subs[second]
         path = [b] if first == FRESH else [subs[first], b]
-        if path[0].goal != b.start and len(path) == 2:
+        if first != FRESH and subs[first].goal != b.start:
             raise ValueError(f"{second!r} does not start at the goal of {first!r}")
         s = pair_seed(seed, first, second)
         policies = load_path_policies(run, path, s)

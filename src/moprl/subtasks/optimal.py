@@ -42,7 +42,7 @@ from numpy.typing import NDArray
 from moprl.defaults import MAX_STATES
 from moprl.errors import MoprlError
 from moprl.subtasks.env import in_area_mask
-from moprl.subtasks.spec import Subtask
+from moprl.subtasks.spec import Subtask, obstacle_rooms
 from moprl.world.core import WorldBatch
 from moprl.world.spec import Cell, World
 
@@ -238,16 +238,12 @@ def solve(world: World, subtask: Subtask, max_steps: int = 100,
     agent_cells = agent_cells[agent_cells != goal]
     if start not in agent_cells:
         raise MoprlError(f"subtask {subtask.name!r}: its start is not inside its area")
-    # rooms whose obstacles matter: those with a cell inside the area
-    rooms = sorted({int(r) for r in np.unique(world.room[_area_rows(world, subtask)])
-                    if r >= 0})
+    rooms = obstacle_rooms(world, subtask)  # the obstacles that matter
     slots = [j for j, r in enumerate(world.obstacle_rooms.tolist()) if r in rooms]
     room_models = []  # (room, flat free cells, k, placements)
     total = 1
     for r in rooms:
         k = int(np.count_nonzero(world.obstacle_rooms == r))
-        if k == 0:
-            continue
         ys, xs = np.nonzero((world.room == r) & world.free_cells)
         flat = (ys + 1) * core.pw + xs + 1
         total *= math.perm(flat.size, k)
@@ -382,11 +378,6 @@ def solve(world: World, subtask: Subtask, max_steps: int = 100,
     place_index[code_full] = np.arange(n_place)
     return opt, OptimalPolicy(policy, a_index, np.asarray(slots, dtype=np.int64),
                               [room.local for room, _ in digits], radix, place_index, n_place)
-
-
-def _area_rows(world: World, subtask: Subtask) -> tuple[slice, slice]:
-    x, y, w, h = subtask.area
-    return (slice(y, y + h), slice(x, x + w))
 
 
 def optimum(world: World, subtask: Subtask, max_steps: int = 100,

@@ -240,6 +240,15 @@ def generate(world: World) -> list[Subtask]:
     return out
 
 
+def obstacle_rooms(world: World, subtask: Subtask) -> list[int]:
+    """The rooms (indices into ``world.room``) that have obstacles and a cell inside
+    ``subtask``'s area, sorted: the obstacles the subtask can meet (any other one
+    can only be met after leaving the area, which fails anyway)."""
+    x, y, w, h = subtask.area
+    inside = {int(r) for r in np.unique(world.room[y:y + h, x:x + w]) if r >= 0}
+    return sorted(r for r in inside if np.any(world.obstacle_rooms == r))
+
+
 def declared_rooms(world: World, pairs: Iterable[tuple[Cell, Cell]],
                    rooms: Iterable[str]) -> list[Subtask]:
     """Whole-grid subtasks that may only pass through the listed rooms.
