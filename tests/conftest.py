@@ -1,6 +1,8 @@
 """Shared test settings."""
 
+import atexit
 import os
+import shutil
 import tempfile
 
 import matplotlib
@@ -13,4 +15,7 @@ settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "dev"))
 
 # the optimum cache (moprl.learning.store.optimum_cache_dir) of a test session is its
 # own: tests never read or fill the user's cache
-os.environ["MOPRL_CACHE_DIR"] = tempfile.mkdtemp(prefix="moprl-test-cache-")
+# (and of the record of written outputs, moprl.io); removed when the session ends
+_CACHE = tempfile.mkdtemp(prefix="moprl-test-cache-")
+os.environ["MOPRL_CACHE_DIR"] = _CACHE
+atexit.register(shutil.rmtree, _CACHE, ignore_errors=True)

@@ -302,8 +302,12 @@ def test_subtasks_generate(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -
     out = tmp_path / "s.toml"
     assert main(["subtasks", "generate", "nine-rooms", "-o", str(out)]) == 0
     assert out.read_text().count("[[subtask]]") == 68
-    assert main(["subtasks", "generate", "nine-rooms", "-o", str(out)]) == 2  # no overwrite
-    assert "exists" in capsys.readouterr().err
+    assert main(["subtasks", "generate", "nine-rooms", "-o", str(out)]) == 0  # ours: replaced
+    out.write_text(out.read_text() + "# my edit\n")  # edited: no longer what moprl wrote
+    assert main(["subtasks", "generate", "nine-rooms", "-o", str(out)]) == 2
+    assert "pass --force" in capsys.readouterr().err
+    assert out.read_text().endswith("# my edit\n")
+    assert main(["subtasks", "generate", "nine-rooms", "-o", str(out), "--force"]) == 0
     assert main(["subtasks", "generate", "four-rooms", "--json"]) == 0
     assert len(json.loads(capsys.readouterr().out)["subtasks"]) == 20
 
@@ -452,3 +456,42 @@ def test_background_optima_run_at_idle_priority() -> None:
     before = nice()
     assert _Background(nice, idle=True).result() == 19
     assert _Background(nice).result() == before and nice() == before
+
+
+def test_every_output_flag_refuses_a_users_file(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """--plot, --dot, show --out and -o leave a file moprl did not write alone (exit 2,
+    before any work) unless --force; a file moprl wrote is replaced."""
+    hlm = _hlm_file(tmp_path)
+    notes = tmp_path / "n.txt"
+    for argv in (["plan", "--hlm", str(hlm), "F g", "--plot", str(notes)],
+                 ["task", "F g", "--dot", str(notes)],
+                 ["show", "four-rooms", "--out", str(notes)],
+                 ["subtasks", "generate", "four-rooms", "-o", str(notes)]):
+        notes.write_text("notes\n")
+        assert main(argv) == 2, argv
+        err = capsys.readouterr().err
+        assert "was not written by moprl" in err and "--force" in err
+        assert notes.read_bytes() == b"notes\n"
+        assert main([*argv, "--force"]) == 0, argv
+        assert notes.read_bytes() != b"notes\n"
+        assert main(argv) == 0, argv  # now moprl's own: replaced without --force
+        capsys.readouterr()
+
+
+def test_outputs_never_replace_devices_or_links(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    victim = tmp_path / "victim.png"
+    victim.write_text("not a picture")
+    link = tmp_path / "link.png"
+    link.symlink_to(victim)
+    assert main(["show", "four-rooms", "--out", str(link)]) == 2
+    assert link.is_symlink() and victim.read_text() == "not a picture"
+    capsys.readouterr()
+    if os.geteuid() == 0:
+        import stat
+
+        fake = tmp_path / "fakenull"
+        os.mknod(fake, 0o666 | stat.S_IFCHR, os.makedev(1, 3))
+        assert main(["show", "four-rooms", "--out", str(fake)]) == 0
+        assert stat.S_ISCHR(os.lstat(fake).st_mode)  # still the device, not a PNG

@@ -49,7 +49,9 @@ def _console() -> Any:
 
 
 def _print_json(doc: Any) -> None:
-    sys.stdout.write(json.dumps(doc, indent=2) + "\n")
+    from moprl.io import dumps_json
+
+    sys.stdout.write(dumps_json(doc, indent=2) + "\n")
 
 
 # ------------------------------------------------------------------- commands
@@ -121,6 +123,16 @@ def _out_option(help: str, default: str | None = None, metavar: str | None = Non
     return p
 
 
+def _force_option() -> argparse.ArgumentParser:
+    """Parent parser: ``--force`` for commands that write output files."""
+    p = argparse.ArgumentParser(add_help=False)
+    p.add_argument("--force", action="store_true",
+                   help="overwrite existing output files that moprl did not write (files "
+                        "it wrote itself are replaced without it; symbolic links are "
+                        "followed, devices and FIFOs written in place)")
+    return p
+
+
 def _parser_worlds(sub: Any) -> None:
     """The ``moprl worlds`` command line."""
     parents = [_json_flag()]
@@ -179,7 +191,7 @@ def _parser_show(sub: Any) -> None:
     """The ``moprl show`` command line."""
     parents = [_seed_option("seed of the obstacle spawn drawn in the picture (default 0)"),
                _out_option("write a picture of the world to this PNG file", metavar="PNG"),
-               _json_flag()]
+               _json_flag(), _force_option()]
     p = sub.add_parser(
         "show", parents=parents,
         help="print a world's map and legend, optionally draw it",
@@ -207,7 +219,7 @@ def cmd_show(args: argparse.Namespace) -> int:
     batch.reset()
     obstacles = batch.obstacles_xy[0]
     if args.out:
-        plot_world(world, obstacles=obstacles, out=args.out,
+        plot_world(world, obstacles=obstacles, out=args.out, force=args.force,
                    subtasks=[(s.start, s.goal) for s in subtasks],
                    title=f"{world.name} (obstacles: one spawn, seed {args.seed})")
     if args.json:
@@ -249,7 +261,7 @@ def cmd_show(args: argparse.Namespace) -> int:
 
 def _parser_task(sub: Any) -> None:
     """The ``moprl task`` command line."""
-    parents = [_json_flag()]
+    parents = [_json_flag(), _force_option()]
     p = sub.add_parser(
         "task", parents=parents,
         help="parse a finite-trace LTL task and build its automaton",
@@ -266,7 +278,7 @@ def _parser_task(sub: Any) -> None:
 
 
 def cmd_task(args: argparse.Namespace) -> int:
-    from moprl.io import atomic_write_text
+    from moprl.io import write_output_text
     from moprl.tasks import compile, parse
 
     formula = parse(args.formula)
@@ -280,7 +292,7 @@ def cmd_task(args: argparse.Namespace) -> int:
         unknown = sorted(formula.atoms - world.atoms)
     dfa = compile(formula, letters=letters)
     if args.dot:
-        atomic_write_text(args.dot, dfa.to_dot())
+        write_output_text(args.dot, dfa.to_dot(), args.force)
     kind = ("safety and guarantee" if dfa.is_safety and dfa.is_guarantee else
             "safety" if dfa.is_safety else "guarantee" if dfa.is_guarantee else "mixed")
     doc = {"formula": str(formula), "atoms": sorted(formula.atoms), "states": dfa.num_states,
@@ -330,7 +342,7 @@ def _load_hlm_source(args: argparse.Namespace) -> tuple[Any, str]:
 def _parser_plan(sub: Any) -> None:
     """The ``moprl plan`` command line."""
     parents = [_json_flag('print {"task": ..., "pareto": [{"success", "cost", "subtasks"}]}'),
-               _model_option()]
+               _model_option(), _force_option()]
     p = sub.add_parser(
         "plan", parents=parents,
         help="every Pareto-optimal (success, cost) subtask sequence for a task",
@@ -373,13 +385,13 @@ def cmd_plan(args: argparse.Namespace) -> int:
     if args.plot:
         from moprl.planning.plots import plot_plan_front
 
-        plot_plan_front(result, args.plot)
+        plot_plan_front(result, args.plot, args.force)
     if args.draw:
         if hlm.world is None:
             raise MoprlError("--draw needs a world: plan from a RUN, not --hlm")
         from moprl.planning.plots import draw_path
 
-        draw_path(result, picked, args.draw)
+        draw_path(result, picked, args.draw, args.force)
     if args.json:
         _print_json(result.to_json())
         return EXIT_OK
@@ -410,7 +422,7 @@ def _parser_subtasks(sub: Any) -> None:
                     "ordered pair of waypoints (start, doors, labelled cells) "
                     "of each room, with the room's bounding box as area.")
     ssub = p.add_subparsers(dest="subcommand", metavar="SUBCOMMAND", required=True)
-    parents = [_json_flag()]
+    parents = [_json_flag(), _force_option()]
     g = ssub.add_parser(
         "generate", parents=parents,
         help="generate every waypoint-pair subtask of a world",
@@ -418,12 +430,11 @@ def _parser_subtasks(sub: Any) -> None:
                     "as a TOML subtask file.")
     g.add_argument("world", metavar="WORLD", help="a built-in world name or a TOML file")
     g.add_argument("-o", "--output", metavar="FILE", help="write the TOML file here")
-    g.add_argument("--force", action="store_true", help="overwrite FILE if it exists")
     g.set_defaults(func=cmd_subtasks_generate)
 
 
 def cmd_subtasks_generate(args: argparse.Namespace) -> int:
-    from moprl.io import atomic_write_text
+    from moprl.io import write_output_text
     from moprl.subtasks import dumps_subtasks, generate
     from moprl.world import load_world
 
@@ -431,10 +442,7 @@ def cmd_subtasks_generate(args: argparse.Namespace) -> int:
     subs = generate(world)
     text = dumps_subtasks(subs, world)
     if args.output:
-
-        if Path(args.output).exists() and not args.force:
-            raise MoprlError(f"{args.output} exists; pass --force to overwrite it")
-        atomic_write_text(args.output, text)
+        write_output_text(args.output, text, args.force)
         print(f"wrote {len(subs)} subtasks to {args.output}", file=sys.stderr)
     elif args.json:
         _print_json({"world": world.name, "subtasks": [x.to_dict() for x in subs]})
@@ -720,7 +728,7 @@ def _parser_run(sub: Any) -> None:
     """The ``moprl run`` command line."""
     parents = [_seed_option("simulation seed (default 0)"),
                _episodes_option(f"episodes (default {EPISODES})"),
-               _json_flag(), _model_option()]
+               _json_flag(), _model_option(), _force_option()]
     p = sub.add_parser(
         "run", parents=parents,
         help="simulate a planned path as a controller and report PAC guarantees",
@@ -757,14 +765,16 @@ def cmd_run(args: argparse.Namespace) -> int:
                            args.max_steps, record=bool(args.gif))
     reports = [ev.report for ev in evals]
     if args.gif and len(chosen) == 1:
-        _write_gif(run.world, evals[0].simulation, args.gif)
+        from moprl.world.render import write_gif
+
+        write_gif(run.world, evals[0].simulation.trajectories, args.gif, args.force)
     if args.plot:
         from moprl.planning.plots import plot_front
 
         plot_front([("estimated", [(r.estimated.cost, r.estimated.success) for r in reports]),
                     ("measured", [(r.measured.cost or 0.0, r.measured.success)
                                   for r in reports])], args.plot,
-                   title=f"estimated vs measured: {args.task}")
+                   title=f"estimated vs measured: {args.task}", force=args.force)
     if args.json:
         docs = [r.to_json() for r in reports]
         _print_json(docs[0] if len(docs) == 1 else {"task": args.task, "paths": docs})
@@ -803,36 +813,13 @@ def cmd_run(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _write_gif(world: Any, sim: Any, out: str) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    from matplotlib import animation
-    from matplotlib import pyplot as plt
-
-    from moprl.world.render import rgb_array
-
-    frames = [rgb_array(world, a, o, cell_px=12) for a, o in sim.trajectories]
-    fig, ax = plt.subplots(figsize=(4, 4))
-    ax.axis("off")
-    img = ax.imshow(frames[0])
-
-    def update(i: int) -> Any:
-        img.set_data(frames[i])
-        return (img,)
-
-    anim = animation.FuncAnimation(fig, update, frames=len(frames), interval=120)
-    anim.save(out, writer=animation.PillowWriter(fps=8))
-    plt.close(fig)
-
-
 def _parser_demo(sub: Any) -> None:
     """The ``moprl demo`` command line."""
     parents = [_seed_option("seed (default 0)"),
                _episodes_option(f"episodes per path (default {EPISODES})"),
                _workers_option("training worker processes (default: cores)"),
                _out_option("output directory (default runs/demo)", default="runs/demo"),
-               _json_flag(), _model_option()]
+               _json_flag(), _model_option(), _force_option()]
     p = sub.add_parser(
         "demo", parents=parents,
         help="the main job end to end on four rooms (a few minutes)",
@@ -848,7 +835,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
     out = Path(args.out)
     rows = demo(out, args.episodes, args.workers, args.seed,
-                log=lambda msg: print(msg, file=sys.stderr), conditioned=not args.independent)
+                log=lambda msg: print(msg, file=sys.stderr), conditioned=not args.independent,
+                force=args.force)
     if args.json:
         _print_json({"run": str(out / "run"), "results": [r.to_json() for r in rows]})
         return EXIT_OK
@@ -884,7 +872,7 @@ def _parser_reproduce(sub: Any) -> None:
     """The ``moprl reproduce`` command line."""
     parents = [_workers_option("parallel workers (default 2)"),
                _out_option("output directory", default="reproduction"),
-               _json_flag("print results JSON on stdout")]
+               _json_flag("print results JSON on stdout"), _force_option()]
     p = sub.add_parser(
         "reproduce", parents=parents,
         help="the thesis's experiments and a report",
@@ -934,7 +922,8 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
         from moprl.learning.config import PpoConfig, load_config
 
         config = load_config(args.config, PpoConfig())
-    results = reproduce(args.out, budget, sections, args.workers or 2, log, command, config)
+    results = reproduce(args.out, budget, sections, args.workers or 2, log, command, config,
+                        force=args.force)
     if args.json:
         _print_json(results)
     else:
@@ -1003,14 +992,14 @@ OUTPUT_FILE_OPTIONS = ("plot", "gif", "draw", "dot", "output")
 def _check_early(args: argparse.Namespace) -> None:
     """Refuse at once what would otherwise fail only after the work: an output file
     that cannot be written, a malformed ``--pick``."""
-    from moprl.io import check_writable
+    from moprl.io import check_output
 
     files = [getattr(args, name, None) for name in OUTPUT_FILE_OPTIONS]
     if args.func is cmd_show:
         files.append(args.out)
     for path in files:
         if path:
-            check_writable(path)
+            check_output(path, getattr(args, "force", False))
     pick = getattr(args, "pick", None)
     if (pick is not None and pick not in ("safest", "cheapest")
             and (not pick.isdigit() or int(pick) < 1)):
@@ -1018,8 +1007,12 @@ def _check_early(args: argparse.Namespace) -> None:
 
 
 def _report_error(exc: MoprlError) -> None:
+    from moprl.io import OutputExistsError
+
     text = getattr(exc, "pretty", None)
     message = text() if callable(text) else str(exc)
+    if isinstance(exc, OutputExistsError):
+        message += "; pass --force to overwrite it"
     print(f"moprl: error: {message}", file=sys.stderr)
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 from typing import Any
 
@@ -184,3 +185,30 @@ def test_optima_with_idle_threads_equal_the_sequential_ones() -> None:
     assert two == one and list(two) == [s.name for s in subs]
     assert seen and set(seen.values()) == {19} and threading.get_native_id() not in seen
     assert os.getpriority(os.PRIO_PROCESS, 0) == before
+
+
+def test_a_symlinked_lock_is_refused_and_its_target_untouched(tmp_path: Path) -> None:
+    """A ``.moprl.lock`` that is a symbolic link (or a hard link, FIFO or large file)
+    is refused with a message; the file it leads to keeps its content."""
+    from moprl.learning.store import LOCK, run_lock
+
+    run = tmp_path / "run"
+    run.mkdir()
+    victim = tmp_path / "victim.txt"
+    victim.write_text("precious\n")
+    (run / LOCK).symlink_to(victim)
+    with pytest.raises(RunError, match="symbolic link"), run_lock(run):
+        pass
+    assert victim.read_text() == "precious\n"
+    (run / LOCK).unlink()
+    os.link(victim, run / LOCK)  # a hard link to a file outside the run
+    with pytest.raises(RunError, match="not a lock file"), run_lock(run):
+        pass
+    assert victim.read_text() == "precious\n"
+    (run / LOCK).unlink()
+    os.mkfifo(run / LOCK)
+    with pytest.raises(RunError, match="not a lock file"), run_lock(run):
+        pass
+    (run / LOCK).unlink()
+    with run_lock(run):  # a fresh lock works and holds moprl's note
+        assert "moprl train (pid" in (run / LOCK).read_text()

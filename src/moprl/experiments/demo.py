@@ -15,6 +15,7 @@ from typing import Any
 
 from moprl.control.report import PathReport
 from moprl.defaults import EPISODES, FOUR_ROOM_TASKS, THESIS_STEPS
+from moprl.io import check_output
 
 #: The demo's world and subtask set.
 WORLD = "four-rooms"
@@ -43,7 +44,7 @@ class DemoRow:
 
 def demo(out: str | Path, episodes: int = EPISODES, workers: int | None = None,
          seed: int = 0, log: Callable[[str], None] = print,
-         conditioned: bool = True) -> list[DemoRow]:
+         conditioned: bool = True, force: bool = False) -> list[DemoRow]:
     """Run the demo into ``out`` (the run in ``out/run``, plots beside it).
 
     :param out: output directory.
@@ -53,6 +54,8 @@ def demo(out: str | Path, episodes: int = EPISODES, workers: int | None = None,
     :param log: progress messages.
     :param conditioned: plan with the conditioned model (see
         :func:`moprl.pipeline.run_model`); ``False``: the thesis's.
+    :param force: replace existing plots in ``out`` that moprl did not write (checked
+        before training, :func:`moprl.io.check_output`).
     """
     from moprl.learning.store import load_run
     from moprl.learning.train import train_run
@@ -63,6 +66,9 @@ def demo(out: str | Path, episodes: int = EPISODES, workers: int | None = None,
 
     world = load_world(WORLD)
     out = Path(out)
+    for i in range(1, len(FOUR_ROOM_TASKS) + 1):
+        for name in ("front", "cheapest", "safest"):
+            check_output(out / f"task{i}-{name}.png", force)
     steps = THESIS_STEPS[world.name]
     log(f"training the 20 small four-room subtasks ({steps:,} steps each) into "
         f"{out / 'run'} (reused if present)...")
@@ -82,9 +88,9 @@ def demo(out: str | Path, episodes: int = EPISODES, workers: int | None = None,
         if result.cheapest() is result.safest():
             picks = picks[:1]
         plot_front([("estimated", [(p.cost, p.success) for p in result.paths])],
-                   out / f"task{i}-front.png", title=f"Pareto front: {task}")
+                   out / f"task{i}-front.png", title=f"Pareto front: {task}", force=force)
         for choice, path in picks:
-            draw_path(result, path, out / f"task{i}-{choice}.png")
+            draw_path(result, path, out / f"task{i}-{choice}.png", force)
         evals = evaluate_paths(run, result, [p for _, p in picks], episodes, seed,
                                choices=[c for c, _ in picks])
         rows.extend(DemoRow(task, ev.report) for ev in evals)

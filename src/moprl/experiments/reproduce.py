@@ -39,7 +39,7 @@ from moprl.defaults import (
     THESIS_SEEDS,
     THESIS_STEPS,
 )
-from moprl.io import atomic_write_text
+from moprl.io import check_output, dumps_json, write_output_text
 from moprl.learning.config import PpoConfig
 
 METHODS = ("moprl-small", "moprl-big", "dirl", "spectrl", "flat")
@@ -500,7 +500,7 @@ def report_markdown(results: dict[str, Any], budget: Budget, command: str) -> st
     return "\n".join(lines) + "\n"
 
 
-def plot_comparison(records: list[dict[str, Any]], out: Path) -> None:
+def plot_comparison(records: list[dict[str, Any]], out: Path, force: bool = False) -> None:
     """Bar chart of success per task and method (thesis Figure 5.3 style)."""
     import matplotlib
 
@@ -508,7 +508,7 @@ def plot_comparison(records: list[dict[str, Any]], out: Path) -> None:
     import matplotlib.pyplot as plt
     import numpy as np
 
-    from moprl.io import atomic_savefig
+    from moprl.io import save_figure
 
     fig, ax = plt.subplots(figsize=(8, 3.8))
     width = 0.16
@@ -523,8 +523,10 @@ def plot_comparison(records: list[dict[str, Any]], out: Path) -> None:
     ax.set_ylabel("success probability")
     ax.set_ylim(0, 1)
     ax.legend(fontsize=7, ncol=5)
-    atomic_savefig(fig, out)
-    plt.close(fig)
+    try:
+        save_figure(fig, out, force)
+    finally:
+        plt.close(fig)
 
 
 def curve_table(records: list[dict[str, Any]]) -> dict[tuple[str, str], dict[int, float]]:
@@ -537,14 +539,14 @@ def curve_table(records: list[dict[str, Any]]) -> dict[tuple[str, str], dict[int
             for k, by in cells.items()}
 
 
-def plot_curves(records: list[dict[str, Any]], out: Path) -> None:
+def plot_curves(records: list[dict[str, Any]], out: Path, force: bool = False) -> None:
     """One panel per task: success against training steps per method (log x axis)."""
     import matplotlib
 
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
 
-    from moprl.io import atomic_savefig
+    from moprl.io import save_figure
 
     table = curve_table(records)
     fig, axes = plt.subplots(1, len(FOUR_ROOM_TASKS), figsize=(15, 3.4), sharey=True)
@@ -562,14 +564,16 @@ def plot_curves(records: list[dict[str, Any]], out: Path) -> None:
         ax.set_ylim(-0.02, 1.02)
     axes[0].set_ylabel("success probability")
     axes[0].legend(fontsize=7)
-    atomic_savefig(fig, out)
-    plt.close(fig)
+    try:
+        save_figure(fig, out, force)
+    finally:
+        plt.close(fig)
 
 
 def reproduce(out: str | Path, budget: Budget, sections: tuple[str, ...] = SECTIONS,
               workers: int = 2, log: Callable[[str], None] = print,
               command: str = "moprl reproduce", config: PpoConfig | None = None,
-              ) -> dict[str, Any]:
+              force: bool = False) -> dict[str, Any]:
     """Run the chosen sections and write ``report.md``, ``results.json`` and figures.
 
     Sections not run now but present in ``out/results.json`` from an earlier run
@@ -577,8 +581,12 @@ def reproduce(out: str | Path, budget: Budget, sections: tuple[str, ...] = SECTI
     done in parts.
 
     :param config: the learner settings of every method (default: the defaults).
+    :param force: replace existing files in ``out`` that moprl did not write (checked
+        before any work starts, :func:`moprl.io.check_output`).
     """
     out = Path(out)
+    for name in output_files(sections):
+        check_output(out / name, force)
     out.mkdir(parents=True, exist_ok=True)
     cfg = config if config is not None else PpoConfig()
     results: dict[str, Any] = {"budget": budget.to_json(), "learner": cfg.to_json(),
@@ -598,7 +606,7 @@ def reproduce(out: str | Path, budget: Budget, sections: tuple[str, ...] = SECTI
     t0 = time.perf_counter()
     if "comparison" in sections:
         results["comparison"] = comparison(out, budget, workers, log, cfg)
-        plot_comparison(results["comparison"], out / "comparison.png")
+        plot_comparison(results["comparison"], out / "comparison.png", force)
     if "pareto" in sections:
         results["pareto"] = pareto(out, budget, workers, log, cfg)
         from moprl.planning.plots import plot_front
@@ -610,7 +618,7 @@ def reproduce(out: str | Path, budget: Budget, sections: tuple[str, ...] = SECTI
                                            for r in rs]),
                             ("measured", [(r["measured"]["cost"] or 0.0,
                                            r["measured"]["success"]) for r in rs])],
-                           out / f"pareto-task{i}.png", title=task)
+                           out / f"pareto-task{i}.png", title=task, force=force)
     if "scalability" in sections:
         results["scalability"] = scalability(log)
     if "pac" in sections:
@@ -618,8 +626,22 @@ def reproduce(out: str | Path, budget: Budget, sections: tuple[str, ...] = SECTI
     if "curves" in sections:
         results["curves"] = curves(out, budget, workers, log, cfg,
                                    results.get("comparison"))
-        plot_curves(results["curves"], out / "curves.png")
+        plot_curves(results["curves"], out / "curves.png", force)
     results["seconds"] = round(time.perf_counter() - t0, 1)
-    atomic_write_text(out / "results.json", json.dumps(results, indent=2, default=str) + "\n")
-    atomic_write_text(out / "report.md", report_markdown(results, budget, command))
+    write_output_text(out / "results.json",
+                      dumps_json(results, indent=2) + "\n", force)
+    write_output_text(out / "report.md", report_markdown(results, budget, command), force)
     return results
+
+
+def output_files(sections: tuple[str, ...]) -> list[str]:
+    """The files :func:`reproduce` writes into its folder for these sections (run
+    directories under ``runs/`` aside)."""
+    names = ["results.json", "report.md"]
+    if "comparison" in sections:
+        names.append("comparison.png")
+    if "pareto" in sections:
+        names += [f"pareto-task{i}.png" for i in range(1, len(NINE_ROOM_TASKS) + 1)]
+    if "curves" in sections:
+        names.append("curves.png")
+    return names

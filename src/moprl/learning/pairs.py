@@ -42,7 +42,7 @@ from typing import Any
 import numpy as np
 
 from moprl.defaults import CONTROLLER_STEPS
-from moprl.io import atomic_write_text
+from moprl.io import atomic_write_text, dumps_json
 from moprl.learning.store import Run
 from moprl.subtasks.spec import Subtask, obstacle_rooms
 from moprl.world.spec import World
@@ -205,7 +205,7 @@ def pair_counts(run: Run, episodes: int = PAIR_EPISODES) -> list[PairCount]:
     doc = {"format": _FORMAT, "version": _VERSION, "episodes": episodes, "seed": seed,
            "weights": weights, "pairs": [c.to_json() for c in counts]}
     with contextlib.suppress(OSError):  # a read-only run: measured again next time
-        atomic_write_text(path, json.dumps(doc, indent=1) + "\n")
+        atomic_write_text(path, dumps_json(doc, indent=1) + "\n")
     return counts
 
 

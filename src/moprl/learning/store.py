@@ -34,7 +34,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from moprl.errors import MoprlError
-from moprl.io import atomic_write_text
+from moprl.io import atomic_write_text, cache_dir, dumps_json
 from moprl.subtasks.spec import Subtask, subtasks_from_records
 from moprl.world.spec import World, loads_world
 
@@ -287,7 +287,7 @@ def manifest_path(run: str | Path) -> Path:
 def write_manifest(run: str | Path, manifest: Manifest | dict[str, Any]) -> None:
     """Write ``manifest.json`` atomically, then its backup copy (atomically too)."""
     doc = manifest.to_json() if isinstance(manifest, Manifest) else manifest
-    text = json.dumps(doc, indent=2, sort_keys=False) + "\n"
+    text = dumps_json(doc, indent=2) + "\n"
     atomic_write_text(manifest_path(run), text)
     atomic_write_text(Path(run) / BACKUP, text)
 
@@ -297,13 +297,30 @@ def run_lock(run: str | Path) -> Iterator[None]:
     """Hold the run directory's exclusive lock (``fcntl.flock`` on :data:`LOCK`,
     released when the holder ends, even on ``kill -9``).
 
-    :raises RunError: when another process holds it (the message says which).
+    The lock file is opened without following a symbolic link (``O_NOFOLLOW``) and
+    must be a regular file of at most 4 KiB (what moprl writes there): anything else
+    is refused and left as it is, so the lock can never truncate a file elsewhere.
+
+    :raises RunError: when another process holds it (the message says which), or
+        the lock file is a link or not a lock file of moprl's.
     """
     import fcntl
     import socket
+    import stat
 
     path = Path(run) / LOCK
-    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_NONBLOCK, 0o644)
+    except OSError as exc:
+        if exc.errno == 40 or path.is_symlink():  # ELOOP: the lock is a symbolic link
+            raise RunError(f"{path} is a symbolic link; moprl will not write through it. "
+                           "Remove it (it is only a lock) and rerun") from None
+        raise RunError(f"{path}: cannot open the run's lock: {exc.strerror}") from None
+    st = os.fstat(fd)
+    if not stat.S_ISREG(st.st_mode) or st.st_size > 4096 or st.st_nlink > 1:
+        os.close(fd)
+        raise RunError(f"{path} is not a lock file of moprl's (a special file, a hard link "
+                       "or a large file); it was left as it is. Remove it and rerun")
     try:
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -476,14 +493,10 @@ OPTIMUM_CACHE_VERSION = 1
 
 
 def optimum_cache_dir() -> Path | None:
-    """Where :func:`compute_optima` keeps optima across runs: ``$MOPRL_CACHE_DIR``
-    (empty: no cache), else ``$XDG_CACHE_HOME/moprl``, else ``~/.cache/moprl``;
-    entries live in its ``optima/`` folder."""
-    explicit = os.environ.get("MOPRL_CACHE_DIR")
-    if explicit is not None:
-        return Path(explicit) / "optima" if explicit else None
-    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    return Path(base) / "moprl" / "optima"
+    """Where :func:`compute_optima` keeps optima across runs: the ``optima/`` folder
+    of :func:`moprl.io.cache_dir` (``None`` without a cache)."""
+    root = cache_dir()
+    return None if root is None else root / "optima"
 
 
 def _optimum_key(world: World, subtask: Subtask, cap: int, max_states: int) -> str:
@@ -561,7 +574,7 @@ def compute_optima(world: World, subtasks: Sequence[Subtask], cap: int,
         if path is not None:
             try:
                 path.parent.mkdir(parents=True, exist_ok=True)
-                atomic_write_text(path, json.dumps({"subtask": s.name,
+                atomic_write_text(path, dumps_json({"subtask": s.name,
                                                     "optimum": result}) + "\n")
             except OSError:  # an unwritable cache only costs time
                 pass

@@ -10,20 +10,21 @@ from moprl.planning.planner import ParetoPath, Plan
 
 
 def plot_front(fronts: Sequence[tuple[str, Sequence[tuple[float, float]]]], out: str | Path,
-               title: str = "Pareto front") -> None:
+               title: str = "Pareto front", force: bool = False) -> None:
     """Plot one or more (cost, success) fronts, one marker style each, to a PNG.
 
     :param fronts: ``(label, [(cost, success), ...])`` pairs, e.g. estimated and
         measured points.
-    :param out: the PNG path (written atomically).
+    :param out: the PNG path (written by :func:`moprl.io.save_figure`).
     :param title: the figure title.
+    :param force: replace an existing file that moprl did not write.
     """
     import matplotlib
 
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
 
-    from moprl.io import atomic_savefig
+    from moprl.io import save_figure
 
     fig, ax = plt.subplots(figsize=(6.0, 4.2))
     markers = ["o", "s", "^", "D", "v"]
@@ -43,18 +44,21 @@ def plot_front(fronts: Sequence[tuple[str, Sequence[tuple[float, float]]]], out:
     ax.grid(alpha=0.3)
     if len(fronts) > 1:
         ax.legend()
-    atomic_savefig(fig, out)
-    plt.close(fig)
+    try:
+        save_figure(fig, out, force)
+    finally:
+        plt.close(fig)
 
 
-def plot_plan_front(result: Plan, out: str | Path) -> None:
-    """The estimated Pareto front of a plan."""
+def plot_plan_front(result: Plan, out: str | Path, force: bool = False) -> None:
+    """The estimated Pareto front of a plan (``force`` as :func:`plot_front`)."""
     plot_front([("estimated", [(p.cost, p.success) for p in result.paths])], out,
-               title=f"Pareto front: {result.task}")
+               title=f"Pareto front: {result.task}", force=force)
 
 
-def draw_path(result: Plan, path: ParetoPath, out: str | Path) -> Any:
-    """Draw ``path`` (its subtasks' start -> goal arrows) on the world's map."""
+def draw_path(result: Plan, path: ParetoPath, out: str | Path, force: bool = False) -> Any:
+    """Draw ``path`` (its subtasks' start -> goal arrows) on the world's map
+    (``force`` as :func:`plot_front`)."""
     from moprl.world.render import plot_world
 
     hlm = result.product.hlm
@@ -63,5 +67,5 @@ def draw_path(result: Plan, path: ParetoPath, out: str | Path) -> Any:
     subs = hlm.subtasks
     arrows = [(subs[n].start, subs[n].goal) for n in path.subtasks]
     others = [(s.start, s.goal) for s in subs.values()]
-    return plot_world(hlm.world, subtasks=others, path=arrows, out=out,
+    return plot_world(hlm.world, subtasks=others, path=arrows, out=out, force=force,
                       title=f"{result.task}: p={path.success:.3f}, cost={path.cost:.1f}")

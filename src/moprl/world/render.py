@@ -118,7 +118,7 @@ def plot_world(world: World, *, obstacles: Sequence[Cell] | NDArray[np.int64] = 
                subtasks: Sequence[tuple[Cell, Cell]] = (),
                path: Sequence[tuple[Cell, Cell]] = (),
                title: str | None = None, ax: Any = None, out: str | Path | None = None,
-               ) -> Any:
+               force: bool = False) -> Any:
     """Draw the world with matplotlib in the style of the thesis's figures.
 
     :param world: the world.
@@ -129,7 +129,8 @@ def plot_world(world: World, *, obstacles: Sequence[Cell] | NDArray[np.int64] = 
         numbered arrows.
     :param title: figure title (default: the world's name).
     :param ax: an existing matplotlib axes to draw into.
-    :param out: write a PNG there (atomically) and close the figure.
+    :param out: write a PNG there (:func:`moprl.io.save_figure`) and close the figure.
+    :param force: replace an existing file at ``out`` that moprl did not write.
     :return: the matplotlib axes.
     """
     import matplotlib
@@ -197,9 +198,41 @@ def plot_world(world: World, *, obstacles: Sequence[Cell] | NDArray[np.int64] = 
                 bbox={"boxstyle": "circle,pad=0.2", "fc": "#e07000", "ec": "none"}, zorder=6)
     ax.set_title(title if title is not None else world.name)
     if out is not None:
-        from moprl.io import atomic_savefig
+        from moprl.io import save_figure
 
-        atomic_savefig(ax.figure, out)
-        if fig is not None:
-            plt.close(fig)
+        try:
+            save_figure(ax.figure, out, force)
+        finally:
+            if fig is not None:
+                plt.close(fig)
     return ax
+
+
+def write_gif(world: World, trajectories: Sequence[tuple[Any, Any]], out: str | Path,
+              force: bool = False, cell_px: int = 12, fps: int = 8) -> None:
+    """Animate one episode as a GIF (one frame per step, looping).
+
+    :param world: the world.
+    :param trajectories: ``(agent cell, obstacle cells)`` per step, e.g. a recorded
+        :class:`~moprl.control.controller.Simulation`'s ``trajectories``.
+    :param out: the GIF path (written by :func:`moprl.io.output_open`).
+    :param force: replace an existing file at ``out`` that moprl did not write.
+    :param cell_px: pixels per cell.
+    :param fps: frames per second.
+    """
+    import io
+
+    from PIL import Image
+
+    from moprl.io import output_open
+
+    if not trajectories:
+        raise ValueError("no recorded steps to animate")
+    base = cell_colors(world)
+    frames = [Image.fromarray(rgb_array(world, a, o, cell_px=cell_px, base=base))
+              for a, o in trajectories]
+    buf = io.BytesIO()
+    frames[0].save(buf, format="GIF", save_all=True, append_images=frames[1:],
+                   duration=round(1000 / fps), loop=0)
+    with output_open(out, "wb", force) as fh:
+        fh.write(buf.getvalue())
