@@ -8,7 +8,6 @@ stdout for scripts.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 import time
