@@ -119,6 +119,25 @@ def read_input_text(path: str | Path, what: str = "file", limit: int | None = No
         raise MoprlError(f"{path}: the {what} is not UTF-8 text (byte {exc.start})") from None
 
 
+def parse_json(text: str | bytes, source: str,
+               error: type[MoprlError] = MoprlError) -> Any:
+    """Parse JSON read from ``source``, every failure as ``error`` with a located
+    message: a syntax error (line and column), a number too long to convert (Python
+    refuses integers past 4,300 digits), nesting too deep to parse, NaN or infinities
+    (not standard JSON)."""
+    def no_constant(name: str) -> Any:
+        raise ValueError(f"{name} is not standard JSON")
+
+    try:
+        return json.loads(text, parse_constant=no_constant)
+    except json.JSONDecodeError as exc:
+        raise error(f"{source}:{exc.lineno}:{exc.colno}: invalid JSON: {exc.msg}") from None
+    except RecursionError:
+        raise error(f"{source}: invalid JSON: nested too deeply to read") from None
+    except (ValueError, UnicodeDecodeError) as exc:  # e.g. an integer of 5,000 digits
+        raise error(f"{source}: invalid JSON: {exc}") from None
+
+
 def finite_json(doc: Any) -> Any:
     """``doc`` with every non-finite float (NaN, infinities) replaced by ``None``."""
     if isinstance(doc, float):

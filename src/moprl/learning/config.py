@@ -90,25 +90,13 @@ class PpoConfig:
         return d
 
     @staticmethod
-    def from_json(d: dict[str, Any]) -> PpoConfig:
-        """Inverse of :meth:`to_json`."""
-        d = dict(d)
-        d["net_arch"] = tuple(d.get("net_arch", (64, 64)))
-        # runs written before these settings existed used the thesis's setup
-        d["rewards"] = Rewards(**d.get("rewards", {}))
-        d.setdefault("action_features", False)
-        d.setdefault("crop_features", True)
-        d.setdefault("pick_mode", False)
-        d.setdefault("codes", 7)
-        d.setdefault("learner", "sb3")
-        d.setdefault("group", 10)
-        d.setdefault("lr_schedule", "constant")
-        if d["lr_schedule"] not in LR_SCHEDULES:
-            raise MoprlError(f"unknown lr_schedule {d['lr_schedule']!r} "
-                             f"({' or '.join(LR_SCHEDULES)})")
-        if d["learner"] not in LEARNERS:
-            raise MoprlError(f"unknown learner {d['learner']!r} ({' or '.join(LEARNERS)})")
-        return PpoConfig(**d)
+    def from_json(d: Mapping[str, Any], where: str = "hyperparameters") -> PpoConfig:
+        """Inverse of :meth:`to_json`, checked as :func:`config_from_mapping` checks a
+        file (types, ranges, choices; a message naming ``where`` otherwise). Settings
+        a run written before they existed lacks take the values that run used."""
+        if not isinstance(d, Mapping):
+            raise MoprlError(f"{where}: the learner settings must be an object")
+        return config_from_mapping(_LEGACY, d, where)
 
     @staticmethod
     def preset(name: str) -> PpoConfig:
@@ -121,6 +109,50 @@ class PpoConfig:
             return PpoConfig(action_features=False, crop_features=True, rewards=THESIS_REWARDS,
                              pick_mode=False, learner="sb3", lr_schedule="constant")
         raise MoprlError(f"unknown learner preset {name!r} (default or thesis)")
+
+
+#: What a run written before a setting existed used (:meth:`PpoConfig.from_json`).
+_LEGACY = PpoConfig(rewards=Rewards(), action_features=False, crop_features=True,
+                    pick_mode=False, codes=7, learner="sb3", group=10, lr_schedule="constant")
+
+#: Allowed ranges of the numeric settings: (low, high, low included). Beyond them a
+#: setting is refused before anything is trained or written (outside them PyTorch
+#: fails, or memory runs out, long after the run directory was made).
+RANGES: dict[str, tuple[float, float, bool]] = {
+    "n_envs": (1, 4096, True), "n_steps": (1, 100_000, True),
+    "batch_size": (1, 1_000_000, True), "n_epochs": (1, 1000, True),
+    "learning_rate": (0.0, 1.0, False), "gamma": (0.0, 1.0, False),
+    "gae_lambda": (0.0, 1.0, True), "ent_coef": (0.0, 1.0, True),
+    "clip_range": (0.0, 10.0, False), "max_steps": (1, 100_000, True),
+    "window": (0, 32, True), "group": (1, 1000, True),
+    "rewards.goal": (-1e6, 1e6, True), "rewards.collision": (-1e6, 1e6, True),
+    "rewards.leave": (-1e6, 1e6, True), "rewards.step": (-1e6, 1e6, True),
+    "rewards.shaping": (-1e6, 1e6, True), "rewards.gamma": (0.0, 1.0, False),
+}
+#: Most units in one hidden layer, and most hidden layers.
+MAX_LAYER, MAX_LAYERS = 4096, 8
+#: Most transitions in one rollout (n_envs x n_steps, per subtask).
+MAX_ROLLOUT = 10_000_000
+
+
+def _check_ranges(cfg: PpoConfig, where: str) -> None:
+    """Refuse settings outside :data:`RANGES` and the other bounds, naming them."""
+    values = {**{k: v for k, v in asdict(cfg).items() if k != "rewards"},
+              **{f"rewards.{k}": v for k, v in asdict(cfg.rewards).items()}}
+    for name, (lo, hi, lo_in) in RANGES.items():
+        v = values[name]
+        if not ((lo <= v if lo_in else lo < v) and v <= hi):
+            low = f"{'>=' if lo_in else '>'} {lo:g}"
+            raise MoprlError(f"{where}: {name} must be {low} and <= {hi:g}, not {v!r}")
+    if len(cfg.net_arch) > MAX_LAYERS or max(cfg.net_arch, default=1) > MAX_LAYER:
+        raise MoprlError(f"{where}: net_arch must have at most {MAX_LAYERS} layers of at "
+                         f"most {MAX_LAYER} units, not {list(cfg.net_arch)!r}")
+    if cfg.n_envs * cfg.n_steps > MAX_ROLLOUT:
+        raise MoprlError(f"{where}: n_envs x n_steps must be at most {MAX_ROLLOUT:,} "
+                         f"transitions per rollout, not {cfg.n_envs * cfg.n_steps:,}")
+    if cfg.codes not in (7, NUM_CODES):
+        raise MoprlError(f"{where}: codes must be {NUM_CODES} (or 7, for runs written "
+                         f"before the excluded-cell code), not {cfg.codes!r}")
 
 
 def lr_fraction(config: PpoConfig, rollout: int, rollouts: int) -> float:
@@ -193,9 +225,6 @@ def config_from_mapping(base: PpoConfig, settings: Mapping[str, Any],
             values["rewards"] = replace(base.rewards, **r_values)
             continue
         kind = types[name]
-        if name in ("learning_rate", "gamma", "gae_lambda", "clip_range") and \
-                isinstance(value, int | float) and not isinstance(value, bool) and value <= 0:
-            raise MoprlError(f"{where}: {name} must be positive, not {value!r}")
         if name == "window":  # 0 is allowed: no window
             if isinstance(value, bool) or not isinstance(value, int) or value < 0:
                 raise MoprlError(f"{where}: window must be an integer >= 0, not {value!r}")
@@ -208,6 +237,7 @@ def config_from_mapping(base: PpoConfig, settings: Mapping[str, Any],
             raise MoprlError(f"{where}: {name} must be {' or '.join(allowed)}, "
                              f"not {values[name]!r}")
     out = replace(base, **values)
+    _check_ranges(out, where)
     if out.learner == "batched" and (not out.action_features or out.crop_features):
         raise MoprlError(f"{where}: the batched learner needs action_features = true and "
                          "crop_features = false")
@@ -218,14 +248,19 @@ def load_config(path: str | Path, base: PpoConfig) -> PpoConfig:
     """``base`` with the settings of a TOML file (see :func:`config_from_mapping`)."""
     import tomllib
 
+    from moprl.io import read_input_text
+
     try:
-        text = Path(path).read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise MoprlError(f"{path}: cannot read the learner settings ({exc})") from None
+        text = read_input_text(path, "settings file")
+    except OSError as exc:
+        raise MoprlError(f"{path}: cannot read the learner settings "
+                         f"({exc.strerror or exc})") from None
     try:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise MoprlError(f"{path}: not TOML ({exc})") from None
+    except (ValueError, RecursionError) as exc:  # e.g. an integer of 5,000 digits
+        raise MoprlError(f"{path}: not TOML ({exc or 'nested too deeply'})") from None
     return config_from_mapping(base, doc, str(path))
 
 

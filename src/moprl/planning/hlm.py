@@ -23,13 +23,14 @@ Two sources:
 from __future__ import annotations
 
 import itertools
-import json
 import math
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
 
+from moprl.atoms import MAX_POSSIBLE_ATOMS, atom_problem
 from moprl.errors import MoprlError
+from moprl.io import parse_json, read_input_text
 from moprl.subtasks.spec import Subtask
 from moprl.world.spec import Cell, Letter, World
 
@@ -248,9 +249,23 @@ def conditioned(hlm: Hlm, pairs: Mapping[tuple[str, str], float]) -> Hlm:
 
 
 def _str_list(value: Any, what: str, where: str) -> frozenset[str]:
+    """A list of atom names (each valid and not a reserved word)."""
     if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
         raise HlmError(f"{where}: {what} must be a list of strings")
+    for v in value:
+        problem = atom_problem(v)
+        if problem is not None:
+            raise HlmError(f"{where}: {what}: {v!r} {problem}")
     return frozenset(value)
+
+
+def _possible(value: Any, where: str) -> frozenset[str]:
+    atoms = _str_list(value, "possible", where)
+    if len(atoms) > MAX_POSSIBLE_ATOMS:
+        raise HlmError(f"{where}: possible lists {len(atoms)} atoms; at most "
+                       f"{MAX_POSSIBLE_ATOMS} are allowed (every subset of them is a letter "
+                       f"the planner checks: 2^{len(atoms)}); list fewer atoms")
+    return atoms
 
 
 def hlm_from_dict(doc: Any, source: str = "<hlm>") -> Hlm:
@@ -294,7 +309,7 @@ def hlm_from_dict(doc: Any, source: str = "<hlm>") -> Hlm:
         p, c = _check_stats(name, rec["success"], rec["cost"], where)
         edges.append(HlmEdge(name, rec["from"], rec["to"],
                              _str_list(rec.get("labels", []), "labels", where), None,
-                             _str_list(rec.get("possible", []), "possible", where), p, c))
+                             _possible(rec.get("possible", []), where), p, c))
     vertices = {e.source for e in edges} | {e.target for e in edges}
     if start not in vertices:
         raise HlmError(f"{source}: unknown start vertex {start!r}: no subtask starts or ends "
@@ -304,20 +319,15 @@ def hlm_from_dict(doc: Any, source: str = "<hlm>") -> Hlm:
 
 def loads_hlm(text: str, source: str = "<hlm>") -> Hlm:
     """Parse and validate an abstract HLM from JSON text."""
-    try:
-        doc = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise HlmError(f"{source}:{exc.lineno}:{exc.colno}: invalid JSON: {exc.msg}") from None
-    return hlm_from_dict(doc, source)
+    return hlm_from_dict(parse_json(text, source), source)
 
 
 def load_hlm(path: str) -> Hlm:
-    """Read an abstract HLM JSON file."""
+    """Read an abstract HLM JSON file (at most :data:`moprl.io.MAX_INPUT_BYTES`)."""
     try:
-        with open(path, encoding="utf-8") as fh:
-            text = fh.read()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise HlmError(f"{path}: cannot read: {exc}") from None
+        text = read_input_text(path, "model file")
+    except OSError as exc:
+        raise HlmError(f"{path}: cannot read: {exc.strerror or exc}") from None
     return loads_hlm(text, path)
 
 

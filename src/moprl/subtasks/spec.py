@@ -43,7 +43,9 @@ from typing import Any
 
 import numpy as np
 
+from moprl.atoms import MAX_POSSIBLE_ATOMS, atom_problem
 from moprl.errors import MoprlError
+from moprl.io import read_input_text
 from moprl.world.spec import Cell, Letter, World
 
 Area = tuple[int, int, int, int]
@@ -282,6 +284,14 @@ def _labels(value: Any, what: str, where: str) -> frozenset[str] | None:
         return None
     if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
         raise SubtaskError(f"{where}: {what} must be a list of strings")
+    for v in value:
+        problem = atom_problem(v)
+        if problem is not None:
+            raise SubtaskError(f"{where}: {what}: {v!r} {problem}")
+    if what == "possible" and len(value) > MAX_POSSIBLE_ATOMS:
+        raise SubtaskError(f"{where}: possible lists {len(set(value))} atoms; at most "
+                           f"{MAX_POSSIBLE_ATOMS} are allowed (every subset of them is a "
+                           "letter the planner checks)")
     return frozenset(value)
 
 
@@ -321,9 +331,11 @@ def subtasks_from_records(records: Sequence[Any], world: World, source: str) -> 
 def loads_subtasks(text: str, world: World, source: str = "<string>") -> list[Subtask]:
     """Parse and validate a TOML subtask file."""
     try:
-        doc = tomllib.loads(text)
+        doc = tomllib.loads(text.removeprefix("\ufeff"))
     except tomllib.TOMLDecodeError as exc:
         raise SubtaskError(f"{source}: invalid TOML: {exc}") from None
+    except (ValueError, RecursionError) as exc:  # e.g. an integer of 5,000 digits
+        raise SubtaskError(f"{source}: invalid TOML: {exc or 'nested too deeply'}") from None
     records = doc.get("subtask")
     if not isinstance(records, list) or not records:
         raise SubtaskError(f"{source}: expected [[subtask]] tables")
@@ -389,7 +401,7 @@ def load_subtasks(spec: str | Path | None, world: World) -> list[Subtask]:
         raise SubtaskError(f"no such subtask set or file: {text!r} (built-in sets: "
                            f"{', '.join(BUILTIN_SETS)})")
     try:
-        content = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise SubtaskError(f"{text}: cannot read: {exc}") from None
+        content = read_input_text(path, "subtask file")
+    except OSError as exc:
+        raise SubtaskError(f"{text}: cannot read: {exc.strerror or exc}") from None
     return loads_subtasks(content, world, text)

@@ -36,6 +36,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field
 from functools import cached_property
 
+from moprl.atoms import KEYWORDS
 from moprl.errors import MoprlError
 
 #: Binary operators by precedence level, loosest first; with associativity.
@@ -47,7 +48,6 @@ BINARY_LEVELS: tuple[tuple[frozenset[str], str], ...] = (
     (frozenset({"U", "R", "W", "M"}), "right"),
 )
 UNARY_OPS = frozenset({"!", "X", "X[!]", "F", "G"})
-KEYWORDS = frozenset({"true", "false", "X", "F", "G", "U", "R", "W", "M", "xor"})
 _IDENT = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 _PLAIN_ATOM = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
 

@@ -53,7 +53,21 @@ def distances_to(world: World, targets: NDArray[np.bool_],
     :return: ``int64`` array of shape ``(height, width)`` indexed ``[y, x]``.
     """
     open_ = ~world.wall if passable is None else passable & ~world.wall
-    frontier = targets & ~world.wall
+    sources = targets & ~world.wall
+    if open_.size <= WAVEFRONT_CELLS:
+        return _wavefront(open_, sources)
+    return _graph_search(open_, sources)
+
+
+#: Grids up to this many cells are searched by wavefronts (one numpy pass per
+#: distance level: fastest on small maps); larger ones by one search over the cell
+#: graph (scipy.sparse.csgraph), about linear in the cells.
+WAVEFRONT_CELLS = 4096
+
+
+def _wavefront(open_: NDArray[np.bool_], sources: NDArray[np.bool_]) -> NDArray[np.int64]:
+    """Multi-source distances by whole wavefronts (time: cells x levels)."""
+    frontier = sources.copy()
     dist = np.where(frontier, 0, -1).astype(np.int64)
     d = 0
     while frontier.any():
@@ -66,6 +80,38 @@ def distances_to(world: World, targets: NDArray[np.bool_],
         frontier = grown & open_ & (dist < 0)
         dist[frontier] = d
     return dist
+
+
+def _graph_search(open_: NDArray[np.bool_], sources: NDArray[np.bool_]) -> NDArray[np.int64]:
+    """The same distances by one shortest-path search over the graph of cells (a
+    virtual root joined to every source; moves between open cells, and from a source
+    to an open neighbour; unit steps), in time about linear in the cells."""
+    from scipy.sparse import coo_array
+    from scipy.sparse.csgraph import dijkstra
+
+    h, w = open_.shape
+    n = h * w
+    idx = np.arange(n, dtype=np.int64).reshape(h, w)
+    may_leave = (open_ | sources).ravel()
+    may_enter = open_.ravel()
+    rows, cols = [], []
+    for a, b in ((idx[:, :-1], idx[:, 1:]), (idx[:-1, :], idx[1:, :])):
+        a, b = a.ravel(), b.ravel()
+        for u, v in ((a, b), (b, a)):
+            keep = may_leave[u] & may_enter[v]
+            rows.append(u[keep])
+            cols.append(v[keep])
+    root = n
+    src = np.flatnonzero(sources.ravel())
+    rows.append(np.full(src.size, root, dtype=np.int64))
+    cols.append(src)
+    r, c = np.concatenate(rows), np.concatenate(cols)
+    graph = coo_array((np.ones(r.size, dtype=np.int8), (r, c)), shape=(n + 1, n + 1)).tocsr()
+    from_root = dijkstra(graph, directed=True, indices=root, unweighted=True)[:n]
+    reached = np.isfinite(from_root)
+    dist = np.full(n, -1, dtype=np.int64)
+    dist[reached] = from_root[reached].astype(np.int64) - 1
+    return dist.reshape(h, w)
 
 
 def distance(world: World, a: Cell, b: Cell) -> int:

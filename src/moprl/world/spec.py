@@ -47,8 +47,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from moprl.errors import WorldError
-from moprl.tasks.syntax import KEYWORDS
+from moprl.errors import MoprlError, WorldError
+from moprl.io import env_limit, read_input_text
+from moprl.atoms import KEYWORDS
 
 Cell = tuple[int, int]
 Letter = frozenset[str]
@@ -58,6 +59,9 @@ FLOOR_CHAR = "."
 START_LABEL = "start"
 #: Words that the task language reserves; a label may not be one of them.
 RESERVED_WORDS = KEYWORDS
+#: Most cells a world's grid may have (4 million, e.g. 2,000 x 2,000); raise it with
+#: ``MOPRL_MAX_GRID_CELLS``.
+MAX_GRID_CELLS = 4_000_000
 _LABEL_RE = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
 _PREFIX_RE = re.compile(r"[A-Za-z_][A-Za-z_]*\Z")
 
@@ -112,7 +116,7 @@ class World:
 
     def __post_init__(self) -> None:
         height, width = len(self.rows), len(self.rows[0])
-        chars = np.array([list(r) for r in self.rows], dtype="<U1")
+        chars = np.array(self.rows).view("<U1").reshape(height, width)
         wall = chars == WALL_CHAR
         door = np.zeros((height, width), dtype=bool)
         labelled = np.zeros((height, width), dtype=bool)
@@ -184,12 +188,24 @@ class World:
     @cached_property
     def letter_table(self) -> tuple[tuple[Letter, ...], NDArray[np.int64]]:
         """Distinct letters and, per cell, the index of its letter (-1 on walls)."""
+        # a cell's letter depends only on its room and its character: number the
+        # distinct (room, character) pairs, then the distinct letters in row-major
+        # order of their first cell
+        chars = np.array(self.rows).view("<U1").reshape(self.height, self.width)
+        codes = chars.view(np.uint32).astype(np.int64)
+        open_ = ~self.wall.ravel()
+        key = ((self.room.astype(np.int64) + 1) * (int(codes.max()) + 1) + codes).ravel()
+        keys, first, inverse = np.unique(key[open_], return_index=True, return_inverse=True)
+        cells = np.flatnonzero(open_)
         letters: dict[Letter, int] = {}
-        ids = np.full((self.height, self.width), -1, dtype=np.int64)
-        for y in range(self.height):
-            for x in range(self.width):
-                if not self.wall[y, x]:
-                    ids[y, x] = letters.setdefault(self.letter((x, y)), len(letters))
+        key_letter = np.empty(keys.size, dtype=np.int64)
+        for k in np.argsort(first, kind="stable"):  # once per distinct pair
+            c = int(cells[first[k]])
+            key_letter[k] = letters.setdefault(self.letter((c % self.width, c // self.width)),
+                                               len(letters))
+        ids = np.full(self.height * self.width, -1, dtype=np.int64)
+        ids[cells] = key_letter[inverse.ravel()]
+        ids = ids.reshape(self.height, self.width)
         ids.setflags(write=False)
         return tuple(letters), ids
 
@@ -205,8 +221,10 @@ class World:
 
     def cells_with_label(self, label: str) -> list[Cell]:
         """Cells whose letter contains ``label``, in row-major order."""
-        return [(x, y) for y in range(self.height) for x in range(self.width)
-                if not self.wall[y, x] and label in self.letter((x, y))]
+        letters, ids = self.letter_table
+        wanted = np.array([label in lt for lt in letters] + [False], dtype=bool)
+        ys, xs = np.nonzero(wanted[ids])  # row-major; walls (-1) pick the final False
+        return [(int(x), int(y)) for y, x in zip(ys, xs, strict=True)]
 
     @cached_property
     def labelled_cells(self) -> dict[Cell, tuple[str, ...]]:
@@ -298,6 +316,15 @@ class World:
         return "\n".join(lines) + "\n"
 
 
+def _offsets(row: str, ch: str) -> list[int]:
+    """Every index of ``ch`` in ``row`` (str.find, no loop over the other cells)."""
+    out, i = [], row.find(ch)
+    while i >= 0:
+        out.append(i)
+        i = row.find(ch, i + 1)
+    return out
+
+
 def _toml_str(s: str) -> str:
     return '"' + s.replace("\\", "\\\\").replace('"', '\\"') + '"'
 
@@ -382,10 +409,13 @@ def loads_world(text: str, source: str = "<string>") -> World:
     :param source: a name for messages (usually the file path).
     :raises WorldError: with the line and column of the first problem.
     """
+    text = text.removeprefix("\ufeff")  # a byte-order mark (some editors write one)
     loc = _Locator(text, source)
     try:
         doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
+    except (ValueError, RecursionError) as exc:  # e.g. an integer of 5,000 digits
+        if not isinstance(exc, tomllib.TOMLDecodeError):
+            raise WorldError(f"invalid TOML: {exc or 'nested too deeply'}", source) from None
         m = re.search(r"\(at line (\d+), column (\d+)\)", str(exc))
         msg = re.sub(r"\s*\(at line \d+, column \d+\)", "", str(exc))
         if m:
@@ -456,21 +486,28 @@ def loads_world(text: str, source: str = "<string>") -> World:
     indent = min(len(r) - len(r.lstrip()) for r in raw_rows if r)
     rows = [r[indent:] for r in raw_rows]
     width = len(rows[0])
+    known = {WALL_CHAR, FLOOR_CHAR, *symbols}
+    max_cells = env_limit("MOPRL_MAX_GRID_CELLS", MAX_GRID_CELLS)
+    if len(rows) * width > max_cells:
+        raise loc.key(f"the grid has {len(rows):,} x {width:,} = {len(rows) * width:,} cells; "
+                      f"the limit is {max_cells:,} (raise it with the environment variable "
+                      "MOPRL_MAX_GRID_CELLS)", None, "grid")
     for y, row in enumerate(rows):
         if row == "":
             raise loc.grid("empty grid row", y, 0, indent)
         if len(row) != width:
             raise loc.grid(f"the grid is not rectangular: row {y} has {len(row)} cells, "
                            f"row 0 has {width}", y, min(len(row), width), indent)
-        for x, ch in enumerate(row):
-            if ch not in (WALL_CHAR, FLOOR_CHAR) and ch not in symbols:
-                raise loc.grid(f"unknown symbol {ch!r}: declare it in [symbols] "
-                               f"(e.g. {ch} = {{ labels = [\"...\"] }})", y, x, indent)
+        if not set(row) <= known:  # per row, not per cell, until a row has a stranger
+            x, ch = next((x, ch) for x, ch in enumerate(row) if ch not in known)
+            raise loc.grid(f"unknown symbol {ch!r}: declare it in [symbols] "
+                           f"(e.g. {ch} = {{ labels = [\"...\"] }})", y, x, indent)
 
     # ---- start
     start_chars = {c for c, s in symbols.items() if START_LABEL in s.labels}
-    starts = [(x, y) for y, row in enumerate(rows) for x, ch in enumerate(row)
-              if ch in start_chars]
+    starts = [(x, y) for y, row in enumerate(rows) for ch in start_chars if ch in row
+              for x in _offsets(row, ch)]
+    starts.sort(key=lambda c: (c[1], c[0]))
     if not starts:
         raise loc.key("no start cell: give one symbol the label \"start\" and put it once "
                       "in the grid", None, "grid")
@@ -535,7 +572,9 @@ def load_world(world: str | Path) -> World:
         raise WorldError(f"no such world: {name!r} (built-in worlds: "
                          f"{', '.join(BUILTIN_WORLDS)}; or give a path to a .toml file)", name)
     try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise WorldError(f"cannot read: {exc}", name) from None
+        text = read_input_text(path, "world file")
+    except OSError as exc:
+        raise WorldError(f"cannot read: {exc.strerror or exc}", name) from None
+    except MoprlError as exc:
+        raise WorldError(str(exc).removeprefix(f"{name}: "), name) from None
     return loads_world(text, name)
