@@ -47,9 +47,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from moprl.atoms import KEYWORDS
 from moprl.errors import MoprlError, WorldError
 from moprl.io import env_limit, read_input_text
-from moprl.atoms import KEYWORDS
 
 Cell = tuple[int, int]
 Letter = frozenset[str]
