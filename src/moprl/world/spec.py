@@ -203,9 +203,9 @@ class World:
             c = int(cells[first[k]])
             key_letter[k] = letters.setdefault(self.letter((c % self.width, c // self.width)),
                                                len(letters))
-        ids = np.full(self.height * self.width, -1, dtype=np.int64)
-        ids[cells] = key_letter[inverse.ravel()]
-        ids = ids.reshape(self.height, self.width)
+        flat = np.full(self.height * self.width, -1, dtype=np.int64)
+        flat[cells] = key_letter[inverse.ravel()]
+        ids = flat.reshape(self.height, self.width)
         ids.setflags(write=False)
         return tuple(letters), ids
 
