@@ -950,8 +950,24 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _show_notes() -> None:
+    """Print the library's notes (the ``moprl`` logger, warnings and above) on stderr
+    as ``moprl: note: ...``, once per process."""
+    import logging
+
+    class Notes(logging.Handler):
+        def emit(self, record: logging.LogRecord) -> None:
+            print(f"moprl: note: {record.getMessage()}", file=sys.stderr)  # stderr as now
+
+    log = logging.getLogger("moprl")
+    if not any(type(h).__name__ == "Notes" for h in log.handlers):
+        log.addHandler(Notes(logging.WARNING))
+        log.propagate = False
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``moprl`` command; returns the exit status."""
+    _show_notes()
     parser = build_parser()
     args = parser.parse_args(argv)
     args.argv = list(argv) if argv is not None else sys.argv[1:]  # as the command was given

@@ -138,3 +138,63 @@ def test_a_run_without_policies_plans_with_its_statistics(tmp_path: Path) -> Non
     model = run_model(run)
     assert {e.name for e in model.edges} == {s.name for s in subs}
     assert np.allclose([e.success for e in model.edges], 0.9)
+
+
+def test_edited_counts_are_measured_again_never_planned_over(
+        run: Any, monkeypatch: pytest.MonkeyPatch, caplog: pytest.LogCaptureFixture) -> None:
+    """Counts raised to started == completed, a boolean count or a count beyond the
+    episodes: the file no longer matches its digest or its types, so the counts
+    are measured again (the same seeded numbers) and the file rewritten."""
+    file = Path(run.path) / PAIRS_FILE
+    counts = pair_counts(run, 200)
+    calls: list[int] = []
+    real = pairs.estimate_pairs
+
+    def counting(*args: Any, **kw: Any) -> Any:
+        calls.append(1)
+        return real(*args, **kw)
+
+    monkeypatch.setattr(pairs, "estimate_pairs", counting)
+    good = json.loads(file.read_text())
+    edits = [lambda r: r.update(completed=r["started"]),
+             lambda r: r.update(started=True),
+             lambda r: r.update(started=201, completed=201),
+             lambda r: r.update(completed=-1)]
+    for k, edit in enumerate(edits, start=1):
+        doc = json.loads(json.dumps(good))
+        edit(doc["pairs"][0])
+        file.write_text(json.dumps(doc))
+        with caplog.at_level("WARNING", logger="moprl"):
+            assert pair_counts(run, 200) == counts
+        assert len(calls) == k
+        assert "edited or damaged" in caplog.text
+        caplog.clear()
+        assert json.loads(file.read_text()) == good
+
+
+def test_a_read_only_run_keeps_its_counts_in_the_cache(
+        run: Any, monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    """A run directory that cannot be written measures its pairs once and keeps them
+    in the user's cache, not again on every plan."""
+    monkeypatch.setenv("MOPRL_CACHE_DIR", str(tmp_path / "cache"))
+    file = Path(run.path) / PAIRS_FILE
+    expected = pair_counts(run, 200)
+    file.unlink()
+    calls: list[int] = []
+    real = pairs.estimate_pairs
+
+    def counting(*args: Any, **kw: Any) -> Any:
+        calls.append(1)
+        return real(*args, **kw)
+
+    def refuse(path: Any, text: str) -> None:
+        if Path(path).parent == Path(run.path):
+            raise PermissionError(13, "Permission denied", str(path))
+        real_write(path, text)
+
+    real_write = pairs.atomic_write_text
+    monkeypatch.setattr(pairs, "estimate_pairs", counting)
+    monkeypatch.setattr(pairs, "atomic_write_text", refuse)
+    assert pair_counts(run, 200) == expected and len(calls) == 1
+    assert not file.exists() and len(list((tmp_path / "cache" / "pairs").iterdir())) == 1
+    assert pair_counts(run, 200) == expected and len(calls) == 1  # from the cache

@@ -276,6 +276,9 @@ def torch_policy(policy: ActorCriticPolicy, greedy: bool = False) -> Policy:
 def load_path_policies(run: Run, path: Sequence[Subtask], seed: int = 0) -> list[Policy]:
     """Load (hash-verified, safetensors) the policies of a path's subtasks, each
     acting in the execution mode (greedy or sampled) it was estimated with."""
+    from moprl.learning.config import require_learning
+
+    require_learning("running the policies")
     import torch
     from safetensors import SafetensorError
     from safetensors.torch import load_file
@@ -287,7 +290,8 @@ def load_path_policies(run: Run, path: Sequence[Subtask], seed: int = 0) -> list
     torch.manual_seed(seed)
     torch.set_num_threads(1)
     settings = run.record.hyperparameters if run.record is not None else None
-    config = PpoConfig.from_json(dict(settings or run.manifest.get("hyperparameters", {})))
+    config = PpoConfig.from_json(dict(settings or run.manifest.get("hyperparameters", {})),
+                                 f"{run.path / 'manifest.json'}: hyperparameters")
     cache: dict[str, Policy] = {}
     out = []
     for sub in path:
@@ -295,12 +299,19 @@ def load_path_policies(run: Run, path: Sequence[Subtask], seed: int = 0) -> list
             weights = verify_weights(run.path, sub.name, run.record or run.manifest)
             policy = make_policy(run.world, sub, config)
             try:
-                policy.load_state_dict(load_file(str(weights)))
+                state = load_file(str(weights))
+                policy.load_state_dict(state)
             except (SafetensorError, RuntimeError, KeyError, ValueError, OSError) as exc:
                 first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc)
                 raise RunError(f"{weights}: not the safetensors weights of subtask "
                                f"{sub.name!r} for this run's network ({first}); retrain it "
                                "with moprl train ... --force") from None
+            bad = sorted(k for k, t in state.items()
+                         if t.is_floating_point() and not bool(torch.isfinite(t).all()))
+            if bad:
+                raise RunError(f"{weights}: the weights of subtask {sub.name!r} hold NaN or "
+                               f"infinite values ({', '.join(bad[:3])}); retrain it with "
+                               "moprl train ... --force")
             policy.set_training_mode(False)
             stats = run.statistics.get(sub.name)
             cache[sub.name] = torch_policy(policy, stats is not None and stats.deterministic)

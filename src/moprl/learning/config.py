@@ -155,6 +155,25 @@ def _check_ranges(cfg: PpoConfig, where: str) -> None:
                          f"before the excluded-cell code), not {cfg.codes!r}")
 
 
+#: The packages of the ``learn`` extra (training and running policies).
+LEARN_PACKAGES = ("torch", "stable_baselines3", "safetensors")
+
+
+def require_learning(action: str) -> None:
+    """Fail with a message (not an import error halfway through) when the ``learn``
+    extra is not installed; checked before anything is written.
+
+    :param action: what needs it, for the message ("training", ...).
+    :raises MoprlError: naming the missing packages and the install command.
+    """
+    import importlib.util
+
+    missing = [p for p in LEARN_PACKAGES if importlib.util.find_spec(p) is None]
+    if missing:
+        raise MoprlError(f"{action} needs the learn extra ({', '.join(missing)} not "
+                         "installed): pip install torch==2.13.0 && pip install 'moprl[learn]'")
+
+
 def lr_fraction(config: PpoConfig, rollout: int, rollouts: int) -> float:
     """The fraction of ``learning_rate`` used for the update after rollout
     ``rollout`` (0-based) of ``rollouts``: 1 when constant; ``1 - rollout /

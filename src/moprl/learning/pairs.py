@@ -24,15 +24,19 @@ model in which each edge knows its predecessor
 (:func:`moprl.planning.hlm.conditioned`).
 
 The counts are kept in the run directory (``pairs.json``, written atomically) with
-the SHA-256 of the weights they were measured with; they are measured again when a
-policy, the episode count or the set of pairs changes. Costs stay the subtasks' own
+the SHA-256 of the weights they were measured with and a SHA-256 over the counts
+and those hashes together; they are measured again when a policy, the episode count
+or the set of pairs changes, or when the file was edited or damaged (strict types,
+``0 <= completed <= started <= episodes``, the digest). A run directory that cannot
+be written keeps them in the user's cache. Costs stay the subtasks' own
 estimates (they already match the controller's to within 3%).
 """
 
 from __future__ import annotations
 
 import contextlib
-import json
+import hashlib
+import logging
 import zlib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -42,7 +46,8 @@ from typing import Any
 import numpy as np
 
 from moprl.defaults import CONTROLLER_STEPS
-from moprl.io import atomic_write_text, dumps_json
+from moprl.errors import MoprlError
+from moprl.io import atomic_write_text, cache_dir, dumps_json, parse_json, read_input_bytes
 from moprl.learning.store import Run
 from moprl.subtasks.spec import Subtask, obstacle_rooms
 from moprl.world.spec import World
@@ -54,6 +59,8 @@ PAIR_EPISODES = 2400
 
 #: The "first subtask" of a subtask measured on its own, from a fresh start.
 FRESH = ""
+
+_LOG = logging.getLogger("moprl")
 
 #: The file in a run directory that keeps the pair counts.
 PAIRS_FILE = "pairs.json"
@@ -152,42 +159,91 @@ def _never_deciding() -> Any:
 
 
 def _weights(run: Run, names: set[str]) -> dict[str, str]:
-    weights = run.manifest.get("weights", {})
-    return {n: str(weights.get(n, {}).get("sha256", "")) for n in sorted(names)}
+    table = run.manifest.get("weights", {})
+    weights = table if isinstance(table, dict) else {}
+    out = {}
+    for n in sorted(names):
+        entry = weights.get(n)
+        digest = entry.get("sha256", "") if isinstance(entry, dict) else ""
+        out[n] = digest if isinstance(digest, str) else ""
+    return out
 
 
-def _read(path: Path, episodes: int, wanted: list[tuple[str, str]],
+def _digest(episodes: int, seed: int, weights: Mapping[str, str],
+            pairs: Sequence[Mapping[str, Any]]) -> str:
+    """SHA-256 over the counts together with what they were measured with (the
+    weights' hashes, the episodes and the seed): an edited count no longer matches."""
+    doc = {"episodes": episodes, "seed": seed, "weights": dict(weights), "pairs": list(pairs)}
+    return hashlib.sha256(dumps_json(doc, sort_keys=True).encode()).hexdigest()
+
+
+def _is_count(value: Any, high: int) -> bool:
+    return not isinstance(value, bool) and isinstance(value, int) and 0 <= value <= high
+
+
+def _read(path: Path, episodes: int, seed: int, wanted: list[tuple[str, str]],
           weights: Mapping[str, str]) -> list[PairCount] | None:
-    """The kept counts, when they were measured for exactly this request."""
+    """The kept counts, when they were measured for exactly this request and are
+    intact (strict types and ranges, ``0 <= completed <= started <= episodes``, the
+    digest over counts and weights); ``None`` otherwise (a damaged or edited file is
+    noted on the ``moprl`` logger)."""
+    if not path.is_file():
+        return None
     try:
-        doc = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError):
+        doc = parse_json(read_input_bytes(path, "pairs file"), str(path))
+    except (OSError, MoprlError) as exc:
+        _LOG.warning("%s cannot be used (%s); measuring the pairs again", path, exc)
         return None
     if not isinstance(doc, dict) or doc.get("format") != _FORMAT \
             or doc.get("version") != _VERSION or doc.get("episodes") != episodes \
-            or doc.get("weights") != dict(weights) or not isinstance(doc.get("pairs"), list):
-        return None
+            or doc.get("seed") != seed or doc.get("weights") != dict(weights):
+        return None  # measured for other policies or settings: measured again
+    records = doc.get("pairs")
     out = []
-    for rec in doc["pairs"]:
-        if not isinstance(rec, dict):
-            return None
-        first, second = rec.get("first"), rec.get("second")
-        started, completed = rec.get("started"), rec.get("completed")
+    ok = isinstance(records, list)
+    for rec in records if ok else []:
+        if not isinstance(rec, dict) or set(rec) != {"first", "second", "started", "completed"}:
+            ok = False
+            break
+        first, second = rec["first"], rec["second"]
+        started, completed = rec["started"], rec["completed"]
         if not (isinstance(first, str) and isinstance(second, str)
-                and isinstance(started, int) and isinstance(completed, int)
-                and 0 <= completed <= started <= episodes):
-            return None
+                and _is_count(started, episodes) and _is_count(completed, started)):
+            ok = False
+            break
         out.append(PairCount(first, second, started, completed))
+    if ok and doc.get("digest") != _digest(episodes, seed, weights, records):
+        ok = False
+    if not ok:
+        _LOG.warning("%s does not hold the counts it was written with (edited or damaged); "
+                     "measuring the pairs again", path)
+        return None
     if [(c.first, c.second) for c in out] != wanted:
         return None
     return out
 
 
+def _cache_file(run: Run, episodes: int, seed: int, wanted: list[tuple[str, str]],
+                weights: Mapping[str, str]) -> Path | None:
+    """Where the counts of a run that cannot be written are kept: the user's cache,
+    under the hash of everything they depend on (``None`` without a cache)."""
+    root = cache_dir()
+    if root is None:
+        return None
+    key = {"version": _VERSION, "world": run.world.to_toml(),
+           "subtasks": [s.to_dict() for s in run.subtasks], "weights": dict(weights),
+           "episodes": episodes, "seed": seed, "wanted": [list(p) for p in wanted]}
+    digest = hashlib.sha256(dumps_json(key, sort_keys=True).encode()).hexdigest()
+    return root / "pairs" / f"{digest}.json"
+
+
 def pair_counts(run: Run, episodes: int = PAIR_EPISODES) -> list[PairCount]:
     """The counts of every usable subtask of ``run`` from a fresh start and of every
     dependent pair: read from the run directory when measured with these weights
-    and episodes, otherwise measured (:func:`estimate_pairs`) and kept there (when
-    it is writable). Empty when the run has no policies (statistics only)."""
+    and episodes, otherwise measured (:func:`estimate_pairs`) and kept there. A run
+    directory that cannot be written keeps them in the user's cache instead
+    (:func:`moprl.io.cache_dir`), so they are measured once, not on every plan.
+    Empty when the run has no policies (statistics only)."""
     usable = [s.name for s in run.subtasks
               if s.name in run.statistics and run.statistics[s.name].success > 0]
     wanted = [(FRESH, n) for n in usable] + dependent_pairs(run.world, run.subtasks, usable)
@@ -196,16 +252,31 @@ def pair_counts(run: Run, episodes: int = PAIR_EPISODES) -> list[PairCount]:
     weights = _weights(run, {n for pair in wanted for n in pair if n != FRESH})
     if not all(weights.values()):  # statistics without policies: nothing to run
         return []
+    settings = run.manifest.get("config")
+    seed = int(settings.get("seed", 0) or 0) if isinstance(settings, dict) else 0
     path = Path(run.path) / PAIRS_FILE
-    kept = _read(path, episodes, wanted, weights)
-    if kept is not None:
-        return kept
-    seed = int(run.manifest.get("config", {}).get("seed", 0) or 0)
+    cached = _cache_file(run, episodes, seed, wanted, weights)
+    for source in (path, cached):
+        kept = None if source is None else _read(source, episodes, seed, wanted, weights)
+        if kept is not None:
+            return kept
     counts = estimate_pairs(run, wanted, episodes, seed)
+    records = [c.to_json() for c in counts]
     doc = {"format": _FORMAT, "version": _VERSION, "episodes": episodes, "seed": seed,
-           "weights": weights, "pairs": [c.to_json() for c in counts]}
-    with contextlib.suppress(OSError):  # a read-only run: measured again next time
-        atomic_write_text(path, dumps_json(doc, indent=1) + "\n")
+           "weights": weights, "pairs": records,
+           "digest": _digest(episodes, seed, weights, records)}
+    text = dumps_json(doc, indent=1) + "\n"
+    try:
+        atomic_write_text(path, text)
+    except OSError:
+        if cached is None:
+            _LOG.warning("%s cannot be written and there is no cache (MOPRL_CACHE_DIR is "
+                         "empty): the pairs will be measured again on every plan", path)
+        else:
+            with contextlib.suppress(OSError):
+                atomic_write_text(cached, text)
+                _LOG.warning("%s cannot be written: the pair counts are kept in %s",
+                             path, cached)
     return counts
 
 

@@ -21,8 +21,10 @@ exclusive lock on ``.moprl.lock`` in the directory while it works.
 from __future__ import annotations
 
 import json
+import logging
 import math
 import os
+import stat
 import time
 from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager, suppress
@@ -34,9 +36,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from moprl.errors import MoprlError
-from moprl.io import atomic_write_text, cache_dir, dumps_json
+from moprl.io import atomic_write_text, cache_dir, dumps_json, parse_json, read_input_bytes
 from moprl.subtasks.spec import Subtask, subtasks_from_records
 from moprl.world.spec import World, loads_world
+
+_LOG = logging.getLogger("moprl")
 
 MANIFEST = "manifest.json"
 BACKUP = "manifest.backup.json"
@@ -306,7 +310,6 @@ def run_lock(run: str | Path) -> Iterator[None]:
     """
     import fcntl
     import socket
-    import stat
 
     path = Path(run) / LOCK
     try:
@@ -376,11 +379,12 @@ def read_backup(run: str | Path) -> dict[str, Any] | None:
 
 def _parse_manifest(path: Path) -> dict[str, Any]:
     try:
-        doc = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError) as exc:
-        raise RunError(f"{path}: cannot read: {exc}") from None
-    except json.JSONDecodeError as exc:
-        raise RunError(f"{path}:{exc.lineno}:{exc.colno}: invalid JSON: {exc.msg}") from None
+        data = read_input_bytes(path, "manifest")
+    except OSError as exc:
+        raise RunError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    except MoprlError as exc:
+        raise RunError(str(exc)) from None
+    doc = parse_json(data, str(path), RunError)
     if not isinstance(doc, dict) or doc.get("format") != FORMAT:
         raise RunError(f"{path}: not a moprl run manifest (format != {FORMAT!r})")
     if doc.get("version") != VERSION:
@@ -432,11 +436,45 @@ def load_run(run: str | Path) -> Run:
         if name not in names:
             raise RunError(f"{where}: statistics for unknown subtask {name!r}")
         stats[name] = parse_stats(name, rec, where)
+    check_settings(doc, where)
     try:
         record: Manifest | None = Manifest.from_json(doc, where)
     except RunError:  # e.g. a damaged weights entry: the subtasks that need it say so
         record = None
     return Run(Path(run), world, subtasks, stats, doc, record)
+
+
+#: The training settings of a manifest (``"config"``) and their types.
+_SETTINGS = {"steps": int, "episodes": int, "seed": int, "ppo": dict}
+
+
+def check_settings(doc: Mapping[str, Any], where: str) -> None:
+    """Check a manifest's training settings and learner settings (types and ranges,
+    :meth:`~moprl.learning.config.PpoConfig.from_json`), so that an edited manifest
+    fails here with a message instead of deep inside a later step.
+
+    :raises RunError: naming the file and the setting.
+    """
+    from moprl.learning.config import PpoConfig
+
+    settings = doc.get("config")
+    if settings is not None:
+        if not isinstance(settings, dict):
+            raise RunError(f"{where}: config must be an object")
+        for key, value in settings.items():
+            kind = _SETTINGS.get(key)
+            if kind is None:  # kept as it is (compared on resume)
+                continue
+            if isinstance(value, bool) or not isinstance(value, kind) \
+                    or (kind is int and value < 0):
+                what = "a whole number >= 0" if kind is int else "an object"
+                raise RunError(f"{where}: config.{key} must be {what}, not {value!r}")
+    hyper = doc.get("hyperparameters")
+    if hyper is not None:
+        try:
+            PpoConfig.from_json(hyper, f"{where}: hyperparameters")
+        except MoprlError as exc:
+            raise RunError(str(exc)) from None
 
 
 def new_manifest(world: World, subtasks: Sequence[Subtask]) -> dict[str, Any]:
@@ -454,6 +492,27 @@ def sha256_file(path: str | Path) -> str:
         for chunk in iter(lambda: fh.read(1 << 20), b""):
             h.update(chunk)
     return h.hexdigest()
+
+
+#: Largest weights file moprl reads (the default network's is about 40 KB).
+MAX_WEIGHTS_BYTES = 256 * 1024 * 1024
+
+
+def _inside_run(run: str | Path, file: str, name: str) -> Path:
+    """The weights path ``file`` of the manifest, which must lie inside the run
+    directory once symbolic links are resolved; checked before anything is opened.
+
+    :raises RunError: for an absolute path, ``..`` or a link leading out of the run.
+    """
+    root = Path(run).resolve()
+    rel = Path(file)
+    target = (root / rel).resolve()
+    if rel.is_absolute() or ".." in rel.parts or not target.is_relative_to(root) \
+            or target == root:
+        raise RunError(f"{manifest_path(run)}: the weights of subtask {name!r} are recorded "
+                       f"as {file!r}, which is not inside the run directory; moprl only "
+                       "reads weights from the run itself (nothing was opened)")
+    return Path(run) / rel
 
 
 def weights_file(name: str) -> str:
@@ -474,12 +533,22 @@ def verify_weights(run: str | Path, name: str, manifest: Manifest | dict[str, An
         record = manifest.weights.get(name)
         entry: Any = None if record is None else record.to_json()
     else:
-        entry = manifest.get("weights", {}).get(name)
-    if not isinstance(entry, dict) or "file" not in entry or "sha256" not in entry:
+        table = manifest.get("weights", {})
+        entry = table.get(name) if isinstance(table, dict) else None
+    if not isinstance(entry, dict) or not isinstance(entry.get("file"), str) \
+            or not isinstance(entry.get("sha256"), str):
         raise RunError(f"{run}: no weights recorded for subtask {name!r}")
-    path = Path(run) / str(entry["file"])
-    if not path.is_file():
+    path = _inside_run(run, entry["file"], name)
+    try:
+        st = os.stat(path)
+    except OSError:
+        st = None
+    if st is None or not stat.S_ISREG(st.st_mode):
         raise RunError(f"{path}: weights of subtask {name!r} are missing (retrain with --force)")
+    if st.st_size > MAX_WEIGHTS_BYTES:
+        raise RunError(f"{path}: weights of subtask {name!r} are {st.st_size:,} bytes, more "
+                       f"than the {MAX_WEIGHTS_BYTES:,} a policy file may have; they were not "
+                       "read. Retrain with --force")
     digest = sha256_file(path)
     if digest != entry["sha256"]:
         raise RunError(f"{path}: weights of subtask {name!r} do not match their recorded "
@@ -507,22 +576,40 @@ def _optimum_key(world: World, subtask: Subtask, cap: int, max_states: int) -> s
     return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()
 
 
-def _read_cached(path: Path) -> tuple[bool, dict[str, Any] | None]:
-    """``(True, optimum)`` for a readable cache entry (the optimum may be ``None``:
-    too large), ``(False, None)`` when it is absent or malformed."""
+def valid_optimum(opt: Any, cap: int) -> bool:
+    """Whether ``opt`` is an optimum record as :func:`compute_optima` makes them:
+    ``{"success": p, "cost": c}`` with ``0 <= p <= 1`` and ``c`` the expected steps
+    (``0 <= c <= cap``, or ``None`` when nothing succeeds)."""
+    if not isinstance(opt, dict) or set(opt) != {"success", "cost"}:
+        return False
+    p, c = opt["success"], opt["cost"]
+    if isinstance(p, bool) or not isinstance(p, int | float) or not 0.0 <= p <= 1.0:
+        return False
+    return c is None or (not isinstance(c, bool) and isinstance(c, int | float)
+                         and 0.0 <= c <= cap)
+
+
+def _read_cached(path: Path, cap: int) -> tuple[bool, dict[str, Any] | None]:
+    """``(True, optimum)`` for a valid cache entry (the optimum may be ``None``:
+    too large), ``(False, None)`` when it is absent; a damaged or implausible entry
+    (see :func:`valid_optimum`) is noted on the ``moprl`` logger and counts as
+    absent, so it is computed again and rewritten."""
+    if not path.is_file():
+        return False, None
     try:
-        doc = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError):
+        doc = parse_json(read_input_bytes(path, "cache entry", 64 * 1024), str(path))
+    except (OSError, MoprlError) as exc:
+        _LOG.warning("ignored the damaged optimum cache entry %s (%s); computing it again",
+                     path, exc)
         return False, None
-    if not isinstance(doc, dict) or "optimum" not in doc:
-        return False, None
-    opt = doc["optimum"]
+    opt = doc.get("optimum", False) if isinstance(doc, dict) else False
     if opt is None:
         return True, None
-    if (isinstance(opt, dict) and set(opt) == {"success", "cost"}
-            and isinstance(opt["success"], float) and 0.0 <= opt["success"] <= 1.0
-            and (opt["cost"] is None or isinstance(opt["cost"], float))):
-        return True, opt
+    if valid_optimum(opt, cap):
+        return True, {"success": float(opt["success"]),
+                      "cost": None if opt["cost"] is None else float(opt["cost"])}
+    _LOG.warning("ignored the optimum cache entry %s (not a valid optimum); computing it "
+                 "again", path)
     return False, None
 
 
@@ -562,7 +649,7 @@ def compute_optima(world: World, subtasks: Sequence[Subtask], cap: int,
     def one(s: Subtask) -> dict[str, Any] | None:
         path = None if folder is None else \
             folder / f"{_optimum_key(world, s, cap, MAX_STATES)}.json"
-        found, kept = (False, None) if path is None else _read_cached(path)
+        found, kept = (False, None) if path is None else _read_cached(path, cap)
         if found:
             return kept
         try:
@@ -591,7 +678,8 @@ def stored_optima(doc: dict[str, Any], names: set[str], cap: int,
     """The optima a manifest keeps, if they are for these subtasks and this cap."""
     kept = doc.get("optimum")
     if isinstance(kept, dict) and kept.get("max_steps") == cap \
-            and isinstance(kept.get("subtasks"), dict) and set(kept["subtasks"]) == names:
+            and isinstance(kept.get("subtasks"), dict) and set(kept["subtasks"]) == names \
+            and all(v is None or valid_optimum(v, cap) for v in kept["subtasks"].values()):
         out: dict[str, dict[str, Any] | None] = kept["subtasks"]
         return out
     return None

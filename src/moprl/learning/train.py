@@ -24,7 +24,7 @@ from typing import Any, Protocol
 
 from moprl.defaults import DEFAULT_STEPS, EPISODES, PICK_EPISODES, THESIS_STEPS
 from moprl.errors import MoprlError
-from moprl.learning.config import PpoConfig
+from moprl.learning.config import PpoConfig, require_learning
 from moprl.learning.store import (
     BACKUP,
     LOCK,
@@ -261,7 +261,8 @@ def train_run(world: World, subtasks: Sequence[Subtask], out: str | Path, steps:
     """
     cfg = config if config is not None else PpoConfig()
     if steps < 0 or episodes < 1:
-        raise MoprlError("--steps must be >= 0 and --episodes >= 1")
+        raise MoprlError("steps must be >= 0 and episodes >= 1")
+    require_learning("training")
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise MoprlError(f"{out} is a file, not a run directory; choose another --out")
