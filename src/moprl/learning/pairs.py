@@ -198,10 +198,11 @@ def _read(path: Path, episodes: int, seed: int, wanted: list[tuple[str, str]],
             or doc.get("version") != _VERSION or doc.get("episodes") != episodes \
             or doc.get("seed") != seed or doc.get("weights") != dict(weights):
         return None  # measured for other policies or settings: measured again
-    records = doc.get("pairs")
+    raw = doc.get("pairs")
+    records: list[Any] = raw if isinstance(raw, list) else []
     out = []
-    ok = isinstance(records, list)
-    for rec in records if ok else []:
+    ok = isinstance(raw, list)
+    for rec in records:
         if not isinstance(rec, dict) or set(rec) != {"first", "second", "started", "completed"}:
             ok = False
             break

@@ -445,7 +445,7 @@ def load_run(run: str | Path) -> Run:
 
 
 #: The training settings of a manifest (``"config"``) and their types.
-_SETTINGS = {"steps": int, "episodes": int, "seed": int, "ppo": dict}
+_SETTINGS: dict[str, type] = {"steps": int, "episodes": int, "seed": int, "ppo": dict}
 
 
 def check_settings(doc: Mapping[str, Any], where: str) -> None:
@@ -466,7 +466,7 @@ def check_settings(doc: Mapping[str, Any], where: str) -> None:
             if kind is None:  # kept as it is (compared on resume)
                 continue
             if isinstance(value, bool) or not isinstance(value, kind) \
-                    or (kind is int and value < 0):
+                    or (isinstance(value, int) and value < 0):
                 what = "a whole number >= 0" if kind is int else "an object"
                 raise RunError(f"{where}: config.{key} must be {what}, not {value!r}")
     hyper = doc.get("hyperparameters")
@@ -605,7 +605,7 @@ def _read_cached(path: Path, cap: int) -> tuple[bool, dict[str, Any] | None]:
     opt = doc.get("optimum", False) if isinstance(doc, dict) else False
     if opt is None:
         return True, None
-    if valid_optimum(opt, cap):
+    if isinstance(opt, dict) and valid_optimum(opt, cap):
         return True, {"success": float(opt["success"]),
                       "cost": None if opt["cost"] is None else float(opt["cost"])}
     _LOG.warning("ignored the optimum cache entry %s (not a valid optimum); computing it "
