@@ -252,6 +252,10 @@ def pair_counts(run: Run, episodes: int = PAIR_EPISODES) -> list[PairCount]:
         return []
     weights = _weights(run, {n for pair in wanted for n in pair if n != FRESH})
     if not all(weights.values()):  # statistics without policies: nothing to run
+        if any(run.manifest.get("weights") or {}):
+            damaged = ", ".join(n for n, h in weights.items() if not h)
+            _LOG.warning("%s: no usable weights entry for %s; planning with the training "
+                         "estimates alone (the thesis's model)", run.path, damaged)
         return []
     settings = run.manifest.get("config")
     seed = int(settings.get("seed", 0) or 0) if isinstance(settings, dict) else 0

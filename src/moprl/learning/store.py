@@ -547,7 +547,7 @@ def verify_weights(run: str | Path, name: str, manifest: Manifest | dict[str, An
         raise RunError(f"{path}: weights of subtask {name!r} are missing (retrain with --force)")
     if st.st_size > MAX_WEIGHTS_BYTES:
         raise RunError(f"{path}: weights of subtask {name!r} are {st.st_size:,} bytes, more "
-                       f"than the {MAX_WEIGHTS_BYTES:,} a policy file may have; they were not "
+                       f"than the {MAX_WEIGHTS_BYTES:,} bytes a policy file may have; they were not "
                        "read. Retrain with --force")
     digest = sha256_file(path)
     if digest != entry["sha256"]:
