@@ -546,9 +546,9 @@ def verify_weights(run: str | Path, name: str, manifest: Manifest | dict[str, An
     if st is None or not stat.S_ISREG(st.st_mode):
         raise RunError(f"{path}: weights of subtask {name!r} are missing (retrain with --force)")
     if st.st_size > MAX_WEIGHTS_BYTES:
-        raise RunError(f"{path}: weights of subtask {name!r} are {st.st_size:,} bytes, more "
-                       f"than the {MAX_WEIGHTS_BYTES:,} bytes a policy file may have; they were not "
-                       "read. Retrain with --force")
+        raise RunError(f"{path}: weights of subtask {name!r} are {st.st_size:,} bytes, "
+                       f"more than the {MAX_WEIGHTS_BYTES:,} bytes a policy file may have; "
+                       "they were not read. Retrain with --force")
     digest = sha256_file(path)
     if digest != entry["sha256"]:
         raise RunError(f"{path}: weights of subtask {name!r} do not match their recorded "
