@@ -211,3 +211,37 @@ def test_a_damaged_optimum_cache_entry_is_recomputed(
         assert "ignored" in caplog.text and str(entry) in caplog.text
         caplog.clear()
         assert json.loads(entry.read_text())["optimum"] == good["d3->d4"]
+
+
+def test_a_subtask_that_can_never_succeed_is_noted(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """Its goal is cut off from its start inside the area: a note, not silence."""
+    subs = tmp_path / "s.toml"
+    subs.write_text("[[subtask]]\nname = \"cut\"\nstart = [1, 1]\ngoal = [3, 1]\n"
+                    "area = [0, 0, 8, 8]\nexclude = [[2, 1], [2, 2], [1, 2], [3, 2]]\n"
+                    "[[subtask]]\nname = \"fine\"\nstart = [1, 1]\ngoal = [1, 3]\n"
+                    "area = [0, 0, 8, 8]\n")
+    assert main(["show", "four-rooms", "--subtasks", str(subs)]) == 0
+    err = capsys.readouterr().err
+    assert "subtask 1 ('cut'): the goal [3, 1] cannot be reached" in err
+    assert "'fine'" not in err
+
+
+def test_json_on_an_unsatisfiable_task(tmp_path: Path,
+                                       capsys: pytest.CaptureFixture[str]) -> None:
+    hlm = tmp_path / "h.json"
+    hlm.write_text(json.dumps({"start": "s0", "subtasks": [
+        {"name": "a", "from": "s0", "to": "s1", "labels": ["g"], "success": 0.9,
+         "cost": 1.0}]}))
+    assert main(["plan", "--hlm", str(hlm), "F p", "--json"]) == 1
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["satisfiable"] is False and doc["pareto"] == [] and doc["reason"]
+
+
+def test_run_json_unsat_and_conflicting_picks(
+        tiny_run_dir: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["run", str(tiny_run_dir), "F g", "--json", "--episodes", "5"]) == 1
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["task"] == "F g" and doc["satisfiable"] is False and doc["paths"] == []
+    _fails_cleanly(["run", str(tiny_run_dir), TASK, "--all", "--pick", "2"], capsys,
+                   "--all simulates every Pareto path and --pick chooses one")

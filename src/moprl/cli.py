@@ -378,7 +378,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
     result = plan(hlm, formula, args.algorithm, text=task)
     if not result.satisfiable:
         if args.json:
-            _print_json(result.to_json())
+            _print_json(_unsat_json(result, pareto=[]))
         raise _Unsat(result.explain())
     picked = pick_path(result, args.pick)  # a rank beyond the front is an error, --draw or not
     if args.plot:
@@ -412,6 +412,11 @@ def cmd_plan(args: argparse.Namespace) -> int:
         if path:
             console.print(f"wrote {path} ({what})")
     return EXIT_OK
+
+
+def _unsat_json(result: Any, **empty: list[Any]) -> dict[str, Any]:
+    """The ``--json`` document of an unsatisfiable task (exit status 1)."""
+    return {"task": result.task, **empty, "satisfiable": False, "reason": result.explain()}
 
 
 def _parser_subtasks(sub: Any) -> None:
@@ -738,9 +743,10 @@ def _parser_run(sub: Any) -> None:
                     "thesis's cost bound.")
     p.add_argument("run", metavar="RUN", help="a run directory from 'moprl train'")
     p.add_argument("task", metavar="TASK", help='e.g. "F g & G !r3"')
-    p.add_argument("--pick", default="safest",
+    p.add_argument("--pick",
                    help="safest (default), cheapest or a rank 1..N of the Pareto front")
-    p.add_argument("--all", action="store_true", help="simulate every Pareto path")
+    p.add_argument("--all", action="store_true",
+                   help="simulate every Pareto path (instead of --pick)")
     p.add_argument("--max-steps", type=_int_in(1, 1_000_000),
                    default=CONTROLLER_STEPS,
                    help=f"step cap of an episode (default {CONTROLLER_STEPS})")
@@ -755,11 +761,16 @@ def cmd_run(args: argparse.Namespace) -> int:
     from moprl.learning.store import load_run
     from moprl.pipeline import evaluate_paths, pick_path, plan_task, run_model
 
+    if args.all and args.pick is not None:
+        raise MoprlError("--all simulates every Pareto path and --pick chooses one: give "
+                         "one of them")
     run = load_run(args.run)
     result = plan_task(run, args.task, run_model(run, conditioned=not args.independent))
     if not result.satisfiable:
+        if args.json:
+            _print_json(_unsat_json(result, paths=[]))
         raise _Unsat(result.explain())
-    chosen = list(result.paths) if args.all else [pick_path(result, args.pick)]
+    chosen = list(result.paths) if args.all else [pick_path(result, args.pick or "safest")]
     evals = evaluate_paths(run, result, chosen, args.episodes, args.seed, args.deterministic,
                            args.max_steps, record=bool(args.gif))
     reports = [ev.report for ev in evals]

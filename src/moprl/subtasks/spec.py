@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import itertools
 import json
+import logging
 import tomllib
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
@@ -47,6 +48,8 @@ from moprl.atoms import MAX_POSSIBLE_ATOMS, atom_problem
 from moprl.errors import MoprlError
 from moprl.io import read_input_text
 from moprl.world.spec import Cell, Letter, World
+
+_LOG = logging.getLogger("moprl")
 
 Area = tuple[int, int, int, int]
 
@@ -162,6 +165,24 @@ def validate(subtasks: Sequence[Subtask], world: World, source: str = "<subtasks
             raise SubtaskError(f"{where}: duplicate of subtask {seen[key]!r} (same start, goal, "
                                "area and excluded cells)")
         seen[key] = s.name
+        if not _goal_reachable(s, world):
+            _LOG.warning("%s: the goal %s cannot be reached from the start %s inside the "
+                         "area (walls and excluded cells cut it off): this subtask can never "
+                         "succeed", where, list(s.goal), list(s.start))
+
+
+def _goal_reachable(s: Subtask, world: World) -> bool:
+    """Whether the goal can be reached from the start without leaving the area
+    (obstacle-free: the area's non-wall cells that are not excluded)."""
+    from moprl.world.paths import grid_distances
+
+    x0, y0, w, h = s.area
+    open_ = ~world.wall[y0:y0 + h, x0:x0 + w].copy()
+    for ex, ey in s.exclude:
+        open_[ey - y0, ex - x0] = False
+    sources = np.zeros_like(open_)
+    sources[s.start[1] - y0, s.start[0] - x0] = True
+    return bool(grid_distances(open_, sources)[s.goal[1] - y0, s.goal[0] - x0] >= 0)
 
 
 def default_name(world: World, start: Cell, goal: Cell) -> str:

@@ -53,7 +53,13 @@ def distances_to(world: World, targets: NDArray[np.bool_],
     :return: ``int64`` array of shape ``(height, width)`` indexed ``[y, x]``.
     """
     open_ = ~world.wall if passable is None else passable & ~world.wall
-    sources = targets & ~world.wall
+    return grid_distances(open_, targets & ~world.wall)
+
+
+def grid_distances(open_: NDArray[np.bool_], sources: NDArray[np.bool_]) -> NDArray[np.int64]:
+    """Steps from the nearest ``sources`` cell to every cell of a boolean grid, moving
+    only onto ``open_`` cells (sources count as reached even when not open); -1 where
+    none can be reached. Same shape as the masks (any 2-D grid, e.g. a crop)."""
     if open_.size <= WAVEFRONT_CELLS:
         return _wavefront(open_, sources)
     return _graph_search(open_, sources)
