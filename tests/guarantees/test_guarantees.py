@@ -118,3 +118,106 @@ def test_run_report_known_values() -> None:
     assert rep["clopper_pearson"]["high"] == pytest.approx(0.8312, abs=5e-4)
     assert rep["estimate_inside_clopper_pearson"] is False
     assert rep["cost_bound"]["n"] == 480 and rep["cost_bound"]["upper"] == 48.0
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 10, 600])
+@pytest.mark.parametrize("confidence", [1e-3, 0.5, 0.9, 0.95, 1 - 1e-9])
+def test_clopper_pearson_at_its_edges(n: int, confidence: float) -> None:
+    """For k in {0, 1, n-1, n}: the ends are where the binomial tails equal
+    alpha / 2 (the definition, checked with scipy's binomial, not the beta quantiles
+    the code uses), ``k = 0`` gives low 0 and ``k = n`` high 1, the interval holds
+    k / n, and it mirrors under k -> n - k."""
+    from scipy.stats import binom
+
+    alpha = 1 - confidence
+    for k in sorted({0, 1, n - 1, n} & set(range(n + 1))):
+        ci = clopper_pearson(k, n, confidence)
+        assert 0.0 <= ci.low <= k / n <= ci.high <= 1.0 and ci.confidence == confidence
+        if k == 0:
+            assert ci.low == 0.0
+            assert ci.high == pytest.approx(1 - (alpha / 2) ** (1 / n), rel=1e-6)
+        else:
+            assert binom.sf(k - 1, n, ci.low) == pytest.approx(alpha / 2, rel=1e-5, abs=1e-12)
+        if k == n:
+            assert ci.high == 1.0
+            assert ci.low == pytest.approx((alpha / 2) ** (1 / n), rel=1e-6)
+        else:
+            assert binom.cdf(k, n, ci.high) == pytest.approx(alpha / 2, rel=1e-5, abs=1e-12)
+        mirror = clopper_pearson(n - k, n, confidence)
+        assert mirror.low == pytest.approx(1 - ci.high, abs=1e-8)
+        assert mirror.high == pytest.approx(1 - ci.low, abs=1e-8)
+
+
+def test_intervals_widen_with_confidence_and_refuse_nonsense() -> None:
+    from moprl.errors import MoprlError
+    from moprl.guarantees.bounds import hoeffding_interval
+
+    narrow, wide = clopper_pearson(3, 10, 0.5), clopper_pearson(3, 10, 0.999)
+    assert wide.low < narrow.low < 0.3 < narrow.high < wide.high
+    for bad in (0.0, 1.0, -0.1, 1.5, math.nan):
+        with pytest.raises(MoprlError):
+            clopper_pearson(3, 10, bad)
+    for k, n in ((-1, 10), (11, 10), (0, 0)):
+        with pytest.raises(MoprlError):
+            clopper_pearson(k, n)
+    assert hoeffding_delta(1000, 0.05) == pytest.approx(2 * math.exp(-5.0))
+    assert hoeffding_delta(1, 0.05) == 1.0  # 2 e^(-0.005) > 1: capped
+    assert hoeffding_epsilon(1, 1 - 1e-12) == pytest.approx(math.sqrt(math.log(2) / 2))
+    assert hoeffding_episodes(0.5, 0.5) == 3  # ln(4) / 0.5 = 2.77
+    low = hoeffding_interval(0.0, 600, 0.05)
+    high = hoeffding_interval(1.0, 600, 0.05)
+    assert (low.low, low.high) == (0.0, 0.05) and (high.low, high.high) == (0.95, 1.0)
+    for args in ((0, 0.05), (600, 0.0), (600, -1.0)):
+        with pytest.raises(MoprlError):
+            hoeffding_delta(*args)
+    for delta in (0.0, 1.0):
+        with pytest.raises(MoprlError):
+            hoeffding_epsilon(600, delta)
+
+
+def test_empirical_bernstein_at_its_edges() -> None:
+    from moprl.errors import MoprlError
+
+    same = empirical_bernstein([12.0] * 50, 10.0, 40.0, 0.1)  # no variance: range term only
+    half = 7.0 * 30.0 * math.log(40.0) / (3.0 * 49)
+    assert same.low == pytest.approx(max(10.0, 12.0 - half))
+    assert same.high == pytest.approx(12.0 + half)
+    two = empirical_bernstein([10.0, 40.0], 10.0, 40.0, 0.1)
+    assert (two.low, two.high) == (10.0, 40.0)  # clipped to the range
+    for delta in (0.0, 1.0, 2.0):
+        with pytest.raises(MoprlError):
+            empirical_bernstein([1.0, 2.0], 0.0, 3.0, delta)
+    with pytest.raises(MoprlError):
+        empirical_bernstein([1.0], 0.0, 3.0, 0.1)
+
+
+DETOUR = '''name = "detour"
+room_prefix = "r"
+grid = """
+#########
+#S.1.2.g#
+#.#####.#
+#.......#
+#########
+"""
+[symbols]
+S = { labels = ["start"] }
+g = { labels = ["g"] }
+1 = { labels = ["d1"], door = true }
+2 = { labels = ["d2"], door = true }
+'''
+
+
+def test_the_cost_bound_follows_the_avoid_part() -> None:
+    """Along the top row through r2 the goal is 6 steps away; avoiding r2 it takes
+    the corridor below, 10 steps: the bound ``a`` must tell the two tasks apart."""
+    from moprl.world import loads_world
+
+    w = loads_world(DETOUR)
+    assert w.room_of((4, 1)) == "r2" and w.room_of((1, 3)) == "r1"
+    assert shortest_task_cost(w, compile("F g", letters=w.letters)) == 6
+    assert shortest_task_cost(w, compile("F g & G !r2", letters=w.letters)) == 10
+    assert shortest_task_cost(w, compile("!d1 U g", letters=w.letters)) == 10
+    assert shortest_task_cost(w, compile("F d2 & F g", letters=w.letters)) == 6
+    assert shortest_task_cost(w, compile("G !g", letters=w.letters)) == 0  # the start
+    assert shortest_task_cost(w, compile("F g & G !r1", letters=w.letters)) is None

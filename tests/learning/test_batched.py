@@ -8,6 +8,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 pytest.importorskip("stable_baselines3")
 
@@ -180,3 +182,47 @@ def test_batched_matches_the_sb3_learner() -> None:
             sb3.append(estimate(ref, WORLD, SUBS[n], 600, sd + 1,
                                 deterministic=greedy).success)
     assert np.mean(batched) >= np.mean(sb3) - 0.03, (np.mean(batched), np.mean(sb3))
+
+
+@settings(max_examples=50, deadline=None)
+@given(t=st.integers(1, 12), n=st.integers(1, 5), seed=st.integers(0, 2**32 - 1),
+       gamma=st.floats(0.5, 1.0), lam=st.floats(0.0, 1.0))
+def test_advantages_match_stable_baselines3(t: int, n: int, seed: int, gamma: float,
+                                            lam: float) -> None:
+    """GAE and returns of the batched learner against stable-baselines3's
+    ``RolloutBuffer.compute_returns_and_advantage`` on the same rewards, values and
+    episode starts (episodes that end inside the rollout and at its end)."""
+    from gymnasium import spaces
+    from stable_baselines3.common.buffers import RolloutBuffer
+
+    from moprl.learning.batched import gae_returns
+
+    rng = np.random.default_rng(seed)
+    rewards = rng.normal(size=(t, n)).astype(np.float32)
+    values = rng.normal(size=(t, n)).astype(np.float32)
+    starts = (rng.random((t, n)) < 0.3).astype(np.float32)
+    starts[0] = rng.random(n) < 0.5
+    last_values = rng.normal(size=n).astype(np.float32)
+    last_dones = (rng.random(n) < 0.4).astype(np.float32)
+    buf = RolloutBuffer(t, spaces.Box(0, 1, (1,)), spaces.Discrete(4), device="cpu",
+                        gae_lambda=lam, gamma=gamma, n_envs=n)
+    buf.rewards[:], buf.values[:], buf.episode_starts[:] = rewards, values, starts
+    buf.compute_returns_and_advantage(torch.as_tensor(last_values), last_dones)
+    adv, ret = gae_returns(torch.as_tensor(rewards), torch.as_tensor(values),
+                           torch.as_tensor(starts), torch.as_tensor(last_values),
+                           torch.as_tensor(last_dones), gamma, lam)
+    np.testing.assert_allclose(adv.numpy(), buf.advantages, rtol=1e-5, atol=1e-5)
+    np.testing.assert_allclose(ret.numpy(), buf.returns, rtol=1e-5, atol=1e-5)
+
+
+def test_advantages_by_hand() -> None:
+    """Two steps, the first episode ends after step 0 (step 1 starts a new one):
+    nothing flows back across the boundary."""
+    from moprl.learning.batched import gae_returns
+
+    r = torch.tensor([[1.0], [2.0]])
+    v = torch.tensor([[0.5], [0.25]])
+    starts = torch.tensor([[1.0], [1.0]])
+    adv, ret = gae_returns(r, v, starts, torch.tensor([4.0]), torch.tensor([0.0]), 0.5, 0.5)
+    # step 1: delta = 2 + 0.5 * 4 - 0.25 = 3.75; step 0: delta = 1 - 0.5 = 0.5 (terminal)
+    assert adv[:, 0].tolist() == [0.5, 3.75] and ret[:, 0].tolist() == [1.0, 4.0]

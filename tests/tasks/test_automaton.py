@@ -197,3 +197,41 @@ def test_many_independent_goals_compile_over_world_letters() -> None:
     assert not dfa.accepts([{"a" + str(i)} for i in range(13)])
     with pytest.raises(MoprlError, match="more than 20,000,000 transitions"):
         compile(" & ".join(f"F a{i}" for i in range(14)))  # full alphabet: refused at once
+
+
+@pytest.mark.parametrize(("task", "first", "after"), [
+    ("true", {"a"}, "accepted"), ("false", {"a"}, "rejected"),
+    ("a", {"a"}, "accepted"), ("a", set(), "rejected"),
+    ("!a", {"a"}, "rejected"), ("X a", set(), "accepted"),  # weak next: the last position
+    ("X[!] a", {"a"}, "pending"), ("G a", {"a"}, "accepted"), ("G a", set(), "rejected"),
+    ("F a", set(), "pending"), ("a U b", {"a"}, "pending"), ("a U b", set(), "rejected"),
+])
+def test_monitor_on_the_empty_trace_and_the_first_letter(task: str, first: set[str],
+                                                         after: str) -> None:
+    """Before any letter nothing is decided (LTLf traces are non-empty), even for a
+    task that every or no trace satisfies; the first letter decides as the finite
+    semantics says: accepted iff that one-letter trace satisfies the task, rejected
+    iff no continuation can."""
+    from moprl.tasks import parse
+
+    m = Monitor(compile(task, letters=[set(), {"a"}, {"b"}, {"a", "b"}]))
+    assert m.verdict == "pending" and m.steps == 0
+    assert m.step(first) == after
+    assert (after == "accepted") == parse(task).holds([first])
+    m.reset()
+    assert m.verdict == "pending" and m.steps == 0
+
+
+@settings(max_examples=100, deadline=None)
+@given(formulas(), traces())
+def test_monitor_follows_the_finite_semantics(f: Formula, trace: list[frozenset[str]],
+                                              ) -> None:
+    """After every prefix: accepted iff the prefix satisfies the task; rejected only
+    if no extension of it can (checked on every one-letter extension too)."""
+    m = Monitor(compile(f))
+    for i, letter in enumerate(trace, start=1):
+        verdict = m.step(letter)
+        prefix = trace[:i]
+        assert (verdict == "accepted") == f.holds(prefix)
+        if verdict == "rejected":
+            assert not any(f.holds([*prefix, lt]) for lt in (frozenset(), frozenset("abcd")))

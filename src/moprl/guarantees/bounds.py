@@ -71,6 +71,8 @@ def clopper_pearson(k: int, n: int, confidence: float = 0.95) -> Interval:
     _check_n(n)
     if not 0 <= k <= n:
         raise MoprlError("successes must lie in 0..n")
+    if not 0.0 < confidence < 1.0:
+        raise MoprlError(f"the confidence must lie in (0, 1), not {confidence!r}")
     alpha = 1.0 - confidence
     lo = 0.0 if k == 0 else float(beta.ppf(alpha / 2, k, n - k + 1))
     hi = 1.0 if k == n else float(beta.ppf(1 - alpha / 2, k + 1, n - k))
@@ -83,6 +85,8 @@ def empirical_bernstein(samples: Sequence[float], a: float, b: float, delta: flo
     n = len(samples)
     if n < 2:
         raise MoprlError("the empirical-Bernstein bound needs at least two samples")
+    if not 0.0 < delta < 1.0:
+        raise MoprlError(f"delta must lie in (0, 1), not {delta!r}")
     mean = sum(samples) / n
     var = sum((x - mean) ** 2 for x in samples) / (n - 1)
     log = math.log(4.0 / delta)

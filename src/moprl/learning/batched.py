@@ -293,15 +293,7 @@ def train_stacked(world: World, subtasks: Sequence[Subtask], steps: int, seeds: 
         last_done = starts
         with torch.no_grad():
             _, last_val = model(obs_now)
-        adv = torch.zeros(t, k, e)
-        gae = torch.zeros(k, e)
-        for step in reversed(range(t)):
-            nonterminal = 1.0 - (last_done if step == t - 1 else buf_start[step + 1])
-            nxt = last_val if step == t - 1 else buf_val[step + 1]
-            delta = buf_rew[step] + gamma * nxt * nonterminal - buf_val[step]
-            gae = delta + gamma * lam * nonterminal * gae
-            adv[step] = gae
-        ret = adv + buf_val
+        adv, ret = gae_returns(buf_rew, buf_val, buf_start, last_val, last_done, gamma, lam)
         flat = [x.transpose(0, 1).reshape(k, t * e, *x.shape[3:])
                 for x in (buf_obs, buf_act, buf_logp, adv, ret)]
         f_obs, f_act, f_logp, f_adv, f_ret = flat
@@ -329,6 +321,35 @@ def train_stacked(world: World, subtasks: Sequence[Subtask], steps: int, seeds: 
             for i, s in enumerate(subtasks):
                 report(s.name, (rollout + 1) * e * t, int(episodes[i]), int(successes[i]))
     return model
+
+
+def gae_returns(rewards: torch.Tensor, values: torch.Tensor, starts: torch.Tensor,
+                last_values: torch.Tensor, last_dones: torch.Tensor, gamma: float,
+                lam: float) -> tuple[torch.Tensor, torch.Tensor]:
+    """Generalised advantage estimates and returns of one rollout (Schulman et al.
+    2016; the computation of stable-baselines3's
+    ``RolloutBuffer.compute_returns_and_advantage``).
+
+    :param rewards: ``(T, ...)`` rewards (a truncated episode's last reward already
+        holds ``gamma * V(last observation)``).
+    :param values: ``(T, ...)`` value estimates of the observations.
+    :param starts: ``(T, ...)`` 1 where the step's observation starts an episode.
+    :param last_values: ``(...)`` values of the observations after the rollout.
+    :param last_dones: ``(...)`` 1 where the rollout's last step ended an episode.
+    :param gamma: discount.
+    :param lam: the GAE parameter.
+    :return: advantages and returns (``advantages + values``), shape ``(T, ...)``.
+    """
+    t = rewards.shape[0]
+    adv = torch.zeros_like(rewards)
+    gae = torch.zeros_like(last_values)
+    for step in reversed(range(t)):
+        nonterminal = 1.0 - (last_dones if step == t - 1 else starts[step + 1])
+        nxt = last_values if step == t - 1 else values[step + 1]
+        delta = rewards[step] + gamma * nxt * nonterminal - values[step]
+        gae = delta + gamma * lam * nonterminal * gae
+        adv[step] = gae
+    return adv, adv + values
 
 
 @torch.no_grad()
