@@ -9,10 +9,12 @@ from pathlib import Path
 import pytest
 
 from moprl.cli import main
+from moprl.io import OutputExistsError
 
 
 def test_scalability_section_fast(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["reproduce", "--quick", "--only", "scalability", "--out", str(tmp_path)]) == 0
+    assert capsys.readouterr().out.startswith(f"wrote {tmp_path}/report.md and results.json")
     report = (tmp_path / "report.md").read_text()
     assert "## Planning scalability (thesis Table 5.6" in report
     assert "QUICK: reduced budgets" in report
@@ -23,6 +25,8 @@ def test_scalability_section_fast(tmp_path: Path, capsys: pytest.CaptureFixture[
 
 def test_bad_section_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["reproduce", "--only", "nope", "--out", str(tmp_path)]) == 2
+    assert "--only: unknown section(s) nope" in capsys.readouterr().err
+    assert not (tmp_path / "results.json").exists()
 
 
 @pytest.mark.slow
@@ -84,7 +88,9 @@ def test_sections_merge_across_runs(tmp_path: Path) -> None:
                 "train_steps": 1}]
     doc["comparison"] = earlier  # as if an earlier run had produced it
     (tmp_path / "results.json").write_text(json.dumps(doc))
-    again = reproduce(tmp_path, QUICK, ("scalability",), log=lambda _: None)
+    with pytest.raises(OutputExistsError):  # no longer the file moprl wrote
+        reproduce(tmp_path, QUICK, ("scalability",), log=lambda _: None)
+    again = reproduce(tmp_path, QUICK, ("scalability",), log=lambda _: None, force=True)
     assert again["comparison"] == earlier and "scalability" in again
     assert "0.50 / 30.0" in (tmp_path / "report.md").read_text()
 
@@ -104,8 +110,11 @@ def test_report_names_the_command_and_learner(tmp_path: Path) -> None:
     doc["comparison"] = [{"method": "flat", "task": "F g", "seed": 0, "success": 0.5,
                           "cost": 30.0, "train_steps": 1}]
     (out / "results.json").write_text(json.dumps(doc))
-    # other learner settings: the earlier comparison is not mixed in
-    assert main(["reproduce", "--quick", "--only", "scalability", "--out", str(out)]) == 0
+    # other learner settings: the earlier comparison is not mixed in (--force: the
+    # results file was edited here, so it is no longer the one moprl wrote)
+    assert main(["reproduce", "--quick", "--only", "scalability", "--out", str(out)]) == 2
+    assert main(["reproduce", "--quick", "--only", "scalability", "--out", str(out),
+                 "--force"]) == 0
     assert "comparison" not in json.loads((out / "results.json").read_text())
     bad = tmp_path / "bad.toml"
     bad.write_text("n_epochs = 0\n")

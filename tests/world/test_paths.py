@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from moprl.world import distance, distances_from, load_world
 
@@ -54,3 +56,57 @@ def test_distances_to_a_set_is_the_nearest_source() -> None:
     only[1, 1] = True
     far = distances_to(w, only, blocked)
     assert far[3, 7] == -1 and far[1, 13] > distances_from(w, (1, 1))[1, 13]
+
+
+def _python_bfs(open_: np.ndarray, sources: np.ndarray) -> np.ndarray:
+    """The plain queue-based reference: sources at 0, moves onto open cells only."""
+    from collections import deque
+
+    h, w = open_.shape
+    dist = np.full((h, w), -1, dtype=np.int64)
+    queue = deque()
+    for y, x in zip(*np.nonzero(sources), strict=True):
+        dist[y, x] = 0
+        queue.append((int(y), int(x)))
+    while queue:
+        y, x = queue.popleft()
+        for dy, dx in ((-1, 0), (0, 1), (1, 0), (0, -1)):
+            ny, nx = y + dy, x + dx
+            if 0 <= ny < h and 0 <= nx < w and open_[ny, nx] and dist[ny, nx] < 0:
+                dist[ny, nx] = dist[y, x] + 1
+                queue.append((ny, nx))
+    return dist
+
+
+@settings(max_examples=150, deadline=None)
+@given(h=st.integers(1, 14), w=st.integers(1, 14), seed=st.integers(0, 2**32 - 1),
+       density=st.floats(0.0, 0.6))
+def test_both_searches_match_a_plain_bfs(h: int, w: int, seed: int, density: float) -> None:
+    """The wavefront search (small grids) and the graph search (large grids) both
+    equal a queue-based BFS, with sources that are not open (reached, never crossed)."""
+    from moprl.world.paths import _graph_search, _wavefront
+
+    rng = np.random.default_rng(seed)
+    open_ = rng.random((h, w)) >= density
+    sources = rng.random((h, w)) < 0.08
+    ref = _python_bfs(open_, sources)
+    assert np.array_equal(_wavefront(open_, sources), ref)
+    assert np.array_equal(_graph_search(open_, sources), ref)
+
+
+def test_a_large_maze_is_searched_in_linear_time() -> None:
+    """A 601 x 601 serpentine maze (distances up to 181,200): the graph search is
+    used past WAVEFRONT_CELLS and gives the exact end-to-end distance."""
+    from moprl.world.paths import WAVEFRONT_CELLS, grid_distances
+
+    n = 601
+    open_ = np.ones((n, n), dtype=bool)
+    for r in range(1, n, 2):
+        open_[r, :] = False
+        open_[r, n - 1 if (r // 2) % 2 == 0 else 0] = True
+    assert open_.size > WAVEFRONT_CELLS
+    src = np.zeros_like(open_)
+    src[0, 0] = True
+    dist = grid_distances(open_, src)
+    corridors = (n + 1) // 2
+    assert dist.max() == corridors * (n - 1) + 2 * (corridors - 1)  # through each gap

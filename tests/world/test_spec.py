@@ -120,3 +120,28 @@ def test_bad_maps(text: str, line: int | None, column: int | None, needle: str) 
 def test_missing_file() -> None:
     with pytest.raises(WorldError, match="no such world"):
         load_world("/nonexistent/world.toml")
+
+
+@pytest.mark.parametrize("name", ["four-rooms", "nine-rooms", "l-shape", "generated"])
+def test_letter_table_equals_the_per_cell_letters(name: str) -> None:
+    """The vectorised letter table: every cell's letter as World.letter says, the
+    letters numbered in row-major order of their first cell, and cells_with_label
+    the row-major list of cells whose letter holds the label."""
+    from moprl.world.generate import rooms_grid
+
+    w = rooms_grid(5, 4) if name == "generated" else load_world(name)
+    letters, ids = w.letter_table
+    order: dict[frozenset[str], int] = {}
+    for y in range(w.height):
+        for x in range(w.width):
+            if w.wall[y, x]:
+                assert ids[y, x] == -1
+                continue
+            lt = w.letter((x, y))
+            assert letters[ids[y, x]] == lt
+            order.setdefault(lt, len(order))
+    assert list(order) == list(letters)
+    for label in sorted(w.atoms):
+        assert w.cells_with_label(label) == [
+            (x, y) for y in range(w.height) for x in range(w.width)
+            if not w.wall[y, x] and label in w.letter((x, y))]

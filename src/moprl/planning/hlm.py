@@ -319,7 +319,7 @@ def hlm_from_dict(doc: Any, source: str = "<hlm>") -> Hlm:
 
 def loads_hlm(text: str, source: str = "<hlm>") -> Hlm:
     """Parse and validate an abstract HLM from JSON text."""
-    return hlm_from_dict(parse_json(text, source), source)
+    return hlm_from_dict(parse_json(text, source, HlmError), source)
 
 
 def load_hlm(path: str) -> Hlm:
