@@ -57,8 +57,8 @@ class OutputExistsError(MoprlError):
 
     def __init__(self, path: str | Path) -> None:
         self.path = str(path)
-        super().__init__(f"{path} exists and was not written by moprl (or was changed since); "
-                         "refusing to overwrite it")
+        super().__init__(f"{path} exists and was not written by moprl (or was changed "
+                         "since)")
 
 
 def env_limit(name: str, default: int) -> int:
