@@ -245,3 +245,28 @@ def test_run_json_unsat_and_conflicting_picks(
     assert doc["task"] == "F g" and doc["satisfiable"] is False and doc["paths"] == []
     _fails_cleanly(["run", str(tiny_run_dir), TASK, "--all", "--pick", "2"], capsys,
                    "--all simulates every Pareto path and --pick chooses one")
+
+
+def test_training_without_the_learn_extra_writes_nothing(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str],
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    import importlib.util
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec",
+                        lambda name, *a: None if name == "torch" else real(name, *a))
+    out = tmp_path / "run"
+    _fails_cleanly(["train", "four-rooms", "--steps", "64", "--out", str(out)], capsys,
+                   "needs the learn extra (torch not installed)", "pip install")
+    assert not out.exists()
+
+
+def test_a_model_file_with_a_huge_integer_exits_2(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    hlm = tmp_path / "h.json"
+    hlm.write_text('{"start": "s0", "subtasks": [{"name": "a", "from": "s0", "to": "s1", '
+                   '"labels": ["g"], "success": 1, "cost": ' + "9" * 5000 + "}]}")
+    _fails_cleanly(["plan", "--hlm", str(hlm), "F g"], capsys, "h.json: invalid JSON")
+    hlm.write_text('{"start": "s0", "subtasks": [{"name": "a", "from": "s0", "to": "s1", '
+                   '"labels": ["g"], "success": NaN, "cost": 1}]}')
+    _fails_cleanly(["plan", "--hlm", str(hlm), "F g"], capsys, "NaN is not standard JSON")

@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -384,15 +383,3 @@ def optimum(world: World, subtask: Subtask, max_steps: int = 100,
             avoid: frozenset[Cell] = frozenset(), max_states: int = MAX_STATES) -> Optimum:
     """The exact optimum of one subtask (see :func:`solve`)."""
     return solve(world, subtask, max_steps, avoid, max_states)[0]
-
-
-def optima(world: World, subtasks: Sequence[Subtask], max_steps: int = 100,
-           max_states: int = MAX_STATES) -> dict[str, Optimum | None]:
-    """The optimum of every subtask that is small enough (``None`` for the others)."""
-    out: dict[str, Optimum | None] = {}
-    for s in subtasks:
-        try:
-            out[s.name] = optimum(world, s, max_steps, max_states=max_states)
-        except TooLargeError:
-            out[s.name] = None
-    return out
