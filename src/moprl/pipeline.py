@@ -21,10 +21,10 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from moprl.control.controller import Simulation, simulate_path
+from moprl.control.pairs import PAIR_EPISODES, fresh_success, pair_counts, pair_success
 from moprl.control.report import PathReport, path_report
 from moprl.defaults import CONTROLLER_STEPS, EPISODES
 from moprl.errors import MoprlError
-from moprl.learning.pairs import PAIR_EPISODES, fresh_success, pair_counts, pair_success
 from moprl.learning.store import Run
 from moprl.planning import Hlm, ParetoPath, Plan, hlm_from_world, plan
 from moprl.planning import conditioned as hlm_conditioned
@@ -41,7 +41,7 @@ def run_model(run: Run, conditioned: bool = True, pair_episodes: int = PAIR_EPIS
 
     :param conditioned: let a subtask's success depend on the one before it where
         both work in a room with obstacles, and take each subtask's success from a
-        fresh start with as many episodes (:mod:`moprl.learning.pairs`: measured once
+        fresh start with as many episodes (:mod:`moprl.control.pairs`: measured once
         per run with its policies and kept in the run directory; the first call
         loads torch and takes a fraction of a second per pair). ``False``: the
         thesis's model, a product of the training's independent estimates.

@@ -9,13 +9,13 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from moprl.control.controller import Simulation
+from moprl.control.shortest import shortest_task_cost
 from moprl.defaults import HOEFFDING_EPS
 from moprl.guarantees import (
     clopper_pearson,
     empirical_bernstein,
     hoeffding_cost_delta,
     hoeffding_delta,
-    shortest_task_cost,
 )
 from moprl.tasks.automaton import Dfa
 from moprl.world.spec import World

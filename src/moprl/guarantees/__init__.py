@@ -31,7 +31,6 @@ from moprl.guarantees.bounds import (
     hoeffding_epsilon,
     hoeffding_interval,
 )
-from moprl.guarantees.shortest import shortest_task_cost
 
 __all__ = [
     "Interval",
@@ -42,6 +41,5 @@ __all__ = [
     "hoeffding_episodes",
     "hoeffding_epsilon",
     "hoeffding_interval",
-    "shortest_task_cost",
 ]
 

@@ -9,8 +9,8 @@ from typing import Any
 import numpy as np
 import pytest
 
-import moprl.learning.pairs as pairs
-from moprl.learning.pairs import (
+import moprl.control.pairs as pairs
+from moprl.control.pairs import (
     FRESH,
     PAIRS_FILE,
     dependent_pairs,

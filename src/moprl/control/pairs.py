@@ -45,11 +45,13 @@ from typing import Any
 
 import numpy as np
 
+from moprl.control.controller import load_path_policies, simulate
 from moprl.defaults import CONTROLLER_STEPS
 from moprl.errors import MoprlError
 from moprl.io import atomic_write_text, cache_dir, dumps_json, parse_json, read_input_bytes
 from moprl.learning.store import Run
 from moprl.subtasks.spec import Subtask, obstacle_rooms
+from moprl.tasks.automaton import Dfa
 from moprl.world.spec import World
 
 #: Controller episodes per dependent pair (the first subtask's successes are the
@@ -128,8 +130,6 @@ def estimate_pairs(run: Run, pairs: Sequence[tuple[str, str]],
         it was estimated with, as in the controller).
     :raises ValueError: on a pair that does not chain.
     """
-    from moprl.control.controller import load_path_policies, simulate
-
     subs = {s.name: s for s in run.subtasks}
     dfa = _never_deciding()
     out = []
@@ -149,11 +149,9 @@ def estimate_pairs(run: Run, pairs: Sequence[tuple[str, str]],
     return out
 
 
-def _never_deciding() -> Any:
+def _never_deciding() -> Dfa:
     """A DFA that neither accepts nor rejects on any letter of a world (it reads one
     atom no world has), so a simulated path runs until its subtasks end."""
-    from moprl.tasks.automaton import Dfa
-
     return Dfa(("\0never",), (0, 1), np.array([[0, 1], [1, 1]], dtype=np.int64), 0,
                np.array([False, True]))
 
