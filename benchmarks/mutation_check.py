@@ -8,7 +8,7 @@ mutant as *caught* when they fail. A mutant whose text no longer occurs in the c
 is reported as stale (update the list when the code changes).
 
 Run: ``python benchmarks/mutation_check.py [--only SUBSTRING] [--json FILE]``
-(about 10 minutes on 2 cores). The score is kept in the README's test section.
+(about 6 minutes of test time on 2 cores). The score is kept in the README's test section.
 """
 
 from __future__ import annotations

@@ -442,22 +442,6 @@ def test_config_is_kept_in_the_manifest(tmp_path: Path,
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="per-thread priorities")
-def test_background_optima_run_at_idle_priority() -> None:
-    """The optimum thread yields the cores to the training workers: its own nice
-    value is 19, the caller's is unchanged (Linux schedules threads separately)."""
-    import os
-    import threading
-
-    from moprl.cli import _Background
-
-    def nice() -> int:
-        return os.getpriority(os.PRIO_PROCESS, threading.get_native_id())
-
-    before = nice()
-    assert _Background(nice, idle=True).result() == 19
-    assert _Background(nice).result() == before and nice() == before
-
-
 def test_every_output_flag_refuses_a_users_file(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     """--plot, --dot, show --out and -o leave a file moprl did not write alone (exit 2,

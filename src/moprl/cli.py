@@ -8,7 +8,6 @@ stdout for scripts.
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -23,17 +22,12 @@ from moprl.defaults import (
     SUBTASK_STEPS,
     THESIS_STEPS,
 )
-from moprl.errors import MoprlError
+from moprl.errors import MoprlError, Unsatisfiable
 
 if TYPE_CHECKING:
-    from moprl.learning.config import PpoConfig
-    from moprl.subtasks.spec import Subtask
+    pass
 
 EXIT_OK, EXIT_UNSAT, EXIT_BAD_INPUT = 0, 1, 2
-
-
-class _Unsat(Exception):
-    """Raised by a command to exit with status 1 and a message."""
 
 
 def _console() -> Any:
@@ -165,27 +159,6 @@ def cmd_worlds(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-#: One character per room in `moprl show`'s overlay (they repeat past the 61st room).
-ROOM_SYMBOLS = "123456789abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ"
-
-
-def _room_overlay(world: Any) -> list[str]:
-    digits = ROOM_SYMBOLS
-    rows = []
-    for y in range(world.height):
-        row = []
-        for x in range(world.width):
-            r = int(world.room[y, x])
-            if world.wall[y, x]:
-                row.append("#")
-            elif r < 0:
-                row.append("+")
-            else:
-                row.append(digits[r % len(digits)])
-        rows.append("".join(row))
-    return rows
-
-
 def _parser_show(sub: Any) -> None:
     """The ``moprl show`` command line."""
     parents = [_seed_option("seed of the obstacle spawn drawn in the picture (default 0)"),
@@ -206,7 +179,7 @@ def _parser_show(sub: Any) -> None:
 
 def cmd_show(args: argparse.Namespace) -> int:
     from moprl.world import WorldBatch, load_world
-    from moprl.world.render import describe, plot_world
+    from moprl.world.render import ROOM_SYMBOLS, describe, plot_world, room_overlay, world_summary
 
     world = load_world(args.world)
     subtasks = []
@@ -222,21 +195,10 @@ def cmd_show(args: argparse.Namespace) -> int:
                    subtasks=[(s.start, s.goal) for s in subtasks],
                    title=f"{world.name} (obstacles: one spawn, seed {args.seed})")
     if args.json:
-        _print_json({
-            "name": world.name, "width": world.width, "height": world.height,
-            "start": list(world.start), "rooms": {
-                lab: {"cells": len(world.room_cells(lab)), "area": list(world.room_bbox(lab)),
-                      "obstacles": world.obstacle_counts.get(lab, 0)}
-                for lab in world.room_labels},
-            "labelled_cells": [{"cell": list(c), "labels": list(labs),
-                                "room": world.room_of(c)}
-                               for c, labs in world.labelled_cells.items()],
-            "letters": sorted(sorted(lt) for lt in world.letters),
-            "obstacles": obstacles.tolist(),
-            "subtasks": [s.to_dict() for s in subtasks],
-            "png": args.out})
+        _print_json({**world_summary(world, obstacles),
+                     "subtasks": [s.to_dict() for s in subtasks], "png": args.out})
         return EXIT_OK
-    overlay = _room_overlay(world)
+    overlay = room_overlay(world)
     width = world.width
     print(f"{'map (o = obstacle)':<{width}}   rooms (+ = door)")
     from moprl.world.render import ascii_map
@@ -292,8 +254,7 @@ def cmd_task(args: argparse.Namespace) -> int:
     dfa = compile(formula, letters=letters)
     if args.dot:
         write_output_text(args.dot, dfa.to_dot(), args.force)
-    kind = ("safety and guarantee" if dfa.is_safety and dfa.is_guarantee else
-            "safety" if dfa.is_safety else "guarantee" if dfa.is_guarantee else "mixed")
+    kind = dfa.kind
     doc = {"formula": str(formula), "atoms": sorted(formula.atoms), "states": dfa.num_states,
            "letters": len(dfa.alphabet), "safety": dfa.is_safety,
            "guarantee": dfa.is_guarantee, "rejecting_sink": dfa.rejecting_sink,
@@ -379,7 +340,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
     if not result.satisfiable:
         if args.json:
             _print_json(_unsat_json(result, pareto=[]))
-        raise _Unsat(result.explain())
+        raise Unsatisfiable(result.explain())
     picked = pick_path(result, args.pick)  # a rank beyond the front is an error, --draw or not
     if args.plot:
         from moprl.planning.plots import plot_plan_front
@@ -455,73 +416,6 @@ def cmd_subtasks_generate(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _default_run_dir(world: Any, subtasks_arg: str | None, seed: int) -> str:
-
-    tag = Path(subtasks_arg).stem if subtasks_arg else "all"
-    tag = tag.split("/")[-1]
-    return str(Path("runs") / f"{world.name}-{tag}-seed{seed}")
-
-
-class _Background:
-    """``fn(*args)`` in a daemon thread (its numpy work overlaps the caller's
-    waiting); :meth:`result` joins it and returns its value or raises its error.
-
-    With ``idle=True`` the thread runs at the lowest scheduling priority (Linux
-    schedules threads separately), so it takes the cores the training workers
-    leave idle (their start-up, the tail of the last group) instead of slowing
-    them down.
-    """
-
-    def __init__(self, fn: Callable[..., Any], *args: Any, idle: bool = False) -> None:
-        import threading
-
-        self._out: list[Any] = []
-        self._error: list[BaseException] = []
-
-        def run() -> None:
-            if idle:
-                from moprl.learning.store import lower_thread_priority
-
-                lower_thread_priority()
-            try:
-                self._out.append(fn(*args))
-            except BaseException as exc:  # re-raised in the caller's thread
-                self._error.append(exc)
-
-        self._thread = threading.Thread(target=run, name="moprl-background", daemon=True)
-        self._thread.start()
-
-    def result(self) -> Any:
-        self._thread.join()
-        if self._error:
-            raise self._error[0]
-        return self._out[0]
-
-
-def _kept_optima(out: str | Path, subtasks: Sequence[Subtask], cap: int) -> bool:
-    """Whether the run directory ``out`` already keeps these subtasks' optima."""
-    from moprl.learning.store import RunError, read_manifest, stored_optima
-
-    try:
-        doc = read_manifest(Path(out))
-    except (RunError, OSError):
-        return False
-    return stored_optima(doc, {s.name for s in subtasks}, cap) is not None
-
-
-def _learner_config(args: argparse.Namespace) -> PpoConfig:
-    """The effective learner settings: ``--preset``, then ``--config FILE``, then
-    ``--learner``."""
-    from moprl.learning.config import PpoConfig, config_from_mapping, load_config
-
-    config = PpoConfig.preset(args.preset)
-    if args.config is not None:
-        config = load_config(args.config, config)
-    if args.learner is not None and args.learner != config.learner:
-        config = config_from_mapping(config, {"learner": args.learner}, "--learner")
-    return config
-
-
 def _parser_train(sub: Any) -> None:
     """The ``moprl train`` command line."""
     parents = [_seed_option("run seed (default 0)"),
@@ -574,17 +468,16 @@ def _parser_train(sub: Any) -> None:
 
 
 def cmd_train(args: argparse.Namespace) -> int:
-    from functools import partial
-
-    from moprl.learning.store import compute_optima, manifest_path, run_optima
-    from moprl.learning.train import default_steps, start_local_workers, train_run
+    from moprl.learning.config import PpoConfig, dumps_config
+    from moprl.learning.store import default_run_dir
+    from moprl.learning.train import default_steps, train
     from moprl.subtasks import load_subtasks
     from moprl.world import load_world
 
-    config = _learner_config(args)
+    config = PpoConfig.resolve(args.preset, args.config,
+                               None if args.learner is None else {"learner": args.learner},
+                               "--learner")
     if args.print_config:
-        from moprl.learning.config import dumps_config
-
         if args.json:
             _print_json(config.to_json())
         else:
@@ -595,41 +488,15 @@ def cmd_train(args: argparse.Namespace) -> int:
     world = load_world(args.world)
     subtasks = load_subtasks(args.subtasks, world)
     steps = args.steps if args.steps is not None else default_steps(world)
-    out = args.out or _default_run_dir(world, args.subtasks, args.seed)
-    # the exact optima do not depend on training: computed alongside it, from the
-    # start, by two idle threads (they take the CPU the workers leave: the workers'
-    # start-up, the last group's tail)
-    optimum_job = None if args.no_optimum or _kept_optima(out, subtasks, config.max_steps) \
-        else _Background(partial(compute_optima, threads=min(2, os.cpu_count() or 1),
-                                 idle=True), world, subtasks, config.max_steps)
-    if args.backend == "local" and (args.force or not manifest_path(Path(out)).exists()):
-        start_local_workers()  # a new run: its workers' imports overlap what follows
-    from rich.console import Console
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
-
-    console = Console(stderr=True)
-    progress = Progress(TextColumn("{task.description:<14}"), BarColumn(), MofNCompleteColumn(),
-                        TextColumn("{task.fields[info]}"), console=console,
-                        disable=args.json or not console.is_terminal)
-    rows = {s.name: progress.add_task(s.name, total=steps, info="waiting", visible=True)
-            for s in subtasks}
-
-    def on_progress(name: str, done: int, episodes: int, successes: int) -> None:
-        row = rows[name]
-        if episodes < 0:
-            progress.update(row, completed=steps, info="trained and estimated")
-        else:
-            rate = successes / episodes if episodes else 0.0
-            progress.update(row, completed=done,
-                            info=f"{episodes} episodes, success {rate:.2f}")
-
+    out = args.out or default_run_dir(world, args.subtasks, args.seed)
+    progress, on_progress = _train_progress([s.name for s in subtasks], steps, args.json)
     with progress:
-        summary = train_run(world, subtasks, out, steps, args.episodes, args.workers,
-                            args.backend, args.seed, args.force, config=config,
-                            on_progress=on_progress, ray_address=args.ray_address)
+        result = train(world, subtasks, out, steps=steps, episodes=args.episodes,
+                       workers=args.workers, backend=args.backend, seed=args.seed,
+                       force=args.force, config=config, optimum=not args.no_optimum,
+                       on_progress=on_progress, ray_address=args.ray_address)
+    summary, optima = result.summary, result.optima
     stats = summary.statistics
-    optima = {} if args.no_optimum else run_optima(
-        summary.out, None if optimum_job is None else optimum_job.result())
     if args.json:
         _print_json({"run": str(summary.out), "world": world.name, "steps": steps,
                      "trained": summary.trained, "skipped": summary.skipped,
@@ -658,6 +525,31 @@ def cmd_train(args: argparse.Namespace) -> int:
     print(f"trained {len(summary.trained)}, reused {len(summary.skipped)} in "
           f"{summary.seconds:.1f} s; mean success {mean:.3f}")
     return EXIT_OK
+
+
+def _train_progress(names: Sequence[str], steps: int, quiet: bool,
+                    ) -> tuple[Any, Callable[[str, int, int, int], None]]:
+    """A progress display of one row per subtask (on a terminal, not with --json)
+    and the callback that updates it."""
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
+
+    console = Console(stderr=True)
+    progress = Progress(TextColumn("{task.description:<14}"), BarColumn(), MofNCompleteColumn(),
+                        TextColumn("{task.fields[info]}"), console=console,
+                        disable=quiet or not console.is_terminal)
+    rows = {n: progress.add_task(n, total=steps, info="waiting", visible=True) for n in names}
+
+    def on_progress(name: str, done: int, episodes: int, successes: int) -> None:
+        row = rows[name]
+        if episodes < 0:
+            progress.update(row, completed=steps, info="trained and estimated")
+        else:
+            rate = successes / episodes if episodes else 0.0
+            progress.update(row, completed=done,
+                            info=f"{episodes} episodes, success {rate:.2f}")
+
+    return progress, on_progress
 
 
 def _parser_optimal(sub: Any) -> None:
@@ -769,7 +661,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     if not result.satisfiable:
         if args.json:
             _print_json(_unsat_json(result, paths=[]))
-        raise _Unsat(result.explain())
+        raise Unsatisfiable(result.explain())
     chosen = list(result.paths) if args.all else [pick_path(result, args.pick or "safest")]
     evals = evaluate_paths(run, result, chosen, args.episodes, args.seed, args.deterministic,
                            args.max_steps, record=bool(args.gif))
@@ -789,6 +681,13 @@ def cmd_run(args: argparse.Namespace) -> int:
         docs = [r.to_json() for r in reports]
         _print_json(docs[0] if len(docs) == 1 else {"task": args.task, "paths": docs})
         return EXIT_OK
+    _print_run_tables(reports, args)
+    return EXIT_OK
+
+
+def _print_run_tables(reports: Sequence[Any], args: argparse.Namespace) -> None:
+    """``moprl run``'s tables: one row per simulated path; for one path, where it
+    loses its episodes (per subtask, estimated vs measured)."""
     from rich.table import Table
 
     table = Table(title=f"{args.task}: {args.episodes} episodes per path "
@@ -820,7 +719,6 @@ def cmd_run(args: argparse.Namespace) -> int:
                            "-" if st.measured is None else f"{st.measured:.3f}",
                            f"{st.completed} / {st.started}")
         _console().print(stages)
-    return EXIT_OK
 
 
 def _parser_demo(sub: Any) -> None:
@@ -988,7 +886,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except MoprlError as exc:
         _report_error(exc)
         return EXIT_BAD_INPUT
-    except _Unsat as exc:
+    except Unsatisfiable as exc:
         print(f"moprl: {exc}", file=sys.stderr)
         return EXIT_UNSAT
     except BrokenPipeError:

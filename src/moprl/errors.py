@@ -12,6 +12,10 @@ class MoprlError(ValueError):
     """Bad input from the user (a file, a formula, an argument)."""
 
 
+class Unsatisfiable(Exception):
+    """No subtask sequence satisfies the task (the command line exits with 1)."""
+
+
 class WorldError(MoprlError):
     """A world file that cannot be loaded.
 

@@ -24,15 +24,11 @@ from moprl.control.controller import Simulation, simulate_path
 from moprl.control.pairs import PAIR_EPISODES, fresh_success, pair_counts, pair_success
 from moprl.control.report import PathReport, path_report
 from moprl.defaults import CONTROLLER_STEPS, EPISODES
-from moprl.errors import MoprlError
+from moprl.errors import MoprlError, Unsatisfiable
 from moprl.learning.store import Run
 from moprl.planning import Hlm, ParetoPath, Plan, hlm_from_world, plan
 from moprl.planning import conditioned as hlm_conditioned
 from moprl.tasks.automaton import Dfa
-
-
-class Unsatisfiable(Exception):
-    """No subtask sequence of the run satisfies the task (``moprl`` exits with 1)."""
 
 
 def run_model(run: Run, conditioned: bool = True, pair_episodes: int = PAIR_EPISODES) -> Hlm:

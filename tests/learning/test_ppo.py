@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -167,3 +168,17 @@ def test_default_learner_quality(name: str) -> None:
         greedy = pick_mode(policy, WORLD, sub, 300, seed + 100)
         st = estimate(policy, WORLD, sub, 600, seed + 200, deterministic=greedy)
         assert st.success >= 0.9, (name, seed, st.success)
+
+
+def test_settings_resolve_preset_file_overrides(tmp_path: Path) -> None:
+    """Preset, then file, then overrides, each checked (the message names them)."""
+    from moprl.errors import MoprlError
+    from moprl.learning.config import PpoConfig
+
+    f = tmp_path / "ppo.toml"
+    f.write_text("n_epochs = 4\n[rewards]\nstep = -0.02\n")
+    cfg = PpoConfig.resolve("thesis", f, {"n_envs": 8})
+    assert (cfg.n_epochs, cfg.rewards.step, cfg.n_envs, cfg.learner) == (4, -0.02, 8, "sb3")
+    assert PpoConfig.resolve() == PpoConfig()
+    with pytest.raises(MoprlError, match="--learner: learner must be"):
+        PpoConfig.resolve("default", None, {"learner": "nope"}, "--learner")

@@ -212,3 +212,12 @@ def test_a_symlinked_lock_is_refused_and_its_target_untouched(tmp_path: Path) ->
     (run / LOCK).unlink()
     with run_lock(run):  # a fresh lock works and holds moprl's note
         assert "moprl train (pid" in (run / LOCK).read_text()
+
+
+def test_default_run_dir() -> None:
+    from moprl.learning.store import default_run_dir
+
+    assert str(default_run_dir(WORLD, "four-rooms/small", 3)) == "runs/four-rooms-small-seed3"
+    assert str(default_run_dir(WORLD, "/some/where/mine.toml", 0)) == \
+        "runs/four-rooms-mine-seed0"
+    assert str(default_run_dir(WORLD, None, 1)) == "runs/four-rooms-all-seed1"

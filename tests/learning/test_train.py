@@ -356,3 +356,37 @@ def test_a_worker_watches_the_pool_owner_not_its_parent() -> None:
         for p in (sleeper, watcher):
             if p.poll() is None:
                 p.kill()
+
+
+def test_background_optima_run_at_idle_priority() -> None:
+    """The optimum thread yields the cores to the training workers: its own nice
+    value is 19, the caller's is unchanged (Linux schedules threads separately)."""
+    import os
+    import threading
+
+    from moprl.learning.train import Background
+
+    def nice() -> int:
+        return os.getpriority(os.PRIO_PROCESS, threading.get_native_id())
+
+    before = nice()
+    assert Background(nice, idle=True).result() == 19
+    assert Background(nice).result() == before and nice() == before
+
+
+def test_train_keeps_the_optima_beside_the_run(tmp_path: Path) -> None:
+    """The library's train job: the summary and each subtask's exact optimum at the
+    run's cap, computed beside training and kept in the manifest (read back, not
+    recomputed, on a second call)."""
+    from moprl.learning.store import read_manifest
+    from moprl.learning.train import train
+
+    out = tmp_path / "run"
+    first = train(WORLD, TINY[:1], out, steps=64, episodes=5, workers=1)
+    opt = first.optima[TINY[0].name]
+    assert opt is not None and opt["success"] > 0.99 and first.summary.trained == [TINY[0].name]
+    assert read_manifest(out)["optimum"]["subtasks"] == first.optima
+    again = train(WORLD, TINY[:1], out, steps=64, episodes=5, workers=1)
+    assert again.optima == first.optima and again.summary.skipped == [TINY[0].name]
+    assert train(WORLD, TINY[:1], out, steps=64, episodes=5, workers=1,
+                 optimum=False).optima == {}

@@ -235,3 +235,10 @@ def test_monitor_follows_the_finite_semantics(f: Formula, trace: list[frozenset[
         assert (verdict == "accepted") == f.holds(prefix)
         if verdict == "rejected":
             assert not any(f.holds([*prefix, lt]) for lt in (frozenset(), frozenset("abcd")))
+
+
+def test_task_kind() -> None:
+    assert compile("G !a").kind == "safety"
+    assert compile("F a").kind == "guarantee"
+    assert compile("a").kind == "safety and guarantee"
+    assert compile("F a & G !b").kind == "mixed"

@@ -99,6 +99,20 @@ class PpoConfig:
         return config_from_mapping(_LEGACY, d, where)
 
     @staticmethod
+    def resolve(preset: str = "default", file: str | Path | None = None,
+                overrides: Mapping[str, Any] | None = None,
+                where: str = "overrides") -> PpoConfig:
+        """The effective learner settings: the named :meth:`preset`, then a settings
+        file (:func:`load_config`), then ``overrides`` (checked like the file;
+        ``where`` names them in messages)."""
+        config = PpoConfig.preset(preset)
+        if file is not None:
+            config = load_config(file, config)
+        if overrides:
+            config = config_from_mapping(config, overrides, where)
+        return config
+
+    @staticmethod
     def preset(name: str) -> PpoConfig:
         """A named configuration: ``"default"`` (this module's learner) or
         ``"thesis"`` (the thesis's rewards, no shaping, no action features, always

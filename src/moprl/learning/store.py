@@ -278,6 +278,14 @@ def _plain(value: Any) -> Any:
     return value
 
 
+def default_run_dir(world: World, subtasks: str | None, seed: int) -> Path:
+    """Where ``moprl train`` puts a run without ``--out``:
+    ``runs/<world>-<set>-seed<seed>`` (``<set>``: the subtask set's or file's last
+    name part without suffix, ``all`` for the generated set)."""
+    tag = Path(subtasks).stem.split("/")[-1] if subtasks else "all"
+    return Path("runs") / f"{world.name}-{tag}-seed{seed}"
+
+
 def load_manifest(run: str | Path) -> Manifest:
     """Read, check and parse a run's manifest (see :func:`read_manifest`)."""
     return Manifest.from_json(read_manifest(run), str(manifest_path(run)))

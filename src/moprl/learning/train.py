@@ -19,6 +19,7 @@ import zlib
 from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -32,12 +33,16 @@ from moprl.learning.store import (
     RunError,
     SubtaskStats,
     WeightsRecord,
+    compute_optima,
     load_run,
+    lower_thread_priority,
     manifest_path,
     parse_stats,
     read_backup,
     read_manifest,
     run_lock,
+    run_optima,
+    stored_optima,
     verify_weights,
     weights_file,
     write_manifest,
@@ -510,3 +515,92 @@ def _run_ray(jobs: list[Job], record: Callable[[dict[str, Any]], None],
     finally:
         if started:
             ray.shutdown()
+
+
+class Background:
+    """``fn(*args)`` in a daemon thread (its numpy work overlaps the caller's
+    waiting); :meth:`result` joins it and returns its value or raises its error.
+
+    :param fn: the function.
+    :param args: its arguments.
+    :param idle: run the thread at the lowest scheduling priority
+        (:func:`~moprl.learning.store.lower_thread_priority`), so it takes only the
+        cores that training workers leave idle.
+    """
+
+    def __init__(self, fn: Callable[..., Any], *args: Any, idle: bool = False) -> None:
+        import threading
+
+        self._out: list[Any] = []
+        self._error: list[BaseException] = []
+
+        def run() -> None:
+            if idle:
+                lower_thread_priority()
+            try:
+                self._out.append(fn(*args))
+            except BaseException as exc:  # re-raised in the caller's thread
+                self._error.append(exc)
+
+        self._thread = threading.Thread(target=run, name="moprl-background", daemon=True)
+        self._thread.start()
+
+    def result(self) -> Any:
+        """Wait for the thread; its return value (or its exception, raised here)."""
+        self._thread.join()
+        if self._error:
+            raise self._error[0]
+        return self._out[0]
+
+
+@dataclass(frozen=True)
+class TrainResult:
+    """What :func:`train` did: the training's summary and the exact optima.
+
+    :param summary: the :class:`TrainSummary`.
+    :param optima: subtask -> ``{"success", "cost"}`` of the exact optimum at the
+        run's estimation cap (``None``: too large); empty when not asked for.
+    """
+
+    summary: TrainSummary
+    optima: dict[str, dict[str, Any] | None]
+
+
+def train(world: World, subtasks: Sequence[Subtask], out: str | Path, *, steps: int,
+          episodes: int = EPISODES, workers: int | None = None, backend: str = "local",
+          seed: int = 0, force: bool = False, config: PpoConfig | None = None,
+          optimum: bool = True, on_progress: Callable[[str, int, int, int], None] | None = None,
+          ray_address: str | None = None) -> TrainResult:
+    """``moprl train``: :func:`train_run`, with each subtask's exact optimum beside it.
+
+    The optima do not depend on training, so unless the run keeps them already they
+    are computed from the start by two idle-priority threads
+    (:func:`~moprl.learning.store.compute_optima`, cached across runs) that take the
+    cores the workers leave (their start-up, the last group's tail), and then kept
+    in the manifest (:func:`~moprl.learning.store.run_optima`). For a new run (or
+    with ``force``) the local workers' fork server starts first, so its imports
+    overlap the rest of the set-up. Parameters as :func:`train_run`.
+
+    :param optimum: compute (or read) the optima; ``False``: none.
+    """
+    cfg = config if config is not None else PpoConfig()
+    require_learning("training")
+    job = None
+    if optimum and not _keeps_optima(out, subtasks, cfg.max_steps):
+        job = Background(partial(compute_optima, threads=min(2, os.cpu_count() or 1),
+                                 idle=True), world, subtasks, cfg.max_steps)
+    if backend == "local" and (force or not manifest_path(Path(out)).exists()):
+        start_local_workers()  # a new run: its workers' imports overlap what follows
+    summary = train_run(world, subtasks, out, steps, episodes, workers, backend, seed, force,
+                        config=cfg, on_progress=on_progress, ray_address=ray_address)
+    optima = run_optima(summary.out, None if job is None else job.result()) if optimum else {}
+    return TrainResult(summary, optima)
+
+
+def _keeps_optima(out: str | Path, subtasks: Sequence[Subtask], cap: int) -> bool:
+    """Whether the run directory ``out`` already keeps these subtasks' optima."""
+    try:
+        doc = read_manifest(Path(out))
+    except (RunError, OSError):
+        return False
+    return stored_optima(doc, {s.name for s in subtasks}, cap) is not None

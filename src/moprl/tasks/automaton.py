@@ -397,6 +397,14 @@ class Dfa:
         reach = self._reachable_after_letter()
         return bool(np.all(~self.accepting[reach] | self._always_accept[reach]))
 
+    @property
+    def kind(self) -> str:
+        """The task's class: ``"safety and guarantee"``, ``"safety"``, ``"guarantee"``
+        or ``"mixed"`` (see :attr:`is_safety`, :attr:`is_guarantee`)."""
+        if self.is_safety and self.is_guarantee:
+            return "safety and guarantee"
+        return "safety" if self.is_safety else "guarantee" if self.is_guarantee else "mixed"
+
     def to_dot(self, name: str = "task") -> str:
         """The automaton in Graphviz dot (edges labelled with their letters)."""
         lines = [f'digraph "{name}" {{', "  rankdir=LR;", '  node [shape=circle];',

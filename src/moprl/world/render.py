@@ -236,3 +236,32 @@ def write_gif(world: World, trajectories: Sequence[tuple[Any, Any]], out: str | 
                    duration=round(1000 / fps), loop=0)
     with output_open(out, "wb", force) as fh:
         fh.write(buf.getvalue())
+
+
+#: One character per room in :func:`room_overlay` (they repeat past the 61st room).
+ROOM_SYMBOLS = "123456789abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ"
+
+
+def room_overlay(world: World) -> list[str]:
+    """The map's rows with each room's cells as its symbol (:data:`ROOM_SYMBOLS`,
+    repeating past the 61st room), ``+`` on doors and ``#`` on walls."""
+    symbols = np.array(list(ROOM_SYMBOLS + "+#"))
+    codes = np.where(world.room >= 0, world.room % len(ROOM_SYMBOLS), len(ROOM_SYMBOLS))
+    codes = np.where(world.wall, len(ROOM_SYMBOLS) + 1, codes)
+    return ["".join(row) for row in symbols[codes]]
+
+
+def world_summary(world: World, obstacles: Any = ()) -> dict[str, Any]:
+    """The world as a JSON-ready record (``moprl show --json``): size, start, rooms
+    with their cells, bounding box and obstacle count, labelled cells, letters and
+    the obstacle cells given (e.g. one spawn)."""
+    return {
+        "name": world.name, "width": world.width, "height": world.height,
+        "start": list(world.start), "rooms": {
+            lab: {"cells": len(world.room_cells(lab)), "area": list(world.room_bbox(lab)),
+                  "obstacles": world.obstacle_counts.get(lab, 0)}
+            for lab in world.room_labels},
+        "labelled_cells": [{"cell": list(c), "labels": list(labs), "room": world.room_of(c)}
+                           for c, labs in world.labelled_cells.items()],
+        "letters": sorted(sorted(lt) for lt in world.letters),
+        "obstacles": np.asarray(obstacles, dtype=np.int64).reshape(-1, 2).tolist()}
