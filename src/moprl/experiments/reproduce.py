@@ -27,7 +27,7 @@ import statistics
 import time
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -41,8 +41,8 @@ from moprl.defaults import (
 )
 from moprl.io import check_output, dumps_json, write_output_text
 from moprl.learning.config import PpoConfig
+from moprl.methods import METHODS, get
 
-METHODS = ("moprl-small", "moprl-big", "dirl", "spectrl", "flat")
 SECTIONS = ("comparison", "pareto", "scalability", "pac", "curves")
 
 #: Thesis Table A.1 (success, cost); None where the method never succeeded.
@@ -108,86 +108,42 @@ def _simulate_run_path(run: Any, task: str, episodes: int, seed: int,
 
 def _baseline_job(method: str, task: str, seed: int, steps: int, episodes: int,
                   config: dict[str, Any] | None = None) -> dict[str, Any]:
-    """One (method, task, seed) cell of the comparison for DiRL, SPECTRL, flat PPO."""
-    import math as m
-
-    from moprl.control import simulate
-    from moprl.control.controller import torch_policy
-    from moprl.control.report import path_report
-    from moprl.learning.ppo import estimate, train_policy
-    from moprl.tasks import compile
+    """One (method, task, seed) cell of the comparison for a per-task method (the
+    baselines), run in a worker process: train, run the controller, one record."""
+    from moprl.methods import record
     from moprl.world import load_world
 
-    world = load_world("four-rooms")
-    dfa = compile(task, letters=world.letters)
-    base = PpoConfig.from_json(config) if config is not None else PpoConfig()
+    m = get(method)
+    cfg = PpoConfig.from_json(config) if config is not None else PpoConfig()
     t0 = time.perf_counter()
-    if method in ("spectrl", "flat"):
-        from moprl.baselines.product import simulate_product, train_product_policy
-
-        policy = train_product_policy(world, dfa, steps, seed, method, base)
-        sim = simulate_product(world, dfa, policy, episodes, seed + 1000)
-        names = [method]
-    elif method == "dirl":
-        from moprl.baselines.dirl import DIRL_REWARDS, decompose, dijkstra
-
-        start, edges = decompose(world, dfa)
-        cfg = replace(base, rewards=DIRL_REWARDS, max_steps=150)
-        per_edge = steps // max(1, len(edges))  # 0: untrained policies
-        policies, success = [], []
-        for i, e in enumerate(edges):
-            sub = e.subtask(world)
-            pol = train_policy(world, sub, per_edge, seed * 100 + i, cfg, avoid=e.avoid)
-            st = estimate(pol, world, sub, min(episodes, 200), seed + i, 150, avoid=e.avoid)
-            policies.append(pol)
-            success.append(st.success)
-        # an edge never completed in estimation still gets a tiny probability, so the
-        # controller always has a path to run (its measured success tells the truth)
-        chosen = dijkstra(start, edges, [max(p, 1e-6) for p in success], dfa)
-        if chosen is None:
-            return {"method": method, "task": task, "seed": seed, "success": 0.0,
-                    "cost": None, "train_steps": steps, "path": []}
-        subs = [edges[i].subtask(world) for i in chosen]
-        sim = simulate(world, subs, [torch_policy(policies[i]) for i in chosen], dfa,
-                       episodes, seed + 1000)
-        names = [s.name for s in subs]
-    else:
-        raise ValueError(method)
-    rep = path_report(task, names, (m.nan, m.nan), world, dfa, sim)
-    return {"method": method, "task": task, "seed": seed, "success": sim.success_rate,
-            "cost": rep.measured.cost, "train_steps": steps, "path": names,
-            "seconds": round(time.perf_counter() - t0, 1)}
+    trained = m.train(load_world("four-rooms"), [task], steps, seed, episodes=episodes,
+                      out=Path("."), workers=1, config=cfg)
+    report = trained.report(task, episodes, seed)
+    rec = record(m, task, seed, steps, report)
+    if report is not None:
+        rec["seconds"] = round(time.perf_counter() - t0, 1)
+    return rec
 
 
 def _moprl_records(out: Path, steps: int, seeds: range, episodes: int, workers: int,
                    log: Callable[[str], None], config: PpoConfig | None,
                    tag: str = "") -> list[dict[str, Any]]:
-    """MOPRL with small and big subtasks: ``steps`` per task split over the subtasks."""
-    from moprl.learning.store import load_run
-    from moprl.learning.train import train_run
-    from moprl.subtasks import load_subtasks
+    """The methods that train once for every task (MOPRL with small and big
+    subtasks): ``steps`` per task, trained in ``out/runs``, every task simulated."""
+    from moprl.methods import record
     from moprl.world import load_world
 
     world = load_world("four-rooms")
+    shared = [get(name, tag) for name in METHODS if name not in BASELINES]
     records: list[dict[str, Any]] = []
     for seed in seeds:
-        for method, set_name in (("moprl-small", "four-rooms/small"),
-                                 ("moprl-big", "four-rooms/big")):
-            log(f"{method}, {steps} steps, seed {seed}: training")
-            run_dir = out / "runs" / f"{method}{tag}-seed{seed}"
-            subtasks = load_subtasks(set_name, world)
-            train_run(world, subtasks, run_dir, max(1, steps // len(subtasks)),
-                      min(EPISODES, episodes), workers, seed=seed, config=config)
-            run = load_run(run_dir)
+        for method in shared:
+            log(f"{method.name}, {steps} steps, seed {seed}: training")
+            trained = method.train(world, FOUR_ROOM_TASKS, steps, seed, episodes=episodes,
+                                   out=out, workers=workers, config=config)
             for task in FOUR_ROOM_TASKS:
-                res = _simulate_run_path(run, task, episodes, seed)
-                rec = {"method": method, "task": task, "seed": seed,
-                       "success": res["success"], "cost": res["cost"],
-                       "train_steps": steps, "path": res["path"]}
-                if "report" in res:  # the plan's estimate and the measured interval
-                    rec["estimated"] = res["report"]["estimated"]
-                    rec["clopper_pearson"] = res["report"]["clopper_pearson"]
-                records.append(rec)
+                records.append(record(method, task, seed, steps,
+                                      trained.report(task, episodes, seed)))
     return records
 
 
@@ -212,7 +168,9 @@ def _baseline_records(jobs: list[tuple[str, str, int, int]], episodes: int, work
     return [results[i] for i in range(len(jobs))]
 
 
-BASELINES = ("dirl", "spectrl", "flat")
+#: The methods trained once per task (in worker processes); the others train once
+#: for every task.
+BASELINES = tuple(m for m in METHODS if get(m).per_task)
 
 
 def comparison(out: Path, budget: Budget, workers: int, log: Callable[[str], None],
