@@ -77,6 +77,7 @@ from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, MlpExtractor
 from torch import nn
 
+from moprl.defaults import SUBTASK_STEPS
 from moprl.learning.config import PpoConfig, lr_fraction
 from moprl.learning.store import SubtaskStats
 from moprl.learning.vecenv import SubtaskVecEnv
@@ -407,7 +408,7 @@ def policy_actions(policy: ActorCriticPolicy, obs: np.ndarray, deterministic: bo
 
 
 def estimate(policy: ActorCriticPolicy, world: World, subtask: Subtask, episodes: int,
-             seed: int, max_steps: int = 100, deterministic: bool = False,
+             seed: int, max_steps: int = SUBTASK_STEPS, deterministic: bool = False,
              avoid: frozenset[Cell] = frozenset()) -> SubtaskStats:
     """Run ``episodes`` episodes of the policy at once and estimate its performance.
 
@@ -444,7 +445,8 @@ def estimate(policy: ActorCriticPolicy, world: World, subtask: Subtask, episodes
 
 
 def pick_mode(policy: ActorCriticPolicy, world: World, subtask: Subtask, episodes: int,
-              seed: int, max_steps: int = 100, avoid: frozenset[Cell] = frozenset()) -> bool:
+              seed: int, max_steps: int = SUBTASK_STEPS,
+              avoid: frozenset[Cell] = frozenset()) -> bool:
     """Whether greedy execution beats sampling for this policy, on ``episodes``
     episodes of each kept apart from the estimate (another seed): greedy when its
     success is higher, or equal at a lower mean cost."""

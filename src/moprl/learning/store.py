@@ -35,6 +35,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from moprl.defaults import SUBTASK_STEPS
 from moprl.errors import MoprlError
 from moprl.io import atomic_write_text, cache_dir, dumps_json, parse_json, read_input_bytes
 from moprl.subtasks.spec import Subtask, subtasks_from_records
@@ -74,7 +75,7 @@ class SubtaskStats:
     episodes: int = 0
     successes: int = 0
     deterministic: bool = False
-    max_steps: int = 100
+    max_steps: int = SUBTASK_STEPS
 
     @staticmethod
     def from_episodes(success: NDArray[np.bool_], steps: NDArray[np.int64],
@@ -412,7 +413,7 @@ def parse_stats(name: str, rec: Any, where: str) -> SubtaskStats:
         episodes = int(rec.get("episodes", 0))
         successes = int(rec.get("successes", round(success * episodes)))
         deterministic = rec.get("deterministic", False)
-        max_steps = int(rec.get("max_steps", 100))
+        max_steps = int(rec.get("max_steps", SUBTASK_STEPS))
         if not isinstance(deterministic, bool) or max_steps < 1:
             raise ValueError
     except (KeyError, TypeError, ValueError):
@@ -705,7 +706,7 @@ def run_optima(run: str | Path, computed: dict[str, dict[str, Any] | None] | Non
     """
     loaded = load_run(run)
     doc = loaded.manifest
-    cap = int(doc.get("hyperparameters", {}).get("max_steps", 100))
+    cap = int(doc.get("hyperparameters", {}).get("max_steps", SUBTASK_STEPS))
     names = {s.name for s in loaded.subtasks}
     kept = stored_optima(doc, names, cap)
     if kept is not None:

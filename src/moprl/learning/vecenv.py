@@ -22,6 +22,7 @@ from stable_baselines3.common.vec_env.base_vec_env import (
     VecEnvStepReturn,
 )
 
+from moprl.defaults import SUBTASK_STEPS
 from moprl.subtasks.env import NUM_CODES, THESIS_REWARDS, Rewards, SubtaskBatch
 from moprl.subtasks.spec import Subtask
 from moprl.world.spec import Cell, World
@@ -123,7 +124,7 @@ class SubtaskVecEnv(BatchVecEnv):
     """
 
     def __init__(self, world: World, subtask: Subtask, n_envs: int, seed: int | None = None,
-                 max_steps: int = 100, rewards: Rewards = THESIS_REWARDS,
+                 max_steps: int = SUBTASK_STEPS, rewards: Rewards = THESIS_REWARDS,
                  avoid: frozenset[Cell] = frozenset()) -> None:
         self.batch = SubtaskBatch(world, subtask, n_envs, seed=seed, max_steps=max_steps,
                                   rewards=rewards, avoid=avoid)

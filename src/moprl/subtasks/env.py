@@ -41,6 +41,7 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
+from moprl.defaults import SUBTASK_STEPS
 from moprl.subtasks.spec import Subtask
 from moprl.world.core import CellCode, WorldBatch
 from moprl.world.spec import Cell, World
@@ -208,7 +209,7 @@ class SubtaskBatch:
     """
 
     def __init__(self, world: World, subtask: Subtask, n: int,
-                 seed: int | np.random.Generator | None = None, max_steps: int = 100,
+                 seed: int | np.random.Generator | None = None, max_steps: int = SUBTASK_STEPS,
                  rewards: Rewards = THESIS_REWARDS, avoid: frozenset[Cell] = frozenset(),
                  ) -> None:
         self.world = world
@@ -285,7 +286,7 @@ class SubtaskEnv(gym.Env[NDArray[np.uint8], np.int64]):
 
     metadata = {"render_modes": ["ansi"]}  # noqa: RUF012
 
-    def __init__(self, world: World, subtask: Subtask, max_steps: int = 100,
+    def __init__(self, world: World, subtask: Subtask, max_steps: int = SUBTASK_STEPS,
                  rewards: Rewards = THESIS_REWARDS, render_mode: str | None = None) -> None:
         self.batch = SubtaskBatch(world, subtask, 1, max_steps=max_steps, rewards=rewards)
         self.render_mode = render_mode

@@ -38,7 +38,7 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
-from moprl.defaults import MAX_STATES
+from moprl.defaults import MAX_STATES, SUBTASK_STEPS
 from moprl.errors import MoprlError
 from moprl.subtasks.env import in_area_mask
 from moprl.subtasks.spec import Subtask, obstacle_rooms
@@ -214,7 +214,7 @@ def _room_transitions(place: NDArray[np.int64], nbr: NDArray[np.int64], cells: i
     return out
 
 
-def solve(world: World, subtask: Subtask, max_steps: int = 100,
+def solve(world: World, subtask: Subtask, max_steps: int = SUBTASK_STEPS,
           avoid: frozenset[Cell] = frozenset(), max_states: int = MAX_STATES,
           keep_policy: bool = False) -> tuple[Optimum, OptimalPolicy | None]:
     """The exact optimum of ``subtask`` within ``max_steps`` steps.
@@ -379,7 +379,7 @@ def solve(world: World, subtask: Subtask, max_steps: int = 100,
                               [room.local for room, _ in digits], radix, place_index, n_place)
 
 
-def optimum(world: World, subtask: Subtask, max_steps: int = 100,
+def optimum(world: World, subtask: Subtask, max_steps: int = SUBTASK_STEPS,
             avoid: frozenset[Cell] = frozenset(), max_states: int = MAX_STATES) -> Optimum:
     """The exact optimum of one subtask (see :func:`solve`)."""
     return solve(world, subtask, max_steps, avoid, max_states)[0]
