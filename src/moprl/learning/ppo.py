@@ -296,7 +296,7 @@ def crop_distances(world: World, subtask: Subtask, avoid: frozenset[Cell] = froz
     (row-major; ``inf`` where the goal cannot be reached inside the area)."""
     core = WorldBatch(world, 1, 0)
     inside = in_area_mask(world, core, subtask, avoid)
-    dist = goal_distances(inside, core._open, core._nbr4, core.flat(subtask.goal))
+    dist = goal_distances(inside, core.open_cells, core.neighbours, core.flat(subtask.goal))
     x0, y0, w, h = subtask.area
     ys, xs = np.mgrid[y0:y0 + h, x0:x0 + w]
     flat = ((ys + 1) * core.pw + xs + 1).ravel()

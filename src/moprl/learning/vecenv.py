@@ -145,6 +145,5 @@ class SubtaskVecEnv(BatchVecEnv):
 
     def seed(self, seed: int | None = None) -> Sequence[int | None]:
         if seed is not None:
-            self.batch.core.rng = np.random.default_rng(seed)
-            self.batch.core._seeded = False
+            self.batch.core.reseed(seed)
         return [seed for _ in range(self.num_envs)]

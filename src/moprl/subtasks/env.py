@@ -222,7 +222,7 @@ class SubtaskBatch:
         self.shape = self.view.shape
         self._in_area = in_area_mask(world, self.core, subtask, avoid)
         self._goal = self.view.goal
-        dist = goal_distances(self._in_area, self.core._open, self.core._nbr4, self._goal)
+        dist = goal_distances(self._in_area, self.core.open_cells, self.core.neighbours, self._goal)
         finite = dist[np.isfinite(dist)]
         #: the shaping potential of every flat cell: -distance (cells that cannot
         #: reach the goal get the largest distance plus one)

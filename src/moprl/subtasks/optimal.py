@@ -153,13 +153,13 @@ class _Room:
 
     @staticmethod
     def build(core: WorldBatch, flat: NDArray[np.int64], k: int) -> _Room:
-        local = np.full(core._open.size, -1, dtype=np.int64)
+        local = np.full(core.open_cells.size, -1, dtype=np.int64)
         local[flat] = np.arange(flat.size)
         place = _room_placements(flat.size, k)
         radix = flat.size ** np.arange(k - 1, -1, -1, dtype=np.int64)
         code = np.full(flat.size ** k, -1, dtype=np.int64)
         code[place @ radix] = np.arange(place.shape[0])
-        return _Room(flat, k, local, local[core._nbr4[flat]], place, code)
+        return _Room(flat, k, local, local[core.neighbours[flat]], place, code)
 
     def transitions(self, blocked: NDArray[np.int64]) -> list[_Coo]:
         """The room's obstacle move over placements for each agent cell in
@@ -233,7 +233,7 @@ def solve(world: World, subtask: Subtask, max_steps: int = SUBTASK_STEPS,
     inside = in_area_mask(world, core, subtask, avoid)
     goal = core.flat(subtask.goal)
     start = core.flat(subtask.start)
-    agent_cells = np.flatnonzero(inside & core._open)
+    agent_cells = np.flatnonzero(inside & core.open_cells)
     agent_cells = agent_cells[agent_cells != goal]
     if start not in agent_cells:
         raise MoprlError(f"subtask {subtask.name!r}: its start is not inside its area")
@@ -253,7 +253,7 @@ def solve(world: World, subtask: Subtask, max_steps: int = SUBTASK_STEPS,
             f"subtask {subtask.name!r}: {n_states:,} states ({agent_cells.size} agent cells x "
             f"{total:,} obstacle placements) exceed the limit of {max_states:,}; the exact "
             "optimum is only computed for smaller areas or fewer obstacles")
-    a_index = np.full(core._open.size, -1, dtype=np.int64)
+    a_index = np.full(core.open_cells.size, -1, dtype=np.int64)
     a_index[agent_cells] = np.arange(agent_cells.size)
     n_agent = agent_cells.size
 
@@ -305,7 +305,7 @@ def solve(world: World, subtask: Subtask, max_steps: int = SUBTASK_STEPS,
                           shape=(n_s, n_s))  # (S, S): obstacles move, agent stays
 
     # the agent's move: target cell per (agent cell, action) and its outcome
-    target = core._agent_to[agent_cells]  # (A, 4) flat cells
+    target = core.agent_moves[agent_cells]  # (A, 4) flat cells
     t_index = a_index[target]  # -1: goal or outside the model
     reach = target == goal
     cont = t_index >= 0

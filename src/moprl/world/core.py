@@ -28,7 +28,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from enum import IntEnum
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -88,6 +88,13 @@ def key_from_generator(rng: np.random.Generator, size: int | None = None,
     """Draw world keys from a seeded Generator."""
     return rng.integers(0, np.iinfo(np.uint64).max, size=1 if size is None else size,
                         dtype=np.uint64, endpoint=True)
+
+
+def _readonly(a: NDArray[Any]) -> NDArray[Any]:
+    """A read-only view of ``a``."""
+    view = a.view()
+    view.setflags(write=False)
+    return view
 
 
 class WorldBatch:
@@ -187,6 +194,36 @@ class WorldBatch:
         self._seeded = False
 
     # ------------------------------------------------------------- conversion
+    # ------------------------------------------------ read-only tables (public API)
+    @property
+    def open_cells(self) -> NDArray[np.bool_]:
+        """Per flat padded cell (``(y + 1) * pw + x + 1``): not a wall (read only)."""
+        return _readonly(self._open)
+
+    @property
+    def neighbours(self) -> NDArray[np.int64]:
+        """``(cells, 4)``: the flat padded cell each move (up, right, down, left)
+        leads to, walls included (the padding ring maps to itself; read only)."""
+        return _readonly(self._nbr4)
+
+    @property
+    def agent_moves(self) -> NDArray[np.int64]:
+        """``(cells, 4)``: where the agent ends for each move (it stays where a wall
+        blocks it; read only)."""
+        return _readonly(self._agent_to)
+
+    @property
+    def static_codes(self) -> NDArray[np.uint8]:
+        """``(H, W)`` cell codes without agent and obstacles: walls, floor, doors,
+        labelled cells (:class:`CellCode`; read only)."""
+        return _readonly(self._base)
+
+    def reseed(self, seed: int) -> None:
+        """Draw the next reset's episode keys from a new Generator seeded ``seed``
+        (as ``reset(seed=seed)`` would, without resetting now)."""
+        self.rng = np.random.default_rng(seed)
+        self._seeded = False
+
     def flat(self, cell: Cell) -> int:
         """Flat padded index of an ``(x, y)`` cell."""
         return (cell[1] + 1) * self.pw + cell[0] + 1

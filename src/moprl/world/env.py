@@ -78,7 +78,7 @@ class GridWorldEnv(gym.Env[NDArray[np.uint8], np.int64]):
                            if self._goal_letter is not None else None)
         self._colors = cell_colors(self.world)
         self._sorted_letters = [tuple(sorted(lt)) for lt in letters]
-        static = self.batch._base.copy()
+        static = self.batch.static_codes.copy()
         if self._goal_mask is not None:
             static[self._goal_mask] = int(CellCode.GOAL)
         self._static = static
@@ -120,7 +120,7 @@ class GridWorldEnv(gym.Env[NDArray[np.uint8], np.int64]):
         if not 0 <= act <= 3 or act != action:
             raise ValueError(f"invalid action {action!r}; expected 0..3")
         collided = self.batch.step_one(0, act)
-        letter_id = int(self.batch._letter[int(self.batch.agent[0])])
+        letter_id = int(self.batch.letter_ids()[0])
         reached = bool(self._goal_letter is not None and self._goal_letter[letter_id])
         if collided:
             reward = self.collision_reward
