@@ -210,7 +210,8 @@ def test_a_damaged_optimum_cache_entry_is_recomputed(
             assert compute_optima(world, sub, 100) == good
         assert "ignored" in caplog.text and str(entry) in caplog.text
         caplog.clear()
-        assert json.loads(entry.read_text())["optimum"] == good["d3->d4"]
+        kept = good["d3->d4"]
+        assert kept is not None and json.loads(entry.read_text())["optimum"] == kept.to_json()
 
 
 def test_a_subtask_that_can_never_succeed_is_noted(

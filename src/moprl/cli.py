@@ -469,7 +469,7 @@ def _parser_train(sub: Any) -> None:
 
 def cmd_train(args: argparse.Namespace) -> int:
     from moprl.learning.config import PpoConfig, dumps_config
-    from moprl.learning.store import default_run_dir
+    from moprl.learning.store import default_run_dir, optima_json
     from moprl.learning.train import default_steps, train
     from moprl.subtasks import load_subtasks
     from moprl.world import load_world
@@ -502,7 +502,7 @@ def cmd_train(args: argparse.Namespace) -> int:
                      "trained": summary.trained, "skipped": summary.skipped,
                      "seconds": summary.seconds,
                      "statistics": {k: v.to_json() for k, v in stats.items()},
-                     "optimum": optima})
+                     "optimum": optima_json(optima)})
         return EXIT_OK
     from rich.table import Table
 
@@ -516,9 +516,9 @@ def cmd_train(args: argparse.Namespace) -> int:
             continue
         opt = optima.get(s.name)
         table.add_row(s.name, f"{st.success:.3f}",
-                      "-" if opt is None else f"{opt['success']:.3f}",
+                      "-" if opt is None else f"{opt.success:.3f}",
                       "greedy" if st.deterministic else "sampled", f"{st.cost:.1f}",
-                      "-" if opt is None or opt["cost"] is None else f"{opt['cost']:.1f}",
+                      "-" if opt is None or opt.cost is None else f"{opt.cost:.1f}",
                       f"{st.cost_std:.1f}")
     _console().print(table)
     mean = sum(v.success for v in stats.values()) / max(1, len(stats))

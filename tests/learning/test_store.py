@@ -121,7 +121,7 @@ def test_optima_are_cached_by_world_subtask_and_cap(tmp_path: Path,
     cache = tmp_path / "optima"
     first = compute_optima(world, subs, 40, cache)
     assert len(calls) == 3 and len(list(cache.glob("*.json"))) == 3
-    assert all(v is not None and 0.9 < v["success"] <= 1.0 for v in first.values())
+    assert all(v is not None and 0.9 < v.success <= 1.0 for v in first.values())
     again = compute_optima(world, subs, 40, cache)
     assert again == first and len(calls) == 3
     entry = sorted(cache.glob("*.json"))[0]

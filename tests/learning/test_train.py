@@ -384,8 +384,9 @@ def test_train_keeps_the_optima_beside_the_run(tmp_path: Path) -> None:
     out = tmp_path / "run"
     first = train(WORLD, TINY[:1], out, steps=64, episodes=5, workers=1)
     opt = first.optima[TINY[0].name]
-    assert opt is not None and opt["success"] > 0.99 and first.summary.trained == [TINY[0].name]
-    assert read_manifest(out)["optimum"]["subtasks"] == first.optima
+    assert opt is not None and opt.success > 0.99 and first.summary.trained == [TINY[0].name]
+    assert read_manifest(out)["optimum"]["subtasks"] == {
+        k: None if v is None else v.to_json() for k, v in first.optima.items()}
     again = train(WORLD, TINY[:1], out, steps=64, episodes=5, workers=1)
     assert again.optima == first.optima and again.summary.skipped == [TINY[0].name]
     assert train(WORLD, TINY[:1], out, steps=64, episodes=5, workers=1,

@@ -585,6 +585,35 @@ def _optimum_key(world: World, subtask: Subtask, cap: int, max_states: int) -> s
     return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()
 
 
+@dataclass(frozen=True)
+class OptimumRecord:
+    """A subtask's exact optimum as runs and the cache keep it.
+
+    :param success: the best success probability within the cap.
+    :param cost: expected steps of a success-optimal policy's successes (``None``
+        when nothing succeeds).
+    """
+
+    success: float
+    cost: float | None
+
+    def to_json(self) -> dict[str, float | None]:
+        """``{"success": p, "cost": c}``."""
+        return {"success": self.success, "cost": self.cost}
+
+    @staticmethod
+    def from_json(doc: Any, cap: int) -> OptimumRecord | None:
+        """The record, or ``None`` when ``doc`` is not a valid one (:func:`valid_optimum`)."""
+        if not isinstance(doc, dict) or not valid_optimum(doc, cap):
+            return None
+        return OptimumRecord(float(doc["success"]),
+                             None if doc["cost"] is None else float(doc["cost"]))
+
+
+#: Per subtask: its optimum, or ``None`` where its state space is too large.
+Optima = dict[str, OptimumRecord | None]
+
+
 def valid_optimum(opt: Any, cap: int) -> bool:
     """Whether ``opt`` is an optimum record as :func:`compute_optima` makes them:
     ``{"success": p, "cost": c}`` with ``0 <= p <= 1`` and ``c`` the expected steps
@@ -598,7 +627,7 @@ def valid_optimum(opt: Any, cap: int) -> bool:
                          and 0.0 <= c <= cap)
 
 
-def _read_cached(path: Path, cap: int) -> tuple[bool, dict[str, Any] | None]:
+def _read_cached(path: Path, cap: int) -> tuple[bool, OptimumRecord | None]:
     """``(True, optimum)`` for a valid cache entry (the optimum may be ``None``:
     too large), ``(False, None)`` when it is absent; a damaged or implausible entry
     (see :func:`valid_optimum`) is noted on the ``moprl`` logger and counts as
@@ -614,9 +643,9 @@ def _read_cached(path: Path, cap: int) -> tuple[bool, dict[str, Any] | None]:
     opt = doc.get("optimum", False) if isinstance(doc, dict) else False
     if opt is None:
         return True, None
-    if isinstance(opt, dict) and valid_optimum(opt, cap):
-        return True, {"success": float(opt["success"]),
-                      "cost": None if opt["cost"] is None else float(opt["cost"])}
+    record = OptimumRecord.from_json(opt, cap)
+    if record is not None:
+        return True, record
     _LOG.warning("ignored the optimum cache entry %s (not a valid optimum); computing it "
                  "again", path)
     return False, None
@@ -634,8 +663,7 @@ def lower_thread_priority() -> None:
 
 def compute_optima(world: World, subtasks: Sequence[Subtask], cap: int,
                    cache: Path | Literal["default"] | None = "default",
-                   threads: int = 1, idle: bool = False,
-                   ) -> dict[str, dict[str, Any] | None]:
+                   threads: int = 1, idle: bool = False) -> Optima:
     """The exact optimum (success, cost) of each subtask within ``cap`` steps (see
     :mod:`moprl.subtasks.optimal`), ``None`` where its state space is too large.
 
@@ -655,7 +683,7 @@ def compute_optima(world: World, subtasks: Sequence[Subtask], cap: int,
 
     folder = optimum_cache_dir() if cache == "default" else cache
 
-    def one(s: Subtask) -> dict[str, Any] | None:
+    def one(s: Subtask) -> OptimumRecord | None:
         path = None if folder is None else \
             folder / f"{_optimum_key(world, s, cap, MAX_STATES)}.json"
         found, kept = (False, None) if path is None else _read_cached(path, cap)
@@ -663,15 +691,16 @@ def compute_optima(world: World, subtasks: Sequence[Subtask], cap: int,
             return kept
         try:
             opt = optimum(world, s, cap)
-            result = {"success": opt.success,
-                      "cost": None if opt.cost != opt.cost else opt.cost}
+            result: OptimumRecord | None = OptimumRecord(
+                opt.success, None if math.isnan(opt.cost) else opt.cost)
         except TooLargeError:
             result = None
         if path is not None:
             try:
                 path.parent.mkdir(parents=True, exist_ok=True)
-                atomic_write_text(path, dumps_json({"subtask": s.name,
-                                                    "optimum": result}) + "\n")
+                atomic_write_text(path, dumps_json(
+                    {"subtask": s.name,
+                     "optimum": None if result is None else result.to_json()}) + "\n")
             except OSError:  # an unwritable cache only costs time
                 pass
         return result
@@ -682,20 +711,24 @@ def compute_optima(world: World, subtasks: Sequence[Subtask], cap: int,
     return {s.name: r for s, r in zip(subtasks, results, strict=True)}
 
 
-def stored_optima(doc: dict[str, Any], names: set[str], cap: int,
-                  ) -> dict[str, dict[str, Any] | None] | None:
-    """The optima a manifest keeps, if they are for these subtasks and this cap."""
+def stored_optima(doc: dict[str, Any], names: set[str], cap: int) -> Optima | None:
+    """The optima a manifest keeps, if they are for these subtasks and this cap (and
+    every one is valid)."""
     kept = doc.get("optimum")
     if isinstance(kept, dict) and kept.get("max_steps") == cap \
             and isinstance(kept.get("subtasks"), dict) and set(kept["subtasks"]) == names \
             and all(v is None or valid_optimum(v, cap) for v in kept["subtasks"].values()):
-        out: dict[str, dict[str, Any] | None] = kept["subtasks"]
-        return out
+        return {k: None if v is None else OptimumRecord.from_json(v, cap)
+                for k, v in kept["subtasks"].items()}
     return None
 
 
-def run_optima(run: str | Path, computed: dict[str, dict[str, Any] | None] | None = None,
-               ) -> dict[str, dict[str, Any] | None]:
+def optima_json(optima: Optima) -> dict[str, dict[str, float | None] | None]:
+    """The optima as the manifest and ``--json`` write them."""
+    return {k: None if v is None else v.to_json() for k, v in optima.items()}
+
+
+def run_optima(run: str | Path, computed: Optima | None = None) -> Optima:
     """The exact optimum of every subtask of a run at its estimation cap (see
     :func:`compute_optima`). Computed once and kept in the manifest under
     ``"optimum"`` (recomputed if the cap changed).
@@ -714,5 +747,5 @@ def run_optima(run: str | Path, computed: dict[str, dict[str, Any] | None] | Non
     out = computed if computed is not None and set(computed) == names \
         else compute_optima(loaded.world, loaded.subtasks, cap)
     latest = load_manifest(run)  # the latest copy, changed only by this key
-    write_manifest(run, latest.with_optimum({"max_steps": cap, "subtasks": out}))
+    write_manifest(run, latest.with_optimum({"max_steps": cap, "subtasks": optima_json(out)}))
     return out

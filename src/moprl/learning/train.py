@@ -30,6 +30,7 @@ from moprl.learning.store import (
     BACKUP,
     LOCK,
     Manifest,
+    Optima,
     RunError,
     SubtaskStats,
     WeightsRecord,
@@ -558,12 +559,12 @@ class TrainResult:
     """What :func:`train` did: the training's summary and the exact optima.
 
     :param summary: the :class:`TrainSummary`.
-    :param optima: subtask -> ``{"success", "cost"}`` of the exact optimum at the
-        run's estimation cap (``None``: too large); empty when not asked for.
+    :param optima: subtask -> the exact optimum at the run's estimation cap
+        (``None``: too large); empty when not asked for.
     """
 
     summary: TrainSummary
-    optima: dict[str, dict[str, Any] | None]
+    optima: Optima
 
 
 def train(world: World, subtasks: Sequence[Subtask], out: str | Path, *, steps: int,
