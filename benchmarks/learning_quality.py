@@ -46,7 +46,7 @@ def _job(args: tuple[str, str, str, int, int, str]) -> tuple[str, int, float, bo
     policy = train_policy(world, sub, steps, sd, cfg)
     greedy = cfg.pick_mode and pick_mode(policy, world, sub, PICK_EPISODES, sd + 2,
                                          cfg.max_steps)
-    st = estimate(policy, world, sub, 600, sd + 1, cfg.max_steps, deterministic=greedy)
+    st = estimate(policy, world, sub, 600, sd + 1, max_steps=cfg.max_steps, deterministic=greedy)
     return name, seed, st.success, greedy
 
 

@@ -663,8 +663,9 @@ def cmd_run(args: argparse.Namespace) -> int:
             _print_json(_unsat_json(result, paths=[]))
         raise Unsatisfiable(result.explain())
     chosen = list(result.paths) if args.all else [pick_path(result, args.pick or "safest")]
-    evals = evaluate_paths(run, result, chosen, args.episodes, args.seed, args.deterministic,
-                           args.max_steps, record=bool(args.gif))
+    evals = evaluate_paths(run, result, chosen, args.episodes, args.seed,
+                           deterministic=args.deterministic, max_steps=args.max_steps,
+                           record=bool(args.gif))
     reports = [ev.report for ev in evals]
     if args.gif and len(chosen) == 1:
         from moprl.world.render import write_gif
@@ -830,8 +831,8 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
         from moprl.learning.config import PpoConfig, load_config
 
         config = load_config(args.config, PpoConfig())
-    results = reproduce(args.out, budget, sections, args.workers or 2, log, command, config,
-                        force=args.force)
+    results = reproduce(args.out, budget, sections, args.workers or 2, log=log,
+                        command=command, config=config, force=args.force)
     if args.json:
         _print_json(results)
     else:

@@ -99,7 +99,7 @@ class Evaluation:
 
 
 def evaluate_paths(run: Run, result: Plan, paths: Sequence[ParetoPath],
-                   episodes: int = EPISODES, seed: int = 0, deterministic: bool = False,
+                   episodes: int = EPISODES, seed: int = 0, *, deterministic: bool = False,
                    max_steps: int = CONTROLLER_STEPS, record: bool = False,
                    choices: Sequence[str | None] | None = None) -> list[Evaluation]:
     """Simulate each path of ``result`` as a controller over ``run``'s policies and
@@ -122,7 +122,8 @@ def evaluate_paths(run: Run, result: Plan, paths: Sequence[ParetoPath],
     out = []
     dfa: Dfa | None = None
     for path, choice in zip(paths, labels, strict=True):
-        sim, dfa = simulate_path(run, result, path, episodes, seed, deterministic, max_steps,
+        sim, dfa = simulate_path(run, result, path, episodes, seed,
+                                 deterministic=deterministic, max_steps=max_steps,
                                  record=record, dfa=dfa)
         estimates = (list(path.edge_success) if path.edge_success
                      else [run.statistics[n].success for n in path.subtasks])
@@ -133,7 +134,7 @@ def evaluate_paths(run: Run, result: Plan, paths: Sequence[ParetoPath],
 
 
 def evaluate(run: Run, task: str | Plan, pick: str | int = "safest",
-             episodes: int = EPISODES, seed: int = 0, deterministic: bool = False,
+             episodes: int = EPISODES, seed: int = 0, *, deterministic: bool = False,
              max_steps: int = CONTROLLER_STEPS, record: bool = False) -> Evaluation:
     """Plan ``task`` over ``run`` (unless a plan is given), pick a path and simulate
     it (see :func:`evaluate_paths`).
@@ -142,5 +143,5 @@ def evaluate(run: Run, task: str | Plan, pick: str | int = "safest",
     """
     result = task if isinstance(task, Plan) else plan_task(run, task)
     path = pick_path(result, pick)
-    return evaluate_paths(run, result, [path], episodes, seed, deterministic, max_steps,
-                          record, [str(pick)])[0]
+    return evaluate_paths(run, result, [path], episodes, seed, deterministic=deterministic,
+                          max_steps=max_steps, record=record, choices=[str(pick)])[0]

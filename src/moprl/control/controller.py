@@ -141,7 +141,7 @@ def chunk_seed(seed: int, k: int) -> int:
 
 
 def simulate(world: World, path: Sequence[Subtask], policies: Sequence[Policy], dfa: Dfa,
-             episodes: int = EPISODES, seed: int = 0, max_steps: int = CONTROLLER_STEPS,
+             episodes: int = EPISODES, seed: int = 0, *, max_steps: int = CONTROLLER_STEPS,
              deterministic: bool = False, record: bool = False,
              on_step: Callable[[int, int], None] | None = None,
              subtask_caps: Sequence[int | None] | None = None,
@@ -171,8 +171,9 @@ def simulate(world: World, path: Sequence[Subtask], policies: Sequence[Policy], 
         parts = []
         for k, first in enumerate(range(0, episodes, SIM_CHUNK)):
             parts.append(simulate(world, path, policies, dfa, min(SIM_CHUNK, episodes - first),
-                                  chunk_seed(seed, k), max_steps, deterministic,
-                                  record and k == 0, on_step, subtask_caps, start))
+                                  chunk_seed(seed, k), max_steps=max_steps,
+                                  deterministic=deterministic, record=record and k == 0,
+                                  on_step=on_step, subtask_caps=subtask_caps, start=start))
         return Simulation(episodes, np.concatenate([p.success for p in parts]),
                           np.concatenate([p.steps for p in parts]),
                           [c for p in parts for c in p.cause], deterministic, max_steps,
@@ -320,7 +321,7 @@ def load_path_policies(run: Run, path: Sequence[Subtask], seed: int = 0) -> list
 
 
 def simulate_path(run: Run, result: Plan, path: ParetoPath, episodes: int = EPISODES,
-                  seed: int = 0,
+                  seed: int = 0, *,
                   deterministic: bool = False, max_steps: int = CONTROLLER_STEPS,
                   record: bool = False, dfa: Dfa | None = None) -> tuple[Simulation, Dfa]:
     """Simulate one Pareto path of a plan made over a trained run.
@@ -341,5 +342,5 @@ def simulate_path(run: Run, result: Plan, path: ParetoPath, episodes: int = EPIS
             for s in subs]
     if dfa is None:
         dfa = compile(result.formula, letters=world.letters)
-    return simulate(world, subs, policies, dfa, episodes, seed, max_steps, deterministic,
-                    record=record, subtask_caps=caps), dfa
+    return simulate(world, subs, policies, dfa, episodes, seed, max_steps=max_steps,
+                    deterministic=deterministic, record=record, subtask_caps=caps), dfa

@@ -142,7 +142,7 @@ def estimate_pairs(run: Run, pairs: Sequence[tuple[str, str]],
         policies = load_path_policies(run, path, s)
         caps = [run.statistics[p.name].max_steps if p.name in run.statistics else None
                 for p in path]
-        sim = simulate(run.world, path, policies, dfa, episodes, s, max_steps,
+        sim = simulate(run.world, path, policies, dfa, episodes, s, max_steps=max_steps,
                        subtask_caps=caps, start=path[0].start)
         started, completed = sim.stage_rates(len(path))[-1]
         out.append(PairCount(first, second, started, completed))

@@ -261,7 +261,7 @@ def cost_bound(world: World, dfa: Dfa, sim: Simulation, eps_share: float = HOEFF
 
 
 def path_report(task: str, names: Sequence[str], estimated: tuple[float, float],
-                world: World, dfa: Dfa, sim: Simulation, eps: float = HOEFFDING_EPS,
+                world: World, dfa: Dfa, sim: Simulation, *, eps: float = HOEFFDING_EPS,
                 confidence: float = 0.95, choice: str | None = None,
                 subtask_success: Sequence[float] | None = None) -> PathReport:
     """The report of one simulated path (see :class:`PathReport`).

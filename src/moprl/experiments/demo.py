@@ -43,7 +43,7 @@ class DemoRow:
 
 
 def demo(out: str | Path, episodes: int = EPISODES, workers: int | None = None,
-         seed: int = 0, log: Callable[[str], None] = print,
+         seed: int = 0, *, log: Callable[[str], None] = print,
          conditioned: bool = True, force: bool = False) -> list[DemoRow]:
     """Run the demo into ``out`` (the run in ``out/run``, plots beside it).
 

@@ -529,7 +529,7 @@ def plot_curves(records: list[dict[str, Any]], out: Path, force: bool = False) -
 
 
 def reproduce(out: str | Path, budget: Budget, sections: tuple[str, ...] = SECTIONS,
-              workers: int = 2, log: Callable[[str], None] = print,
+              workers: int = 2, *, log: Callable[[str], None] = print,
               command: str = "moprl reproduce", config: PpoConfig | None = None,
               force: bool = False) -> dict[str, Any]:
     """Run the chosen sections and write ``report.md``, ``results.json`` and figures.

@@ -408,7 +408,7 @@ def policy_actions(policy: ActorCriticPolicy, obs: np.ndarray, deterministic: bo
 
 
 def estimate(policy: ActorCriticPolicy, world: World, subtask: Subtask, episodes: int,
-             seed: int, max_steps: int = SUBTASK_STEPS, deterministic: bool = False,
+             seed: int, *, max_steps: int = SUBTASK_STEPS, deterministic: bool = False,
              avoid: frozenset[Cell] = frozenset()) -> SubtaskStats:
     """Run ``episodes`` episodes of the policy at once and estimate its performance.
 
@@ -450,8 +450,10 @@ def pick_mode(policy: ActorCriticPolicy, world: World, subtask: Subtask, episode
     """Whether greedy execution beats sampling for this policy, on ``episodes``
     episodes of each kept apart from the estimate (another seed): greedy when its
     success is higher, or equal at a lower mean cost."""
-    greedy = estimate(policy, world, subtask, episodes, seed, max_steps, True, avoid)
-    sampled = estimate(policy, world, subtask, episodes, seed, max_steps, False, avoid)
+    greedy = estimate(policy, world, subtask, episodes, seed, max_steps=max_steps,
+                      deterministic=True, avoid=avoid)
+    sampled = estimate(policy, world, subtask, episodes, seed, max_steps=max_steps,
+                       deterministic=False, avoid=avoid)
     return greedy_wins(greedy, sampled)
 
 

@@ -181,7 +181,7 @@ def _save(job: Job, subtask: Subtask, state: dict[str, Any], stats: SubtaskStats
                         "estimate": round(estimate_seconds, 3)}}
 
 
-def make_jobs(world: World, subtasks: Sequence[Subtask], pending: Sequence[Subtask],
+def make_jobs(world: World, subtasks: Sequence[Subtask], pending: Sequence[Subtask], *,
               steps: int, episodes: int, seed: int, config: PpoConfig, out: Path,
               ) -> list[Job]:
     """The jobs for the pending subtasks: one each with the SB3 learner; with the
@@ -245,8 +245,9 @@ def _check_compatible(out: Path, manifest: Manifest, world: World,
 
 
 def train_run(world: World, subtasks: Sequence[Subtask], out: str | Path, steps: int,
-              episodes: int = EPISODES, workers: int | None = None, backend: str = "local",
-              seed: int = 0, force: bool = False, config: PpoConfig | None = None,
+              episodes: int = EPISODES, workers: int | None = None, *,
+              backend: str = "local", seed: int = 0, force: bool = False,
+              config: PpoConfig | None = None,
               on_progress: Callable[[str, int, int, int], None] | None = None,
               ray_address: str | None = None) -> TrainSummary:
     """Train every pending subtask into run directory ``out``.
@@ -273,8 +274,6 @@ def train_run(world: World, subtasks: Sequence[Subtask], out: str | Path, steps:
     if out.exists() and not out.is_dir():
         raise MoprlError(f"{out} is a file, not a run directory; choose another --out")
     out.mkdir(parents=True, exist_ok=True)
-    args = (world, subtasks, out, steps, episodes, workers, backend, seed, force, cfg,
-            on_progress, ray_address)
     with contextlib.ExitStack() as stack:
         # a finished run can still be used where it cannot be written (or locked)
         read_only = not os.access(out, os.W_OK)
@@ -285,10 +284,13 @@ def train_run(world: World, subtasks: Sequence[Subtask], out: str | Path, steps:
                 if exc.errno not in (errno.EACCES, errno.EPERM, errno.EROFS):
                     raise
                 read_only = True
-        return _train_locked(*args, read_only=read_only)
+        return _train_locked(world, subtasks, out, steps, episodes=episodes, workers=workers,
+                             backend=backend, seed=seed, force=force, cfg=cfg,
+                             on_progress=on_progress, ray_address=ray_address,
+                             read_only=read_only)
 
 
-def _train_locked(world: World, subtasks: Sequence[Subtask], out: Path, steps: int,
+def _train_locked(world: World, subtasks: Sequence[Subtask], out: Path, steps: int, *,
                   episodes: int, workers: int | None, backend: str, seed: int, force: bool,
                   cfg: PpoConfig, on_progress: Callable[[str, int, int, int], None] | None,
                   ray_address: str | None, read_only: bool = False) -> TrainSummary:
@@ -335,7 +337,8 @@ def _train_locked(world: World, subtasks: Sequence[Subtask], out: Path, steps: i
     elif pending or restored or manifest.to_json() != read_manifest_or_none(out):
         write_manifest(out, manifest)
     t0 = time.perf_counter()
-    jobs = make_jobs(world, subtasks, pending, steps, episodes, seed, cfg, out)
+    jobs = make_jobs(world, subtasks, pending, steps=steps, episodes=episodes, seed=seed,
+                     config=cfg, out=out)
 
     def record(result: dict[str, Any]) -> None:
         nonlocal manifest
@@ -592,8 +595,9 @@ def train(world: World, subtasks: Sequence[Subtask], out: str | Path, *, steps: 
                                  idle=True), world, subtasks, cfg.max_steps)
     if backend == "local" and (force or not manifest_path(Path(out)).exists()):
         start_local_workers()  # a new run: its workers' imports overlap what follows
-    summary = train_run(world, subtasks, out, steps, episodes, workers, backend, seed, force,
-                        config=cfg, on_progress=on_progress, ray_address=ray_address)
+    summary = train_run(world, subtasks, out, steps, episodes, workers, backend=backend,
+                        seed=seed, force=force, config=cfg, on_progress=on_progress,
+                        ray_address=ray_address)
     optima = run_optima(summary.out, None if job is None else job.result()) if optimum else {}
     return TrainResult(summary, optima)
 

@@ -85,7 +85,7 @@ class DirlStyle:
             sub = e.subtask(world)
             pol = train_policy(world, sub, per_edge, seed * 100 + i, cfg, avoid=e.avoid)
             st = estimate(pol, world, sub, min(episodes, DIRL_ESTIMATE_EPISODES), seed + i,
-                          DIRL_EDGE_STEPS, avoid=e.avoid)
+                          max_steps=DIRL_EDGE_STEPS, avoid=e.avoid)
             policies.append(pol)
             success.append(st.success)
         chosen = dijkstra(start, edges, [max(p, 1e-6) for p in success], dfa)
