@@ -9,7 +9,20 @@ from __future__ import annotations
 
 
 class MoprlError(ValueError):
-    """Bad input from the user (a file, a formula, an argument)."""
+    """Bad input from the user (a file, a formula, an argument).
+
+    :param message: what is wrong, in the library's terms (parameter names, not
+        command-line flags).
+    :param hint: what a front end may add, by key: ``"retrain"`` (train the subtask
+        again, forcing it), ``"restore"`` (train again, forcing it, restores the
+        manifest from its backup), ``"out"`` (another run directory), ``"pick"``
+        (the message is about the path pick). The command line maps each to its
+        flags.
+    """
+
+    def __init__(self, message: str = "", *, hint: str | None = None) -> None:
+        super().__init__(message)
+        self.hint = hint
 
 
 class Unsatisfiable(Exception):

@@ -78,9 +78,10 @@ def pick_path(result: Plan, pick: str | int) -> ParetoPath:
     try:
         k = int(pick)
     except ValueError:
-        raise MoprlError(f"--pick must be safest, cheapest or a rank, not {pick!r}") from None
+        raise MoprlError(f"pick must be safest, cheapest or a rank, not {pick!r}",
+                         hint="pick") from None
     if not 1 <= k <= len(result.paths):
-        raise MoprlError(f"--pick {k}: the front has {len(result.paths)} path(s)")
+        raise MoprlError(f"pick {k}: the front has {len(result.paths)} path(s)", hint="pick")
     return result.paths[k - 1]
 
 

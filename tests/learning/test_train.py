@@ -109,7 +109,7 @@ def test_tampered_weights_detected_and_pickle_never_runs(tmp_path: Path) -> None
     path.write_bytes(pickle.dumps(Payload()))
     with pytest.raises(MoprlError, match="do not match their recorded SHA-256"):
         verify_weights(out, name, m)
-    with pytest.raises(MoprlError, match=r"[Rr]etrain with --force"):
+    with pytest.raises(MoprlError, match=r"retrain it"):
         train_run(WORLD, TINY[:1], out, steps=128, episodes=10, workers=1, seed=0)
     # even bypassing the hash, the safetensors loader refuses a pickle
     from safetensors.torch import load_file
@@ -278,7 +278,8 @@ def test_second_train_on_one_directory_is_refused(tmp_path: Path) -> None:
 
 
 @pytest.mark.parametrize("damage", ["delete", "corrupt"])
-def test_manifest_restored_from_backup(tmp_path: Path, damage: str) -> None:
+def test_manifest_restored_from_backup(tmp_path: Path, damage: str,
+                                       capfd: pytest.CaptureFixture[str]) -> None:
     """A deleted or corrupt manifest: the message names the backup and --force; with
     --force the run is restored and nothing is retrained."""
     out = tmp_path / "run"
@@ -289,10 +290,15 @@ def test_manifest_restored_from_backup(tmp_path: Path, damage: str) -> None:
         manifest.unlink()
     else:
         manifest.write_text('{"format": "moprl-run", "version": 1, "world": ')
-    with pytest.raises(MoprlError, match=r"backup copy is in .*--force to restore"):
+    with pytest.raises(MoprlError, match=r"backup copy is in .*force restores it") as info:
         load_run(out)
-    with pytest.raises(MoprlError, match=r"--force to restore"):
+    assert info.value.hint == "restore"
+    with pytest.raises(MoprlError, match=r"force restores it"):
         train_run(WORLD, TINY[:2], out, steps=64, episodes=5, workers=1, seed=0)
+    from moprl.cli import main
+
+    assert main(["plan", str(out), "F d4"]) == 2  # the command line names the flag
+    assert "rerun the same 'moprl train' command with --force" in capfd.readouterr().err
     again = train_run(WORLD, TINY[:2], out, steps=64, episodes=5, workers=1, seed=0,
                       force=True)
     assert again.trained == [] and sorted(again.skipped) == sorted(first.trained)

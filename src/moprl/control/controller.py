@@ -305,14 +305,14 @@ def load_path_policies(run: Run, path: Sequence[Subtask], seed: int = 0) -> list
             except (SafetensorError, RuntimeError, KeyError, ValueError, OSError) as exc:
                 first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc)
                 raise RunError(f"{weights}: not the safetensors weights of subtask "
-                               f"{sub.name!r} for this run's network ({first}); retrain it "
-                               "with moprl train ... --force") from None
+                               f"{sub.name!r} for this run's network ({first}); retrain it",
+                               hint="retrain") from None
             bad = sorted(k for k, t in state.items()
                          if t.is_floating_point() and not bool(torch.isfinite(t).all()))
             if bad:
                 raise RunError(f"{weights}: the weights of subtask {sub.name!r} hold NaN or "
-                               f"infinite values ({', '.join(bad[:3])}); retrain it with "
-                               "moprl train ... --force")
+                               f"infinite values ({', '.join(bad[:3])}); retrain it",
+                               hint="retrain")
             policy.set_training_mode(False)
             stats = run.statistics.get(sub.name)
             cache[sub.name] = torch_policy(policy, stats is not None and stats.deterministic)

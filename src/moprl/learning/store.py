@@ -339,7 +339,8 @@ def run_lock(run: str | Path) -> Iterator[None]:
         except BlockingIOError:
             holder = os.pread(fd, 4096, 0).decode("utf-8", "replace").strip()
             raise RunError(f"{run} is in use by {holder or 'another moprl process'}; wait for "
-                           "it to finish (or stop it), or choose another --out") from None
+                           "it to finish (or stop it), or use another run directory",
+                           hint="out") from None
         os.ftruncate(fd, 0)
         started = time.strftime("%Y-%m-%d %H:%M:%S")
         os.pwrite(fd, f"moprl train (pid {os.getpid()} on {socket.gethostname()}, started "
@@ -357,8 +358,8 @@ def _backup_hint(run: str | Path) -> str:
         _parse_manifest(backup)
     except RunError:
         return ""
-    return (f"; a backup copy is in {backup}: rerun the same 'moprl train' command with "
-            "--force to restore it (weights are checked against their recorded hashes)")
+    return (f"; a backup copy is in {backup}: training again with force restores it "
+            "(weights are checked against their recorded hashes)")
 
 
 def read_manifest(run: str | Path) -> dict[str, Any]:
@@ -367,12 +368,14 @@ def read_manifest(run: str | Path) -> dict[str, Any]:
     if not Path(run).is_dir():
         raise RunError(f"{run}: not a run directory (train one with 'moprl train')")
     if not path.is_file():
-        hint = _backup_hint(run)
-        raise RunError(f"{run}: no {MANIFEST}" + (hint or " (train one with 'moprl train')"))
+        backup = _backup_hint(run)
+        raise RunError(f"{run}: no {MANIFEST}" + (backup or " (train one with 'moprl train')"),
+                       hint="restore" if backup else None)
     try:
         return _parse_manifest(path)
     except RunError as exc:
-        raise RunError(str(exc) + _backup_hint(run)) from None
+        backup = _backup_hint(run)
+        raise RunError(str(exc) + backup, hint="restore" if backup else None) from None
 
 
 def read_backup(run: str | Path) -> dict[str, Any] | None:
@@ -553,16 +556,17 @@ def verify_weights(run: str | Path, name: str, manifest: Manifest | dict[str, An
     except OSError:
         st = None
     if st is None or not stat.S_ISREG(st.st_mode):
-        raise RunError(f"{path}: weights of subtask {name!r} are missing (retrain with --force)")
+        raise RunError(f"{path}: weights of subtask {name!r} are missing; retrain it",
+                       hint="retrain")
     if st.st_size > MAX_WEIGHTS_BYTES:
         raise RunError(f"{path}: weights of subtask {name!r} are {st.st_size:,} bytes, "
                        f"more than the {MAX_WEIGHTS_BYTES:,} bytes a policy file may have; "
-                       "they were not read. Retrain with --force")
+                       "they were not read; retrain it", hint="retrain")
     digest = sha256_file(path)
     if digest != entry["sha256"]:
         raise RunError(f"{path}: weights of subtask {name!r} do not match their recorded "
-                       f"SHA-256 (corrupted or changed); they were not loaded. Retrain with "
-                       "--force")
+                       "SHA-256 (corrupted or changed); they were not loaded; retrain it",
+                       hint="retrain")
     return path
 
 

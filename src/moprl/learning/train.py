@@ -235,13 +235,16 @@ def _check_compatible(out: Path, manifest: Manifest, world: World,
                       subtasks: Sequence[Subtask], config: dict[str, Any]) -> None:
     old = dict(manifest.settings or {})
     if manifest.world_toml != world.to_toml():
-        raise MoprlError(f"{out} holds a run of another world; choose another --out")
+        raise MoprlError(f"{out} holds a run of another world; use another run directory",
+                         hint="out")
     if [dict(r) for r in manifest.subtasks] != [s.to_dict() for s in subtasks]:
-        raise MoprlError(f"{out} holds a run with other subtasks; choose another --out")
+        raise MoprlError(f"{out} holds a run with other subtasks; use another run directory",
+                         hint="out")
     if old and old != config:
         diff = sorted(k for k in set(old) | set(config) if old.get(k) != config.get(k))
         raise MoprlError(f"{out} was trained with other settings ({', '.join(diff)}); rerun "
-                         "with the same settings to resume, or choose another --out")
+                         "with the same settings to resume, or use another run directory",
+                         hint="out")
 
 
 def train_run(world: World, subtasks: Sequence[Subtask], out: str | Path, steps: int,
@@ -272,7 +275,7 @@ def train_run(world: World, subtasks: Sequence[Subtask], out: str | Path, steps:
     require_learning("training")
     out = Path(out)
     if out.exists() and not out.is_dir():
-        raise MoprlError(f"{out} is a file, not a run directory; choose another --out")
+        raise MoprlError(f"{out} is a file, not a run directory; use another one", hint="out")
     out.mkdir(parents=True, exist_ok=True)
     with contextlib.ExitStack() as stack:
         # a finished run can still be used where it cannot be written (or locked)
@@ -311,7 +314,8 @@ def _train_locked(world: World, subtasks: Sequence[Subtask], out: Path, steps: i
             restored = True
         _check_compatible(out, manifest, world, subtasks, settings)
     elif any(p.name != LOCK for p in out.iterdir()):
-        raise MoprlError(f"{out} exists and is not a moprl run; choose another --out")
+        raise MoprlError(f"{out} exists and is not a moprl run; use another run directory",
+                         hint="out")
     else:
         manifest = Manifest.new(world, subtasks)
     manifest = manifest.with_settings(
@@ -333,7 +337,7 @@ def _train_locked(world: World, subtasks: Sequence[Subtask], out: Path, steps: i
     if read_only:
         if pending or restored:
             raise RunError(f"{out} is not writable and {len(pending)} subtask(s) still need "
-                           "training; make it writable or choose another --out")
+                           "training; make it writable or use another run directory", hint="out")
     elif pending or restored or manifest.to_json() != read_manifest_or_none(out):
         write_manifest(out, manifest)
     t0 = time.perf_counter()
@@ -499,7 +503,7 @@ def _run_ray(jobs: list[Job], record: Callable[[dict[str, Any]], None],
     try:
         import ray
     except ImportError:
-        raise MoprlError("--backend ray needs Ray: pip install 'moprl[ray]'") from None
+        raise MoprlError("the ray backend needs Ray: pip install 'moprl[ray]'") from None
     started = False
     if not ray.is_initialized():
         ray.init(address=address, include_dashboard=False, log_to_driver=False,

@@ -228,7 +228,7 @@ def solve(world: World, subtask: Subtask, max_steps: int = SUBTASK_STEPS,
     :raises TooLargeError: when the state space exceeds ``max_states``.
     """
     if max_steps < 1:
-        raise MoprlError("--max-steps must be at least 1")
+        raise MoprlError("max_steps must be at least 1")
     core = WorldBatch(world, 1, 0)
     inside = in_area_mask(world, core, subtask, avoid)
     goal = core.flat(subtask.goal)

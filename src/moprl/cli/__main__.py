@@ -1,0 +1,7 @@
+"""``python -m moprl.cli``: the ``moprl`` command."""
+
+import sys
+
+from moprl.cli import main
+
+sys.exit(main())

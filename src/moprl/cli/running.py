@@ -1,0 +1,251 @@
+"""``moprl run``, ``moprl demo`` and ``moprl reproduce``: controllers, their reports,
+and the thesis's experiments."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from moprl.cli.common import (
+    EXIT_OK,
+    episodes_option,
+    force_option,
+    int_in,
+    json_flag,
+    model_option,
+    out_option,
+    print_json,
+    seed_option,
+    table_console,
+    unsat_json,
+    workers_option,
+)
+from moprl.defaults import (
+    CONTROLLER_STEPS,
+    EPISODES,
+)
+from moprl.errors import MoprlError, Unsatisfiable
+
+
+def parser_run(sub: Any) -> None:
+    """The ``moprl run`` command line."""
+    parents = [seed_option("simulation seed (default 0)"),
+               episodes_option(f"episodes (default {EPISODES})"),
+               json_flag(), model_option(), force_option()]
+    p = sub.add_parser(
+        "run", parents=parents,
+        help="simulate a planned path as a controller and report PAC guarantees",
+        description="Plan TASK over a trained RUN, pick a Pareto path, run its subtask "
+                    "policies as a controller (the task's automaton monitors every step) for "
+                    "--episodes batched episodes and report estimated vs measured success and "
+                    "cost, failure causes, Hoeffding and Clopper-Pearson intervals and the "
+                    "thesis's cost bound.")
+    p.add_argument("run", metavar="RUN", help="a run directory from 'moprl train'")
+    p.add_argument("task", metavar="TASK", help='e.g. "F g & G !r3"')
+    p.add_argument("--pick",
+                   help="safest (default), cheapest or a rank 1..N of the Pareto front")
+    p.add_argument("--all", action="store_true",
+                   help="simulate every Pareto path (instead of --pick)")
+    p.add_argument("--max-steps", type=int_in(1, 1_000_000),
+                   default=CONTROLLER_STEPS,
+                   help=f"step cap of an episode (default {CONTROLLER_STEPS})")
+    p.add_argument("--deterministic", action="store_true",
+                   help="greedy actions (default: sampled, as in the thesis)")
+    p.add_argument("--plot", metavar="PNG", help="plot estimated and measured fronts")
+    p.add_argument("--gif", metavar="GIF", help="animate episode 0 of the picked path")
+    p.set_defaults(func=cmd_run)
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from moprl.learning.store import load_run
+    from moprl.pipeline import evaluate_paths, pick_path, plan_task, run_model
+
+    if args.all and args.pick is not None:
+        raise MoprlError("--all simulates every Pareto path and --pick chooses one: give "
+                         "one of them")
+    run = load_run(args.run)
+    result = plan_task(run, args.task, run_model(run, conditioned=not args.independent))
+    if not result.satisfiable:
+        if args.json:
+            print_json(unsat_json(result, paths=[]))
+        raise Unsatisfiable(result.explain())
+    chosen = list(result.paths) if args.all else [pick_path(result, args.pick or "safest")]
+    evals = evaluate_paths(run, result, chosen, args.episodes, args.seed,
+                           deterministic=args.deterministic, max_steps=args.max_steps,
+                           record=bool(args.gif))
+    reports = [ev.report for ev in evals]
+    if args.gif and len(chosen) == 1:
+        from moprl.world.render import write_gif
+
+        write_gif(run.world, evals[0].simulation.trajectories, args.gif, args.force)
+    if args.plot:
+        from moprl.planning.plots import plot_front
+
+        plot_front([("estimated", [(r.estimated.cost, r.estimated.success) for r in reports]),
+                    ("measured", [(r.measured.cost or 0.0, r.measured.success)
+                                  for r in reports])], args.plot,
+                   title=f"estimated vs measured: {args.task}", force=args.force)
+    if args.json:
+        docs = [r.to_json() for r in reports]
+        print_json(docs[0] if len(docs) == 1 else {"task": args.task, "paths": docs})
+        return EXIT_OK
+    _print_run_tables(reports, args)
+    return EXIT_OK
+
+
+def _print_run_tables(reports: Sequence[Any], args: argparse.Namespace) -> None:
+    """``moprl run``'s tables: one row per simulated path; for one path, where it
+    loses its episodes (per subtask, estimated vs measured)."""
+    from rich.table import Table
+
+    table = Table(title=f"{args.task}: {args.episodes} episodes per path "
+                        f"({'deterministic' if args.deterministic else 'stochastic'} actions)")
+    for col in ("path", "est. p", "meas. p", "diff", "est. cost", "meas. cost", "diff",
+                "Hoeffding (eps, conf)", "Clopper-Pearson 95%", "cost bound", "failures"):
+        table.add_column(col)
+    for r in reports:
+        m, e, cb = r.measured, r.estimated, r.cost_bound
+        fails = ", ".join(f"{k} {v}" for k, v in m.failures.items() if v) or "none"
+        bound = (f"[{cb.lower}, {cb.upper:.0f}] eps {cb.epsilon:.1f} conf {1 - cb.delta:.3f}"
+                 if cb.delta is not None and cb.upper is not None and cb.epsilon is not None
+                 else "n/a")
+        table.add_row(" ".join(r.path), f"{e.success:.3f}", f"{m.success:.3f}",
+                      f"{m.success - e.success:+.3f}", f"{e.cost:.1f}",
+                      "n/a" if m.cost is None else f"{m.cost:.1f} ± {m.cost_std:.1f}",
+                      "" if m.cost is None else f"{m.cost - e.cost:+.1f}",
+                      f"±{r.hoeffding.epsilon} @ {r.hoeffding.confidence:.3f}",
+                      f"[{r.clopper_pearson.low:.3f}, {r.clopper_pearson.high:.3f}]",
+                      bound, fails)
+    table_console().print(table)
+    if len(reports) == 1 and reports[0].stages:  # where the path loses its episodes
+        stages = Table(title="per subtask: estimated vs measured success (completed of "
+                             "started)")
+        for col in ("subtask", "est. p", "meas. p", "completed / started"):
+            stages.add_column(col, justify="left" if col == "subtask" else "right")
+        for st in reports[0].stages:
+            stages.add_row(st.subtask, f"{st.estimated:.3f}",
+                           "-" if st.measured is None else f"{st.measured:.3f}",
+                           f"{st.completed} / {st.started}")
+        table_console().print(stages)
+
+
+def parser_demo(sub: Any) -> None:
+    """The ``moprl demo`` command line."""
+    parents = [seed_option("seed (default 0)"),
+               episodes_option(f"episodes per path (default {EPISODES})"),
+               workers_option("training worker processes (default: cores)"),
+               out_option("output directory (default runs/demo)", default="runs/demo"),
+               json_flag(), model_option(), force_option()]
+    p = sub.add_parser(
+        "demo", parents=parents,
+        help="the main job end to end on four rooms (a few minutes)",
+        description="Train the 20 small four-room subtasks at the thesis's budget (reused on "
+                    "a second call), plan the thesis's five four-room tasks, simulate the "
+                    "cheapest and the safest path of each and print one table with "
+                    "estimated and measured performance and guarantees; writes plots.")
+    p.set_defaults(func=cmd_demo)
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    from moprl.experiments.demo import demo
+
+    out = Path(args.out)
+    rows = demo(out, args.episodes, args.workers, args.seed,
+                log=lambda msg: print(msg, file=sys.stderr), conditioned=not args.independent,
+                force=args.force)
+    if args.json:
+        print_json({"run": str(out / "run"), "results": [r.to_json() for r in rows]})
+        return EXIT_OK
+    from rich.table import Table
+
+    table = Table(title=f"moprl demo: four rooms, small subtasks, {args.episodes} episodes")
+    for col in ("task", "path", "est. p / cost", "meas. p / cost", "Hoeffding", "CP 95%",
+                "cost bound"):
+        table.add_column(col)
+    reports = []
+    for row in rows:
+        r = row.report
+        if r is None:
+            table.add_row(row.task, "no plan", "", "", "", "", "")
+            continue
+        reports.append(r)
+        m, e, cb = r.measured, r.estimated, r.cost_bound
+        mc = "n/a" if m.cost is None else f"{m.cost:.1f}"
+        bound = (f"[{cb.lower}, {cb.upper:.0f}] @ {1 - cb.delta:.2f}"
+                 if cb.delta is not None and cb.upper is not None else "n/a")
+        table.add_row(r.task, f"{r.choice}: {len(r.path)} subtasks",
+                      f"{e.success:.3f} / {e.cost:.1f}", f"{m.success:.3f} / {mc}",
+                      f"±{r.hoeffding.epsilon} @ {r.hoeffding.confidence:.3f}",
+                      f"[{r.clopper_pearson.low:.3f}, {r.clopper_pearson.high:.3f}]", bound)
+    table_console().print(table)
+    inside = [r.estimate_inside_clopper_pearson for r in reports]
+    print(f"estimate inside the measured Clopper-Pearson interval: {sum(inside)} of "
+          f"{len(inside)} paths; plots in {out}/")
+    return EXIT_OK
+
+
+def parser_reproduce(sub: Any) -> None:
+    """The ``moprl reproduce`` command line."""
+    parents = [workers_option("parallel workers (default 2)"),
+               out_option("output directory", default="reproduction"),
+               json_flag("print results JSON on stdout"), force_option()]
+    p = sub.add_parser(
+        "reproduce", parents=parents,
+        help="the thesis's experiments and a report",
+        description="Run the thesis's experiments (comparison with DiRL-style, "
+                    "SPECTRL-style and flat PPO baselines; nine-room Pareto paths; planning "
+                    "scalability; PAC guarantees) and write DIR/report.md, DIR/results.json "
+                    "and figures. The full run uses the thesis's budgets; --quick reduced ones "
+                    "(under 15 minutes on 2 cores) and says so in the report.")
+    p.add_argument("--quick", action="store_true", help="reduced budgets (about 10 minutes)")
+    p.add_argument("--tiny", action="store_true", help=argparse.SUPPRESS)
+    p.add_argument("--seeds", type=int_in(1, 100),
+                   help="seeds to average over (default 3; quick 1)")
+    p.add_argument("--only", metavar="SECTIONS",
+                   help="comma-separated subset of comparison,pareto,scalability,pac,curves")
+    p.add_argument("--config", metavar="TOML",
+                   help="learner settings of every method, as for 'moprl train --config' "
+                        "(default: the default preset's)")
+    p.set_defaults(func=cmd_reproduce)
+
+
+def cmd_reproduce(args: argparse.Namespace) -> int:
+    from moprl.experiments.reproduce import FULL, QUICK, SECTIONS, TINY, reproduce
+
+    budget = TINY if args.tiny else QUICK if args.quick else FULL
+    if args.seeds is not None:
+        from dataclasses import replace
+
+        budget = replace(budget, seeds=args.seeds)
+    sections = tuple(args.only.split(",")) if args.only else SECTIONS
+    bad = [s for s in sections if s not in SECTIONS]
+    if bad:
+        raise MoprlError(f"--only: unknown section(s) {', '.join(bad)} "
+                         f"(choose from {', '.join(SECTIONS)})")
+    from rich.console import Console
+
+    console = Console(stderr=True)
+    t0 = time.time()
+
+    def log(msg: str) -> None:
+        console.print(f"[{time.time() - t0:7.1f} s] {msg}")
+
+    import shlex
+
+    command = shlex.join(["moprl", *args.argv])
+    config = None
+    if args.config is not None:
+        from moprl.learning.config import PpoConfig, load_config
+
+        config = load_config(args.config, PpoConfig())
+    results = reproduce(args.out, budget, sections, args.workers or 2, log=log,
+                        command=command, config=config, force=args.force)
+    if args.json:
+        print_json(results)
+    else:
+        print(f"wrote {args.out}/report.md and results.json in {results['seconds']} s")
+    return EXIT_OK

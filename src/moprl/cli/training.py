@@ -1,0 +1,233 @@
+"""``moprl train`` and ``moprl optimal``: learned subtask policies and their exact
+optima."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable, Sequence
+from typing import Any
+
+from moprl.cli.common import (
+    EXIT_OK,
+    episodes_option,
+    int_in,
+    json_flag,
+    out_option,
+    print_json,
+    seed_option,
+    table_console,
+    workers_option,
+)
+from moprl.defaults import (
+    DEFAULT_STEPS,
+    EPISODES,
+    MAX_STATES,
+    SUBTASK_STEPS,
+    THESIS_STEPS,
+)
+from moprl.errors import MoprlError
+
+
+def parser_train(sub: Any) -> None:
+    """The ``moprl train`` command line."""
+    parents = [seed_option("run seed (default 0)"),
+               episodes_option(f"evaluation episodes per subtask (default {EPISODES})",
+                                metavar="N"),
+               workers_option("worker processes (default: cores)", metavar="K"),
+               out_option("run directory (default runs/WORLD-SET-seedS)", metavar="RUN"),
+               json_flag()]
+    p = sub.add_parser(
+        "train", parents=parents,
+        help="learn one PPO policy per subtask and estimate it",
+        description="Train one PPO policy per subtask (stable-baselines3) in parallel "
+                    "workers, estimate each with --episodes batched episodes (success rate, "
+                    "mean cost of successes) and store weights (safetensors) and a manifest "
+                    "in the run directory. Rerunning the same command resumes: finished "
+                    "subtasks are not retrained.")
+    p.add_argument("world", metavar="WORLD", nargs="?",
+                   help="a built-in world name or a TOML file")
+    p.add_argument("--subtasks", metavar="SET|FILE",
+                   help="a built-in set (four-rooms/small, four-rooms/big, nine-rooms/all, or "
+                        "small/big for short), a TOML subtask file; default: generated")
+    p.add_argument("--steps", type=int_in(0), metavar="N",
+                   help="training steps per subtask (default: the thesis's budget, "
+                        f"{THESIS_STEPS['four-rooms']} for four-rooms, "
+                        f"{THESIS_STEPS['nine-rooms']} for nine-rooms, {DEFAULT_STEPS} "
+                        "otherwise)")
+    p.add_argument("--backend", choices=["local", "ray"], default="local",
+                   help="local worker processes (default) or Ray tasks")
+    p.add_argument("--ray-address", metavar="ADDR", help="Ray cluster address (default: local)")
+    p.add_argument("--force", action="store_true",
+                   help="retrain subtasks whose stored weights are missing or fail their hash")
+    p.add_argument("--preset", choices=["default", "thesis"], default="default",
+                   help="learner: default (distance shaping, per-action risk/progress "
+                        "features, greedy or sampled execution picked per subtask) or thesis "
+                        "(the thesis's rewards +1/-1/-1/-0.03, one-hot crop, sampled)")
+    p.add_argument("--learner", choices=["sb3", "batched"],
+                   help="batched (the default preset's: the same PPO and network for groups "
+                        "of 10 subtasks in one batched model, several times faster) or sb3 "
+                        "(stable-baselines3's PPO, one process per subtask; the thesis "
+                        "preset's)")
+    p.add_argument("--config", metavar="TOML",
+                   help="learner settings on top of --preset: any PpoConfig field by name "
+                        "and a [rewards] table (see --print-config); kept in the manifest")
+    p.add_argument("--print-config", action="store_true",
+                   help="print the effective learner settings as TOML (JSON with --json) "
+                        "and exit; a file for --config")
+    p.add_argument("--no-optimum", action="store_true",
+                   help="do not compute the exact optimum of each subtask for the summary")
+    p.set_defaults(func=cmd_train)
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    from moprl.learning.config import PpoConfig, dumps_config
+    from moprl.learning.store import default_run_dir, optima_json
+    from moprl.learning.train import default_steps, train
+    from moprl.subtasks import load_subtasks
+    from moprl.world import load_world
+
+    config = PpoConfig.resolve(args.preset, args.config,
+                               None if args.learner is None else {"learner": args.learner},
+                               "--learner")
+    if args.print_config:
+        if args.json:
+            print_json(config.to_json())
+        else:
+            print(dumps_config(config), end="")
+        return EXIT_OK
+    if args.world is None:
+        raise MoprlError("moprl train needs a WORLD (a built-in world name or a TOML file)")
+    world = load_world(args.world)
+    subtasks = load_subtasks(args.subtasks, world)
+    steps = args.steps if args.steps is not None else default_steps(world)
+    out = args.out or default_run_dir(world, args.subtasks, args.seed)
+    progress, on_progress = _train_progress([s.name for s in subtasks], steps, args.json)
+    with progress:
+        result = train(world, subtasks, out, steps=steps, episodes=args.episodes,
+                       workers=args.workers, backend=args.backend, seed=args.seed,
+                       force=args.force, config=config, optimum=not args.no_optimum,
+                       on_progress=on_progress, ray_address=args.ray_address)
+    summary, optima = result.summary, result.optima
+    stats = summary.statistics
+    if args.json:
+        print_json({"run": str(summary.out), "world": world.name, "steps": steps,
+                     "trained": summary.trained, "skipped": summary.skipped,
+                     "seconds": summary.seconds,
+                     "statistics": {k: v.to_json() for k, v in stats.items()},
+                     "optimum": optima_json(optima)})
+        return EXIT_OK
+    from rich.table import Table
+
+    table = Table(title=f"{len(stats)} subtasks in {summary.out} ({steps} steps each, "
+                        f"{args.episodes} evaluation episodes)")
+    for col in ("subtask", "success", "optimum", "mode", "cost", "optimal cost", "cost std"):
+        table.add_column(col, justify="left" if col == "subtask" else "right")
+    for s in subtasks:
+        st = stats.get(s.name)
+        if st is None:
+            continue
+        opt = optima.get(s.name)
+        table.add_row(s.name, f"{st.success:.3f}",
+                      "-" if opt is None else f"{opt.success:.3f}",
+                      "greedy" if st.deterministic else "sampled", f"{st.cost:.1f}",
+                      "-" if opt is None or opt.cost is None else f"{opt.cost:.1f}",
+                      f"{st.cost_std:.1f}")
+    table_console().print(table)
+    mean = sum(v.success for v in stats.values()) / max(1, len(stats))
+    print(f"trained {len(summary.trained)}, reused {len(summary.skipped)} in "
+          f"{summary.seconds:.1f} s; mean success {mean:.3f}")
+    return EXIT_OK
+
+
+def _train_progress(names: Sequence[str], steps: int, quiet: bool,
+                    ) -> tuple[Any, Callable[[str, int, int, int], None]]:
+    """A progress display of one row per subtask (on a terminal, not with --json)
+    and the callback that updates it."""
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
+
+    console = Console(stderr=True)
+    progress = Progress(TextColumn("{task.description:<14}"), BarColumn(), MofNCompleteColumn(),
+                        TextColumn("{task.fields[info]}"), console=console,
+                        disable=quiet or not console.is_terminal)
+    rows = {n: progress.add_task(n, total=steps, info="waiting", visible=True) for n in names}
+
+    def on_progress(name: str, done: int, episodes: int, successes: int) -> None:
+        row = rows[name]
+        if episodes < 0:
+            progress.update(row, completed=steps, info="trained and estimated")
+        else:
+            rate = successes / episodes if episodes else 0.0
+            progress.update(row, completed=done,
+                            info=f"{episodes} episodes, success {rate:.2f}")
+
+    return progress, on_progress
+
+
+def parser_optimal(sub: Any) -> None:
+    """The ``moprl optimal`` command line."""
+    parents = [json_flag("print a JSON list of {name, start, goal, area, success, cost, ...}")]
+    p = sub.add_parser(
+        "optimal", parents=parents,
+        help="the exact optimum of each subtask (success, cost)",
+        description="Solve each subtask's MDP exactly (backward induction over the agent's "
+                    "cell and the cells of the obstacles of the area's rooms, with the world's "
+                    "dynamics) and print the best achievable success probability within "
+                    "--max-steps steps and the expected steps of the successful episodes of a "
+                    "success-optimal policy. Subtasks whose state space exceeds --max-states "
+                    "are reported as too large.")
+    p.add_argument("world", metavar="WORLD", help="a built-in world name or a TOML file")
+    p.add_argument("--subtasks", metavar="SET|FILE",
+                   help="a built-in set or a TOML subtask file (default: generated)")
+    p.add_argument("--max-steps", type=int_in(1, 1_000_000), default=SUBTASK_STEPS,
+                   metavar="N",
+                   help=f"step cap per episode (default {SUBTASK_STEPS}, the estimation cap)")
+    p.add_argument("--max-states", type=int_in(1), default=MAX_STATES, metavar="N",
+                   help=f"refuse subtasks with more states than this (default {MAX_STATES:,})")
+    p.set_defaults(func=cmd_optimal)
+
+
+def cmd_optimal(args: argparse.Namespace) -> int:
+    from rich.console import Console
+    from rich.progress import Progress
+
+    from moprl.subtasks import load_subtasks
+    from moprl.subtasks.optimal import TooLargeError, optimum
+    from moprl.world import load_world
+
+    world = load_world(args.world)
+    subtasks = load_subtasks(args.subtasks, world)
+    rows: list[dict[str, Any]] = []
+    console = Console(stderr=True)
+    with Progress(console=console, disable=args.json or not console.is_terminal,
+                  transient=True) as progress:
+        bar = progress.add_task("solving", total=len(subtasks))
+        for s in subtasks:
+            try:
+                rows.append(optimum(world, s, args.max_steps, max_states=args.max_states)
+                            .to_json())
+            except TooLargeError as exc:
+                rows.append({**s.to_dict(), "max_steps": args.max_steps, "success": None,
+                             "cost": None, "error": str(exc)})
+            progress.advance(bar)
+    if args.json:
+        print_json(rows)
+        return EXIT_OK
+    from rich.table import Table
+
+    table = Table(title=f"exact optimum of {len(subtasks)} subtasks of {world.name} within "
+                        f"{args.max_steps} steps")
+    for col in ("subtask", "start", "goal", "area", "success", "cost", "states"):
+        table.add_column(col, justify="left" if col == "subtask" else "right")
+    for r in rows:
+        ok = r["success"] is not None
+        table.add_row(r["name"], str(tuple(r["start"])), str(tuple(r["goal"])),
+                      str(tuple(r["area"])), f"{r['success']:.4f}" if ok else "too large",
+                      f"{r['cost']:.2f}" if r["cost"] is not None else "-",
+                      f"{r['states']:,}" if ok else "-")
+    table_console().print(table)
+    for r in rows:
+        if r["success"] is None:
+            print(f"moprl: {r['error']}", file=sys.stderr)
+    return EXIT_OK
