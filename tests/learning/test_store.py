@@ -93,7 +93,8 @@ def test_a_damaged_weights_entry_fails_only_where_used(tmp_path: Path) -> None:
     run_dir.mkdir()
     (run_dir / "manifest.json").write_text(json.dumps(doc))
     run = load_run(run_dir)
-    assert run.record is None and run.statistics[SUBS[0].name].successes == 540
+    assert run.manifest is not None and run.manifest.damaged_weights == (SUBS[0].name,)
+    assert run.statistics[SUBS[0].name].successes == 540
     with pytest.raises(RunError, match="no weights recorded"):
         verify_weights(run.path, SUBS[0].name, run.manifest)
 

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
 from scipy.stats import binomtest
@@ -41,13 +39,13 @@ def tiny() -> tuple[World, Subtask]:
     # obstacle spawns on (2,1) w.p. 1/2: it moves down, the agent goes right twice
     # (the agent on (2,1) blocks its only move); on (2,2): the agent first bumps the
     # wall once while it comes up, then the same, 3 steps.
-    (1, 0.0, math.nan), (2, 0.5, 2.0), (3, 1.0, 2.5), (50, 1.0, 2.5)])
-def test_tiny_world_by_hand(max_steps: int, success: float, cost: float) -> None:
+    (1, 0.0, None), (2, 0.5, 2.0), (3, 1.0, 2.5), (50, 1.0, 2.5)])
+def test_tiny_world_by_hand(max_steps: int, success: float, cost: float | None) -> None:
     world, sub = tiny()
     opt = optimum(world, sub, max_steps)
     assert opt.success == pytest.approx(success, abs=1e-12)
-    if math.isnan(cost):
-        assert math.isnan(opt.cost)
+    if cost is None:
+        assert opt.cost is None
     else:
         assert opt.cost == pytest.approx(cost, abs=1e-12)
     assert opt.states == 2 * 3  # agent on S, (2,1), (2,2) x two placements

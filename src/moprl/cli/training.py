@@ -130,9 +130,10 @@ def cmd_train(args: argparse.Namespace) -> int:
         opt = optima.get(s.name)
         table.add_row(s.name, f"{st.success:.3f}",
                       "-" if opt is None else f"{opt.success:.3f}",
-                      "greedy" if st.deterministic else "sampled", f"{st.cost:.1f}",
+                      "greedy" if st.deterministic else "sampled",
+                      "-" if st.cost is None else f"{st.cost:.1f}",
                       "-" if opt is None or opt.cost is None else f"{opt.cost:.1f}",
-                      f"{st.cost_std:.1f}")
+                      "-" if st.cost_std is None else f"{st.cost_std:.1f}")
     table_console().print(table)
     mean = sum(v.success for v in stats.values()) / max(1, len(stats))
     print(f"trained {len(summary.trained)}, reused {len(summary.skipped)} in "

@@ -24,7 +24,6 @@ path stage that some episode is in (a loop over the path, never over episodes).
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
@@ -76,9 +75,8 @@ class Simulation:
 
     def to_json(self) -> dict[str, Any]:
         """JSON-ready summary (the per-episode arrays are left out)."""
-        cost = self.cost
         return {"episodes": self.episodes, "successes": self.successes,
-                "success": self.success_rate, "cost": None if cost != cost else cost,
+                "success": self.success_rate, "cost": self.cost,
                 "failures": self.failures(), "deterministic": self.deterministic,
                 "max_steps": self.max_steps}
 
@@ -112,14 +110,14 @@ class Simulation:
         return out
 
     @property
-    def cost(self) -> float:
-        """Mean steps of the successful episodes (``nan`` if none)."""
-        return float(self.costs.mean()) if self.successes else math.nan
+    def cost(self) -> float | None:
+        """Mean steps of the successful episodes (``None`` if none)."""
+        return float(self.costs.mean()) if self.successes else None
 
     @property
-    def cost_std(self) -> float:
-        """Standard deviation of the successful episodes' steps."""
-        return float(self.costs.std()) if self.successes else math.nan
+    def cost_std(self) -> float | None:
+        """Standard deviation of the successful episodes' steps (``None`` if none)."""
+        return float(self.costs.std()) if self.successes else None
 
     def failures(self) -> dict[str, int]:
         """Failure counts by cause (every cause listed)."""
@@ -290,14 +288,14 @@ def load_path_policies(run: Run, path: Sequence[Subtask], seed: int = 0) -> list
 
     torch.manual_seed(seed)
     torch.set_num_threads(1)
-    settings = run.record.hyperparameters if run.record is not None else None
-    config = PpoConfig.from_json(dict(settings or run.manifest.get("hyperparameters", {})),
+    settings = run.manifest.hyperparameters if run.manifest is not None else None
+    config = PpoConfig.from_json(dict(settings or {}),
                                  f"{run.path / 'manifest.json'}: hyperparameters")
     cache: dict[str, Policy] = {}
     out = []
     for sub in path:
         if sub.name not in cache:
-            weights = verify_weights(run.path, sub.name, run.record or run.manifest)
+            weights = verify_weights(run.path, sub.name, run.manifest)
             policy = make_policy(run.world, sub, config)
             try:
                 state = load_file(str(weights))

@@ -157,14 +157,9 @@ def _never_deciding() -> Dfa:
 
 
 def _weights(run: Run, names: set[str]) -> dict[str, str]:
-    table = run.manifest.get("weights", {})
-    weights = table if isinstance(table, dict) else {}
-    out = {}
-    for n in sorted(names):
-        entry = weights.get(n)
-        digest = entry.get("sha256", "") if isinstance(entry, dict) else ""
-        out[n] = digest if isinstance(digest, str) else ""
-    return out
+    """The SHA-256 of each named subtask's weights (``""`` where none is recorded)."""
+    weights = {} if run.manifest is None else run.manifest.weights
+    return {n: weights[n].sha256 if n in weights else "" for n in sorted(names)}
 
 
 def _digest(episodes: int, seed: int, weights: Mapping[str, str],
@@ -250,13 +245,13 @@ def pair_counts(run: Run, episodes: int = PAIR_EPISODES) -> list[PairCount]:
         return []
     weights = _weights(run, {n for pair in wanted for n in pair if n != FRESH})
     if not all(weights.values()):  # statistics without policies: nothing to run
-        if any(run.manifest.get("weights") or {}):
+        if run.manifest is not None and (run.manifest.damaged_weights or run.manifest.weights):
             damaged = ", ".join(n for n, h in weights.items() if not h)
             _LOG.warning("%s: no usable weights entry for %s; planning with the training "
                          "estimates alone (the thesis's model)", run.path, damaged)
         return []
-    settings = run.manifest.get("config")
-    seed = int(settings.get("seed", 0) or 0) if isinstance(settings, dict) else 0
+    settings = None if run.manifest is None else run.manifest.settings
+    seed = int(settings.get("seed", 0) or 0) if settings is not None else 0
     path = Path(run.path) / PAIRS_FILE
     cached = _cache_file(run, episodes, seed, wanted, weights)
     for source in (path, cached):

@@ -22,7 +22,8 @@ from moprl.world.spec import World
 
 
 def _num(x: float) -> float | None:
-    return None if x != x or math.isinf(x) else float(x)
+    """``x``, or ``None`` for NaN and infinities (missing values in JSON)."""
+    return float(x) if math.isfinite(x) else None
 
 
 @dataclass(frozen=True)
@@ -278,7 +279,7 @@ def path_report(task: str, names: Sequence[str], estimated: tuple[float, float],
         stages = tuple(StageReport(name, est, started, done) for name, est, (started, done)
                        in zip(names, subtask_success, sim.stage_rates(len(names)),
                               strict=True))
-    measured = Measured(p, _num(sim.cost), _num(sim.cost_std), n, k, sim.failures(),
+    measured = Measured(p, sim.cost, sim.cost_std, n, k, sim.failures(),
                         "deterministic" if sim.deterministic else "stochastic", sim.max_steps)
     return PathReport(task, tuple(names), Estimated(*estimated), measured,
                       HoeffdingBound(eps, delta, 1 - delta, max(0.0, p - eps),

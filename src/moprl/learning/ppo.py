@@ -462,4 +462,4 @@ def greedy_wins(greedy: SubtaskStats, sampled: SubtaskStats) -> bool:
     lower mean cost."""
     if greedy.success != sampled.success:
         return greedy.success > sampled.success
-    return bool(greedy.successes) and greedy.cost < sampled.cost
+    return greedy.cost is not None and sampled.cost is not None and greedy.cost < sampled.cost

@@ -59,8 +59,8 @@ class SubtaskStats:
     """Estimated performance of one subtask's policy.
 
     :param success: estimated success probability (successes / episodes).
-    :param cost: mean steps of the successful episodes (``nan`` if none).
-    :param cost_std: standard deviation of those steps.
+    :param cost: mean steps of the successful episodes (``None`` if none).
+    :param cost_std: standard deviation of those steps (``None`` if none).
     :param episodes: number of evaluation episodes.
     :param successes: number of successful episodes.
     :param deterministic: whether the policy is executed greedily (argmax) rather
@@ -70,8 +70,8 @@ class SubtaskStats:
     """
 
     success: float
-    cost: float
-    cost_std: float = 0.0
+    cost: float | None
+    cost_std: float | None = 0.0
     episodes: int = 0
     successes: int = 0
     deterministic: bool = False
@@ -81,27 +81,16 @@ class SubtaskStats:
     def from_episodes(success: NDArray[np.bool_], steps: NDArray[np.int64],
                       deterministic: bool, max_steps: int) -> SubtaskStats:
         """The estimate from per-episode outcomes: success rate, and the mean and
-        standard deviation of the successful episodes' steps (``nan`` without any)."""
+        standard deviation of the successful episodes' steps (``None`` without any)."""
         k = int(np.count_nonzero(success))
         costs = steps[success].astype(np.float64)
-        return SubtaskStats(k / success.size, float(costs.mean()) if k else math.nan,
-                            float(costs.std()) if k else math.nan, int(success.size), k,
+        return SubtaskStats(k / success.size, float(costs.mean()) if k else None,
+                            float(costs.std()) if k else None, int(success.size), k,
                             bool(deterministic), int(max_steps))
 
-    def __eq__(self, other: object) -> bool:
-        """Equal when every field is (NaN costs of never-successful policies compare equal)."""
-        if not isinstance(other, SubtaskStats):
-            return NotImplemented
-        return self.to_json() == other.to_json()
-
-    def __hash__(self) -> int:
-        return hash(tuple(self.to_json().values()))
-
     def to_json(self) -> dict[str, Any]:
-        """JSON-ready dict (NaN costs become ``null``)."""
-        return {"success": self.success,
-                "cost": None if self.cost != self.cost else self.cost,
-                "cost_std": None if self.cost_std != self.cost_std else self.cost_std,
+        """JSON-ready dict (a missing cost is ``null``)."""
+        return {"success": self.success, "cost": self.cost, "cost_std": self.cost_std,
                 "episodes": self.episodes, "successes": self.successes,
                 "deterministic": self.deterministic, "max_steps": self.max_steps}
 
@@ -114,24 +103,22 @@ class Run:
     :param world: the world it was trained in.
     :param subtasks: the subtask specs.
     :param statistics: per-subtask estimates (only for finished subtasks).
-    :param manifest: the manifest document as read (JSON).
-    :param record: the same, typed (``None`` for a run built in memory).
+    :param manifest: the run's manifest, typed (``None`` for a run built in memory
+        from statistics alone).
     """
 
     path: Path
     world: World
     subtasks: list[Subtask]
     statistics: dict[str, SubtaskStats] = field(default_factory=dict)
-    manifest: dict[str, Any] = field(default_factory=dict)
-    record: Manifest | None = None
+    manifest: Manifest | None = None
 
     def stats_pairs(self) -> dict[str, tuple[float, float]]:
         """name -> (success, cost) for planning (subtasks never completed: cost 0,
         success 0; planning leaves them out)."""
         out = {}
         for name, st in self.statistics.items():
-            cost = st.cost if st.cost == st.cost else 0.0
-            out[name] = (st.success, cost)
+            out[name] = (st.success, 0.0 if st.cost is None else st.cost)
         return out
 
 
@@ -174,6 +161,8 @@ class Manifest:
     :param timing: per subtask, seconds of training and estimation.
     :param optimum: the exact optima kept for the summary.
     :param extra: any other keys of the file, kept as they are.
+    :param damaged_weights: subtasks whose weights entry was malformed and left out
+        (only when read with ``strict=False``; never written).
     """
 
     world_name: str
@@ -188,6 +177,7 @@ class Manifest:
     timing: Mapping[str, Mapping[str, float]] | None = None
     optimum: Mapping[str, Any] | None = None
     extra: Mapping[str, Any] = field(default_factory=dict)
+    damaged_weights: tuple[str, ...] = ()
 
     @staticmethod
     def new(world: World, subtasks: Sequence[Subtask]) -> Manifest:
@@ -195,9 +185,13 @@ class Manifest:
         return Manifest(world.name, world.to_toml(), tuple(s.to_dict() for s in subtasks))
 
     @staticmethod
-    def from_json(doc: Mapping[str, Any], where: str = MANIFEST) -> Manifest:
+    def from_json(doc: Mapping[str, Any], where: str = MANIFEST,
+                  strict: bool = True) -> Manifest:
         """Parse a manifest document (format and version already checked).
 
+        :param strict: refuse a malformed weights entry; ``False``: leave it out and
+            name it in :attr:`damaged_weights` (using that subtask's weights then
+            fails, with a message, where it is used).
         :raises RunError: for a malformed world, subtask list, statistics or weights.
         """
         world = doc.get("world")
@@ -211,10 +205,14 @@ class Manifest:
         if not isinstance(raw_stats, dict) or not isinstance(raw_weights, dict):
             raise RunError(f"{where}: statistics and weights must be objects")
         weights = {}
+        damaged = []
         for name, rec in raw_weights.items():
             if not isinstance(rec, dict) or not isinstance(rec.get("file"), str) \
                     or not isinstance(rec.get("sha256"), str):
-                raise RunError(f"{where}: weights of {name!r} need a file and a sha256")
+                if strict:
+                    raise RunError(f"{where}: weights of {name!r} need a file and a sha256")
+                damaged.append(str(name))
+                continue
             weights[name] = WeightsRecord(rec["file"], rec["sha256"])
 
         def table(key: str) -> Mapping[str, Any] | None:
@@ -227,7 +225,8 @@ class Manifest:
                         {k: parse_stats(k, v, where) for k, v in raw_stats.items()}, weights,
                         table("config"), table("seeds"), table("hyperparameters"),
                         table("versions"), table("timing"), table("optimum"),
-                        {k: v for k, v in doc.items() if k not in _MANIFEST_KEYS})
+                        {k: v for k, v in doc.items() if k not in _MANIFEST_KEYS},
+                        tuple(damaged))
 
     def to_json(self) -> dict[str, Any]:
         """The document :func:`write_manifest` writes."""
@@ -411,8 +410,8 @@ def parse_stats(name: str, rec: Any, where: str) -> SubtaskStats:
         raise RunError(f"{where}: statistics of {name!r} must be an object")
     try:
         success = float(rec["success"])
-        cost = float("nan") if rec.get("cost") is None else float(rec["cost"])
-        std = float("nan") if rec.get("cost_std") is None else float(rec["cost_std"])
+        cost = None if rec.get("cost") is None else float(rec["cost"])
+        std = None if rec.get("cost_std") is None else float(rec["cost_std"])
         episodes = int(rec.get("episodes", 0))
         successes = int(rec.get("successes", round(success * episodes)))
         deterministic = rec.get("deterministic", False)
@@ -424,6 +423,8 @@ def parse_stats(name: str, rec: Any, where: str) -> SubtaskStats:
                        "boolean deterministic and a positive max_steps") from None
     if not 0.0 <= success <= 1.0:
         raise RunError(f"{where}: success of {name!r} is outside [0, 1]")
+    if any(v is not None and not (math.isfinite(v) and v >= 0) for v in (cost, std)):
+        raise RunError(f"{where}: cost and cost_std of {name!r} must be finite and >= 0")
     return SubtaskStats(success, cost, std, episodes, successes, deterministic, max_steps)
 
 
@@ -449,11 +450,8 @@ def load_run(run: str | Path) -> Run:
             raise RunError(f"{where}: statistics for unknown subtask {name!r}")
         stats[name] = parse_stats(name, rec, where)
     check_settings(doc, where)
-    try:
-        record: Manifest | None = Manifest.from_json(doc, where)
-    except RunError:  # e.g. a damaged weights entry: the subtasks that need it say so
-        record = None
-    return Run(Path(run), world, subtasks, stats, doc, record)
+    # a damaged weights entry: left out; the subtasks that need it say so
+    return Run(Path(run), world, subtasks, stats, Manifest.from_json(doc, where, strict=False))
 
 
 #: The training settings of a manifest (``"config"``) and their types.
@@ -535,15 +533,18 @@ def weights_file(name: str) -> str:
     return f"policies/{safe}-{hashlib.sha1(name.encode()).hexdigest()[:8]}.safetensors"
 
 
-def verify_weights(run: str | Path, name: str, manifest: Manifest | dict[str, Any]) -> Path:
+def verify_weights(run: str | Path, name: str,
+                   manifest: Manifest | dict[str, Any] | None) -> Path:
     """The weights path of subtask ``name`` after checking its recorded hash.
 
     :raises RunError: if the file is missing or its SHA-256 differs from the
         manifest's (corrupted or tampered: it is never loaded).
     """
-    if isinstance(manifest, Manifest):
+    if manifest is None:
+        entry: Any = None
+    elif isinstance(manifest, Manifest):
         record = manifest.weights.get(name)
-        entry: Any = None if record is None else record.to_json()
+        entry = None if record is None else record.to_json()
     else:
         table = manifest.get("weights", {})
         entry = table.get(name) if isinstance(table, dict) else None
@@ -695,8 +696,7 @@ def compute_optima(world: World, subtasks: Sequence[Subtask], cap: int,
             return kept
         try:
             opt = optimum(world, s, cap)
-            result: OptimumRecord | None = OptimumRecord(
-                opt.success, None if math.isnan(opt.cost) else opt.cost)
+            result: OptimumRecord | None = OptimumRecord(opt.success, opt.cost)
         except TooLargeError:
             result = None
         if path is not None:
@@ -742,7 +742,7 @@ def run_optima(run: str | Path, computed: Optima | None = None) -> Optima:
         the run trained); computed here otherwise.
     """
     loaded = load_run(run)
-    doc = loaded.manifest
+    doc = read_manifest(run)
     cap = int(doc.get("hyperparameters", {}).get("max_steps", SUBTASK_STEPS))
     names = {s.name for s in loaded.subtasks}
     kept = stored_optima(doc, names, cap)

@@ -78,7 +78,7 @@ class Optimum:
     subtask: Subtask
     max_steps: int
     success: float
-    cost: float
+    cost: float | None
     states: int
     obstacles: int
 
@@ -86,7 +86,7 @@ class Optimum:
         """JSON-ready dict: the subtask's spec plus the optimum."""
         out = self.subtask.to_dict()
         out.update({"max_steps": self.max_steps, "success": self.success,
-                    "cost": None if math.isnan(self.cost) else self.cost,
+                    "cost": self.cost,
                     "states": self.states, "obstacles": self.obstacles})
         return out
 
@@ -361,7 +361,7 @@ def solve(world: World, subtask: Subtask, max_steps: int = SUBTASK_STEPS,
     v0 = v.reshape(n_agent, n_place)[s_idx][init]
     g0 = g.reshape(n_agent, n_place)[s_idx][init]
     success = float(v0.mean())
-    cost = float(g0.mean() / v0.mean()) if success > 0 else math.nan
+    cost = float(g0.mean() / v0.mean()) if success > 0 else None
     opt = Optimum(subtask, max_steps, success, cost, n_s, len(slots))
     if policy is None:
         return opt, None
