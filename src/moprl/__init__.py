@@ -14,6 +14,8 @@ nothing heavier than Gymnasium (never torch). Import the concept modules
 (:mod:`moprl.world`, :mod:`moprl.tasks`, :mod:`moprl.planning`) directly.
 """
 
+# Lazy imports: gymnasium is imported where the environments are registered.
+
 __version__ = "0.1.0"
 
 __all__ = ["__version__"]

@@ -28,6 +28,7 @@ Two kinds of file are written:
 from __future__ import annotations
 
 import contextlib
+import fcntl
 import hashlib
 import json
 import math
@@ -395,8 +396,6 @@ def _written_by_us(path: Path) -> bool:
 
 @contextlib.contextmanager
 def _outputs_lock(folder: Path) -> Iterator[None]:
-    import fcntl
-
     fd = os.open(folder / "outputs.lock", os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o644)
     try:
         fcntl.flock(fd, fcntl.LOCK_EX)

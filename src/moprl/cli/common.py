@@ -12,6 +12,8 @@ from moprl.defaults import (
     EPISODES,
 )
 
+# Lazy imports: rich is imported where a table is printed.
+
 EXIT_OK, EXIT_UNSAT, EXIT_BAD_INPUT = 0, 1, 2
 
 

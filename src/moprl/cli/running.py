@@ -30,6 +30,9 @@ from moprl.defaults import (
 )
 from moprl.errors import MoprlError, Unsatisfiable
 
+# Lazy imports: the library is imported inside each handler (start-up of the command
+# line).
+
 
 def parser_run(sub: Any) -> None:
     """The ``moprl run`` command line."""

@@ -18,6 +18,9 @@ from moprl.cli.common import (
 )
 from moprl.errors import MoprlError, Unsatisfiable
 
+# Lazy imports: the library is imported inside each handler (start-up of the command
+# line).
+
 
 def parser_task(sub: Any) -> None:
     """The ``moprl task`` command line."""

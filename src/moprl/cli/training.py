@@ -28,6 +28,9 @@ from moprl.defaults import (
 )
 from moprl.errors import MoprlError
 
+# Lazy imports: the library is imported inside each handler (start-up of the command
+# line).
+
 
 def parser_train(sub: Any) -> None:
     """The ``moprl train`` command line."""

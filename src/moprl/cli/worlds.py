@@ -17,6 +17,9 @@ from moprl.cli.common import (
     table_console,
 )
 
+# Lazy imports: the library is imported inside each handler (start-up of the command
+# line).
+
 
 def parser_worlds(sub: Any) -> None:
     """The ``moprl worlds`` command line."""

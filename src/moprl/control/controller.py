@@ -32,12 +32,18 @@ import numpy as np
 from numpy.typing import NDArray
 
 from moprl.defaults import CONTROLLER_STEPS, EPISODES
-from moprl.learning.store import Run
+from moprl.learning.config import PpoConfig, require_learning
+from moprl.learning.store import Run, RunError, verify_weights
 from moprl.subtasks.env import CropView, in_area_mask
 from moprl.subtasks.spec import Subtask
+from moprl.tasks import compile
 from moprl.tasks.automaton import Dfa
 from moprl.world.core import WorldBatch
 from moprl.world.spec import Cell, World
+
+# Lazy imports: torch, safetensors and moprl.learning.ppo (torch) are imported inside
+# the functions that run policies: planning over a run never pays their start-up (about
+# 2 s).
 
 if TYPE_CHECKING:
     from stable_baselines3.common.policies import ActorCriticPolicy
@@ -275,16 +281,12 @@ def torch_policy(policy: ActorCriticPolicy, greedy: bool = False) -> Policy:
 def load_path_policies(run: Run, path: Sequence[Subtask], seed: int = 0) -> list[Policy]:
     """Load (hash-verified, safetensors) the policies of a path's subtasks, each
     acting in the execution mode (greedy or sampled) it was estimated with."""
-    from moprl.learning.config import require_learning
-
     require_learning("running the policies")
     import torch
     from safetensors import SafetensorError
     from safetensors.torch import load_file
 
-    from moprl.learning.config import PpoConfig
     from moprl.learning.ppo import make_policy
-    from moprl.learning.store import RunError, verify_weights
 
     torch.manual_seed(seed)
     torch.set_num_threads(1)
@@ -331,8 +333,6 @@ def simulate_path(run: Run, result: Plan, path: ParetoPath, episodes: int = EPIS
         (as returned by an earlier call); compiled here otherwise.
     :return: the simulation and the task's DFA over the world's letters.
     """
-    from moprl.tasks import compile
-
     world = run.world
     subs = [result.product.hlm.subtasks[n] for n in path.subtasks]
     policies = load_path_policies(run, subs, seed)

@@ -16,6 +16,12 @@ from typing import Any
 from moprl.control.report import PathReport
 from moprl.defaults import EPISODES, FOUR_ROOM_TASKS, THESIS_STEPS
 from moprl.io import check_output
+from moprl.learning.store import load_run
+from moprl.learning.train import train_run
+from moprl.pipeline import evaluate_paths, plan_task, run_model
+from moprl.planning.plots import draw_path, plot_front
+from moprl.subtasks import load_subtasks
+from moprl.world import load_world
 
 #: The demo's world and subtask set.
 WORLD = "four-rooms"
@@ -57,13 +63,6 @@ def demo(out: str | Path, episodes: int = EPISODES, workers: int | None = None,
     :param force: replace existing plots in ``out`` that moprl did not write (checked
         before training, :func:`moprl.io.check_output`).
     """
-    from moprl.learning.store import load_run
-    from moprl.learning.train import train_run
-    from moprl.pipeline import evaluate_paths, plan_task, run_model
-    from moprl.planning.plots import draw_path, plot_front
-    from moprl.subtasks import load_subtasks
-    from moprl.world import load_world
-
     world = load_world(WORLD)
     out = Path(out)
     for i in range(1, len(FOUR_ROOM_TASKS) + 1):

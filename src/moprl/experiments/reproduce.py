@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import json
 import math
+import multiprocessing as mp
 import statistics
 import time
 from collections.abc import Callable
@@ -30,6 +31,8 @@ from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from moprl.defaults import (
     EPISODES,
@@ -39,9 +42,18 @@ from moprl.defaults import (
     THESIS_SEEDS,
     THESIS_STEPS,
 )
-from moprl.io import check_output, dumps_json, write_output_text
+from moprl.io import check_output, dumps_json, save_figure, write_output_text
 from moprl.learning.config import PpoConfig
-from moprl.methods import METHODS, get
+from moprl.learning.store import load_run
+from moprl.learning.train import train_run
+from moprl.methods import METHODS, get, record
+from moprl.pipeline import evaluate, evaluate_paths, plan_task, run_model
+from moprl.planning import hlm_from_world, plan
+from moprl.planning.plots import plot_front
+from moprl.subtasks import generate, load_subtasks
+from moprl.world import load_world
+
+# Lazy imports: matplotlib is imported where a figure is drawn.
 
 SECTIONS = ("comparison", "pareto", "scalability", "pac", "curves")
 
@@ -95,8 +107,6 @@ TINY = Budget(512, 256, 40, 1, "TINY: smoke-test budgets, numbers are meaningles
 
 def _simulate_run_path(run: Any, task: str, episodes: int, seed: int,
                        pick: str = "safest") -> dict[str, Any]:
-    from moprl.pipeline import evaluate, plan_task
-
     result = plan_task(run, task)
     if not result.satisfiable:
         return {"success": 0.0, "cost": None, "path": [], "unsat": True}
@@ -110,9 +120,6 @@ def _baseline_job(method: str, task: str, seed: int, steps: int, episodes: int,
                   config: dict[str, Any] | None = None) -> dict[str, Any]:
     """One (method, task, seed) cell of the comparison for a per-task method (the
     baselines), run in a worker process: train, run the controller, one record."""
-    from moprl.methods import record
-    from moprl.world import load_world
-
     m = get(method)
     cfg = PpoConfig.from_json(config) if config is not None else PpoConfig()
     t0 = time.perf_counter()
@@ -130,9 +137,6 @@ def _moprl_records(out: Path, steps: int, seeds: range, episodes: int, workers: 
                    tag: str = "") -> list[dict[str, Any]]:
     """The methods that train once for every task (MOPRL with small and big
     subtasks): ``steps`` per task, trained in ``out/runs``, every task simulated."""
-    from moprl.methods import record
-    from moprl.world import load_world
-
     world = load_world("four-rooms")
     shared = [get(name, tag) for name in METHODS if name not in BASELINES]
     records: list[dict[str, Any]] = []
@@ -152,8 +156,6 @@ def _baseline_records(jobs: list[tuple[str, str, int, int]], episodes: int, work
                       ) -> list[dict[str, Any]]:
     """``(method, task, seed, steps)`` baseline cells, on ``workers`` processes (longest
     first, returned in the order given)."""
-    import multiprocessing as mp
-
     log(f"{len(jobs)} baseline trainings on {workers} workers")
     order = sorted(range(len(jobs)), key=lambda i: -jobs[i][3])
     cfg = None if config is None else config.to_json()
@@ -224,12 +226,6 @@ def curves(out: Path, budget: Budget, workers: int, log: Callable[[str], None],
 def pareto(out: Path, budget: Budget, workers: int, log: Callable[[str], None],
            config: PpoConfig | None = None) -> list[dict[str, Any]]:
     """Thesis Tables 5.3-5.5: every nine-room Pareto path, estimated vs measured."""
-    from moprl.learning.store import load_run
-    from moprl.learning.train import train_run
-    from moprl.pipeline import evaluate_paths, plan_task, run_model
-    from moprl.subtasks import load_subtasks
-    from moprl.world import load_world
-
     world = load_world("nine-rooms")
     run_dir = out / "runs" / "nine-rooms-seed0"
     log("pareto: training the 68 nine-room subtasks")
@@ -255,12 +251,6 @@ def pareto(out: Path, budget: Budget, workers: int, log: Callable[[str], None],
 
 def scalability(log: Callable[[str], None], runs: int = 20) -> list[dict[str, Any]]:
     """Thesis Table 5.6 with moprl's product and timings (synthetic statistics)."""
-    import numpy as np
-
-    from moprl.planning import hlm_from_world, plan
-    from moprl.subtasks import generate
-    from moprl.world import load_world
-
     tests = [("four-rooms", t) for t in (
         "F g", "F (p & F g)", "F (g & F (p & F (g & F start)))",
         "F g & F start & F p & F d1 & F d2",
@@ -295,8 +285,6 @@ def scalability(log: Callable[[str], None], runs: int = 20) -> list[dict[str, An
 
 def pac(out: Path, budget: Budget, log: Callable[[str], None]) -> list[dict[str, Any]]:
     """Thesis Tables 5.9-5.12: guarantees for the safest path of the eight tasks."""
-    from moprl.learning.store import load_run
-
     records = []
     for world_name, tasks, run_name in (("four-rooms", FOUR_ROOM_TASKS, "moprl-small-seed0"),
                                         ("nine-rooms", NINE_ROOM_TASKS, "nine-rooms-seed0")):
@@ -464,9 +452,6 @@ def plot_comparison(records: list[dict[str, Any]], out: Path, force: bool = Fals
 
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
-    import numpy as np
-
-    from moprl.io import save_figure
 
     fig, ax = plt.subplots(figsize=(8, 3.8))
     width = 0.16
@@ -503,8 +488,6 @@ def plot_curves(records: list[dict[str, Any]], out: Path, force: bool = False) -
 
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
-
-    from moprl.io import save_figure
 
     table = curve_table(records)
     fig, axes = plt.subplots(1, len(FOUR_ROOM_TASKS), figsize=(15, 3.4), sharey=True)
@@ -567,7 +550,6 @@ def reproduce(out: str | Path, budget: Budget, sections: tuple[str, ...] = SECTI
         plot_comparison(results["comparison"], out / "comparison.png", force)
     if "pareto" in sections:
         results["pareto"] = pareto(out, budget, workers, log, cfg)
-        from moprl.planning.plots import plot_front
 
         for i, task in enumerate(NINE_ROOM_TASKS, start=1):
             rs = [r for r in results["pareto"] if r["task"] == task and not r.get("unsat")]

@@ -8,6 +8,8 @@ from dataclasses import dataclass
 
 from moprl.errors import MoprlError
 
+# Lazy imports: scipy.stats is imported where an exact interval is computed.
+
 
 @dataclass(frozen=True)
 class Interval:

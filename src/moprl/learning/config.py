@@ -8,16 +8,19 @@ What each setting does and why it has its default: :mod:`moprl.learning.ppo`.
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import math
+import tomllib
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field, fields, replace
 from dataclasses import fields as dataclass_fields
 from pathlib import Path
 from typing import Any
 
 from moprl.defaults import SUBTASK_STEPS
 from moprl.errors import MoprlError
+from moprl.io import read_input_text
 from moprl.subtasks.env import DEFAULT_REWARDS, NUM_CODES, THESIS_REWARDS, Rewards
 
 #: The learners :class:`PpoConfig` can select.
@@ -180,8 +183,6 @@ def require_learning(action: str) -> None:
     :param action: what needs it, for the message ("training", ...).
     :raises MoprlError: naming the missing packages and the install command.
     """
-    import importlib.util
-
     missing = [p for p in LEARN_PACKAGES if importlib.util.find_spec(p) is None]
     if missing:
         raise MoprlError(f"{action} needs the learn extra ({', '.join(missing)} not "
@@ -199,8 +200,6 @@ def lr_fraction(config: PpoConfig, rollout: int, rollouts: int) -> float:
 
 
 def _field_types() -> dict[str, str]:
-    from dataclasses import fields
-
     return {f.name: str(f.type) for f in fields(PpoConfig)}
 
 
@@ -279,10 +278,6 @@ def config_from_mapping(base: PpoConfig, settings: Mapping[str, Any],
 
 def load_config(path: str | Path, base: PpoConfig) -> PpoConfig:
     """``base`` with the settings of a TOML file (see :func:`config_from_mapping`)."""
-    import tomllib
-
-    from moprl.io import read_input_text
-
     try:
         text = read_input_text(path, "settings file")
     except OSError as exc:

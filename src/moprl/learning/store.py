@@ -20,13 +20,18 @@ exclusive lock on ``.moprl.lock`` in the directory while it works.
 
 from __future__ import annotations
 
+import fcntl
+import hashlib
 import json
 import logging
 import math
 import os
+import socket
 import stat
+import threading
 import time
 from collections.abc import Iterator, Mapping, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager, suppress
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -35,9 +40,11 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from moprl.defaults import SUBTASK_STEPS
+from moprl.defaults import MAX_STATES, SUBTASK_STEPS
 from moprl.errors import MoprlError
 from moprl.io import atomic_write_text, cache_dir, dumps_json, parse_json, read_input_bytes
+from moprl.learning.config import PpoConfig
+from moprl.subtasks.optimal import TooLargeError, optimum
 from moprl.subtasks.spec import Subtask, subtasks_from_records
 from moprl.world.spec import World, loads_world
 
@@ -316,9 +323,6 @@ def run_lock(run: str | Path) -> Iterator[None]:
     :raises RunError: when another process holds it (the message says which), or
         the lock file is a link or not a lock file of moprl's.
     """
-    import fcntl
-    import socket
-
     path = Path(run) / LOCK
     try:
         fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_NONBLOCK, 0o644)
@@ -465,8 +469,6 @@ def check_settings(doc: Mapping[str, Any], where: str) -> None:
 
     :raises RunError: naming the file and the setting.
     """
-    from moprl.learning.config import PpoConfig
-
     settings = doc.get("config")
     if settings is not None:
         if not isinstance(settings, dict):
@@ -495,8 +497,6 @@ def new_manifest(world: World, subtasks: Sequence[Subtask]) -> dict[str, Any]:
 # ------------------------------------------------------------------ weights
 def sha256_file(path: str | Path) -> str:
     """Hex SHA-256 of a file."""
-    import hashlib
-
     h = hashlib.sha256()
     with open(path, "rb") as fh:
         for chunk in iter(lambda: fh.read(1 << 20), b""):
@@ -527,8 +527,6 @@ def _inside_run(run: str | Path, file: str, name: str) -> Path:
 
 def weights_file(name: str) -> str:
     """File name of a subtask's weights (safe for any subtask name)."""
-    import hashlib
-
     safe = "".join(c if c.isalnum() or c in "-_." else "_" for c in name)[:60]
     return f"policies/{safe}-{hashlib.sha1(name.encode()).hexdigest()[:8]}.safetensors"
 
@@ -583,8 +581,6 @@ def optimum_cache_dir() -> Path | None:
 
 
 def _optimum_key(world: World, subtask: Subtask, cap: int, max_states: int) -> str:
-    import hashlib
-
     doc = {"version": OPTIMUM_CACHE_VERSION, "world": world.to_toml(),
            "subtask": subtask.to_dict(), "cap": cap, "max_states": max_states}
     return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()
@@ -660,8 +656,6 @@ def lower_thread_priority() -> None:
     """Run the calling thread at the lowest scheduling priority (nice 19; Linux
     schedules threads separately), so it takes only the CPU that other work leaves
     idle. Nothing happens where that is not possible."""
-    import threading
-
     with suppress(AttributeError, OSError):
         os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), 19)
 
@@ -681,11 +675,6 @@ def compute_optima(world: World, subtasks: Sequence[Subtask], cap: int,
         most of the work; two threads are about 1.35x faster than one on two cores).
     :param idle: solve at the lowest scheduling priority (:func:`lower_thread_priority`).
     """
-    from concurrent.futures import ThreadPoolExecutor
-
-    from moprl.defaults import MAX_STATES
-    from moprl.subtasks.optimal import TooLargeError, optimum
-
     folder = optimum_cache_dir() if cache == "default" else cache
 
     def one(s: Subtask) -> OptimumRecord | None:

@@ -12,19 +12,25 @@ from __future__ import annotations
 
 import contextlib
 import errno
+import multiprocessing as mp
 import os
 import queue
+import select
+import threading
 import time
 import zlib
 from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from functools import partial
+from importlib.metadata import PackageNotFoundError, version
+from multiprocessing import forkserver
 from pathlib import Path
 from typing import Any, Protocol
 
 from moprl.defaults import DEFAULT_STEPS, EPISODES, PICK_EPISODES, THESIS_STEPS
 from moprl.errors import MoprlError
+from moprl.io import atomic_write_bytes
 from moprl.learning.config import PpoConfig, require_learning
 from moprl.learning.store import (
     BACKUP,
@@ -43,13 +49,17 @@ from moprl.learning.store import (
     read_manifest,
     run_lock,
     run_optima,
+    sha256_file,
     stored_optima,
     verify_weights,
     weights_file,
     write_manifest,
 )
-from moprl.subtasks.spec import Subtask
+from moprl.subtasks.spec import Subtask, subtasks_from_records
 from moprl.world.spec import World, loads_world
+
+# Lazy imports: torch, safetensors, the learners (torch) and Ray are imported inside the
+# workers and the Ray backend.
 
 
 class Progress(Protocol):
@@ -98,8 +108,6 @@ class Job:
 def run_job(job: Job, progress: Progress | None = None) -> list[dict[str, Any]]:
     """Train, estimate and save the job's subtasks; returns their manifest entries."""
     import torch
-
-    from moprl.subtasks.spec import subtasks_from_records
 
     torch.set_num_threads(1)
     world = loads_world(job.world_toml, "<run world>")
@@ -166,9 +174,6 @@ def _save(job: Job, subtask: Subtask, state: dict[str, Any], stats: SubtaskStats
     """Write a subtask's weights (safetensors, atomically): its manifest entry."""
     from safetensors.torch import save
 
-    from moprl.io import atomic_write_bytes
-    from moprl.learning.store import sha256_file
-
     rel = weights_file(subtask.name)
     path = Path(job.out) / rel
     tensors = {k: v.detach().clone().contiguous() for k, v in state.items()}
@@ -209,8 +214,6 @@ def make_jobs(world: World, subtasks: Sequence[Subtask], pending: Sequence[Subta
 
 
 def _versions() -> dict[str, str]:
-    from importlib.metadata import PackageNotFoundError, version
-
     out = {}
     for pkg in ("moprl", "numpy", "gymnasium", "stable-baselines3", "torch", "safetensors"):
         try:
@@ -401,9 +404,6 @@ def watch_parent(parent: int) -> None:
     ``kill -9``, so no orphan keeps training or writing weights the manifest never
     records. It waits on a Linux pidfd where there is one, otherwise it checks every
     :data:`PARENT_CHECK_SECONDS`."""
-    import select
-    import threading
-
     try:
         pidfd = os.pidfd_open(parent)
     except ProcessLookupError:  # already gone
@@ -453,8 +453,6 @@ def _worker_context() -> Any:
     each, taken from the optimum thread and the other workers), else spawned. The
     fork server is a fresh single-threaded process, so the parent's threads are
     never forked."""
-    import multiprocessing as mp
-
     if "forkserver" not in mp.get_all_start_methods():
         return mp.get_context("spawn")
     ctx = mp.get_context("forkserver")
@@ -469,8 +467,6 @@ def start_local_workers() -> None:
     Harmless when no job runs after all: the server ends with this process."""
     ctx = _worker_context()
     if ctx.get_start_method() == "forkserver":
-        from multiprocessing import forkserver
-
         with contextlib.suppress(OSError):
             forkserver.ensure_running()
 
@@ -537,8 +533,6 @@ class Background:
     """
 
     def __init__(self, fn: Callable[..., Any], *args: Any, idle: bool = False) -> None:
-        import threading
-
         self._out: list[Any] = []
         self._error: list[BaseException] = []
 

@@ -18,6 +18,8 @@ from typing import Any, Protocol
 
 from moprl.control.report import PathReport
 from moprl.learning.config import PpoConfig
+from moprl.methods.baselines import DirlStyle, ProductPolicy
+from moprl.methods.moprl import Moprl
 from moprl.world.spec import World
 
 
@@ -90,9 +92,6 @@ def get(name: str, tag: str = "") -> Method:
     :param tag: for methods that keep their training in a folder, a suffix of its
         name (e.g. a learning curve's budget), so that trainings do not collide.
     """
-    from moprl.methods.baselines import DirlStyle, ProductPolicy
-    from moprl.methods.moprl import Moprl
-
     table: dict[str, Method] = {"moprl-small": Moprl("moprl-small", "four-rooms/small", tag),
                                 "moprl-big": Moprl("moprl-big", "four-rooms/big", tag),
                                 "dirl": DirlStyle(), "spectrl": ProductPolicy("spectrl"),

@@ -22,6 +22,9 @@ from moprl.learning.config import PpoConfig
 from moprl.tasks import compile
 from moprl.world.spec import World
 
+# Lazy imports: the baselines and the PPO learner (torch) are imported when a method
+# trains.
+
 #: DiRL-style: the step cap of an edge's training and estimation episodes.
 DIRL_EDGE_STEPS = 150
 #: DiRL-style: most episodes estimating one edge.

@@ -6,7 +6,11 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from moprl.io import save_figure
 from moprl.planning.planner import ParetoPath, Plan
+from moprl.world.render import plot_world
+
+# Lazy imports: matplotlib is imported where a figure is drawn.
 
 
 def plot_front(fronts: Sequence[tuple[str, Sequence[tuple[float, float]]]], out: str | Path,
@@ -23,8 +27,6 @@ def plot_front(fronts: Sequence[tuple[str, Sequence[tuple[float, float]]]], out:
 
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
-
-    from moprl.io import save_figure
 
     fig, ax = plt.subplots(figsize=(6.0, 4.2))
     markers = ["o", "s", "^", "D", "v"]
@@ -59,8 +61,6 @@ def plot_plan_front(result: Plan, out: str | Path, force: bool = False) -> None:
 def draw_path(result: Plan, path: ParetoPath, out: str | Path, force: bool = False) -> Any:
     """Draw ``path`` (its subtasks' start -> goal arrows) on the world's map
     (``force`` as :func:`plot_front`)."""
-    from moprl.world.render import plot_world
-
     hlm = result.product.hlm
     if hlm.world is None:
         raise ValueError("the high-level model has no world to draw")

@@ -23,6 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from moprl.planning.hlm import Hlm
+from moprl.tasks import compile, parse
 from moprl.tasks.automaton import Dfa
 from moprl.tasks.syntax import Formula
 
@@ -153,7 +154,5 @@ def build_product(hlm: Hlm, dfa: Dfa) -> Product:
 
 def task_automaton(task: str | Formula, hlm: Hlm) -> Dfa:
     """The task's DFA over exactly the letters the HLM can produce."""
-    from moprl.tasks import compile, parse
-
     formula = parse(task) if isinstance(task, str) else task
     return compile(formula, letters=hlm.letters(formula.atoms))

@@ -24,8 +24,11 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from moprl.subtasks.spec import generate
 from moprl.tasks.spot import buchi_automaton
 from moprl.world.spec import World
+
+# Lazy imports: Spot (optional, GPL) is imported where it is used.
 
 
 @dataclass(frozen=True)
@@ -164,8 +167,6 @@ def thesis_nine_rooms(world: World, original_bugs: bool = True) -> list[ThesisSu
     every ordered waypoint pair per room with ``L_c`` = [goal label, room] and
     ``LM_c`` = [room] plus the room's goal letter when it holds one. With
     ``original_bugs``, (7,3)->(3,7) appears twice and (10,7)->(7,3) is missing."""
-    from moprl.subtasks.spec import generate
-
     def name(c: tuple[int, int]) -> str:
         return f"{c[0]},{c[1]}"
 

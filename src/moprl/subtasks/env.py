@@ -43,7 +43,8 @@ from numpy.typing import NDArray
 
 from moprl.defaults import SUBTASK_STEPS
 from moprl.subtasks.spec import Subtask
-from moprl.world.core import CellCode, WorldBatch
+from moprl.world.core import CellCode, WorldBatch, key_from_generator
+from moprl.world.render import ascii_map
 from moprl.world.spec import Cell, World
 
 NUM_CODES = len(CellCode)
@@ -297,7 +298,6 @@ class SubtaskEnv(gym.Env[NDArray[np.uint8], np.int64]):
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None,
               ) -> tuple[NDArray[np.uint8], dict[str, Any]]:
         super().reset(seed=seed)
-        from moprl.world.core import key_from_generator
 
         self.batch.core.reset(keys=key_from_generator(self.np_random),
                               start=self.batch._start[None, :])
@@ -314,7 +314,6 @@ class SubtaskEnv(gym.Env[NDArray[np.uint8], np.int64]):
     def render(self) -> str | None:
         if self.render_mode != "ansi":
             return None
-        from moprl.world.render import ascii_map
 
         core = self.batch.core
         ax, ay = (int(v) for v in core.agent_xy[0])

@@ -47,6 +47,7 @@ import numpy as np
 from moprl.atoms import MAX_POSSIBLE_ATOMS, atom_problem
 from moprl.errors import MoprlError
 from moprl.io import read_input_text
+from moprl.world.paths import grid_distances
 from moprl.world.spec import Cell, Letter, World
 
 _LOG = logging.getLogger("moprl")
@@ -174,8 +175,6 @@ def validate(subtasks: Sequence[Subtask], world: World, source: str = "<subtasks
 def _goal_reachable(s: Subtask, world: World) -> bool:
     """Whether the goal can be reached from the start without leaving the area
     (obstacle-free: the area's non-wall cells that are not excluded)."""
-    from moprl.world.paths import grid_distances
-
     x0, y0, w, h = s.area
     open_ = ~world.wall[y0:y0 + h, x0:x0 + w].copy()
     for ex, ey in s.exclude:

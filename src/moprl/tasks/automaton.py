@@ -40,6 +40,8 @@ from numpy.typing import NDArray
 from moprl.errors import MoprlError
 from moprl.tasks.syntax import Formula, parse, recursion_room
 
+# Lazy imports: rich is imported only for the progress display of long constructions.
+
 #: Largest number of atoms for which the full alphabet (all subsets) is built.
 MAX_FULL_ALPHABET_ATOMS = 16
 #: Default bound on automaton states during construction (see :func:`max_dfa_states`).

@@ -14,6 +14,8 @@ from moprl.errors import MoprlError
 from moprl.tasks.automaton import Dfa
 from moprl.tasks.syntax import Formula, parse
 
+# Lazy imports: Spot (optional, GPL) is imported where it is used.
+
 
 class SpotUnavailable(MoprlError):
     """Spot is not installed (``pip install moprl[spot]``)."""

@@ -13,6 +13,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
+# Lazy imports: scipy.sparse is imported only for grids past WAVEFRONT_CELLS.
+
 if TYPE_CHECKING:
     from moprl.world.spec import Cell, World
 

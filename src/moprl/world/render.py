@@ -9,12 +9,17 @@ highlighted path) and imports matplotlib only when called.
 
 from __future__ import annotations
 
+import io
 from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
+
+from moprl.io import output_open, save_figure
+
+# Lazy imports: matplotlib and PIL are imported where a picture is drawn.
 
 if TYPE_CHECKING:
     from moprl.world.spec import Cell, World
@@ -198,8 +203,6 @@ def plot_world(world: World, *, obstacles: Sequence[Cell] | NDArray[np.int64] = 
                 bbox={"boxstyle": "circle,pad=0.2", "fc": "#e07000", "ec": "none"}, zorder=6)
     ax.set_title(title if title is not None else world.name)
     if out is not None:
-        from moprl.io import save_figure
-
         try:
             save_figure(ax.figure, out, force)
         finally:
@@ -220,11 +223,7 @@ def write_gif(world: World, trajectories: Sequence[tuple[Any, Any]], out: str | 
     :param cell_px: pixels per cell.
     :param fps: frames per second.
     """
-    import io
-
     from PIL import Image
-
-    from moprl.io import output_open
 
     if not trajectories:
         raise ValueError("no recorded steps to animate")

@@ -50,6 +50,9 @@ from numpy.typing import NDArray
 from moprl.atoms import KEYWORDS
 from moprl.errors import MoprlError, WorldError
 from moprl.io import env_limit, read_input_text
+from moprl.world.paths import distances_from
+
+# Lazy imports: scipy.ndimage is imported where rooms are labelled.
 
 Cell = tuple[int, int]
 Letter = frozenset[str]
@@ -544,7 +547,6 @@ def loads_world(text: str, source: str = "<string>") -> World:
                           f"but {val} obstacles", "obstacles", key)
 
     # ---- reachability
-    from moprl.world.paths import distances_from
 
     dist = distances_from(world, world.start)
     unreachable = np.argwhere((dist < 0) & ~world.wall)
