@@ -192,10 +192,14 @@ def test_plan_parses_and_compiles_once(tmp_path: Path, monkeypatch: pytest.Monke
         calls["compile"] += 1
         return real_compile(*a, **k)  # type: ignore[arg-type]
 
-    for mod in (moprl.tasks, moprl.tasks.syntax, __import__("moprl.planning.planner",
-                                                              fromlist=["x"])):
-        monkeypatch.setattr(mod, "parse", parse)
-    for mod in (moprl.tasks, moprl.tasks.automaton):
+    import moprl.planning.planner
+    import moprl.planning.product
+
+    for mod in (moprl.tasks, moprl.tasks.syntax, moprl.planning.planner,
+                moprl.planning.product):  # every module that binds them
+        if hasattr(mod, "parse"):
+            monkeypatch.setattr(mod, "parse", parse)
+    for mod in (moprl.tasks, moprl.tasks.automaton, moprl.planning.product):
         monkeypatch.setattr(mod, "compile", compile_)
     assert main(["plan", "--hlm", _hlm_file(tmp_path), "F g", "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["task"] == "F g"
