@@ -49,6 +49,19 @@ def test_the_pair_automaton_never_decides() -> None:
         assert q == dfa.initial and not dfa.is_accepting(q) and not dfa.is_rejecting(q)
 
 
+def _count_measurements(monkeypatch: pytest.MonkeyPatch) -> list[int]:
+    """Count the calls of estimate_pairs from now on (one entry per measurement)."""
+    calls: list[int] = []
+    real = pairs.estimate_pairs
+
+    def counting(*args: Any, **kw: Any) -> Any:
+        calls.append(1)
+        return real(*args, **kw)
+
+    monkeypatch.setattr(pairs, "estimate_pairs", counting)
+    return calls
+
+
 @pytest.fixture(scope="module")
 def run(tmp_path_factory: pytest.TempPathFactory) -> Any:
     """Two subtasks of the same room, trained briefly: one dependent pair each way."""
@@ -79,14 +92,7 @@ def test_counts_are_measured_once_and_kept(run: Any, monkeypatch: pytest.MonkeyP
         assert c.started == pytest.approx(fresh[c.first].completed, abs=60)
         assert 0 <= c.completed <= c.started <= 200
     assert file.is_file()
-    calls: list[int] = []
-    real = pairs.estimate_pairs
-
-    def counting(*args: Any, **kw: Any) -> Any:
-        calls.append(1)
-        return real(*args, **kw)
-
-    monkeypatch.setattr(pairs, "estimate_pairs", counting)
+    calls = _count_measurements(monkeypatch)
     assert pair_counts(run, 200) == counts and not calls
     doc = json.loads(file.read_text())
     doc["weights"]["d1->p"] = "0" * 64
@@ -147,14 +153,7 @@ def test_edited_counts_are_measured_again_never_planned_over(
     are measured again (the same seeded numbers) and the file rewritten."""
     file = Path(run.path) / PAIRS_FILE
     counts = pair_counts(run, 200)
-    calls: list[int] = []
-    real = pairs.estimate_pairs
-
-    def counting(*args: Any, **kw: Any) -> Any:
-        calls.append(1)
-        return real(*args, **kw)
-
-    monkeypatch.setattr(pairs, "estimate_pairs", counting)
+    calls = _count_measurements(monkeypatch)
     good = json.loads(file.read_text())
     edits = [lambda r: r.update(completed=r["started"]),
              lambda r: r.update(started=True),
@@ -180,20 +179,13 @@ def test_a_read_only_run_keeps_its_counts_in_the_cache(
     file = Path(run.path) / PAIRS_FILE
     expected = pair_counts(run, 200)
     file.unlink()
-    calls: list[int] = []
-    real = pairs.estimate_pairs
-
-    def counting(*args: Any, **kw: Any) -> Any:
-        calls.append(1)
-        return real(*args, **kw)
-
     def refuse(path: Any, text: str) -> None:
         if Path(path).parent == Path(run.path):
             raise PermissionError(13, "Permission denied", str(path))
         real_write(path, text)
 
     real_write = pairs.atomic_write_text
-    monkeypatch.setattr(pairs, "estimate_pairs", counting)
+    calls = _count_measurements(monkeypatch)
     monkeypatch.setattr(pairs, "atomic_write_text", refuse)
     assert pair_counts(run, 200) == expected and len(calls) == 1
     assert not file.exists() and len(list((tmp_path / "cache" / "pairs").iterdir())) == 1
