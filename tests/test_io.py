@@ -157,6 +157,12 @@ def test_a_character_device_is_written_in_place_not_replaced(tmp_path: Path) -> 
 def test_directories_and_block_devices_are_refused(tmp_path: Path) -> None:
     with pytest.raises(MoprlError, match="is a directory"):
         check_output(tmp_path)
+    if os.geteuid() == 0:  # mknod needs root; the node is never opened
+        disk = tmp_path / "fakedisk"
+        os.mknod(disk, 0o600 | stat.S_IFBLK, os.makedev(7, 0))
+        with pytest.raises(MoprlError, match="is a block device"):
+            write_output_text(disk, "x", force=True)
+        assert stat.S_ISBLK(os.lstat(disk).st_mode)
 
 
 def test_inputs_are_bounded(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:

@@ -277,11 +277,16 @@ def check_output(path: str | Path, force: bool = False) -> None:
         ``force``).
     :raises MoprlError: with the reason otherwise.
     """
+    _checked_target(path, force)
+
+
+def _checked_target(path: str | Path, force: bool) -> _Target:
+    """Where an output to ``path`` goes, after the checks of :func:`check_output`."""
     target = _classify(path)
     if target.kind == "in-place":
         if not os.access(target.path, os.W_OK):
             raise MoprlError(f"cannot write {path}: permission denied")
-        return
+        return target
     if target.kind == "regular":
         if not os.access(target.path, os.W_OK):
             raise MoprlError(f"cannot write {path}: permission denied")
@@ -294,6 +299,7 @@ def check_output(path: str | Path, force: bool = False) -> None:
         raise MoprlError(f"cannot write {path}: {parent} is not a directory")
     if not os.access(parent, os.W_OK | os.X_OK):
         raise MoprlError(f"cannot write {path}: directory {parent} is not writable")
+    return target
 
 
 @contextlib.contextmanager
@@ -305,8 +311,7 @@ def output_open(path: str | Path, mode: str = "w", force: bool = False) -> Itera
     :param force: replace an existing regular file that moprl did not write.
     :raises OutputExistsError: for such a file without ``force`` (nothing is written).
     """
-    check_output(path, force)
-    target = _classify(path)
+    target = _checked_target(path, force)
     if target.kind == "in-place":
         with _open_in_place(target.path, mode) as fh:
             yield fh
@@ -314,7 +319,7 @@ def output_open(path: str | Path, mode: str = "w", force: bool = False) -> Itera
     with _atomic(target.path, mode, target.mode) as fh:
         yield fh
     with contextlib.suppress(OSError, ValueError):
-        size, digest = _digest(target.path)
+        size, digest = file_digest(target.path)
         _remember(target.path, size, digest)
 
 
@@ -349,7 +354,8 @@ _OUTPUTS = "outputs.json"
 _OUTPUTS_FORMAT = "moprl-outputs"
 
 
-def _digest(path: Path) -> tuple[int, str]:
+def file_digest(path: str | Path) -> tuple[int, str]:
+    """Size in bytes and hex SHA-256 of a file (read in 1 MiB chunks)."""
     h = hashlib.sha256()
     size = 0
     with open(path, "rb") as fh:
@@ -389,7 +395,7 @@ def _written_by_us(path: Path) -> bool:
     try:
         if os.stat(path).st_size != entry["size"]:
             return False
-        return _digest(path) == (entry["size"], entry["sha256"])
+        return file_digest(path) == (entry["size"], entry["sha256"])
     except OSError:
         return False
 

@@ -47,7 +47,8 @@ from moprl.learning.config import PpoConfig
 from moprl.learning.store import load_run
 from moprl.learning.train import train_run
 from moprl.methods import METHODS, get, record
-from moprl.pipeline import evaluate, evaluate_paths, plan_task, run_model
+from moprl.methods.moprl import MoprlRun
+from moprl.pipeline import evaluate_paths, plan_task, run_model
 from moprl.planning import hlm_from_world, plan
 from moprl.planning.plots import plot_front
 from moprl.subtasks import generate, load_subtasks
@@ -103,17 +104,6 @@ QUICK = Budget(40_000, 4_000, EPISODES, 1, "QUICK: reduced budgets (40,000 steps
                (10_000, 20_000, 40_000), 1)
 TINY = Budget(512, 256, 40, 1, "TINY: smoke-test budgets, numbers are meaningless",
               (256, 512), 1)
-
-
-def _simulate_run_path(run: Any, task: str, episodes: int, seed: int,
-                       pick: str = "safest") -> dict[str, Any]:
-    result = plan_task(run, task)
-    if not result.satisfiable:
-        return {"success": 0.0, "cost": None, "path": [], "unsat": True}
-    ev = evaluate(run, result, pick, episodes, seed)
-    rep = ev.report
-    return {"success": rep.measured.success, "cost": rep.measured.cost,
-            "path": list(rep.path), "report": rep.to_json()}
 
 
 def _baseline_job(method: str, task: str, seed: int, steps: int, episodes: int,
@@ -295,12 +285,12 @@ def pac(out: Path, budget: Budget, log: Callable[[str], None]) -> list[dict[str,
         run = load_run(run_dir)
         for task in tasks:
             log(f"pac: {task}")
-            res = _simulate_run_path(run, task, budget.episodes, 1)
-            rep = res.get("report")
-            if rep is None:  # no subtask sequence satisfies the task at this budget
+            report = MoprlRun(run).report(task, budget.episodes, 1)
+            if report is None:  # no subtask sequence satisfies the task at this budget
                 records.append({"world": world_name, "task": task, "measured": None,
                                 "unsat": True})
                 continue
+            rep = report.to_json()
             records.append({"world": world_name, "task": task, "measured": rep["measured"],
                             "hoeffding": rep["hoeffding"],
                             "clopper_pearson": rep["clopper_pearson"],

@@ -42,7 +42,14 @@ from numpy.typing import NDArray
 
 from moprl.defaults import MAX_STATES, SUBTASK_STEPS
 from moprl.errors import MoprlError
-from moprl.io import atomic_write_text, cache_dir, dumps_json, parse_json, read_input_bytes
+from moprl.io import (
+    atomic_write_text,
+    cache_dir,
+    dumps_json,
+    file_digest,
+    parse_json,
+    read_input_bytes,
+)
 from moprl.learning.config import PpoConfig
 from moprl.subtasks.optimal import TooLargeError, optimum
 from moprl.subtasks.spec import Subtask, subtasks_from_records
@@ -496,12 +503,8 @@ def new_manifest(world: World, subtasks: Sequence[Subtask]) -> dict[str, Any]:
 
 # ------------------------------------------------------------------ weights
 def sha256_file(path: str | Path) -> str:
-    """Hex SHA-256 of a file."""
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for chunk in iter(lambda: fh.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
+    """Hex SHA-256 of a file (:func:`moprl.io.file_digest`)."""
+    return file_digest(path)[1]
 
 
 #: Largest weights file moprl reads (the default network's is about 40 KB).

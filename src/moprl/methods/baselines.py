@@ -20,6 +20,7 @@ from moprl.control.controller import Simulation, simulate, torch_policy
 from moprl.control.report import PathReport, path_report
 from moprl.learning.config import PpoConfig
 from moprl.tasks import compile
+from moprl.tasks.automaton import Dfa
 from moprl.world.spec import World
 
 # Lazy imports: the baselines and the PPO learner (torch) are imported when a method
@@ -40,12 +41,14 @@ class BaselineController:
 
     :param task: the task it was trained for.
     :param world: the world.
+    :param dfa: the task's automaton over the world's letters.
     :param run: ``(episodes, seed) -> (subtask names, simulation)``, or ``None`` when
         the method found no path for the task.
     """
 
     task: str
     world: World
+    dfa: Dfa
     run: Any
 
     def report(self, task: str, episodes: int, seed: int) -> PathReport | None:
@@ -55,8 +58,7 @@ class BaselineController:
         if self.run is None:
             return None
         names, sim = self.run(episodes, seed + SIMULATION_SEED_OFFSET)
-        dfa = compile(task, letters=self.world.letters)
-        return path_report(task, names, (math.nan, math.nan), self.world, dfa, sim)
+        return path_report(task, names, (math.nan, math.nan), self.world, self.dfa, sim)
 
 
 @dataclass(frozen=True)
@@ -93,14 +95,14 @@ class DirlStyle:
             success.append(st.success)
         chosen = dijkstra(start, edges, [max(p, 1e-6) for p in success], dfa)
         if chosen is None:
-            return BaselineController(task, world, None)
+            return BaselineController(task, world, dfa, None)
         subs = [edges[i].subtask(world) for i in chosen]
         acting = [torch_policy(policies[i]) for i in chosen]
 
         def run(n: int, sim_seed: int) -> tuple[list[str], Simulation]:
             return [s.name for s in subs], simulate(world, subs, acting, dfa, n, sim_seed)
 
-        return BaselineController(task, world, run)
+        return BaselineController(task, world, dfa, run)
 
 
 @dataclass(frozen=True)
@@ -129,4 +131,4 @@ class ProductPolicy:
         def run(n: int, sim_seed: int) -> tuple[list[str], Simulation]:
             return [self.name], simulate_product(world, dfa, policy, n, sim_seed)
 
-        return BaselineController(task, world, run)
+        return BaselineController(task, world, dfa, run)
