@@ -92,7 +92,7 @@ def test_same_seed_same_results_and_batch_matches_single() -> None:
     assert a.successes > 0
     # episode i of a batch depends only on its key: a batch seeded with explicit
     # per-episode seeds equals single-episode runs with those seeds
-    from moprl.control import controller as ctl
+    from moprl.domains import grid as ctl
     from moprl.world import WorldBatch
 
     class Seeded(WorldBatch):

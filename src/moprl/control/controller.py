@@ -17,8 +17,9 @@ task's DFA, which is authoritative:
   for each subtask the cap it was estimated with); ``path ended`` (every subtask
   completed but the task not accepted: impossible for a sound plan).
 
-Simulation is batched: all episodes step together through one
-:class:`~moprl.world.core.WorldBatch`; per step there is one policy call per
+Simulation is batched and works over any domain (:mod:`moprl.domains`): all
+episodes step together through one :class:`~moprl.domains.base.Episodes` batch (the
+grid's: one :class:`~moprl.world.core.WorldBatch`); per step there is one policy call per
 path stage that some episode is in (a loop over the path, never over episodes).
 """
 
@@ -32,13 +33,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from moprl.defaults import CONTROLLER_STEPS, EPISODES
+from moprl.domains.base import Domain, Episodes, LetterColumns, SubtaskSpec
+from moprl.domains.grid import GridDomain
 from moprl.learning.config import PpoConfig, require_learning
 from moprl.learning.store import Run, RunError, verify_weights
-from moprl.subtasks.env import CropView, in_area_mask
 from moprl.subtasks.spec import Subtask
 from moprl.tasks import compile
 from moprl.tasks.automaton import Dfa
-from moprl.world.core import WorldBatch
 from moprl.world.spec import Cell, World
 
 # Lazy imports: torch, safetensors and moprl.learning.ppo (torch) are imported inside
@@ -64,7 +65,9 @@ class Simulation:
     :param cause: per-episode failure cause (``""`` for successes).
     :param deterministic: whether actions were greedy.
     :param max_steps: the step cap.
-    :param trajectories: optional agent/obstacle cells per step of episode 0.
+    :param trajectories: optional snapshots of episode 0, one per step
+        (:meth:`~moprl.domains.base.Episodes.snapshot`; the grid: the agent's cell and
+        the obstacles' cells).
     :param stage: per episode, the index of the path's subtask it ended in (the
         path's length when it completed every subtask); empty when not recorded.
     """
@@ -75,8 +78,7 @@ class Simulation:
     cause: list[str]
     deterministic: bool
     max_steps: int
-    trajectories: list[tuple[tuple[int, int], list[tuple[int, int]]]] = field(
-        default_factory=list)
+    trajectories: list[Any] = field(default_factory=list)
     stage: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
 
     def to_json(self) -> dict[str, Any]:
@@ -144,13 +146,31 @@ def chunk_seed(seed: int, k: int) -> int:
     return int(np.random.SeedSequence([seed, k]).generate_state(1, np.uint64)[0] >> 1)
 
 
+def _chunked(one: Callable[[int, int, bool], Simulation], episodes: int, seed: int,
+             record: bool) -> Simulation:
+    """``episodes`` episodes as chunks of at most :data:`SIM_CHUNK` (chunk ``k``
+    seeded by :func:`chunk_seed`), concatenated; ``one(n, seed, record)`` runs one."""
+    if episodes < 1:
+        raise ValueError(f"episodes must be at least 1 (got {episodes})")
+    if episodes <= SIM_CHUNK:
+        return one(episodes, seed, record)
+    parts = [one(min(SIM_CHUNK, episodes - first), chunk_seed(seed, k), record and k == 0)
+             for k, first in enumerate(range(0, episodes, SIM_CHUNK))]
+    return Simulation(episodes, np.concatenate([p.success for p in parts]),
+                      np.concatenate([p.steps for p in parts]),
+                      [c for p in parts for c in p.cause], parts[0].deterministic,
+                      parts[0].max_steps, parts[0].trajectories,
+                      np.concatenate([p.stage for p in parts]))
+
+
 def simulate(world: World, path: Sequence[Subtask], policies: Sequence[Policy], dfa: Dfa,
              episodes: int = EPISODES, seed: int = 0, *, max_steps: int = CONTROLLER_STEPS,
              deterministic: bool = False, record: bool = False,
              on_step: Callable[[int, int], None] | None = None,
              subtask_caps: Sequence[int | None] | None = None,
              start: Cell | None = None) -> Simulation:
-    """Run the controller of ``path`` for ``episodes`` episodes at once.
+    """Run the controller of a grid path for ``episodes`` episodes at once (the grid
+    domain's episodes through :func:`control`).
 
     :param world: the world.
     :param path: the subtasks in execution order.
@@ -169,27 +189,63 @@ def simulate(world: World, path: Sequence[Subtask], policies: Sequence[Policy], 
         then spawn off it).
     :raises ValueError: with fewer than one episode.
     """
-    if episodes < 1:
-        raise ValueError(f"episodes must be at least 1 (got {episodes})")
-    if episodes > SIM_CHUNK:  # bounded memory: simulate in chunks, concatenated
-        parts = []
-        for k, first in enumerate(range(0, episodes, SIM_CHUNK)):
-            parts.append(simulate(world, path, policies, dfa, min(SIM_CHUNK, episodes - first),
-                                  chunk_seed(seed, k), max_steps=max_steps,
-                                  deterministic=deterministic, record=record and k == 0,
-                                  on_step=on_step, subtask_caps=subtask_caps, start=start))
-        return Simulation(episodes, np.concatenate([p.success for p in parts]),
-                          np.concatenate([p.steps for p in parts]),
-                          [c for p in parts for c in p.cause], deterministic, max_steps,
-                          parts[0].trajectories, np.concatenate([p.stage for p in parts]))
-    core = WorldBatch(world, episodes, seed)
-    core.reset(start=start)
-    stages = [CropView(world, core, s) for s in path]
-    letters, _ = world.letter_table
-    col = np.array([dfa.column(dfa.mask(lt)) for lt in letters], dtype=np.int64)
+    domain = GridDomain(world, path)
+    specs = [domain.subtasks[i] for i in range(len(path))]
+
+    def one(n: int, s: int, rec: bool) -> Simulation:
+        eps = domain.episodes(n, s)
+        eps.reset_cell(start)
+        return control(eps, specs, policies, dfa, atoms=domain.atoms, max_steps=max_steps,
+                       deterministic=deterministic, record=rec, on_step=on_step,
+                       subtask_caps=subtask_caps)
+
+    return _chunked(one, episodes, seed, record)
+
+
+def simulate_domain(domain: Domain, path: Sequence[SubtaskSpec], policies: Sequence[Policy],
+                    dfa: Dfa, episodes: int = EPISODES, seed: int = 0, *,
+                    max_steps: int = CONTROLLER_STEPS, deterministic: bool = False,
+                    record: bool = False, on_step: Callable[[int, int], None] | None = None,
+                    subtask_caps: Sequence[int | None] | None = None,
+                    from_first: bool = False) -> Simulation:
+    """Run the controller of a path over any domain (see :func:`control`).
+
+    :param domain: the domain.
+    :param path: its subtasks in execution order.
+    :param from_first: start every episode at the first subtask's start instead of
+        the domain's initial state (pair measurement).
+    The other parameters are :func:`simulate`'s.
+    """
+    def one(n: int, s: int, rec: bool) -> Simulation:
+        eps = domain.episodes(n, s)
+        eps.reset(path[0] if from_first and path else None)
+        return control(eps, path, policies, dfa, atoms=domain.atoms, max_steps=max_steps,
+                       deterministic=deterministic, record=rec, on_step=on_step,
+                       subtask_caps=subtask_caps)
+
+    return _chunked(one, episodes, seed, record)
+
+
+def control(eps: Episodes, path: Sequence[SubtaskSpec], policies: Sequence[Policy], dfa: Dfa,
+            *, atoms: Sequence[str], max_steps: int = CONTROLLER_STEPS,
+            deterministic: bool = False, record: bool = False,
+            on_step: Callable[[int, int], None] | None = None,
+            subtask_caps: Sequence[int | None] | None = None) -> Simulation:
+    """The controller over a batch of episodes that have just been reset.
+
+    :param eps: the episodes (:class:`~moprl.domains.base.Episodes`).
+    :param path: the subtasks in execution order.
+    :param policies: one action function per subtask: ``(observations, deterministic)
+        -> actions``.
+    :param dfa: the task's automaton.
+    :param atoms: the domain's atoms (the bit order of ``eps.letters()``).
+    The other parameters are :func:`simulate`'s.
+    """
+    episodes = eps.n
+    columns = LetterColumns(tuple(atoms), dfa.column)
     table, accepting, rejecting = dfa.table, dfa.accepting, dfa.rejecting
     q = np.full(episodes, dfa.initial, dtype=np.int64)
-    q = table[q, col[core.letter_ids()]]
+    q = table[q, columns(eps.letters())]
     stage = np.zeros(episodes, dtype=np.int64)
     success = accepting[q].copy()
     cause = ["" for _ in range(episodes)]
@@ -197,59 +253,61 @@ def simulate(world: World, path: Sequence[Subtask], policies: Sequence[Policy], 
     for i in np.flatnonzero(rejecting[q]).tolist():
         cause[i] = "task violated"
     steps = np.zeros(episodes, dtype=np.int64)
-    if not stages:
+    if not path:
         for i in np.flatnonzero(active).tolist():
             cause[i] = "path ended"
         active[:] = False
-    traj: list[tuple[tuple[int, int], list[tuple[int, int]]]] = []
-    goals = np.array([s.goal for s in stages] or [0], dtype=np.int64)
-    inside = (np.stack([in_area_mask(world, core, s) for s in path]) if stages
-              else np.zeros((1, 1), dtype=bool))
-    last = max(len(stages) - 1, 0)
+    traj: list[Any] = []
+    last = max(len(path) - 1, 0)
     no_cap = np.iinfo(np.int64).max
     caps = np.array([no_cap if c is None else int(c)
-                     for c in (subtask_caps or [None] * len(stages))] or [no_cap],
+                     for c in (subtask_caps or [None] * len(path))] or [no_cap],
                     dtype=np.int64)
-    if caps.size != max(len(stages), 1):
-        raise ValueError(f"{caps.size} subtask caps for a path of {len(stages)} subtasks")
+    if caps.size != max(len(path), 1):
+        raise ValueError(f"{caps.size} subtask caps for a path of {len(path)} subtasks")
     stage_steps = np.zeros(episodes, dtype=np.int64)
-
-    def snapshot() -> None:
-        if record:
-            ax, ay = (int(v) for v in core.agent_xy[0])
-            traj.append(((ax, ay), [(int(c[0]), int(c[1])) for c in core.obstacles_xy[0]]))
-
-    snapshot()
+    if record:
+        traj.append(eps.snapshot(0))
     t = 0
     while active.any():
-        actions = np.zeros(episodes, dtype=np.int64)
+        chosen = []
         for k in np.unique(stage[active]).tolist():
             idx = np.flatnonzero(active & (stage == k))
-            actions[idx] = policies[k](stages[k].observe(core, idx), deterministic)
-        collided = core.step(actions, active)
+            chosen.append((idx, np.asarray(policies[k](eps.observe(path[k], idx),
+                                                       deterministic))))
+        first = chosen[0][1]  # discrete (N,) or continuous (N, d) actions
+        actions = np.zeros((episodes, *first.shape[1:]), dtype=first.dtype)
+        for idx, acts in chosen:
+            actions[idx] = acts
+        collided = eps.step(actions, active)
         t += 1
         steps[active] += 1
         stage_steps[active] += 1
-        snapshot()
+        if record:
+            traj.append(eps.snapshot(0))
         newly: dict[str, NDArray[np.bool_]] = {}
         newly["collision"] = collided & active
         live = active & ~collided
-        q = np.where(live, table[q, col[core.letter_ids()]], q)
+        q = np.where(live, table[q, columns(eps.letters())], q)
         accepted = live & accepting[q]
         success |= accepted
         live &= ~accepted
         cur = np.minimum(stage, last)
-        goal = goals[cur]
-        in_area = inside[cur, core.agent]
+        in_area = np.zeros(episodes, dtype=bool)
+        reached = np.zeros(episodes, dtype=bool)
+        for k in np.unique(cur[live]).tolist():
+            sel = live & (cur == k)
+            in_area[sel] = eps.inside(path[k])[sel]
+            reached[sel] = eps.reached(path[k])[sel]
         newly["left area"] = live & ~in_area
         live &= in_area
         newly["task violated"] = live & rejecting[q]
         live &= ~rejecting[q]
-        reached = live & (core.agent == goal)
+        reached &= live
         stage = np.where(reached, stage + 1, stage)
         stage_steps[reached] = 0
-        newly["path ended"] = live & (stage >= len(stages))
-        live &= stage < len(stages)
+        newly["path ended"] = live & (stage >= len(path))
+        live &= stage < len(path)
         capped = (steps >= max_steps) | (stage_steps >= caps[np.minimum(stage, last)])
         newly["step cap"] = live & capped
         live &= ~capped
