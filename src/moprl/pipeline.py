@@ -17,23 +17,35 @@ Torch is imported only when policies are loaded.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
-from moprl.control.controller import Simulation, simulate_path
-from moprl.control.pairs import PAIR_EPISODES, fresh_success, pair_counts, pair_success
+from moprl.control.controller import Simulation, simulate_domain, simulate_path
+from moprl.control.pairs import (
+    PAIR_EPISODES,
+    domain_pair_counts,
+    fresh_success,
+    pair_counts,
+    pair_success,
+)
 from moprl.control.report import PathReport, path_report
 from moprl.defaults import CONTROLLER_STEPS, EPISODES
 from moprl.errors import MoprlError, Unsatisfiable
+from moprl.learning.domain_run import DomainRun
 from moprl.learning.store import Run
-from moprl.planning import Hlm, ParetoPath, Plan, hlm_from_world, plan
+from moprl.planning import Hlm, ParetoPath, Plan, hlm_from_domain, hlm_from_world, plan
 from moprl.planning import conditioned as hlm_conditioned
+from moprl.tasks import compile
 from moprl.tasks.automaton import Dfa
 
 
-def run_model(run: Run, conditioned: bool = True, pair_episodes: int = PAIR_EPISODES) -> Hlm:
+def run_model(run: Run | DomainRun, conditioned: bool = True,
+              pair_episodes: int = PAIR_EPISODES) -> Hlm:
     """The high-level model of a trained run: its subtasks with their estimated
     success and cost (subtasks never completed are left out by the planner).
+
+    :param run: a grid run, or a run of any domain (:class:`DomainRun`: its chained
+        pairs are measured the same way, :func:`moprl.control.pairs.domain_pair_counts`).
 
     :param conditioned: let a subtask's success depend on the one before it where
         both work in a room with obstacles, and take each subtask's success from a
@@ -44,16 +56,26 @@ def run_model(run: Run, conditioned: bool = True, pair_episodes: int = PAIR_EPIS
     :param pair_episodes: controller episodes per dependent pair.
     """
     stats = run.stats_pairs()
-    counts = pair_counts(run, pair_episodes) if conditioned else []
+    if isinstance(run, DomainRun):
+        domain = run.domain
+        counts = domain_pair_counts(run, pair_episodes) if conditioned else []
+
+        def build(st: Mapping[str, tuple[float, float]]) -> Hlm:
+            return hlm_from_domain(domain, st)
+    else:
+        grid = run
+        counts = pair_counts(run, pair_episodes) if conditioned else []
+
+        def build(st: Mapping[str, tuple[float, float]]) -> Hlm:
+            return hlm_from_world(grid.world, grid.subtasks, st)
     if not counts:  # the thesis's model (asked for, or no policies to measure with)
-        return hlm_from_world(run.world, run.subtasks, stats)
+        return build(stats)
     fresh = fresh_success(counts)
-    base = hlm_from_world(run.world, run.subtasks,
-                          {n: (fresh.get(n, p), c) for n, (p, c) in stats.items()})
+    base = build({n: (fresh.get(n, p), c) for n, (p, c) in stats.items()})
     return hlm_conditioned(base, pair_success(counts))
 
 
-def plan_task(run: Run, task: str, model: Hlm | None = None) -> Plan:
+def plan_task(run: Run | DomainRun, task: str, model: Hlm | None = None) -> Plan:
     """Every Pareto-optimal subtask sequence of ``run`` for ``task``.
 
     :param model: ``run_model(run)`` when the caller plans several tasks (built
@@ -99,7 +121,7 @@ class Evaluation:
     report: PathReport
 
 
-def evaluate_paths(run: Run, result: Plan, paths: Sequence[ParetoPath],
+def evaluate_paths(run: Run | DomainRun, result: Plan, paths: Sequence[ParetoPath],
                    episodes: int = EPISODES, seed: int = 0, *, deterministic: bool = False,
                    max_steps: int = CONTROLLER_STEPS, record: bool = False,
                    choices: Sequence[str | None] | None = None) -> list[Evaluation]:
@@ -123,18 +145,45 @@ def evaluate_paths(run: Run, result: Plan, paths: Sequence[ParetoPath],
     out = []
     dfa: Dfa | None = None
     for path, choice in zip(paths, labels, strict=True):
-        sim, dfa = simulate_path(run, result, path, episodes, seed,
-                                 deterministic=deterministic, max_steps=max_steps,
-                                 record=record, dfa=dfa)
+        if isinstance(run, DomainRun):
+            sim, dfa = _simulate_domain_path(run, result, path, episodes, seed,
+                                             deterministic=deterministic,
+                                             max_steps=max_steps, record=record, dfa=dfa)
+            world = None
+        else:
+            sim, dfa = simulate_path(run, result, path, episodes, seed,
+                                     deterministic=deterministic, max_steps=max_steps,
+                                     record=record, dfa=dfa)
+            world = run.world
         estimates = (list(path.edge_success) if path.edge_success
                      else [run.statistics[n].success for n in path.subtasks])
-        rep = path_report(result.task, path.subtasks, (path.success, path.cost), run.world,
+        rep = path_report(result.task, path.subtasks, (path.success, path.cost), world,
                           dfa, sim, choice=choice, subtask_success=estimates)
         out.append(Evaluation(path, sim, rep))
     return out
 
 
-def evaluate(run: Run, task: str | Plan, pick: str | int = "safest",
+def _simulate_domain_path(run: DomainRun, result: Plan, path: ParetoPath, episodes: int,
+                          seed: int, *, deterministic: bool, max_steps: int, record: bool,
+                          dfa: Dfa | None) -> tuple[Simulation, Dfa]:
+    """:func:`~moprl.control.controller.simulate_path` for a domain run: the path's
+    policies (each in its estimated mode, capped at its subtask's steps) over the
+    domain's episodes, the task's DFA over the domain's letters."""
+    from moprl.learning.domain import load_policies
+
+    subs = run.subtasks
+    names = list(path.subtasks)
+    specs = [subs[n] for n in names]
+    if dfa is None:
+        dfa = compile(result.formula, letters=run.domain.letters)
+    policies = load_policies(run, names, seed)
+    sim = simulate_domain(run.domain, specs, policies, dfa, episodes, seed,
+                          max_steps=max_steps, deterministic=deterministic, record=record,
+                          subtask_caps=[s.max_steps for s in specs])
+    return sim, dfa
+
+
+def evaluate(run: Run | DomainRun, task: str | Plan, pick: str | int = "safest",
              episodes: int = EPISODES, seed: int = 0, *, deterministic: bool = False,
              max_steps: int = CONTROLLER_STEPS, record: bool = False) -> Evaluation:
     """Plan ``task`` over ``run`` (unless a plan is given), pick a path and simulate

@@ -38,17 +38,19 @@ import contextlib
 import hashlib
 import logging
 import zlib
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from moprl.control.controller import load_path_policies, simulate
+from moprl.control.controller import load_path_policies, simulate, simulate_domain
 from moprl.defaults import CONTROLLER_STEPS
+from moprl.domains.base import Domain
 from moprl.errors import MoprlError
 from moprl.io import atomic_write_text, cache_dir, dumps_json, parse_json, read_input_bytes
+from moprl.learning.domain_run import DomainRun
 from moprl.learning.store import Run
 from moprl.subtasks.spec import Subtask, obstacle_rooms
 from moprl.tasks.automaton import Dfa
@@ -252,16 +254,25 @@ def pair_counts(run: Run, episodes: int = PAIR_EPISODES) -> list[PairCount]:
         return []
     settings = None if run.manifest is None else run.manifest.settings
     seed = int(settings.get("seed", 0) or 0) if settings is not None else 0
-    path = Path(run.path) / PAIRS_FILE
-    cached = _cache_file(run, episodes, seed, wanted, weights)
+    return _kept(Path(run.path) / PAIRS_FILE, _cache_file(run, episodes, seed, wanted, weights),
+                 episodes, seed, wanted, weights,
+                 lambda: estimate_pairs(run, wanted, episodes, seed))
+
+
+def _kept(path: Path, cached: Path | None, episodes: int, seed: int,
+          wanted: list[tuple[str, str]], weights: Mapping[str, str],
+          measure: Callable[[], list[PairCount]]) -> list[PairCount]:
+    """The counts kept in ``path`` (or ``cached``) when intact and measured for this
+    request; otherwise ``measure()``, kept in ``path`` (``cached`` when ``path``
+    cannot be written)."""
     for source in (path, cached):
         kept = None if source is None else _read(source, episodes, seed, wanted, weights)
         if kept is not None:
             return kept
-    counts = estimate_pairs(run, wanted, episodes, seed)
+    counts = measure()
     records = [c.to_json() for c in counts]
     doc = {"format": _FORMAT, "version": _VERSION, "episodes": episodes, "seed": seed,
-           "weights": weights, "pairs": records,
+           "weights": dict(weights), "pairs": records,
            "digest": _digest(episodes, seed, weights, records)}
     text = dumps_json(doc, indent=1) + "\n"
     try:
@@ -276,6 +287,49 @@ def pair_counts(run: Run, episodes: int = PAIR_EPISODES) -> list[PairCount]:
                 _LOG.warning("%s cannot be written: the pair counts are kept in %s",
                              path, cached)
     return counts
+
+
+def domain_dependent_pairs(domain: Domain, usable: Sequence[str]) -> list[tuple[str, str]]:
+    """Every (first, second) of usable subtasks of ``domain`` such that the second
+    starts where the first ends (its goal vertex), unless the domain declares the
+    two independent (an optional ``independent(first, second) -> bool``)."""
+    keep = set(usable)
+    subs = [s for s in domain.subtasks if s.name in keep]
+    independent = getattr(domain, "independent", None)
+    return [(a.name, b.name) for a in subs for b in subs
+            if a.goal == b.start and not (independent is not None and independent(a, b))]
+
+
+def domain_pair_counts(run: DomainRun, episodes: int = PAIR_EPISODES) -> list[PairCount]:
+    """:func:`pair_counts` for a domain run: every usable subtask from a fresh start
+    and every chained pair (:func:`domain_dependent_pairs`), measured with the run's
+    policies by the controller (:func:`~moprl.control.controller.simulate_domain`)
+    and kept in the run directory (``pairs.json``, the same format)."""
+    from moprl.learning.domain import load_policies
+
+    subs = run.subtasks
+    usable = [n for n in subs if n in run.statistics and run.statistics[n].success > 0
+              and n in run.weights]
+    wanted = [(FRESH, n) for n in usable] + domain_dependent_pairs(run.domain, usable)
+    if not wanted:
+        return []
+    weights = {n: run.weights[n].sha256
+               for n in sorted({n for pair in wanted for n in pair if n != FRESH})}
+    dfa = _never_deciding()
+
+    def measure() -> list[PairCount]:
+        out = []
+        for first, second in wanted:
+            path = [subs[second]] if first == FRESH else [subs[first], subs[second]]
+            s = pair_seed(run.seed, first, second)
+            policies = load_policies(run, [p.name for p in path], s)
+            sim = simulate_domain(run.domain, path, policies, dfa, episodes, s,
+                                  subtask_caps=[p.max_steps for p in path], from_first=True)
+            started, completed = sim.stage_rates(len(path))[-1]
+            out.append(PairCount(first, second, started, completed))
+        return out
+
+    return _kept(run.path / PAIRS_FILE, None, episodes, run.seed, wanted, weights, measure)
 
 
 def pair_success(counts: Sequence[PairCount]) -> dict[tuple[str, str], float]:

@@ -143,7 +143,7 @@ class CostBound:
 
     def to_json(self) -> dict[str, Any]:
         """JSON-ready dict."""
-        if self.k is None:
+        if self.upper is None:
             return {"lower": self.lower, "upper": self.upper, "epsilon": self.epsilon,
                     "delta": self.delta, "n": self.n}
         out: dict[str, Any] = {"lower": self.lower, "upper": self.upper, "k": self.k,
@@ -261,12 +261,33 @@ def cost_bound(world: World, dfa: Dfa, sim: Simulation, eps_share: float = HOEFF
                      _num(float(inside.mean())) if n else None, eb)
 
 
+def range_cost_bound(sim: Simulation, eps_share: float = HOEFFDING_EPS) -> CostBound:
+    """The cost guarantee where no shortest cost is known (a domain without one):
+    every cost lies in ``[0, b]`` with ``b`` the controller's step cap, so Hoeffding's
+    bound holds over all ``n`` successes with ``eps = eps_share * b``; plus the
+    empirical-Bernstein interval at the same delta (``k`` is ``None``)."""
+    costs = sim.costs
+    n = int(costs.size)
+    b = float(sim.max_steps)
+    if n == 0 or b <= 0:
+        return CostBound(0, None, None, None, n)
+    eps = eps_share * b
+    delta = hoeffding_cost_delta(n, 0.0, b, eps)
+    eb = None
+    if n >= 2 and delta < 1:
+        iv = empirical_bernstein(costs.tolist(), 0.0, b, delta)
+        eb = ConfidenceInterval(iv.confidence, iv.low, iv.high)
+    return CostBound(0, b, eps, delta, n, None, {}, _num(float(costs.mean())), eb)
+
+
 def path_report(task: str, names: Sequence[str], estimated: tuple[float, float],
-                world: World, dfa: Dfa, sim: Simulation, *, eps: float = HOEFFDING_EPS,
+                world: World | None, dfa: Dfa, sim: Simulation, *, eps: float = HOEFFDING_EPS,
                 confidence: float = 0.95, choice: str | None = None,
                 subtask_success: Sequence[float] | None = None) -> PathReport:
     """The report of one simulated path (see :class:`PathReport`).
 
+    :param world: the grid world (its shortest cost is the cost bound's lower end);
+        ``None`` for another domain (:func:`range_cost_bound`).
     :param subtask_success: the estimated success of each subtask of the path; with
         it (and a simulation that recorded stages) the report has per-subtask stages.
     """
@@ -285,4 +306,5 @@ def path_report(task: str, names: Sequence[str], estimated: tuple[float, float],
                       HoeffdingBound(eps, delta, 1 - delta, max(0.0, p - eps),
                                      min(1.0, p + eps)),
                       ConfidenceInterval(confidence, cp.low, cp.high),
-                      cost_bound(world, dfa, sim), choice, stages)
+                      cost_bound(world, dfa, sim) if world is not None
+                      else range_cost_bound(sim), choice, stages)

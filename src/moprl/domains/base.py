@@ -84,9 +84,13 @@ class SubtaskSpec:
         if self.max_steps < 1:
             raise DomainError(f"subtask {self.name!r}: max_steps must be at least 1")
 
-    def letters_before(self) -> tuple[Letter, ...] | None:
-        """The exact letters before completion (``None``: every subset of ``possible``)."""
-        return self.before
+    def to_json(self) -> dict[str, Any]:
+        """A JSON-ready description (atom lists sorted: the same in every process)."""
+        return {"name": self.name, "start": self.start, "goal": self.goal,
+                "labels": sorted(self.labels), "possible": sorted(self.possible),
+                "before": None if self.before is None
+                else sorted(sorted(lt) for lt in self.before),
+                "max_steps": self.max_steps, "area": self.area}
 
 
 @runtime_checkable

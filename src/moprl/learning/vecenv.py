@@ -38,12 +38,14 @@ class BatchVecEnv(VecEnv):
 
     :param n_envs: number of parallel episodes.
     :param observation_space: the space of one observation.
+    :param action_space: the space of one action (default: the grid's four moves).
     """
 
-    def __init__(self, n_envs: int, observation_space: spaces.Space[Any]) -> None:
+    def __init__(self, n_envs: int, observation_space: spaces.Space[Any],
+                 action_space: spaces.Space[Any] | None = None) -> None:
         self.render_mode = None
-        super().__init__(n_envs, observation_space, spaces.Discrete(4))
-        self._actions = np.zeros(n_envs, dtype=np.int64)
+        super().__init__(n_envs, observation_space, action_space or spaces.Discrete(4))
+        self._actions: NDArray[Any] = np.zeros(n_envs, dtype=np.int64)
         self.episode_successes = 0
         self.episodes_done = 0
 
@@ -63,7 +65,11 @@ class BatchVecEnv(VecEnv):
         return self.observe()
 
     def step_async(self, actions: NDArray[Any]) -> None:
-        self._actions = np.asarray(actions, dtype=np.int64).reshape(self.num_envs)
+        if isinstance(self.action_space, spaces.Box):
+            self._actions = np.asarray(actions, dtype=np.float32).reshape(
+                self.num_envs, *self.action_space.shape)
+        else:
+            self._actions = np.asarray(actions, dtype=np.int64).reshape(self.num_envs)
 
     def step_wait(self) -> VecEnvStepReturn:
         reward, done, truncated, success = self.step_batch(self._actions)

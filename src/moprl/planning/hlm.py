@@ -29,6 +29,7 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 from moprl.atoms import MAX_POSSIBLE_ATOMS, atom_problem
+from moprl.domains.base import Domain
 from moprl.errors import MoprlError
 from moprl.io import parse_json, read_input_text
 from moprl.subtasks.spec import Subtask
@@ -193,6 +194,27 @@ def hlm_from_world(world: World, subtasks: Sequence[Subtask],
                              s.letters_before(world), s.possible or frozenset(), p, c))
     return Hlm(start, world.letter(world.start), tuple(edges), world,
                {v: c for c, v in names.items()}, {s.name: s for s in subtasks})
+
+
+def hlm_from_domain(domain: Domain, statistics: Mapping[str, tuple[float, float]]) -> Hlm:
+    """The HLM of a domain's subtasks with their statistics: vertices are the
+    subtasks' start and goal vertices (region names), the start is the domain's.
+
+    :param domain: the domain (:class:`~moprl.domains.base.Domain`).
+    :param statistics: subtask name -> (success probability, cost). Subtasks
+        without statistics or with success 0 are left out.
+    :raises HlmError: on statistics outside their ranges.
+    """
+    edges = []
+    for s in domain.subtasks:
+        if s.name not in statistics:
+            continue
+        p, c = statistics[s.name]
+        if p == 0:
+            continue
+        p, c = _check_stats(s.name, p, c, "statistics")
+        edges.append(HlmEdge(s.name, s.start, s.goal, s.labels, s.before, s.possible, p, c))
+    return Hlm(domain.start, domain.start_letter, tuple(edges))
 
 
 def conditioned(hlm: Hlm, pairs: Mapping[tuple[str, str], float]) -> Hlm:

@@ -1,0 +1,240 @@
+"""Learning subtask policies over any domain (torch, stable-baselines3).
+
+One stable-baselines3 PPO policy per subtask (Schulman et al., 2017), an MLP over
+the domain's observation (:meth:`~moprl.domains.base.Domain.observation_space`),
+categorical for a ``Discrete`` action space and Gaussian for a ``Box`` one (actions
+clipped to the box). The episodes are :class:`~moprl.domains.subtask.SubtaskEpisodes`
+(the subtask's rules over the domain's batch), seen by SB3 as one VecEnv. After
+training each policy is estimated as the grid's are: the execution mode (greedy or
+sampled) picked on :data:`~moprl.defaults.PICK_EPISODES` episodes of each, then
+``episodes`` fresh episodes give the success rate and the mean steps of the
+successes (:class:`~moprl.learning.store.SubtaskStats`).
+
+:func:`train_domain` trains every subtask of a domain in turn into a run directory
+(:mod:`moprl.learning.domain_run`), writing the manifest after each subtask, and
+resumes a run trained with the same settings; :func:`load_policies` loads a
+path's policies (hash-verified safetensors) as controller action functions.
+
+The grid keeps its own learners (:mod:`moprl.learning.ppo`, ``batched``), which read
+the grid's crops with features made for them.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from gymnasium import spaces
+from numpy.typing import NDArray
+from safetensors.torch import load_file, save_file
+from stable_baselines3 import PPO
+from stable_baselines3.common.policies import ActorCriticPolicy
+
+from moprl.defaults import PICK_EPISODES
+from moprl.domains.base import Domain, SubtaskSpec
+from moprl.domains.subtask import SubtaskEpisodes
+from moprl.learning.config import PpoConfig
+from moprl.learning.domain_run import DomainRun, load_domain_run
+from moprl.learning.ppo import _Progress, greedy_wins, sb3_learning_rate
+from moprl.learning.store import RunError, SubtaskStats, WeightsRecord, run_lock, sha256_file
+from moprl.learning.store import verify_weights as _verify
+from moprl.learning.train import subtask_seed
+from moprl.learning.vecenv import BatchVecEnv
+
+Policy = Callable[[NDArray[Any], bool], NDArray[Any]]
+
+
+class DomainVecEnv(BatchVecEnv):
+    """``n_envs`` episodes of one subtask of a domain, as an SB3 VecEnv.
+
+    :param episodes: the subtask's episodes.
+    :param action_space: the policy's action space.
+    """
+
+    def __init__(self, episodes: SubtaskEpisodes, action_space: spaces.Space[Any]) -> None:
+        self.batch = episodes
+        space = episodes.domain.observation_space(episodes.subtask)
+        super().__init__(episodes.n, space, action_space)
+
+    def observe(self) -> NDArray[Any]:
+        return self.batch.observe()
+
+    def reset_batch(self, mask: NDArray[np.bool_] | None) -> None:
+        self.batch.reset(mask)
+
+    def step_batch(self, actions: NDArray[Any],
+                   ) -> tuple[NDArray[np.float64], NDArray[np.bool_], NDArray[np.bool_],
+                              NDArray[np.bool_]]:
+        res = self.batch.step(_clip(self.action_space, actions))
+        return res.reward, res.done, res.truncated, res.reached
+
+
+def _clip(space: spaces.Space[Any], actions: NDArray[Any]) -> NDArray[Any]:
+    if isinstance(space, spaces.Box):
+        out: NDArray[Any] = np.clip(actions, space.low, space.high)
+        return out
+    return actions
+
+
+def make_policy(domain: Domain, subtask: SubtaskSpec, config: PpoConfig) -> ActorCriticPolicy:
+    """An untrained MLP policy for ``subtask`` (the network training builds)."""
+    return ActorCriticPolicy(domain.observation_space(subtask), domain.action_space(subtask),
+                             lambda _: config.learning_rate, net_arch=list(config.net_arch))
+
+
+def train_policy(domain: Domain, subtask: SubtaskSpec, steps: int, seed: int,
+                 config: PpoConfig, report: Callable[[int, int, int], None] | None = None,
+                 ) -> ActorCriticPolicy:
+    """Train a PPO policy for ``subtask`` with ``steps`` environment steps.
+
+    :param domain: the domain.
+    :param subtask: one of its subtasks.
+    :param steps: training budget (environment steps).
+    :param seed: seed of PPO and of the episodes.
+    :param config: learner settings (``n_envs``, ``n_steps``, ``batch_size``,
+        ``n_epochs``, ``learning_rate``, ``gamma``, ``gae_lambda``, ``ent_coef``,
+        ``clip_range``, ``net_arch``, ``rewards``; the step cap is the subtask's).
+    :param report: called after each rollout with (steps, episodes, successes).
+    """
+    torch.set_num_threads(1)
+    rewards = replace(config.rewards, gamma=config.gamma)
+    episodes = SubtaskEpisodes(domain, subtask, config.n_envs, seed, rewards=rewards)
+    env = DomainVecEnv(episodes, domain.action_space(subtask))
+    batch = min(config.batch_size, config.n_steps * config.n_envs)
+    model = PPO(ActorCriticPolicy, env, n_steps=config.n_steps, batch_size=batch,
+                n_epochs=config.n_epochs, learning_rate=sb3_learning_rate(config, steps),
+                gamma=config.gamma, gae_lambda=config.gae_lambda, ent_coef=config.ent_coef,
+                clip_range=config.clip_range, seed=seed, device="cpu", verbose=0,
+                policy_kwargs={"net_arch": list(config.net_arch)})
+    if steps > 0:
+        model.learn(total_timesteps=steps, callback=_Progress(report))
+    policy: ActorCriticPolicy = model.policy
+    policy.set_training_mode(False)
+    return policy
+
+
+@torch.no_grad()
+def act(policy: ActorCriticPolicy, obs: NDArray[Any], deterministic: bool) -> NDArray[Any]:
+    """The policy's actions for a batch of observations (Box actions clipped)."""
+    dist = policy.get_distribution(torch.as_tensor(obs, dtype=torch.float32))
+    actions: NDArray[Any] = dist.get_actions(deterministic=deterministic).numpy()
+    space = policy.action_space
+    if isinstance(space, spaces.Discrete):
+        return actions.astype(np.int64)
+    return _clip(space, actions.astype(np.float32))
+
+
+def estimate(policy: ActorCriticPolicy, domain: Domain, subtask: SubtaskSpec, episodes: int,
+             seed: int, deterministic: bool = False) -> SubtaskStats:
+    """``episodes`` fresh episodes of the policy: success rate and the mean steps of
+    the successful ones (cap: the subtask's ``max_steps``)."""
+    torch.manual_seed(seed)
+    batch = SubtaskEpisodes(domain, subtask, episodes, seed)
+    batch.reset()
+    active = np.ones(episodes, dtype=bool)
+    success = np.zeros(episodes, dtype=bool)
+    steps = np.zeros(episodes, dtype=np.int64)
+    actions: NDArray[Any] | None = None
+    while active.any():
+        live = np.flatnonzero(active)
+        chosen = act(policy, batch.observe(live), deterministic)
+        if actions is None:
+            actions = np.zeros((episodes, *chosen.shape[1:]), dtype=chosen.dtype)
+        actions[live] = chosen
+        res = batch.step(actions, active)
+        done = res.done & active
+        success |= res.reached & active
+        steps[done] = batch.steps[done]
+        active &= ~done
+    return SubtaskStats.from_episodes(success, steps, deterministic, subtask.max_steps)
+
+
+def train_domain(domain: Domain, out: str | Path, steps: int, seed: int = 0, *,
+                 episodes: int = 600, config: PpoConfig | None = None,
+                 on_subtask: Callable[[str, SubtaskStats, float], None] | None = None,
+                 ) -> DomainRun:
+    """Train and estimate every subtask of ``domain`` into the run directory ``out``.
+
+    A run already there, trained on this domain with the same seed, budget, episodes
+    and settings, is resumed (finished subtasks are kept); one trained otherwise is
+    refused (:class:`~moprl.learning.store.RunError`), never overwritten.
+
+    :param domain: the domain.
+    :param out: the run directory.
+    :param steps: training budget per subtask (environment steps).
+    :param seed: the run's seed (each subtask's: from it and its name).
+    :param episodes: estimation episodes per subtask.
+    :param config: learner settings (default :class:`PpoConfig`'s).
+    :param on_subtask: called after each subtask with (name, statistics, seconds).
+    """
+    config = config if config is not None else PpoConfig()
+    path = Path(out)
+    run = DomainRun(path, domain, seed, steps, episodes, config)
+    if (path / "manifest.json").exists():
+        old = load_domain_run(domain, path)
+        if (old.seed, old.steps, old.episodes, old.config) != (seed, steps, episodes, config):
+            raise RunError(f"{path}: trained with other settings (seed, steps, episodes or "
+                           "learner); choose another directory", hint="out")
+        run = old
+    path.mkdir(parents=True, exist_ok=True)
+    with run_lock(path):
+        (path / "policies").mkdir(exist_ok=True)
+        for i, sub in enumerate(domain.subtasks):
+            if sub.name in run.statistics and sub.name in run.weights:
+                continue
+            t0 = time.perf_counter()
+            s = subtask_seed(seed, sub.name)
+            policy = train_policy(domain, sub, steps, s, config)
+            greedy = config.pick_mode and greedy_wins(
+                estimate(policy, domain, sub, PICK_EPISODES, s + 2, True),
+                estimate(policy, domain, sub, PICK_EPISODES, s + 2, False))
+            stats = estimate(policy, domain, sub, episodes, s + 1, greedy)
+            file = f"policies/{i}.safetensors"
+            tmp = path / f"policies/.{i}.tmp"
+            save_file({k: v.contiguous() for k, v in policy.state_dict().items()}, str(tmp))
+            tmp.replace(path / file)
+            run.statistics[sub.name] = stats
+            run.weights[sub.name] = WeightsRecord(file, sha256_file(path / file))
+            run.save()
+            if on_subtask is not None:
+                on_subtask(sub.name, stats, time.perf_counter() - t0)
+        run.save()
+    return run
+
+
+def load_policies(run: DomainRun, names: Sequence[str], seed: int = 0) -> list[Policy]:
+    """The policies of subtasks ``names`` as controller action functions, each acting
+    in the mode it was estimated with (hash-verified safetensors; nothing else is
+    loaded)."""
+    torch.manual_seed(seed)
+    torch.set_num_threads(1)
+    subs = run.subtasks
+    cache: dict[str, Policy] = {}
+    out = []
+    doc = {"weights": {k: v.to_json() for k, v in run.weights.items()}}
+    for name in names:
+        if name not in cache:
+            file = _verify(run.path, name, doc)
+            policy = make_policy(run.domain, subs[name], run.config)
+            try:
+                policy.load_state_dict(load_file(str(file)))
+            except (RuntimeError, KeyError, ValueError, OSError) as exc:
+                raise RunError(f"{file}: not the weights of subtask {name!r} for this "
+                               f"run's network ({str(exc).splitlines()[0]}); retrain it",
+                               hint="retrain") from None
+            policy.set_training_mode(False)
+            stats = run.statistics.get(name)
+            greedy = stats is not None and stats.deterministic
+
+            def fn(obs: NDArray[Any], deterministic: bool,
+                   p: ActorCriticPolicy = policy, g: bool = greedy) -> NDArray[Any]:
+                return act(p, obs, deterministic or g)
+
+            cache[name] = fn
+        out.append(cache[name])
+    return out

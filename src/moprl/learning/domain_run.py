@@ -1,0 +1,122 @@
+"""Run directories of a domain that is not a grid (torch-free).
+
+A grid run's manifest carries its world, so it can be loaded from the directory
+alone. Any other domain is Python code (an environment factory, a labelling
+function), which a manifest cannot and must not carry: a domain run is loaded
+*with* its domain (:func:`load_domain_run`), and refused when the domain's
+fingerprint (:meth:`~moprl.domains.base.Domain.fingerprint`) differs from the one it
+was trained on.
+
+Layout: ``manifest.json`` (format ``moprl-domain-run``, version 1: the domain's
+name and fingerprint, the subtasks, the seed, the budget per subtask, the estimation
+episodes, the learner settings, per-subtask statistics and weights files with
+SHA-256), ``policies/<n>.safetensors`` (never pickle), ``.moprl.lock``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from moprl.domains.base import Domain, SubtaskSpec, subtask_map
+from moprl.io import atomic_write_text, dumps_json, parse_json, read_input_bytes
+from moprl.learning.config import PpoConfig
+from moprl.learning.store import RunError, SubtaskStats, WeightsRecord, parse_stats
+
+FORMAT = "moprl-domain-run"
+VERSION = 1
+MANIFEST = "manifest.json"
+
+
+@dataclass
+class DomainRun:
+    """A domain's trained subtask policies (a run directory, or training in progress).
+
+    :param path: the run directory.
+    :param domain: the domain it was trained on.
+    :param seed: the run's seed.
+    :param steps: training budget per subtask (environment steps).
+    :param episodes: estimation episodes per subtask.
+    :param config: the learner settings.
+    :param statistics: per finished subtask, its estimate.
+    :param weights: per finished subtask, its weights file and SHA-256.
+    """
+
+    path: Path
+    domain: Domain
+    seed: int
+    steps: int
+    episodes: int
+    config: PpoConfig
+    statistics: dict[str, SubtaskStats] = field(default_factory=dict)
+    weights: dict[str, WeightsRecord] = field(default_factory=dict)
+
+    @property
+    def subtasks(self) -> Mapping[str, SubtaskSpec]:
+        """The domain's subtasks by name."""
+        return subtask_map(self.domain)
+
+    def stats_pairs(self) -> dict[str, tuple[float, float]]:
+        """Per subtask with an estimate: (success, cost); no success: (0, 0)."""
+        return {n: (s.success, s.cost if s.cost is not None else 0.0)
+                for n, s in self.statistics.items()}
+
+    def to_json(self) -> dict[str, Any]:
+        """The manifest document."""
+        return {"format": FORMAT, "version": VERSION, "domain": self.domain.name,
+                "fingerprint": self.domain.fingerprint(), "seed": self.seed,
+                "steps": self.steps, "episodes": self.episodes,
+                "hyperparameters": self.config.to_json(),
+                "subtasks": [s.to_json() for s in self.domain.subtasks],
+                "statistics": {k: v.to_json() for k, v in self.statistics.items()},
+                "weights": {k: v.to_json() for k, v in self.weights.items()}}
+
+    def save(self) -> None:
+        """Write the manifest atomically."""
+        self.path.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(self.path / MANIFEST, dumps_json(self.to_json(), indent=1) + "\n")
+
+
+def load_domain_run(domain: Domain, path: str | Path) -> DomainRun:
+    """The run in ``path``, trained on ``domain``.
+
+    :raises RunError: when there is no manifest, it is malformed, or it was trained
+        on another domain (name or fingerprint differ).
+    """
+    p = Path(path)
+    where = str(p / MANIFEST)
+    try:
+        doc = parse_json(read_input_bytes(p / MANIFEST, "run manifest"), where)
+    except FileNotFoundError:
+        raise RunError(f"{p}: no domain run here (no {MANIFEST})") from None
+    except OSError as exc:
+        raise RunError(f"{where}: cannot be read ({exc.strerror or exc})") from None
+    if not isinstance(doc, dict) or doc.get("format") != FORMAT or doc.get("version") != VERSION:
+        raise RunError(f"{where}: not a {FORMAT} manifest of version {VERSION}")
+    if doc.get("domain") != domain.name or doc.get("fingerprint") != domain.fingerprint():
+        raise RunError(f"{where}: trained on another domain ({doc.get('domain')!r}, or the "
+                       "same name with other dynamics, regions or subtasks); train it "
+                       "again for this one", hint="retrain")
+    for key in ("seed", "steps", "episodes"):
+        if isinstance(doc.get(key), bool) or not isinstance(doc.get(key), int):
+            raise RunError(f"{where}: {key} must be an integer")
+    raw_stats, raw_weights = doc.get("statistics"), doc.get("weights")
+    if not isinstance(raw_stats, dict) or not isinstance(raw_weights, dict):
+        raise RunError(f"{where}: statistics and weights must be objects")
+    names = set(subtask_map(domain))
+    stats = {k: parse_stats(k, v, where) for k, v in raw_stats.items() if k in names}
+    weights = {}
+    for k, rec in raw_weights.items():
+        if k not in names:
+            continue
+        if not isinstance(rec, dict) or not isinstance(rec.get("file"), str) \
+                or not isinstance(rec.get("sha256"), str):
+            raise RunError(f"{where}: weights of {k!r} need a file and a sha256")
+        weights[k] = WeightsRecord(rec["file"], rec["sha256"])
+    config = PpoConfig.from_json(dict(doc.get("hyperparameters") or {}),
+                                 f"{where}: hyperparameters")
+    return DomainRun(p, domain, doc["seed"], doc["steps"], doc["episodes"], config,
+                     stats, weights)
+
