@@ -236,11 +236,29 @@ class GymDomain:
         fns: list[Any] = [self.make_env, self.label, self.observe_fn, self.place,
                           self.failure, self.distance_fn, *self.regions.values()]
         parts += list(self.regions)
-        for fn in fns:
-            code = getattr(fn, "__code__", None)
-            parts.append("" if code is None else
-                         f"{code.co_code.hex()}{code.co_consts!r}{code.co_names!r}")
+        parts += [_describe(fn) for fn in fns]
         return hashlib.sha256("\0".join(parts).encode()).hexdigest()
+
+
+_PLAIN = (int, float, str, bool, bytes, type(None))
+
+
+def _describe(value: Any, depth: int = 0) -> str:
+    """A stable description of a user's function: its code, constants, names,
+    defaults and the plain values (or functions) it closes over; other objects by
+    their type (their state is the ``version`` parameter's business)."""
+    if isinstance(value, _PLAIN):
+        return repr(value)
+    if isinstance(value, tuple | list):
+        return "(" + ",".join(_describe(v, depth) for v in value) + ")"
+    code = getattr(value, "__code__", None)
+    if code is None or depth > 4:
+        return type(value).__qualname__
+    cells = [c.cell_contents for c in (getattr(value, "__closure__", None) or ())]
+    consts = [c for c in code.co_consts if not hasattr(c, "co_code")]
+    return "|".join([code.co_code.hex(), repr(consts), repr(code.co_names),
+                     _describe(tuple(getattr(value, "__defaults__", None) or ()), depth + 1),
+                     _describe(tuple(cells), depth + 1)])
 
 
 class GymEpisodes:

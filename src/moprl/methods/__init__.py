@@ -6,8 +6,10 @@ budget of environment steps on a world and gives a :class:`Trained`, whose
 :meth:`Trained.report` runs the controller for a task and returns its
 :class:`~moprl.control.report.PathReport` (``None`` when the method finds no
 controller for the task). ``moprl reproduce`` is a loop over :data:`METHODS`; a
-new method (or, later, a new domain) plugs in here without touching the
-experiments.
+new method plugs in here without touching the experiments. A method trains on a
+grid world or on any domain (:mod:`moprl.domains`): MOPRL runs on every domain;
+the baselines need a grid world (their regions and product policies read the map)
+and say so for any other domain.
 """
 
 from __future__ import annotations
@@ -17,10 +19,14 @@ from pathlib import Path
 from typing import Any, Protocol
 
 from moprl.control.report import PathReport
+from moprl.domains.base import Domain
 from moprl.learning.config import PpoConfig
 from moprl.methods.baselines import DirlStyle, ProductPolicy
+from moprl.methods.common import grid_world
 from moprl.methods.moprl import Moprl
 from moprl.world.spec import World
+
+__all__ = ["METHODS", "Method", "Trained", "get", "grid_world", "record"]
 
 
 class Trained(Protocol):
@@ -56,10 +62,13 @@ class Method(Protocol):
         measurement (MOPRL's plan)."""
         ...
 
-    def train(self, world: World, tasks: Sequence[str], steps: int, seed: int, *,
+    def train(self, world: World | Domain, tasks: Sequence[str], steps: int, seed: int, *,
               episodes: int, out: Path, workers: int, config: PpoConfig | None) -> Trained:
         """Train with ``steps`` environment steps per task.
 
+        :param world: a grid world, or any domain (:mod:`moprl.domains`); a method
+            that needs what a domain lacks raises :class:`~moprl.errors.MoprlError`
+            saying what (:func:`grid_world`).
         :param tasks: the tasks the training serves (one when :attr:`per_task`).
         :param episodes: the controller episodes the experiment will simulate (a
             method sizes its own estimates by it).

@@ -18,7 +18,9 @@ from typing import Any
 
 from moprl.control.controller import Simulation, simulate, torch_policy
 from moprl.control.report import PathReport, path_report
+from moprl.domains.base import Domain
 from moprl.learning.config import PpoConfig
+from moprl.methods.common import grid_world
 from moprl.tasks import compile
 from moprl.tasks.automaton import Dfa
 from moprl.world.spec import World
@@ -69,7 +71,7 @@ class DirlStyle:
     per_task: bool = True
     estimates: bool = False
 
-    def train(self, world: World, tasks: Sequence[str], steps: int, seed: int, *,
+    def train(self, world: World | Domain, tasks: Sequence[str], steps: int, seed: int, *,
               episodes: int, out: Path, workers: int, config: PpoConfig | None,
               ) -> BaselineController:
         """One policy per region edge of the task's automaton (edge ``i`` seeded
@@ -79,6 +81,7 @@ class DirlStyle:
         from moprl.baselines.dirl import DIRL_REWARDS, decompose, dijkstra
         from moprl.learning.ppo import estimate, train_policy
 
+        world = grid_world(self.name, world)
         (task,) = tasks
         dfa = compile(task, letters=world.letters)
         base = config if config is not None else PpoConfig()
@@ -117,12 +120,13 @@ class ProductPolicy:
     per_task: bool = True
     estimates: bool = False
 
-    def train(self, world: World, tasks: Sequence[str], steps: int, seed: int, *,
+    def train(self, world: World | Domain, tasks: Sequence[str], steps: int, seed: int, *,
               episodes: int, out: Path, workers: int, config: PpoConfig | None,
               ) -> BaselineController:
         """One policy over world x automaton, seeded ``seed``."""
         from moprl.baselines.product import simulate_product, train_product_policy
 
+        world = grid_world(self.name, world)
         (task,) = tasks
         dfa = compile(task, letters=world.letters)
         base = config if config is not None else PpoConfig()

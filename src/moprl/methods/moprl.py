@@ -10,7 +10,10 @@ from pathlib import Path
 
 from moprl.control.report import PathReport
 from moprl.defaults import EPISODES
+from moprl.domains.base import Domain
+from moprl.domains.grid import GridDomain
 from moprl.learning.config import PpoConfig
+from moprl.learning.domain_run import DomainRun
 from moprl.learning.store import Run, load_run
 from moprl.learning.train import train_run
 from moprl.pipeline import evaluate, plan_task
@@ -27,7 +30,7 @@ class MoprlRun:
         a rank.
     """
 
-    run: Run
+    run: Run | DomainRun
     pick: str = "safest"
 
     def report(self, task: str, episodes: int, seed: int) -> PathReport | None:
@@ -54,14 +57,28 @@ class Moprl:
     per_task: bool = False
     estimates: bool = True
 
-    def train(self, world: World, tasks: Sequence[str], steps: int, seed: int, *,
+    def train(self, world: World | Domain, tasks: Sequence[str], steps: int, seed: int, *,
               episodes: int, out: Path, workers: int, config: PpoConfig | None,
               ) -> MoprlRun:
         """Train the set into ``out/runs/<name><tag>-seed<seed>``, the per-task budget
         split evenly over its subtasks, each estimated on ``min(600, episodes)``
-        episodes (resumed when already there)."""
-        subtasks = load_subtasks(self.subtasks, world)
+        episodes (resumed when already there).
+
+        On a grid world the subtasks are the built-in set :attr:`subtasks`; a grid
+        domain brings its own; any other domain trains its own subtasks with the
+        domain learner (:func:`moprl.learning.domain.train_domain`, one process)."""
         run_dir = out / "runs" / f"{self.name}{self.tag}-seed{seed}"
+        if not isinstance(world, World | GridDomain):
+            from moprl.learning.domain import train_domain
+
+            per = max(1, steps // max(1, len(world.subtasks)))
+            return MoprlRun(train_domain(world, run_dir / world.name, per, seed,
+                                         episodes=min(EPISODES, episodes), config=config))
+        if isinstance(world, GridDomain):
+            subtasks = list(world.grid_subtasks.values())
+            world = world.world
+        else:
+            subtasks = load_subtasks(self.subtasks, world)
         train_run(world, subtasks, run_dir, max(1, steps // len(subtasks)),
                   min(EPISODES, episodes), workers, seed=seed, config=config)
         return MoprlRun(load_run(run_dir))

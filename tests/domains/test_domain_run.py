@@ -1,0 +1,72 @@
+"""Domain runs: refused on another domain or other settings, resumed otherwise."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from moprl.learning.store import RunError
+from tests.domains.test_examples import example
+
+pytest.importorskip("stable_baselines3")
+
+
+def test_a_run_is_resumed_and_refused_elsewhere(tmp_path: Path) -> None:
+    from moprl.learning.domain import train_domain
+    from moprl.learning.domain_run import load_domain_run
+
+    corridor = example("corridor")
+    d = corridor.Corridor()
+    out = tmp_path / "run"
+    run = train_domain(d, out, 300, 0, episodes=20)
+    before = json.loads((out / "manifest.json").read_text())
+    again = train_domain(d, out, 300, 0, episodes=20)  # resumed: nothing retrained
+    assert json.loads((out / "manifest.json").read_text()) == before
+    assert again.statistics == run.statistics
+    with pytest.raises(RunError, match="other settings"):
+        train_domain(d, out, 301, 0, episodes=20)
+
+    class Other(corridor.Corridor):  # type: ignore[name-defined,misc]
+        def fingerprint(self) -> str:
+            return "something else"
+
+    with pytest.raises(RunError, match="another domain"):
+        load_domain_run(Other(), out)
+    with pytest.raises(RunError, match="no domain run"):
+        load_domain_run(d, tmp_path / "nothing")
+
+
+def test_a_tampered_weights_file_is_never_loaded(tmp_path: Path) -> None:
+    from moprl.learning.domain import load_policies, train_domain
+
+    d = example("corridor").Corridor()
+    run = train_domain(d, tmp_path / "run", 200, 0, episodes=10)
+    file = tmp_path / "run" / run.weights["start->a"].file
+    file.write_bytes(file.read_bytes()[:-1] + b"\0")
+    with pytest.raises(RunError, match="SHA-256|sha256|changed|hash"):
+        load_policies(run, ["start->a"])
+
+
+def test_baselines_say_they_need_a_grid(tmp_path: Path) -> None:
+    from moprl.errors import MoprlError
+    from moprl.methods import get
+
+    d = example("corridor").Corridor()
+    for name in ("dirl", "spectrl", "flat"):
+        with pytest.raises(MoprlError, match="needs a grid world"):
+            get(name).train(d, ["F a"], 100, 0, episodes=10, out=tmp_path, workers=1,
+                            config=None)
+
+
+def test_moprl_method_trains_and_reports_on_any_domain(tmp_path: Path) -> None:
+    from moprl.methods import get
+
+    d = example("corridor").Corridor()
+    trained = get("moprl-small").train(d, ["F b"], 8000, 0, episodes=200, out=tmp_path,
+                                       workers=1, config=None)
+    rep = trained.report("F b", 200, 0)
+    assert rep is not None and rep.path[-1].endswith("->b")
+    assert rep.measured.success > 0.8
+    assert trained.report("F nothing_here", 50, 0) is None
