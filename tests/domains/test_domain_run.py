@@ -45,7 +45,7 @@ def test_a_tampered_weights_file_is_never_loaded(tmp_path: Path) -> None:
     run = train_domain(d, tmp_path / "run", 200, 0, episodes=10)
     file = tmp_path / "run" / run.weights["start->a"].file
     file.write_bytes(file.read_bytes()[:-1] + b"\0")
-    with pytest.raises(RunError, match="SHA-256|sha256|changed|hash"):
+    with pytest.raises(RunError, match="do not match their recorded SHA-256"):
         load_policies(run, ["start->a"])
 
 

@@ -11,8 +11,8 @@ from moprl.domains.base import Domain, Episodes, LetterColumns, letter_mask, mas
 from moprl.domains.grid import GridDomain
 from moprl.domains.subtask import SubtaskEpisodes
 from moprl.planning.hlm import hlm_from_domain, hlm_from_world
-from moprl.subtasks.env import SubtaskBatch
 from moprl.subtasks import generate
+from moprl.subtasks.env import SubtaskBatch
 from moprl.tasks import compile
 from moprl.world import load_world
 
