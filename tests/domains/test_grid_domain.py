@@ -101,3 +101,22 @@ def test_letter_columns_map_masks_to_the_dfa() -> None:
     want = [dfa.column(lt) for lt in WORLD.letters]
     assert cols(masks).tolist() == want
     assert cols(masks[::-1]).tolist() == want[::-1]
+
+
+def test_the_exact_optimum_exists_only_for_the_grid() -> None:
+    import pytest
+
+    from moprl.domains.base import DomainError
+    from moprl.domains.grid import domain_optimum
+    from moprl.subtasks.optimal import optimum
+
+    d = GridDomain(WORLD, [BY_NAME["start->d1"]], caps={"start->d1": 40})
+    got = domain_optimum(d, d.subtasks[0])
+    want = optimum(WORLD, BY_NAME["start->d1"], 40)
+    assert (got.success, got.cost) == (want.success, want.cost)
+
+    class Sampled:
+        name = "sampled"
+
+    with pytest.raises(DomainError, match="known finite model"):
+        domain_optimum(Sampled(), d.subtasks[0])

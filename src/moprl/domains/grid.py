@@ -30,6 +30,7 @@ from numpy.typing import NDArray
 from moprl.defaults import SUBTASK_STEPS
 from moprl.domains.base import Capabilities, DomainError, Letter, SubtaskSpec, letter_mask
 from moprl.subtasks.env import NUM_CODES, CropView, in_area_mask
+from moprl.subtasks.optimal import Optimum, optimum
 from moprl.subtasks.spec import Subtask
 from moprl.world.core import WorldBatch
 from moprl.world.spec import Cell, World
@@ -186,3 +187,19 @@ class GridEpisodes:
         """Episode ``i``'s agent cell and obstacle cells."""
         ax, ay = (int(v) for v in self.core.agent_xy[i])
         return (ax, ay), [(int(c[0]), int(c[1])) for c in self.core.obstacles_xy[i]]
+
+
+def domain_optimum(domain: object, subtask: SubtaskSpec) -> Optimum:
+    """The exact optimum of a subtask of a domain: the best success any policy
+    reaches within the subtask's cap, and its expected steps
+    (:func:`moprl.subtasks.optimal.optimum`).
+
+    :raises DomainError: for a domain without a known finite model (only the grid
+        has one: an environment reached through Gymnasium, or a simulator, gives
+        samples, not its transition probabilities).
+    """
+    if not isinstance(domain, GridDomain):
+        name = getattr(domain, "name", type(domain).__name__)
+        raise DomainError(f"the exact optimum needs a known finite model (the grid worlds "
+                          f"have one); domain {name!r} gives samples only")
+    return optimum(domain.world, domain.grid_subtask(subtask), subtask.max_steps)
