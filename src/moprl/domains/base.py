@@ -101,7 +101,8 @@ class Episodes(Protocol):
     keep any state it likes; the method reads it only through these methods.
     """
 
-    n: int
+    @property
+    def n(self) -> int: ...
 
     def reset(self, at: SubtaskSpec | None = None,
               indices: NDArray[np.int64] | None = None) -> None:
@@ -154,12 +155,23 @@ class Domain(Protocol):
         (every subset of the task's atoms).
     """
 
-    name: str
-    atoms: tuple[str, ...]
-    subtasks: tuple[SubtaskSpec, ...]
-    start: str
-    start_letter: Letter
-    letters: tuple[Letter, ...] | None
+    @property
+    def name(self) -> str: ...
+
+    @property
+    def atoms(self) -> tuple[str, ...]: ...
+
+    @property
+    def subtasks(self) -> tuple[SubtaskSpec, ...]: ...
+
+    @property
+    def start(self) -> str: ...
+
+    @property
+    def start_letter(self) -> Letter: ...
+
+    @property
+    def letters(self) -> tuple[Letter, ...] | None: ...
 
     def episodes(self, n: int, seed: int) -> Episodes:
         """A batch of ``n`` episodes, its randomness fixed by ``seed``."""

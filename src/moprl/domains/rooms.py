@@ -294,9 +294,8 @@ class RoomsDomain:
         return RoomsEpisodes(self, n, seed)
 
     def observation_space(self, subtask: SubtaskSpec) -> spaces.Box:
-        """The position relative to the start room's corner, in room units, and the
-        position relative to the goal centre (4 numbers)."""
-        return spaces.Box(-np.inf, np.inf, (4,), dtype=np.float32)
+        """See :meth:`RoomsEpisodes.observe` (7 numbers)."""
+        return spaces.Box(-np.inf, np.inf, (7,), dtype=np.float32)
 
     def action_space(self, subtask: SubtaskSpec) -> spaces.Box:
         """Speed and heading, each in ``[-1, 1]``."""
@@ -399,10 +398,18 @@ class RoomsEpisodes:
         return got
 
     def observe(self, subtask: SubtaskSpec, idx: NDArray[np.int64]) -> NDArray[np.float32]:
-        """Position from the start room's corner and to the goal centre, in rooms."""
+        """Per episode (units of one room): the position from the start room's corner,
+        the vector to the goal centre, the unit vector to the shaping path's next
+        waypoint and the path's length left (what the grid's learner gets from its
+        distance features: the map is known)."""
         corner, goal = self._geo(subtask)[6:8]
-        p = self.pos[np.asarray(idx)]
-        return np.concatenate([(p - corner) / CELL, (goal - p) / CELL], axis=1).astype(
+        i = np.asarray(idx)
+        p = self.pos[i]
+        to = self.waypoint(subtask)[i] - p
+        norm = np.linalg.norm(to, axis=1, keepdims=True)
+        unit = to / np.maximum(norm, 1e-9)
+        return np.concatenate([(p - corner) / CELL, (goal - p) / CELL, unit,
+                               self.distance(subtask)[i, None] / CELL], axis=1).astype(
             np.float32)
 
     def reached(self, subtask: SubtaskSpec) -> NDArray[np.bool_]:

@@ -21,9 +21,11 @@ the grid's crops with features made for them.
 
 from __future__ import annotations
 
+import multiprocessing
 import time
-from collections.abc import Callable, Sequence
-from dataclasses import replace
+from collections.abc import Callable, Iterable, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -101,8 +103,20 @@ def train_policy(domain: Domain, subtask: SubtaskSpec, steps: int, seed: int,
         ``clip_range``, ``net_arch``, ``rewards``; the step cap is the subtask's).
     :param report: called after each rollout with (steps, episodes, successes).
     """
+    return _train(domain, subtask, steps, seed, config, report)[0]
+
+
+def _train(domain: Domain, subtask: SubtaskSpec, steps: int, seed: int, config: PpoConfig,
+           report: Callable[[int, int, int], None] | None = None,
+           ) -> tuple[ActorCriticPolicy, int]:
+    """:func:`train_policy`, and the environment steps it took (whole rollouts)."""
     torch.set_num_threads(1)
-    rewards = replace(config.rewards, gamma=config.gamma)
+    # the shaping term is the plain potential difference (its discount 1): with the
+    # learner's 0.99 a state d steps from the goal pays 0.01 d per step for standing
+    # still, which on a domain's longer distances (20 and more) rivals reaching the
+    # goal and stalls learning (measured on the rooms' two-door subtasks: no success
+    # at 40k steps with 0.99, every episode with 1)
+    rewards = replace(config.rewards, gamma=1.0)
     episodes = SubtaskEpisodes(domain, subtask, config.n_envs, seed, rewards=rewards)
     env = DomainVecEnv(episodes, domain.action_space(subtask))
     batch = min(config.batch_size, config.n_steps * config.n_envs)
@@ -115,7 +129,7 @@ def train_policy(domain: Domain, subtask: SubtaskSpec, steps: int, seed: int,
         model.learn(total_timesteps=steps, callback=_Progress(report))
     policy: ActorCriticPolicy = model.policy
     policy.set_training_mode(False)
-    return policy
+    return policy, int(model.num_timesteps)
 
 
 @torch.no_grad()
@@ -133,6 +147,12 @@ def estimate(policy: ActorCriticPolicy, domain: Domain, subtask: SubtaskSpec, ep
              seed: int, deterministic: bool = False) -> SubtaskStats:
     """``episodes`` fresh episodes of the policy: success rate and the mean steps of
     the successful ones (cap: the subtask's ``max_steps``)."""
+    return _estimate(policy, domain, subtask, episodes, seed, deterministic)[0]
+
+
+def _estimate(policy: ActorCriticPolicy, domain: Domain, subtask: SubtaskSpec, episodes: int,
+              seed: int, deterministic: bool) -> tuple[SubtaskStats, int]:
+    """:func:`estimate`, and the environment steps it took."""
     torch.manual_seed(seed)
     batch = SubtaskEpisodes(domain, subtask, episodes, seed)
     batch.reset()
@@ -151,27 +171,69 @@ def estimate(policy: ActorCriticPolicy, domain: Domain, subtask: SubtaskSpec, ep
         success |= res.reached & active
         steps[done] = batch.steps[done]
         active &= ~done
-    return SubtaskStats.from_episodes(success, steps, deterministic, subtask.max_steps)
+    return (SubtaskStats.from_episodes(success, steps, deterministic, subtask.max_steps),
+            int(steps.sum()))
+
+
+@dataclass(frozen=True)
+class _Trained:
+    """One subtask's training, as a worker returns it."""
+
+    name: str
+    state: dict[str, Any]
+    stats: SubtaskStats
+    samples: int
+    seconds: float
+
+
+#: The domain a forked worker trains on (set before the pool forks).
+_WORKER_DOMAIN: Domain | None = None
+
+
+def _train_one(index: int, steps: int, seed: int, episodes: int,
+               config: PpoConfig) -> _Trained:
+    """Train, pick the mode and estimate subtask ``index`` of the worker's domain."""
+    domain = _WORKER_DOMAIN
+    assert domain is not None
+    sub = domain.subtasks[index]
+    t0 = time.perf_counter()
+    s = subtask_seed(seed, sub.name)
+    policy, samples = _train(domain, sub, steps, s, config)
+    greedy = False
+    if config.pick_mode:
+        g, n1 = _estimate(policy, domain, sub, PICK_EPISODES, s + 2, True)
+        r, n2 = _estimate(policy, domain, sub, PICK_EPISODES, s + 2, False)
+        greedy, samples = greedy_wins(g, r), samples + n1 + n2
+    stats, n3 = _estimate(policy, domain, sub, episodes, s + 1, greedy)
+    state = {k: v.detach().clone().contiguous() for k, v in policy.state_dict().items()}
+    return _Trained(sub.name, state, stats, samples + n3, time.perf_counter() - t0)
 
 
 def train_domain(domain: Domain, out: str | Path, steps: int, seed: int = 0, *,
                  episodes: int = 600, config: PpoConfig | None = None,
+                 only: Iterable[str] | None = None, workers: int = 1,
                  on_subtask: Callable[[str, SubtaskStats, float], None] | None = None,
                  ) -> DomainRun:
-    """Train and estimate every subtask of ``domain`` into the run directory ``out``.
+    """Train and estimate the subtasks of ``domain`` into the run directory ``out``.
 
     A run already there, trained on this domain with the same seed, budget, episodes
     and settings, is resumed (finished subtasks are kept); one trained otherwise is
-    refused (:class:`~moprl.learning.store.RunError`), never overwritten.
+    refused (:class:`~moprl.learning.store.RunError`), never overwritten. Every
+    subtask's numbers depend only on the run's seed and its name, not on ``only``,
+    ``workers`` or what an earlier call trained.
 
     :param domain: the domain.
     :param out: the run directory.
-    :param steps: training budget per subtask (environment steps).
+    :param steps: training budget per subtask (environment steps; PPO trains whole
+        rollouts, so up to one rollout more).
     :param seed: the run's seed (each subtask's: from it and its name).
     :param episodes: estimation episodes per subtask.
     :param config: learner settings (default :class:`PpoConfig`'s).
+    :param only: train only these subtasks (default: all); the others stay untrained.
+    :param workers: processes training subtasks side by side (forked; 1: this one).
     :param on_subtask: called after each subtask with (name, statistics, seconds).
     """
+    global _WORKER_DOMAIN
     config = config if config is not None else PpoConfig()
     path = Path(out)
     run = DomainRun(path, domain, seed, steps, episodes, config)
@@ -181,28 +243,45 @@ def train_domain(domain: Domain, out: str | Path, steps: int, seed: int = 0, *,
             raise RunError(f"{path}: trained with other settings (seed, steps, episodes or "
                            "learner); choose another directory", hint="out")
         run = old
+    names = {s.name for s in domain.subtasks}
+    wanted = names if only is None else set(only)
+    unknown = sorted(wanted - names)
+    if unknown:
+        raise RunError(f"no subtask named {', '.join(map(repr, unknown))} in domain "
+                       f"{domain.name!r}")
+    todo = [i for i, sub in enumerate(domain.subtasks) if sub.name in wanted
+            and not (sub.name in run.statistics and sub.name in run.weights)]
     path.mkdir(parents=True, exist_ok=True)
     with run_lock(path):
         (path / "policies").mkdir(exist_ok=True)
-        for i, sub in enumerate(domain.subtasks):
-            if sub.name in run.statistics and sub.name in run.weights:
-                continue
-            t0 = time.perf_counter()
-            s = subtask_seed(seed, sub.name)
-            policy = train_policy(domain, sub, steps, s, config)
-            greedy = config.pick_mode and greedy_wins(
-                estimate(policy, domain, sub, PICK_EPISODES, s + 2, True),
-                estimate(policy, domain, sub, PICK_EPISODES, s + 2, False))
-            stats = estimate(policy, domain, sub, episodes, s + 1, greedy)
+
+        def keep(i: int, got: _Trained) -> None:
             file = f"policies/{i}.safetensors"
             tmp = path / f"policies/.{i}.tmp"
-            save_file({k: v.contiguous() for k, v in policy.state_dict().items()}, str(tmp))
+            save_file(got.state, str(tmp))
             tmp.replace(path / file)
-            run.statistics[sub.name] = stats
-            run.weights[sub.name] = WeightsRecord(file, sha256_file(path / file))
+            run.statistics[got.name] = got.stats
+            run.weights[got.name] = WeightsRecord(file, sha256_file(path / file))
+            run.samples[got.name] = got.samples
+            run.seconds[got.name] = got.seconds
             run.save()
             if on_subtask is not None:
-                on_subtask(sub.name, stats, time.perf_counter() - t0)
+                on_subtask(got.name, got.stats, got.seconds)
+
+        _WORKER_DOMAIN = domain
+        try:
+            if workers <= 1 or len(todo) <= 1:
+                for i in todo:
+                    keep(i, _train_one(i, steps, seed, episodes, config))
+            else:
+                ctx = multiprocessing.get_context("fork")
+                with ProcessPoolExecutor(min(workers, len(todo)), mp_context=ctx) as pool:
+                    futures = {i: pool.submit(_train_one, i, steps, seed, episodes, config)
+                               for i in todo}
+                    for i in todo:
+                        keep(i, futures[i].result())
+        finally:
+            _WORKER_DOMAIN = None
         run.save()
     return run
 

@@ -42,6 +42,9 @@ class DomainRun:
     :param config: the learner settings.
     :param statistics: per finished subtask, its estimate.
     :param weights: per finished subtask, its weights file and SHA-256.
+    :param samples: per finished subtask, the environment steps its training and
+        estimation took (DiRL's count of samples).
+    :param seconds: per finished subtask, the wall time of its training and estimation.
     """
 
     path: Path
@@ -52,6 +55,8 @@ class DomainRun:
     config: PpoConfig
     statistics: dict[str, SubtaskStats] = field(default_factory=dict)
     weights: dict[str, WeightsRecord] = field(default_factory=dict)
+    samples: dict[str, int] = field(default_factory=dict)
+    seconds: dict[str, float] = field(default_factory=dict)
 
     @property
     def subtasks(self) -> Mapping[str, SubtaskSpec]:
@@ -71,7 +76,8 @@ class DomainRun:
                 "hyperparameters": self.config.to_json(),
                 "subtasks": [s.to_json() for s in self.domain.subtasks],
                 "statistics": {k: v.to_json() for k, v in self.statistics.items()},
-                "weights": {k: v.to_json() for k, v in self.weights.items()}}
+                "weights": {k: v.to_json() for k, v in self.weights.items()},
+                "samples": dict(self.samples), "seconds": dict(self.seconds)}
 
     def save(self) -> None:
         """Write the manifest atomically."""
@@ -117,6 +123,14 @@ def load_domain_run(domain: Domain, path: str | Path) -> DomainRun:
         weights[k] = WeightsRecord(rec["file"], rec["sha256"])
     config = PpoConfig.from_json(dict(doc.get("hyperparameters") or {}),
                                  f"{where}: hyperparameters")
+    samples, seconds = doc.get("samples", {}), doc.get("seconds", {})
+    if not isinstance(samples, dict) or not isinstance(seconds, dict) \
+            or not all(isinstance(v, int) and not isinstance(v, bool) and v >= 0
+                       for v in samples.values()) \
+            or not all(isinstance(v, int | float) and not isinstance(v, bool) and v >= 0
+                       for v in seconds.values()):
+        raise RunError(f"{where}: samples and seconds must map subtasks to numbers >= 0")
     return DomainRun(p, domain, doc["seed"], doc["steps"], doc["episodes"], config,
-                     stats, weights)
+                     stats, weights, {k: v for k, v in samples.items() if k in names},
+                     {k: float(v) for k, v in seconds.items() if k in names})
 

@@ -80,7 +80,7 @@ from torch import nn
 from moprl.defaults import SUBTASK_STEPS
 from moprl.learning.config import PpoConfig, lr_fraction
 from moprl.learning.store import SubtaskStats
-from moprl.learning.vecenv import SubtaskVecEnv
+from moprl.learning.vecenv import BatchVecEnv, SubtaskVecEnv
 from moprl.subtasks.env import (
     NUM_CODES,
     SubtaskBatch,
@@ -340,7 +340,7 @@ class _Progress(BaseCallback):
     def _on_rollout_end(self) -> None:
         if self.report is not None:
             env = self.training_env
-            assert isinstance(env, SubtaskVecEnv)
+            assert isinstance(env, BatchVecEnv)
             self.report(int(self.num_timesteps), env.episodes_done, env.episode_successes)
 
 

@@ -1,0 +1,126 @@
+"""DiRL's 16-rooms benchmark: MOPRL on phi1-phi5 in both door variants.
+
+For each layout and seed, every task trains only the subtasks its product can use
+(:func:`moprl.planning.select.useful_subtasks` with a prior: every subtask succeeds
+and costs 10 per door, the distance between two room centres), into one run per
+layout and seed, so a subtask two tasks share is trained once; each task is charged
+in full for every subtask it uses. Samples are counted as DiRL counts them: every
+training step and every estimation step (the mode pick and the estimate) of those
+subtasks. Then the task is planned over those subtasks, its safest Pareto path run
+as the controller for 100 and for 600 episodes, and the estimate compared with the
+measured 95% Clopper-Pearson interval.
+
+DiRL's own figures (its code on a machine like ours, one core, seed 0, ARS 100
+iterations per edge; ``docs/rooms.md``) are :data:`DIRL`.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+from moprl.domains.rooms import LAYOUTS, PHI, RoomsDomain
+from moprl.learning.config import PpoConfig
+from moprl.learning.domain_run import DomainRun
+from moprl.pipeline import evaluate_paths, plan_task, run_model
+from moprl.planning.hlm import hlm_from_domain
+from moprl.planning.select import useful_subtasks
+
+#: DiRL's own code on the 16 rooms (one core, seed 0, 100 ARS iterations per edge):
+#: (success, samples, seconds) per layout and task; its planner's estimate is 0.636.
+DIRL: dict[str, dict[str, tuple[float, int, float]]] = {
+    "rooms16": {"phi1": (0.76, 410_000, 131.0), "phi2": (0.81, 410_000, 111.0),
+                "phi3": (0.80, 790_000, 154.0), "phi4": (0.77, 1_450_000, 318.0),
+                "phi5": (0.81, 1_810_000, 352.0)},
+    "rooms16-blocked": {"phi1": (0.76, 410_000, 95.0), "phi2": (0.81, 410_000, 93.0),
+                        "phi3": (0.74, 730_000, 169.0)},
+}
+
+#: The learner of the rooms' subtasks (continuous actions: SB3's Gaussian PPO).
+ROOMS_CONFIG = PpoConfig(n_envs=16, n_steps=32, batch_size=256, n_epochs=5,
+                         learning_rate=1e-3, net_arch=(64, 64), ent_coef=0.0)
+#: Training steps per subtask (one door each; 15k left some subtasks at 0.97, 30k
+#: every one of eight at 0.997 or more, greedy or sampled).
+ROOMS_STEPS = 30_000
+
+
+def _view(run: DomainRun, names: Sequence[str]) -> DomainRun:
+    """The run as a task sees it: only the subtasks it trained for."""
+    keep = set(names)
+    return DomainRun(run.path, run.domain, run.seed, run.steps, run.episodes, run.config,
+                     {k: v for k, v in run.statistics.items() if k in keep},
+                     {k: v for k, v in run.weights.items() if k in keep},
+                     {k: v for k, v in run.samples.items() if k in keep},
+                     {k: v for k, v in run.seconds.items() if k in keep})
+
+
+def rooms_benchmark(out: str | Path, *, layouts: Sequence[str] = ("rooms16", "rooms16-blocked"),
+                    tasks: Sequence[str] = tuple(PHI), seeds: Sequence[int] = (0, 1, 2),
+                    steps: int = ROOMS_STEPS, episodes: int = 600, slack: float = 0.0,
+                    longest: int = 1, workers: int = 2, conditioned: bool = False,
+                    log: Callable[[str], None] = print) -> list[dict[str, Any]]:
+    """Run the benchmark; one record per (layout, task, seed).
+
+    :param out: folder of the runs (``rooms/<layout>-seed<seed>``).
+    :param layouts: layout names (:data:`moprl.domains.rooms.LAYOUTS`).
+    :param tasks: task names (:data:`moprl.domains.rooms.PHI`).
+    :param seeds: seeds.
+    :param steps: training steps per subtask.
+    :param episodes: estimation episodes per subtask.
+    :param slack: train the subtasks of ways up to this much dearer than the cheapest.
+    :param longest: the most doors one subtask passes.
+    :param workers: processes training side by side.
+    :param conditioned: measure chained pairs for the model (their steps counted).
+    """
+    from moprl.learning.domain import train_domain
+
+    records = []
+    for name in layouts:
+        layout = LAYOUTS[name]
+        domain = RoomsDomain(layout, longest=longest)
+        prior = hlm_from_domain(domain, {s.name: (1.0, 10.0 * (len(domain.geometry(s).chain)
+                                                               - 1)) for s in domain.subtasks})
+        for seed in seeds:
+            run_dir = Path(out) / "rooms" / f"{name}-seed{seed}"
+            for task in tasks:
+                formula = PHI[task]
+                names = useful_subtasks(prior, formula, slack)
+                t0 = time.perf_counter()
+                run = train_domain(domain, run_dir, steps, seed, episodes=episodes,
+                                   config=ROOMS_CONFIG, only=names, workers=workers)
+                t1 = time.perf_counter()
+                view = _view(run, names)
+                plan = plan_task(view, formula, run_model(view, conditioned=conditioned))
+                rec: dict[str, Any] = {
+                    "layout": name, "task": task, "seed": seed, "subtasks": len(names),
+                    "samples": sum(view.samples.values()),
+                    "cpu_seconds": round(sum(view.seconds.values()), 2),
+                    "train_wall_seconds": round(t1 - t0, 2),
+                    "front": [p.to_json() for p in plan.paths]}
+                if not plan.satisfiable:
+                    rec.update(success=0.0, success600=0.0, path=[])
+                    records.append(rec)
+                    log(f"rooms: {name} {task} seed {seed}: no plan")
+                    continue
+                best = plan.safest()
+                ev100, = evaluate_paths(view, plan, [best], 100, seed)
+                ev600, = evaluate_paths(view, plan, [best], 600, seed + 1)
+                t2 = time.perf_counter()
+                cp = ev600.report.clopper_pearson
+                rec.update(
+                    path=list(best.subtasks), estimated=best.success,
+                    success=ev100.report.measured.success,
+                    success600=ev600.report.measured.success, cp600=[cp.low, cp.high],
+                    inside=bool(cp.low <= best.success <= cp.high),
+                    cost600=ev600.report.measured.cost,
+                    wall_seconds=round(t2 - t0, 2),
+                    failures=ev600.report.measured.failures)
+                records.append(rec)
+                log(f"rooms: {name} {task} seed {seed}: {len(names)} subtasks, "
+                    f"{rec['samples']:,} samples, success {rec['success']:.2f} (100) "
+                    f"{rec['success600']:.3f} (600), estimate {best.success:.3f} "
+                    f"{'inside' if rec['inside'] else 'outside'} [{cp.low:.3f}, {cp.high:.3f}], "
+                    f"{rec['cpu_seconds']:.0f} cpu-s")
+    return records
