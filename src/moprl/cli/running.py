@@ -209,7 +209,9 @@ def parser_reproduce(sub: Any) -> None:
     p.add_argument("--seeds", type=int_in(1, 100),
                    help="seeds to average over (default 3; quick 1)")
     p.add_argument("--only", metavar="SECTIONS",
-                   help="comma-separated subset of comparison,pareto,scalability,pac,curves")
+                   help="comma-separated subset of comparison,pareto,scalability,pac,curves "
+                        "(the default: all of them), or rooms: DiRL's 16-rooms benchmark "
+                        "(phi1-phi5, both door variants; run only when named)")
     p.add_argument("--config", metavar="TOML",
                    help="learner settings of every method, as for 'moprl train --config' "
                         "(default: the default preset's)")
@@ -217,18 +219,19 @@ def parser_reproduce(sub: Any) -> None:
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
-    from moprl.experiments.reproduce import FULL, QUICK, SECTIONS, TINY, reproduce
+    from moprl.experiments.reproduce import ALL_SECTIONS, FULL, QUICK, SECTIONS, TINY, reproduce
 
     budget = TINY if args.tiny else QUICK if args.quick else FULL
     if args.seeds is not None:
         from dataclasses import replace
 
         budget = replace(budget, seeds=args.seeds)
-    sections = tuple(args.only.split(",")) if args.only else SECTIONS
-    bad = [s for s in sections if s not in SECTIONS]
+    sections = tuple("rooms" if s == "rooms16" else s  # the name for it
+                     for s in args.only.split(",")) if args.only else SECTIONS
+    bad = [s for s in sections if s not in ALL_SECTIONS]
     if bad:
         raise MoprlError(f"--only: unknown section(s) {', '.join(bad)} "
-                         f"(choose from {', '.join(SECTIONS)})")
+                         f"(choose from {', '.join(ALL_SECTIONS)})")
     from rich.console import Console
 
     console = Console(stderr=True)

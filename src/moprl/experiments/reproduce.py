@@ -57,6 +57,9 @@ from moprl.world import load_world
 # Lazy imports: matplotlib is imported where a figure is drawn.
 
 SECTIONS = ("comparison", "pareto", "scalability", "pac", "curves")
+#: Sections run only when asked for (``--only rooms``): DiRL's 16-rooms benchmark.
+EXTRA_SECTIONS = ("rooms",)
+ALL_SECTIONS = SECTIONS + EXTRA_SECTIONS
 
 #: Thesis Table A.1 (success, cost); None where the method never succeeded.
 THESIS_A1: dict[str, tuple[tuple[float, float | None], ...]] = {
@@ -433,6 +436,19 @@ def report_markdown(results: dict[str, Any], budget: Budget, command: str) -> st
                 lines.append(f"| {method} | {_md(task)} | "
                              + " | ".join(_fmt(by.get(n)) for n in steps) + " |")
         lines.append("")
+    if "rooms" in results:
+        from moprl.experiments import rooms
+
+        seeds = len({r["seed"] for r in results["rooms"]})
+        lines += ["## DiRL's 16 rooms (phi1-phi5, continuous actions)", "",
+                  f"MOPRL over {seeds} seed(s): each task trains only the subtasks its "
+                  "product can use; samples counted as DiRL counts them (every training and "
+                  "estimation step of those subtasks); CPU s = the subtasks' training and "
+                  "estimation on one core; wall s = this run's (2 workers), plan and "
+                  "controller runs included. DiRL: its own code on one core, seed 0, 100 ARS "
+                  "iterations per edge. Avoid parts as written (the avoided centre is a "
+                  "violation; DiRL's code never enforces them). Figure: `rooms.png`.", "",
+                  *rooms.markdown(results["rooms"]), ""]
     return "\n".join(lines) + "\n"
 
 
@@ -530,10 +546,10 @@ def reproduce(out: str | Path, budget: Budget, sections: tuple[str, ...] = SECTI
             old = {}
         if old.get("budget") == budget.to_json() and \
                 old.get("learner", PpoConfig().to_json()) == results["learner"]:
-            for name in SECTIONS:
+            for name in ALL_SECTIONS:
                 if name not in sections and name in old:
                     results[name] = old[name]
-            results["sections"] = [n for n in SECTIONS if n in results or n in sections]
+            results["sections"] = [n for n in ALL_SECTIONS if n in results or n in sections]
     t0 = time.perf_counter()
     if "comparison" in sections:
         results["comparison"] = comparison(out, budget, workers, log, cfg)
@@ -557,6 +573,14 @@ def reproduce(out: str | Path, budget: Budget, sections: tuple[str, ...] = SECTI
         results["curves"] = curves(out, budget, workers, log, cfg,
                                    results.get("comparison"))
         plot_curves(results["curves"], out / "curves.png", force)
+    if "rooms" in sections:
+        from moprl.experiments import rooms
+
+        seeds = tuple(range(budget.seeds))
+        results["rooms"] = rooms.rooms_benchmark(
+            out, seeds=seeds, steps=min(rooms.ROOMS_STEPS, budget.task_steps),
+            episodes=min(EPISODES, budget.episodes), workers=workers, log=log)
+        rooms.plot(results["rooms"], out / "rooms.png", force)
     results["seconds"] = round(time.perf_counter() - t0, 1)
     write_output_text(out / "results.json",
                       dumps_json(results, indent=2) + "\n", force)
@@ -574,4 +598,6 @@ def output_files(sections: tuple[str, ...]) -> list[str]:
         names += [f"pareto-task{i}.png" for i in range(1, len(NINE_ROOM_TASKS) + 1)]
     if "curves" in sections:
         names.append("curves.png")
+    if "rooms" in sections:
+        names.append("rooms.png")
     return names

@@ -124,3 +124,79 @@ def rooms_benchmark(out: str | Path, *, layouts: Sequence[str] = ("rooms16", "ro
                     f"{'inside' if rec['inside'] else 'outside'} [{cp.low:.3f}, {cp.high:.3f}], "
                     f"{rec['cpu_seconds']:.0f} cpu-s")
     return records
+
+
+def summary(records: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Per (layout, task): mean and worst over seeds of the 100- and 600-episode
+    success, mean samples, CPU and wall seconds, the estimates inside the interval,
+    and DiRL's own figures."""
+    out = []
+    keys = sorted({(r["layout"], r["task"]) for r in records},
+                  key=lambda k: (list(LAYOUTS).index(k[0]), k[1]))
+    for layout, task in keys:
+        rs = [r for r in records if (r["layout"], r["task"]) == (layout, task)]
+        n = len(rs)
+        dirl = DIRL.get(layout, {}).get(task)
+        out.append({
+            "layout": layout, "task": task, "seeds": n,
+            "success": sum(r["success"] for r in rs) / n,
+            "worst": min(r["success"] for r in rs),
+            "success600": sum(r["success600"] for r in rs) / n,
+            "worst600": min(r["success600"] for r in rs),
+            "samples": sum(r["samples"] for r in rs) / n,
+            "cpu_seconds": sum(r["cpu_seconds"] for r in rs) / n,
+            "wall_seconds": sum(r.get("wall_seconds", 0.0) for r in rs) / n,
+            "inside": sum(1 for r in rs if r.get("inside")),
+            "dirl": None if dirl is None else {"success": dirl[0], "samples": dirl[1],
+                                                "seconds": dirl[2]}})
+    return out
+
+
+def markdown(records: Sequence[dict[str, Any]]) -> list[str]:
+    """The report's section: one row per layout and task."""
+    lines = ["| layout | task | MOPRL success (100 / 600 episodes; mean, worst) | samples | "
+             "CPU s | wall s | estimate inside CP 95% | DiRL success / samples / s |",
+             "|---|---|---|---|---|---|---|---|"]
+    for s in summary(records):
+        d = s["dirl"]
+        theirs = "—" if d is None else f"{d['success']:.2f} / {d['samples'] / 1e6:.2f}M / " \
+                                       f"{d['seconds']:.0f}"
+        lines.append(f"| {s['layout']} | {s['task']} | {s['success']:.2f} ({s['worst']:.2f}) / "
+                     f"{s['success600']:.3f} ({s['worst600']:.3f}) | "
+                     f"{s['samples'] / 1e6:.2f}M | {s['cpu_seconds']:.0f} | "
+                     f"{s['wall_seconds']:.0f} | {s['inside']} of {s['seeds']} | {theirs} |")
+    return lines
+
+
+def plot(records: Sequence[dict[str, Any]], path: Path, force: bool = False) -> None:
+    """Success (600 episodes) against samples per task: MOPRL's seeds and means, DiRL's
+    own figures beside them."""
+    import matplotlib.pyplot as plt
+
+    from moprl.io import save_figure
+
+    layouts = [x for x in LAYOUTS if any(r["layout"] == x for r in records)]
+    fig, axes = plt.subplots(1, len(layouts), figsize=(6 * len(layouts), 4.2), squeeze=False)
+    try:
+        for ax, layout in zip(axes[0], layouts, strict=True):
+            for i, task in enumerate(PHI):
+                rs = [r for r in records if r["layout"] == layout and r["task"] == task]
+                if not rs:
+                    continue
+                colour = f"C{i}"
+                ax.scatter([r["samples"] / 1e6 for r in rs], [r["success600"] for r in rs],
+                           color=colour, marker="o", label=f"{task} MOPRL")
+                dirl = DIRL.get(layout, {}).get(task)
+                if dirl is not None:
+                    ax.scatter([dirl[1] / 1e6], [dirl[0]], color=colour, marker="x", s=60,
+                               label=f"{task} DiRL (its code)")
+            ax.set_title(layout)
+            ax.set_xlabel("samples (millions)")
+            ax.set_ylabel("success")
+            ax.set_ylim(0, 1.02)
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=7, ncol=2)
+        fig.tight_layout()
+        save_figure(fig, path, force=force)
+    finally:
+        plt.close(fig)
