@@ -141,3 +141,38 @@ def test_observation_is_the_flattened_observation_by_default() -> None:
     assert obs.shape == (1, 1) and obs.dtype == np.float32 and obs[0, 0] == 1.0
     state = eps.states[0]
     assert isinstance(state, GymState) and state.info == {"pos": 1}
+
+
+class Slide(gym.Env[np.ndarray, np.ndarray]):
+    """A point on [0, 10] moved by a continuous action in [-1, 1]."""
+
+    def __init__(self) -> None:
+        self.observation_space = spaces.Box(0, 10, (1,), dtype=np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, (1,), dtype=np.float32)
+        self.x = 0.0
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None,
+              ) -> tuple[np.ndarray, dict[str, Any]]:
+        super().reset(seed=seed)
+        self.x = float(self.np_random.uniform(0, 1))
+        return np.array([self.x], dtype=np.float32), {}
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        self.x = float(np.clip(self.x + float(np.clip(action[0], -1, 1)), 0, 10))
+        return np.array([self.x], dtype=np.float32), 0.0, False, False, {}
+
+
+def test_continuous_actions_reach_the_environment_and_resets_are_seeded() -> None:
+    d = GymDomain(Slide, label=lambda s: {"far"} if s.obs[0] > 5 else set(), atoms=["far"],
+                  regions={"far": lambda s: bool(s.obs[0] > 5)},
+                  subtasks=[GymSubtask("start", "far")], name="slide")
+    assert isinstance(d.action_space(d.subtasks[0]), spaces.Box)
+    a, b = d.episodes(3, 7), d.episodes(3, 7)
+    a.reset()
+    b.reset()
+    assert [s.obs[0] for s in a.states if s] == [s.obs[0] for s in b.states if s]
+    assert len({float(s.obs[0]) for s in a.states if s}) == 3  # a seed per reset
+    for _ in range(6):
+        a.step(np.full((3, 1), 1.0, dtype=np.float32), np.ones(3, dtype=bool))
+    assert a.reached(d.subtasks[0]).all()
+    assert {mask_letter(d.atoms, int(m)) for m in a.letters()} == {frozenset({"far"})}

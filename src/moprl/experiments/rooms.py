@@ -7,8 +7,8 @@ layout and seed, so a subtask two tasks share is trained once; each task is char
 in full for every subtask it uses. Samples are counted as DiRL counts them: every
 training step and every estimation step (the mode pick and the estimate) of those
 subtasks. Then the task is planned over those subtasks, its safest Pareto path run
-as the controller for 100 and for 600 episodes, and the estimate compared with the
-measured 95% Clopper-Pearson interval.
+as the controller for 100 and for 600 episodes of at most DiRL's 181 steps, and the
+estimate compared with the measured 95% Clopper-Pearson interval.
 
 DiRL's own figures (its code on a machine like ours, one core, seed 0, ARS 100
 iterations per edge; ``docs/rooms.md``) are :data:`DIRL`.
@@ -37,6 +37,9 @@ DIRL: dict[str, dict[str, tuple[float, int, float]]] = {
     "rooms16-blocked": {"phi1": (0.76, 410_000, 95.0), "phi2": (0.81, 410_000, 93.0),
                         "phi3": (0.74, 730_000, 169.0)},
 }
+
+#: DiRL's evaluation horizon on the 16 rooms: the controller's step cap here.
+DIRL_HORIZON = 181
 
 #: The learner of the rooms' subtasks (continuous actions: SB3's Gaussian PPO).
 ROOMS_CONFIG = PpoConfig(n_envs=16, n_steps=32, batch_size=256, n_epochs=5,
@@ -105,8 +108,9 @@ def rooms_benchmark(out: str | Path, *, layouts: Sequence[str] = ("rooms16", "ro
                     log(f"rooms: {name} {task} seed {seed}: no plan")
                     continue
                 best = plan.safest()
-                ev100, = evaluate_paths(view, plan, [best], 100, seed)
-                ev600, = evaluate_paths(view, plan, [best], 600, seed + 1)
+                ev100, = evaluate_paths(view, plan, [best], 100, seed, max_steps=DIRL_HORIZON)
+                ev600, = evaluate_paths(view, plan, [best], 600, seed + 1,
+                                        max_steps=DIRL_HORIZON)
                 t2 = time.perf_counter()
                 cp = ev600.report.clopper_pearson
                 rec.update(
