@@ -17,7 +17,7 @@ Torch is imported only when policies are loaded.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
 from moprl.control.controller import Simulation, simulate_domain, simulate_path
@@ -40,7 +40,8 @@ from moprl.tasks.automaton import Dfa
 
 
 def run_model(run: Run | DomainRun, conditioned: bool = True,
-              pair_episodes: int = PAIR_EPISODES) -> Hlm:
+              pair_episodes: int = PAIR_EPISODES, *, fresh: bool = True,
+              on_pair_steps: Callable[[int], None] | None = None) -> Hlm:
     """The high-level model of a trained run: its subtasks with their estimated
     success and cost (subtasks never completed are left out by the planner).
 
@@ -54,11 +55,15 @@ def run_model(run: Run | DomainRun, conditioned: bool = True,
         loads torch and takes a fraction of a second per pair). ``False``: the
         thesis's model, a product of the training's independent estimates.
     :param pair_episodes: controller episodes per dependent pair.
+    :param fresh: (a domain run) also measure each subtask from a fresh start.
+    :param on_pair_steps: (a domain run) called with the environment steps of each
+        pair measurement made.
     """
     stats = run.stats_pairs()
     if isinstance(run, DomainRun):
         domain = run.domain
-        counts = domain_pair_counts(run, pair_episodes) if conditioned else []
+        counts = (domain_pair_counts(run, pair_episodes, fresh=fresh, on_steps=on_pair_steps)
+                  if conditioned else [])
 
         def build(st: Mapping[str, tuple[float, float]]) -> Hlm:
             return hlm_from_domain(domain, st)
@@ -70,8 +75,8 @@ def run_model(run: Run | DomainRun, conditioned: bool = True,
             return hlm_from_world(grid.world, grid.subtasks, st)
     if not counts:  # the thesis's model (asked for, or no policies to measure with)
         return build(stats)
-    fresh = fresh_success(counts)
-    base = build({n: (fresh.get(n, p), c) for n, (p, c) in stats.items()})
+    alone = fresh_success(counts)
+    base = build({n: (alone.get(n, p), c) for n, (p, c) in stats.items()})
     return hlm_conditioned(base, pair_success(counts))
 
 

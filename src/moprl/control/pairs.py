@@ -300,17 +300,25 @@ def domain_dependent_pairs(domain: Domain, usable: Sequence[str]) -> list[tuple[
             if a.goal == b.start and not (independent is not None and independent(a, b))]
 
 
-def domain_pair_counts(run: DomainRun, episodes: int = PAIR_EPISODES) -> list[PairCount]:
+def domain_pair_counts(run: DomainRun, episodes: int = PAIR_EPISODES, *, fresh: bool = True,
+                       on_steps: Callable[[int], None] | None = None) -> list[PairCount]:
     """:func:`pair_counts` for a domain run: every usable subtask from a fresh start
     and every chained pair (:func:`domain_dependent_pairs`), measured with the run's
     policies by the controller (:func:`~moprl.control.controller.simulate_domain`)
-    and kept in the run directory (``pairs.json``, the same format)."""
+    and kept in the run directory (``pairs.json``, the same format).
+
+    :param fresh: also measure each subtask alone from a fresh start (``False``: its
+        training estimate stands).
+    :param on_steps: called with the environment steps of each measurement made
+        (nothing when the counts are read back from ``pairs.json``).
+    """
     from moprl.learning.domain import load_policies
 
     subs = run.subtasks
     usable = [n for n in subs if n in run.statistics and run.statistics[n].success > 0
               and n in run.weights]
-    wanted = [(FRESH, n) for n in usable] + domain_dependent_pairs(run.domain, usable)
+    wanted = ([(FRESH, n) for n in usable] if fresh else []) + domain_dependent_pairs(
+        run.domain, usable)
     if not wanted:
         return []
     weights = {n: run.weights[n].sha256
@@ -327,6 +335,8 @@ def domain_pair_counts(run: DomainRun, episodes: int = PAIR_EPISODES) -> list[Pa
                                   subtask_caps=[p.max_steps for p in path], from_first=True)
             started, completed = sim.stage_rates(len(path))[-1]
             out.append(PairCount(first, second, started, completed))
+            if on_steps is not None:
+                on_steps(int(sim.steps.sum()))
         return out
 
     return _kept(run.path / PAIRS_FILE, None, episodes, run.seed, wanted, weights, measure)

@@ -38,6 +38,10 @@ DIRL: dict[str, dict[str, tuple[float, int, float]]] = {
                         "phi3": (0.74, 730_000, 169.0)},
 }
 
+#: Controller episodes per chained pair of subtasks (the conditioned model): fewer
+#: than the grid's 2,400, since they are samples DiRL's count charges.
+PAIR_EPISODES_ROOMS = 600
+
 #: DiRL's evaluation horizon on the 16 rooms: the controller's step cap here.
 DIRL_HORIZON = 181
 
@@ -62,7 +66,8 @@ def _view(run: DomainRun, names: Sequence[str]) -> DomainRun:
 def rooms_benchmark(out: str | Path, *, layouts: Sequence[str] = ("rooms16", "rooms16-blocked"),
                     tasks: Sequence[str] = tuple(PHI), seeds: Sequence[int] = (0, 1, 2),
                     steps: int = ROOMS_STEPS, episodes: int = 600, slack: float = 0.0,
-                    longest: int = 1, workers: int = 2, conditioned: bool = False,
+                    longest: int = 1, workers: int = 2, conditioned: bool = True,
+                    pair_episodes: int = PAIR_EPISODES_ROOMS,
                     log: Callable[[str], None] = print) -> list[dict[str, Any]]:
     """Run the benchmark; one record per (layout, task, seed).
 
@@ -75,7 +80,9 @@ def rooms_benchmark(out: str | Path, *, layouts: Sequence[str] = ("rooms16", "ro
     :param slack: train the subtasks of ways up to this much dearer than the cheapest.
     :param longest: the most doors one subtask passes.
     :param workers: processes training side by side.
-    :param conditioned: measure chained pairs for the model (their steps counted).
+    :param conditioned: plan with the chained pairs measured by the controller
+        (their steps counted as samples, their time in the CPU seconds).
+    :param pair_episodes: controller episodes per chained pair.
     """
     from moprl.learning.domain import train_domain
 
@@ -95,11 +102,17 @@ def rooms_benchmark(out: str | Path, *, layouts: Sequence[str] = ("rooms16", "ro
                                    config=ROOMS_CONFIG, only=names, workers=workers)
                 t1 = time.perf_counter()
                 view = _view(run, names)
-                plan = plan_task(view, formula, run_model(view, conditioned=conditioned))
+                pair_steps: list[int] = []
+                tp = time.perf_counter()
+                model = run_model(view, conditioned=conditioned, pair_episodes=pair_episodes,
+                                  fresh=False, on_pair_steps=pair_steps.append)
+                pair_seconds = time.perf_counter() - tp
+                plan = plan_task(view, formula, model)
                 rec: dict[str, Any] = {
                     "layout": name, "task": task, "seed": seed, "subtasks": len(names),
-                    "samples": sum(view.samples.values()),
-                    "cpu_seconds": round(sum(view.seconds.values()), 2),
+                    "samples": sum(view.samples.values()) + sum(pair_steps),
+                    "pair_samples": sum(pair_steps),
+                    "cpu_seconds": round(sum(view.seconds.values()) + pair_seconds, 2),
                     "train_wall_seconds": round(t1 - t0, 2),
                     "front": [p.to_json() for p in plan.paths]}
                 if not plan.satisfiable:
