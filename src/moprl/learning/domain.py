@@ -6,7 +6,8 @@ categorical for a ``Discrete`` action space and Gaussian for a ``Box`` one (acti
 clipped to the box). The episodes are :class:`~moprl.domains.subtask.SubtaskEpisodes`
 (the subtask's rules over the domain's batch), seen by SB3 as one VecEnv. After
 training each policy is estimated as the grid's are: the execution mode (greedy or
-sampled) picked on :data:`~moprl.defaults.PICK_EPISODES` episodes of each, then
+sampled) picked on :data:`~moprl.defaults.PICK_EPISODES` episodes of each (greedy
+unless sampling is clearly safer, :func:`greedy_unless_worse`), then
 ``episodes`` fresh episodes give the success rate and the mean steps of the
 successes (:class:`~moprl.learning.store.SubtaskStats`).
 
@@ -21,6 +22,7 @@ the grid's crops with features made for them.
 
 from __future__ import annotations
 
+import math
 import multiprocessing
 import time
 from collections.abc import Callable, Iterable, Sequence
@@ -42,7 +44,7 @@ from moprl.domains.base import Domain, SubtaskSpec
 from moprl.domains.subtask import SubtaskEpisodes
 from moprl.learning.config import PpoConfig
 from moprl.learning.domain_run import DomainRun, load_domain_run
-from moprl.learning.ppo import _Progress, greedy_wins, sb3_learning_rate
+from moprl.learning.ppo import _Progress, sb3_learning_rate
 from moprl.learning.store import RunError, SubtaskStats, WeightsRecord, run_lock, sha256_file
 from moprl.learning.store import verify_weights as _verify
 from moprl.learning.train import subtask_seed
@@ -175,6 +177,21 @@ def _estimate(policy: ActorCriticPolicy, domain: Domain, subtask: SubtaskSpec, e
             int(steps.sum()))
 
 
+def greedy_unless_worse(greedy: SubtaskStats, sampled: SubtaskStats) -> bool:
+    """The domain learner's mode: greedy unless sampling succeeds more often by more
+    than two standard errors of the difference of the two rates (then sampling);
+    within that, :func:`~moprl.learning.ppo.greedy_wins`' rule would often pick a
+    sampled policy that is no safer but twice as slow (measured on the rooms: 18.5
+    steps sampled against 9.6 greedy per door, at 0.998 against 0.99), and a long path
+    then runs out of its step budget."""
+    n_g, n_s = max(greedy.episodes, 1), max(sampled.episodes, 1)
+    p, q = greedy.success, sampled.success
+    se = math.sqrt(p * (1 - p) / n_g + q * (1 - q) / n_s)
+    if q - p > 2 * se:
+        return False
+    return p > 0 or q == 0
+
+
 @dataclass(frozen=True)
 class _Trained:
     """One subtask's training, as a worker returns it."""
@@ -203,7 +220,7 @@ def _train_one(index: int, steps: int, seed: int, episodes: int,
     if config.pick_mode:
         g, n1 = _estimate(policy, domain, sub, PICK_EPISODES, s + 2, True)
         r, n2 = _estimate(policy, domain, sub, PICK_EPISODES, s + 2, False)
-        greedy, samples = greedy_wins(g, r), samples + n1 + n2
+        greedy, samples = greedy_unless_worse(g, r), samples + n1 + n2
     stats, n3 = _estimate(policy, domain, sub, episodes, s + 1, greedy)
     state = {k: v.detach().clone().contiguous() for k, v in policy.state_dict().items()}
     return _Trained(sub.name, state, stats, samples + n3, time.perf_counter() - t0)
