@@ -129,7 +129,7 @@ def test_specifications_compile_and_avoid_bites(name: str) -> None:
         trace = [{"c00"}, {"c02"}, {"c22"}, {"c32"}, {"c31"}, {"c33"}, {"c13"}, {"c03"},
                  {"c01"}]
         assert dfa.accepts(trace)
-        assert not dfa.accepts(trace[:5] + [{"c33"}, {"c23"}, {"c13"}, {"c03"}, {"c01"}])
+        assert not dfa.accepts([*trace[:5], {"c33"}, {"c23"}, {"c13"}, {"c03"}, {"c01"}])
 
 
 def follow(eps: object, sub: object) -> np.ndarray:
