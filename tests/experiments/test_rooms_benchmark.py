@@ -14,7 +14,8 @@ def test_records_count_samples_as_dirl_does(tmp_path: Path) -> None:
     from moprl.experiments.rooms import DIRL, markdown, rooms_benchmark, summary
 
     recs = rooms_benchmark(tmp_path, layouts=["rooms16"], tasks=["phi1", "phi2"], seeds=[0],
-                           steps=600, episodes=30, workers=1, log=lambda _: None)
+                           steps=600, episodes=30, workers=1, methods=["moprl"],
+                           log=lambda _: None)
     assert [(r["task"], r["subtasks"]) for r in recs] == [("phi1", 2), ("phi2", 4)]
     manifest = json.loads((tmp_path / "rooms" / "rooms16-seed0" / "manifest.json").read_text())
     # phi2 reuses phi1's two subtasks and is charged for them in full
@@ -33,6 +34,23 @@ def test_records_count_samples_as_dirl_does(tmp_path: Path) -> None:
     assert rows[0]["dirl"]["samples"] == DIRL["rooms16"]["phi1"][1]
     lines = markdown(recs)
     assert len(lines) == 2 + 2 and "0.41M" in lines[2]
+
+
+def test_dirl_style_edges_follow_the_automaton(tmp_path: Path) -> None:
+    from moprl.domains.rooms import PHI, ROOMS16, dirl_chains
+    from moprl.experiments.rooms import rooms_benchmark
+
+    chains = dirl_chains(ROOMS16, PHI["phi1"])
+    # from the start: towards (0,2) and (2,0) (the latter passing beside (1,0)'s centre),
+    # into (1,0) itself (it ends the avoid branch, F c02 remains), and on from there
+    assert chains == [((0, 0), (0, 1), (0, 2)), ((0, 0), (1, 0)), ((0, 0), (1, 0), (2, 0)),
+                      ((1, 0), (0, 0), (0, 1), (0, 2))]
+    (rec,) = rooms_benchmark(tmp_path, layouts=["rooms16"], tasks=["phi1"], seeds=[0],
+                             steps=300, episodes=20, workers=1, methods=["dirl-style"],
+                             log=lambda _: None)
+    assert rec["method"] == "dirl-style" and rec["subtasks"] == 4
+    assert rec["pair_samples"] == 0  # DiRL's planner: independent estimates
+    assert rec["samples"] >= 4 * 2 * 300
 
 
 def test_cli_accepts_the_rooms_section() -> None:

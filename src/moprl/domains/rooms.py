@@ -227,12 +227,74 @@ def room_subtasks(layout: Layout, longest: int = 2, max_steps: int = 30,
     out: list[tuple[SubtaskSpec, RoomsSubtask]] = []
     for _ in range(longest):
         chains = [(*ch, n) for ch in chains for n in layout.neighbours(ch[-1]) if n not in ch]
-        for ch in chains:
-            geo = RoomsSubtask(ch)
-            out.append((SubtaskSpec(geo.name, atom(ch[0]), atom(ch[-1]),
-                                    frozenset({atom(ch[-1])}), frozenset({atom(ch[0])}),
-                                    None, max_steps * (len(ch) - 1),
-                                    " ".join(atom(r) for r in ch)), geo))
+        out += [chain_subtask(ch, max_steps) for ch in chains]
+    return out
+
+
+def chain_subtask(chain: Sequence[Room], max_steps: int = 30,
+                  ) -> tuple[SubtaskSpec, RoomsSubtask]:
+    """The subtask along a chain of rooms (see :func:`room_subtasks`)."""
+    ch = tuple(chain)
+    geo = RoomsSubtask(ch)
+    return (SubtaskSpec(geo.name, atom(ch[0]), atom(ch[-1]), frozenset({atom(ch[-1])}),
+                        frozenset({atom(ch[0])}), None, max_steps * (len(ch) - 1),
+                        " ".join(atom(r) for r in ch)), geo)
+
+
+def shortest_chain(layout: Layout, a: Room, b: Room) -> tuple[Room, ...] | None:
+    """A shortest chain of rooms joined by doors from ``a`` to ``b`` (breadth first,
+    neighbours in the order up, left, down, right), or ``None``."""
+    prev: dict[Room, Room | None] = {a: None}
+    frontier = [a]
+    while frontier and b not in prev:
+        nxt = []
+        for r in frontier:
+            for n in layout.neighbours(r):
+                if n not in prev:
+                    prev[n] = r
+                    nxt.append(n)
+        frontier = nxt
+    if b not in prev:
+        return None
+    out = [b]
+    while (p := prev[out[-1]]) is not None:
+        out.append(p)
+    return tuple(reversed(out))
+
+
+def dirl_chains(layout: Layout, formula: str) -> list[tuple[Room, ...]]:
+    """DiRL's abstract graph of a task, as chains: from the start's centre, one edge per
+    step of the task's automaton from one of its regions (a centre it names) to
+    another (that moves the automaton and does not reject), each along a shortest
+    chain of rooms; breadth first over (region, automaton state)."""
+    from moprl.tasks import compile
+
+    rooms = {atom(r): r for r in layout.rooms}
+    letters = (frozenset(), *(frozenset({a}) for a in rooms))
+    dfa = compile(formula, letters=letters)
+    targets = [a for a in sorted(dfa.atoms) if a in rooms]
+    start = (0, 0)
+    q0 = dfa.step(dfa.initial, {atom(start)})
+    seen = {(start, q0)}
+    queue = [(start, q0)]
+    out: list[tuple[Room, ...]] = []
+    while queue:
+        room, q = queue.pop(0)
+        if dfa.is_accepting(q):
+            continue
+        for a in targets:
+            goal = rooms[a]
+            q2 = dfa.step(q, {a})
+            if goal == room or q2 == q or dfa.is_rejecting(q2):
+                continue
+            ch = shortest_chain(layout, room, goal)
+            if ch is None:
+                continue
+            if ch not in out:
+                out.append(ch)
+            if (goal, q2) not in seen:
+                seen.add((goal, q2))
+                queue.append((goal, q2))
     return out
 
 
@@ -244,18 +306,22 @@ class RoomsDomain:
     :param longest: the most doors one subtask passes (see :func:`room_subtasks`).
     :param max_steps: a subtask's step cap per door it passes.
     :param only: keep only these subtask names (``None``: all).
+    :param chains: the subtasks are exactly these chains of rooms instead of the
+        generated ones (DiRL-style edges, :func:`dirl_chains`).
     """
 
     capabilities = Capabilities()
 
     def __init__(self, layout: Layout = ROOMS16, longest: int = 2, max_steps: int = 30,
-                 only: Iterable[str] | None = None) -> None:
+                 only: Iterable[str] | None = None,
+                 chains: Sequence[Sequence[Room]] | None = None) -> None:
         self.layout = layout
         self.longest = longest
         self.max_steps = max_steps
         self.only = None if only is None else frozenset(only)
-        pairs = [(s, g) for s, g in room_subtasks(layout, longest, max_steps)
-                 if self.only is None or s.name in self.only]
+        made = (room_subtasks(layout, longest, max_steps) if chains is None
+                else [chain_subtask(ch, max_steps) for ch in chains])
+        pairs = [(s, g) for s, g in made if self.only is None or s.name in self.only]
         self._geo = {s.name: g for s, g in pairs}
         self.subtasks: tuple[SubtaskSpec, ...] = tuple(s for s, _ in pairs)
         tab = np.zeros((layout.rows, layout.cols, 2), dtype=bool)

@@ -579,7 +579,7 @@ def reproduce(out: str | Path, budget: Budget, sections: tuple[str, ...] = SECTI
         seeds = tuple(range(budget.seeds))
         results["rooms"] = rooms.rooms_benchmark(
             out, seeds=seeds, steps=min(rooms.ROOMS_STEPS, budget.task_steps),
-            episodes=min(EPISODES, budget.episodes), workers=workers, log=log)
+            episodes=min(EPISODES, budget.episodes), workers=workers, config=config, log=log)
         rooms.plot(results["rooms"], out / "rooms.png", force)
     results["seconds"] = round(time.perf_counter() - t0, 1)
     write_output_text(out / "results.json",

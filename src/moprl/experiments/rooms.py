@@ -21,7 +21,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from moprl.domains.rooms import LAYOUTS, PHI, RoomsDomain
+from moprl.domains.rooms import LAYOUTS, PHI, RoomsDomain, dirl_chains
 from moprl.learning.config import PpoConfig
 from moprl.learning.domain_run import DomainRun
 from moprl.pipeline import evaluate_paths, plan_task, run_model
@@ -41,6 +41,10 @@ DIRL: dict[str, dict[str, tuple[float, int, float]]] = {
 #: Controller episodes per chained pair of subtasks (the conditioned model): fewer
 #: than the grid's 2,400, since they are samples DiRL's count charges.
 PAIR_EPISODES_ROOMS = 600
+
+#: A DiRL-style edge gets this many times a subtask's training steps (its edges
+#: cross two doors on average).
+DIRL_EDGE_DOORS = 2
 
 #: DiRL's evaluation horizon on the 16 rooms: the controller's step cap here.
 DIRL_HORIZON = 181
@@ -67,7 +71,8 @@ def rooms_benchmark(out: str | Path, *, layouts: Sequence[str] = ("rooms16", "ro
                     tasks: Sequence[str] = tuple(PHI), seeds: Sequence[int] = (0, 1, 2),
                     steps: int = ROOMS_STEPS, episodes: int = 600, slack: float = 0.0,
                     longest: int = 1, workers: int = 2, conditioned: bool = True,
-                    pair_episodes: int = PAIR_EPISODES_ROOMS,
+                    pair_episodes: int = PAIR_EPISODES_ROOMS, config: PpoConfig | None = None,
+                    methods: Sequence[str] = ("moprl", "dirl-style"),
                     log: Callable[[str], None] = print) -> list[dict[str, Any]]:
     """Run the benchmark; one record per (layout, task, seed).
 
@@ -83,64 +88,87 @@ def rooms_benchmark(out: str | Path, *, layouts: Sequence[str] = ("rooms16", "ro
     :param conditioned: plan with the chained pairs measured by the controller
         (their steps counted as samples, their time in the CPU seconds).
     :param pair_episodes: controller episodes per chained pair.
+    :param config: the learner's settings (default :data:`ROOMS_CONFIG`; a settings
+        file's, as ``moprl reproduce --config`` gives, replaces it whole).
+    :param methods: ``"moprl"`` and/or ``"dirl-style"``: DiRL's decomposition with our
+        learner: one edge per step of the task's automaton between the regions it names
+        (:func:`~moprl.domains.rooms.dirl_chains`), each along a shortest chain of
+        rooms, trained with :data:`DIRL_EDGE_DOORS` times the steps, planned on the
+        independent estimates (DiRL's planner), its safest path run.
     """
-    from moprl.learning.domain import train_domain
-
     records = []
+    cfg = config or ROOMS_CONFIG
     for name in layouts:
         layout = LAYOUTS[name]
         domain = RoomsDomain(layout, longest=longest)
         prior = hlm_from_domain(domain, {s.name: (1.0, 10.0 * (len(domain.geometry(s).chain)
                                                                - 1)) for s in domain.subtasks})
-        for seed in seeds:
-            run_dir = Path(out) / "rooms" / f"{name}-seed{seed}"
-            for task in tasks:
-                formula = PHI[task]
-                names = useful_subtasks(prior, formula, slack)
-                t0 = time.perf_counter()
-                run = train_domain(domain, run_dir, steps, seed, episodes=episodes,
-                                   config=ROOMS_CONFIG, only=names, workers=workers)
-                t1 = time.perf_counter()
-                view = _view(run, names)
-                pair_steps: list[int] = []
-                tp = time.perf_counter()
-                model = run_model(view, conditioned=conditioned, pair_episodes=pair_episodes,
-                                  fresh=False, on_pair_steps=pair_steps.append)
-                pair_seconds = time.perf_counter() - tp
-                plan = plan_task(view, formula, model)
-                rec: dict[str, Any] = {
-                    "layout": name, "task": task, "seed": seed, "subtasks": len(names),
-                    "samples": sum(view.samples.values()) + sum(pair_steps),
-                    "pair_samples": sum(pair_steps),
-                    "cpu_seconds": round(sum(view.seconds.values()) + pair_seconds, 2),
-                    "train_wall_seconds": round(t1 - t0, 2),
-                    "front": [p.to_json() for p in plan.paths]}
-                if not plan.satisfiable:
-                    rec.update(success=0.0, success600=0.0, path=[])
+        for method in methods:
+            for seed in seeds:
+                for task in tasks:
+                    formula = PHI[task]
+                    if method == "moprl":
+                        dom, names = domain, useful_subtasks(prior, formula, slack)
+                        run_dir = Path(out) / "rooms" / f"{name}-seed{seed}"
+                        budget, cond = steps, conditioned
+                    elif method == "dirl-style":
+                        dom = RoomsDomain(layout, chains=dirl_chains(layout, formula))
+                        names = [sub.name for sub in dom.subtasks]
+                        run_dir = Path(out) / "rooms" / f"dirl-{name}-{task}-seed{seed}"
+                        budget, cond = DIRL_EDGE_DOORS * steps, False
+                    else:
+                        raise ValueError(f"unknown method {method!r} (moprl, dirl-style)")
+                    rec = _one(dom, run_dir, formula, names, budget, seed, episodes, cfg,
+                               workers, cond, pair_episodes)
+                    rec = {"method": method, "layout": name, "task": task, "seed": seed,
+                           **rec}
                     records.append(rec)
-                    log(f"rooms: {name} {task} seed {seed}: no plan")
-                    continue
-                best = plan.safest()
-                ev100, = evaluate_paths(view, plan, [best], 100, seed, max_steps=DIRL_HORIZON)
-                ev600, = evaluate_paths(view, plan, [best], 600, seed + 1,
-                                        max_steps=DIRL_HORIZON)
-                t2 = time.perf_counter()
-                cp = ev600.report.clopper_pearson
-                rec.update(
-                    path=list(best.subtasks), estimated=best.success,
-                    success=ev100.report.measured.success,
-                    success600=ev600.report.measured.success, cp600=[cp.low, cp.high],
-                    inside=bool(cp.low <= best.success <= cp.high),
-                    cost600=ev600.report.measured.cost,
-                    wall_seconds=round(t2 - t0, 2),
-                    failures=ev600.report.measured.failures)
-                records.append(rec)
-                log(f"rooms: {name} {task} seed {seed}: {len(names)} subtasks, "
-                    f"{rec['samples']:,} samples, success {rec['success']:.2f} (100) "
-                    f"{rec['success600']:.3f} (600), estimate {best.success:.3f} "
-                    f"{'inside' if rec['inside'] else 'outside'} [{cp.low:.3f}, {cp.high:.3f}], "
-                    f"{rec['cpu_seconds']:.0f} cpu-s")
+                    log(f"rooms: {method} {name} {task} seed {seed}: {len(names)} subtasks, "
+                        f"{rec['samples']:,} samples, success {rec['success']:.2f} (100) "
+                        f"{rec['success600']:.3f} (600), estimate "
+                        f"{rec.get('estimated', 0.0):.3f} "
+                        f"{'inside' if rec.get('inside') else 'outside'} the interval, "
+                        f"{rec['cpu_seconds']:.0f} cpu-s")
     return records
+
+
+def _one(domain: RoomsDomain, run_dir: Path, formula: str, names: Sequence[str], steps: int,
+         seed: int, episodes: int, config: PpoConfig, workers: int, conditioned: bool,
+         pair_episodes: int) -> dict[str, Any]:
+    """Train ``names`` (if not yet), plan the task over them, run its safest path."""
+    from moprl.learning.domain import train_domain
+
+    t0 = time.perf_counter()
+    run = train_domain(domain, run_dir, steps, seed, episodes=episodes, config=config,
+                       only=names, workers=workers)
+    t1 = time.perf_counter()
+    view = _view(run, names)
+    pair_steps: list[int] = []
+    tp = time.perf_counter()
+    model = run_model(view, conditioned=conditioned, pair_episodes=pair_episodes,
+                      fresh=False, on_pair_steps=pair_steps.append)
+    pair_seconds = time.perf_counter() - tp
+    plan = plan_task(view, formula, model)
+    rec: dict[str, Any] = {
+        "subtasks": len(names), "samples": sum(view.samples.values()) + sum(pair_steps),
+        "pair_samples": sum(pair_steps),
+        "cpu_seconds": round(sum(view.seconds.values()) + pair_seconds, 2),
+        "train_wall_seconds": round(t1 - t0, 2), "front": [p.to_json() for p in plan.paths]}
+    if not plan.satisfiable:
+        rec.update(success=0.0, success600=0.0, path=[], inside=False)
+        return rec
+    best = plan.safest()
+    ev100, = evaluate_paths(view, plan, [best], 100, seed, max_steps=DIRL_HORIZON)
+    ev600, = evaluate_paths(view, plan, [best], 600, seed + 1, max_steps=DIRL_HORIZON)
+    cp = ev600.report.clopper_pearson
+    rec.update(path=list(best.subtasks), estimated=best.success,
+               success=ev100.report.measured.success,
+               success600=ev600.report.measured.success, cp600=[cp.low, cp.high],
+               inside=bool(cp.low <= best.success <= cp.high),
+               cost600=ev600.report.measured.cost,
+               wall_seconds=round(time.perf_counter() - t0, 2),
+               failures=ev600.report.measured.failures)
+    return rec
 
 
 def summary(records: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
@@ -148,14 +176,15 @@ def summary(records: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
     success, mean samples, CPU and wall seconds, the estimates inside the interval,
     and DiRL's own figures."""
     out = []
-    keys = sorted({(r["layout"], r["task"]) for r in records},
-                  key=lambda k: (list(LAYOUTS).index(k[0]), k[1]))
-    for layout, task in keys:
-        rs = [r for r in records if (r["layout"], r["task"]) == (layout, task)]
+    keys = sorted({(r.get("method", "moprl"), r["layout"], r["task"]) for r in records},
+                  key=lambda k: (k[0] != "moprl", list(LAYOUTS).index(k[1]), k[2]))
+    for method, layout, task in keys:
+        rs = [r for r in records
+              if (r.get("method", "moprl"), r["layout"], r["task"]) == (method, layout, task)]
         n = len(rs)
         dirl = DIRL.get(layout, {}).get(task)
         out.append({
-            "layout": layout, "task": task, "seeds": n,
+            "method": method, "layout": layout, "task": task, "seeds": n,
             "success": sum(r["success"] for r in rs) / n,
             "worst": min(r["success"] for r in rs),
             "success600": sum(r["success600"] for r in rs) / n,
@@ -171,14 +200,15 @@ def summary(records: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
 
 def markdown(records: Sequence[dict[str, Any]]) -> list[str]:
     """The report's section: one row per layout and task."""
-    lines = ["| layout | task | MOPRL success (100 / 600 episodes; mean, worst) | samples | "
-             "CPU s | wall s | estimate inside CP 95% | DiRL success / samples / s |",
-             "|---|---|---|---|---|---|---|---|"]
+    lines = ["| method | layout | task | success (100 / 600 episodes; mean, worst) | samples | "
+             "CPU s | wall s | estimate inside CP 95% | DiRL's code: success / samples / s |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for s in summary(records):
         d = s["dirl"]
         theirs = "—" if d is None else f"{d['success']:.2f} / {d['samples'] / 1e6:.2f}M / " \
                                        f"{d['seconds']:.0f}"
-        lines.append(f"| {s['layout']} | {s['task']} | {s['success']:.2f} ({s['worst']:.2f}) / "
+        lines.append(f"| {s['method']} | {s['layout']} | {s['task']} | "
+                     f"{s['success']:.2f} ({s['worst']:.2f}) / "
                      f"{s['success600']:.3f} ({s['worst600']:.3f}) | "
                      f"{s['samples'] / 1e6:.2f}M | {s['cpu_seconds']:.0f} | "
                      f"{s['wall_seconds']:.0f} | {s['inside']} of {s['seeds']} | {theirs} |")
@@ -197,12 +227,19 @@ def plot(records: Sequence[dict[str, Any]], path: Path, force: bool = False) -> 
     try:
         for ax, layout in zip(axes[0], layouts, strict=True):
             for i, task in enumerate(PHI):
-                rs = [r for r in records if r["layout"] == layout and r["task"] == task]
-                if not rs:
+                rs = [r for r in records if r["layout"] == layout and r["task"] == task
+                      and r.get("method", "moprl") == "moprl"]
+                ds = [r for r in records if r["layout"] == layout and r["task"] == task
+                      and r.get("method") == "dirl-style"]
+                if not rs and not ds:
                     continue
                 colour = f"C{i}"
                 ax.scatter([r["samples"] / 1e6 for r in rs], [r["success600"] for r in rs],
                            color=colour, marker="o", label=f"{task} MOPRL")
+                if ds:
+                    ax.scatter([r["samples"] / 1e6 for r in ds], [r["success600"] for r in ds],
+                               color=colour, marker="^", facecolors="none",
+                               label=f"{task} our DiRL-style")
                 dirl = DIRL.get(layout, {}).get(task)
                 if dirl is not None:
                     ax.scatter([dirl[1] / 1e6], [dirl[0]], color=colour, marker="x", s=60,
