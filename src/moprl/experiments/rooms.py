@@ -21,7 +21,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from moprl.domains.rooms import LAYOUTS, PHI, RoomsDomain, dirl_chains
+from moprl.domains.rooms import LAYOUTS, PHI, RoomsDomain, chain_subtask, dirl_chains
 from moprl.learning.config import PpoConfig
 from moprl.learning.domain_run import DomainRun
 from moprl.pipeline import evaluate_paths, plan_task, run_model
@@ -103,6 +103,11 @@ def rooms_benchmark(out: str | Path, *, layouts: Sequence[str] = ("rooms16", "ro
         domain = RoomsDomain(layout, longest=longest)
         prior = hlm_from_domain(domain, {s.name: (1.0, 10.0 * (len(domain.geometry(s).chain)
                                                                - 1)) for s in domain.subtasks})
+        # DiRL-style: one domain with every task's edges, so an edge two tasks share is
+        # trained once (and charged to each)
+        edges = {t: dirl_chains(layout, PHI[t]) for t in tasks}
+        union = list(dict.fromkeys(ch for t in tasks for ch in edges[t]))
+        dirl_domain = RoomsDomain(layout, chains=union)
         for method in methods:
             for seed in seeds:
                 for task in tasks:
@@ -112,9 +117,9 @@ def rooms_benchmark(out: str | Path, *, layouts: Sequence[str] = ("rooms16", "ro
                         run_dir = Path(out) / "rooms" / f"{name}-seed{seed}"
                         budget, cond = steps, conditioned
                     elif method == "dirl-style":
-                        dom = RoomsDomain(layout, chains=dirl_chains(layout, formula))
-                        names = [sub.name for sub in dom.subtasks]
-                        run_dir = Path(out) / "rooms" / f"dirl-{name}-{task}-seed{seed}"
+                        dom = dirl_domain
+                        names = [chain_subtask(ch)[0].name for ch in edges[task]]
+                        run_dir = Path(out) / "rooms" / f"dirl-{name}-seed{seed}"
                         budget, cond = DIRL_EDGE_DOORS * steps, False
                     else:
                         raise ValueError(f"unknown method {method!r} (moprl, dirl-style)")
