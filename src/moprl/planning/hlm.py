@@ -159,6 +159,18 @@ def _check_stats(name: str, success: Any, cost: Any, where: str) -> tuple[float,
     return p, c
 
 
+def _planned_stats(name: str, statistics: Mapping[str, tuple[float, float]],
+                   ) -> tuple[float, float] | None:
+    """A subtask's (success, cost) for the model, checked; ``None`` when it has no
+    statistics or never succeeded (it is left out)."""
+    if name not in statistics:
+        return None
+    p, c = statistics[name]
+    if p == 0:
+        return None
+    return _check_stats(name, p, c, "statistics")
+
+
 def hlm_from_world(world: World, subtasks: Sequence[Subtask],
                    statistics: Mapping[str, tuple[float, float]]) -> Hlm:
     """The HLM of a world's subtasks with their statistics.
@@ -184,14 +196,11 @@ def hlm_from_world(world: World, subtasks: Sequence[Subtask],
     start = vertex(world.start)
     edges = []
     for s in subtasks:
-        if s.name not in statistics:
-            continue
-        p, c = statistics[s.name]
-        if p == 0:
-            continue
-        p, c = _check_stats(s.name, p, c, "statistics")
-        edges.append(HlmEdge(s.name, vertex(s.start), vertex(s.goal), s.completion_letter(world),
-                             s.letters_before(world), s.possible or frozenset(), p, c))
+        got = _planned_stats(s.name, statistics)
+        if got is not None:
+            edges.append(HlmEdge(s.name, vertex(s.start), vertex(s.goal),
+                                 s.completion_letter(world), s.letters_before(world),
+                                 s.possible or frozenset(), *got))
     return Hlm(start, world.letter(world.start), tuple(edges), world,
                {v: c for c, v in names.items()}, {s.name: s for s in subtasks})
 
@@ -207,13 +216,9 @@ def hlm_from_domain(domain: Domain, statistics: Mapping[str, tuple[float, float]
     """
     edges = []
     for s in domain.subtasks:
-        if s.name not in statistics:
-            continue
-        p, c = statistics[s.name]
-        if p == 0:
-            continue
-        p, c = _check_stats(s.name, p, c, "statistics")
-        edges.append(HlmEdge(s.name, s.start, s.goal, s.labels, s.before, s.possible, p, c))
+        got = _planned_stats(s.name, statistics)
+        if got is not None:
+            edges.append(HlmEdge(s.name, s.start, s.goal, s.labels, s.before, s.possible, *got))
     return Hlm(domain.start, domain.start_letter, tuple(edges))
 
 
