@@ -101,10 +101,16 @@ def test_episodes_regions_and_letters() -> None:
     assert eps.inside(sub)[:3].tolist() == [True, False, False]  # middle centre, other room
     eps.pos[0] = (9, 4)  # the passage between (0, 0) and (1, 0)
     assert eps.inside(sub)[0] and eps.letters()[0] == 0
-    far = eps.distance(sub)
-    eps.pos[1] = (14, 1)  # room (1, 0), off the centre
-    assert eps.inside(sub)[1]
-    assert eps.distance(sub)[1] < far[2] + 100
+    eps.pos[1:4] = [(12, 1), (16, 1), (24, 4)]  # room (1, 0) before / past its centre; goal
+    assert eps.inside(sub)[1:4].all()
+    dist = eps.distance(sub)
+    # the shaping path passes beside (1, 0)'s centre at (14, 6.5), then the passage
+    # (18, 4) -> (20, 4), then the goal centre (24, 4); past the side point along the
+    # way it heads for the passage directly
+    after_side = math.hypot(4, 2.5) + 2 + 4
+    assert dist[1] == pytest.approx(math.hypot(2, 5.5) + after_side)
+    assert dist[2] == pytest.approx(math.hypot(2, 3) + 2 + 4)
+    assert dist[3] == pytest.approx(0)
 
 
 def test_generated_subtasks() -> None:

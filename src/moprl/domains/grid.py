@@ -160,10 +160,6 @@ class GridEpisodes:
         out: NDArray[np.uint64] = self.domain.letter_masks[self.core.letter_ids()]
         return out
 
-    def letter_ids(self) -> NDArray[np.int64]:
-        """Index into ``world.letters`` of each agent's letter (the grid's fast path)."""
-        return self.core.letter_ids()
-
     def observe(self, subtask: SubtaskSpec, idx: NDArray[np.int64]) -> NDArray[np.uint8]:
         """The operation-area crops of episodes ``idx``."""
         return self._view(subtask).observe(self.core, idx)

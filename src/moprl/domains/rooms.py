@@ -37,7 +37,7 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
-from moprl.domains.base import Capabilities, DomainError, Letter, SubtaskSpec, letter_mask
+from moprl.domains.base import Capabilities, DomainError, Letter, SubtaskSpec
 
 Room = tuple[int, int]
 
@@ -352,10 +352,6 @@ class RoomsDomain:
         name = subtask if isinstance(subtask, str) else subtask.name
         return self._geo[name]
 
-    def restricted(self, names: Iterable[str]) -> RoomsDomain:
-        """The same domain with only the subtasks ``names``."""
-        return RoomsDomain(self.layout, self.longest, self.max_steps, frozenset(names))
-
     def episodes(self, n: int, seed: int | np.random.Generator | None) -> RoomsEpisodes:
         return RoomsEpisodes(self, n, seed)
 
@@ -388,7 +384,6 @@ class RoomsEpisodes:
         self.n = n
         self.rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
         self.pos = np.zeros((n, 2))
-        self._bits = {a: np.uint64(1 << i) for i, a in enumerate(domain.atoms)}
         self._cache: dict[str, tuple[NDArray[np.float64], ...]] = {}
 
     def _start_room(self, at: SubtaskSpec | None) -> Room:
@@ -468,15 +463,17 @@ class RoomsEpisodes:
         the vector to the goal centre, the unit vector to the shaping path's next
         waypoint and the path's length left (what the grid's learner gets from its
         distance features: the map is known)."""
-        corner, goal = self._geo(subtask)[6:8]
+        geo = self._geo(subtask)
+        ways, rest, corner, goal = geo[1], geo[2], geo[6], geo[7]
         i = np.asarray(idx)
         p = self.pos[i]
-        to = self.waypoint(subtask)[i] - p
+        k = self._ahead(subtask)[i]
+        to = ways[k] - p
         norm = np.linalg.norm(to, axis=1, keepdims=True)
         unit = to / np.maximum(norm, 1e-9)
+        left = norm[:, 0] + rest[k]  # = distance(subtask)[i]
         return np.concatenate([(p - corner) / CELL, (goal - p) / CELL, unit,
-                               self.distance(subtask)[i, None] / CELL], axis=1).astype(
-            np.float32)
+                               left[:, None] / CELL], axis=1).astype(np.float32)
 
     def reached(self, subtask: SubtaskSpec) -> NDArray[np.bool_]:
         """In the goal room's centre."""
@@ -577,7 +574,3 @@ _S5: Stages = [*_S4, [((1, 1), None), ((0, 3), None)], [((0, 1), None)]]
 #: as written: the avoided room's centre is a violation.
 PHI = {f"phi{i}": _sequence(s) for i, s in enumerate((_S1, _S2, _S3, _S4, _S5), start=1)}
 
-
-def mask_of(domain: RoomsDomain, letter: Iterable[str]) -> int:
-    """A letter's mask over the domain's atoms."""
-    return letter_mask(domain.atoms, letter)
