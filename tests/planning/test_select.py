@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import functools
+
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -14,31 +16,48 @@ from tests.planning.strategies import ATOMS, hlm_docs, tasks
 from tests.tasks.strategies import formulas
 
 
-def walks(hlm: Hlm, f: Formula, bound: float, cost: dict[str, float]) -> set[str]:
-    """Every subtask on an accepted walk costing at most ``bound``, by depth-first
-    enumeration with the product rule applied edge by edge."""
+def walks(hlm: Hlm, f: Formula, bound: int, cost: dict[str, int]) -> set[str]:
+    """Every subtask on an accepted walk costing at most ``bound``, over the states
+    (vertex, automaton state, steps spent) with the product rule applied edge by edge
+    (memoised, so the enumeration stays polynomial whatever the cycles)."""
     dfa = task_automaton(f, hlm)
     q0 = dfa.step(dfa.initial, hlm.start_letter)
-    out: set[str] = set()
 
-    def go(v: str, q: int, spent: float, names: tuple[str, ...]) -> None:
-        if dfa.is_accepting(q):
-            out.update(names)
-            return
+    def moves(v: str, q: int, spent: int) -> list[tuple[str, str, int, int]]:
+        out = []
         for e in hlm.edges:
-            if e.source != v or spent + cost[e.name] > bound + 1e-9:
+            if e.source != v or spent + cost[e.name] > bound:
                 continue
             if not all(dfa.step(q, lt) == q or dfa.is_accepting(dfa.step(q, lt))
                        for lt in e.letters_before(dfa.atoms)):
                 continue
             q2 = dfa.step(q, e.completion)
-            if dfa.is_rejecting(q2):
-                continue
-            go(e.target, q2, spent + cost[e.name], (*names, e.name))
+            if not dfa.is_rejecting(q2):
+                out.append((e.name, e.target, q2, spent + cost[e.name]))
+        return out
 
-    if not dfa.is_rejecting(q0):
-        go(hlm.start, q0, 0.0, ())
-    return out
+    @functools.cache
+    def finishes(v: str, q: int, spent: int) -> bool:
+        if dfa.is_accepting(q):
+            return True
+        return any(finishes(t, q2, s2) for _, t, q2, s2 in moves(v, q, spent))
+
+    used: set[str] = set()
+    if dfa.is_rejecting(q0) or not finishes(hlm.start, q0, 0):
+        return used
+    seen = {(hlm.start, q0, 0)}
+    stack = [(hlm.start, q0, 0)]
+    while stack:
+        v, q, spent = stack.pop()
+        if dfa.is_accepting(q):
+            continue
+        for name, t, q2, s2 in moves(v, q, spent):
+            if finishes(t, q2, s2):
+                used.add(name)
+                if (t, q2, s2) not in seen:
+                    seen.add((t, q2, s2))
+                    stack.append((t, q2, s2))
+    return used
 
 
 @settings(max_examples=150, deadline=None)
@@ -48,14 +67,16 @@ def test_useful_subtasks_are_those_on_cheap_accepted_walks(doc: dict[str, object
                                                           slack: float, data: st.DataObject,
                                                           ) -> None:
     hlm = hlm_from_dict(doc)
-    cost = {e.name: float(data.draw(st.integers(1, 3))) for e in hlm.edges}
-    got = useful_subtasks(hlm, str(f), slack, cost)
-    # the cheapest accepted walk, found by raising the bound
-    best = next((b for b in range(0, 40) if walks(hlm, f, float(b), cost)), None)
+    cost = {e.name: data.draw(st.integers(1, 3)) for e in hlm.edges}
+    got = useful_subtasks(hlm, str(f), slack, {k: float(v) for k, v in cost.items()})
+    # the cheapest accepted walk, found by raising the bound (a simple accepted walk
+    # costs at most 3 per product vertex, so 3 * 4 vertices * the automaton's states)
+    limit = 3 * len(hlm.vertices) * task_automaton(f, hlm).num_states + 1
+    best = next((b for b in range(limit + 1) if walks(hlm, f, b, cost)), None)
     if best is None:
         assert got == []
         return
-    want = walks(hlm, f, best + slack, cost)
+    want = walks(hlm, f, best + int(slack), cost)
     assert set(got) == want
     assert got == [e.name for e in hlm.edges if e.name in want]  # the model's order
 
