@@ -96,10 +96,32 @@ def main(argv: Sequence[str] | None = None) -> int:
 OUTPUT_FILE_OPTIONS = ("plot", "gif", "draw", "dot", "output")
 
 
+def _needed_extras(args: argparse.Namespace) -> list[tuple[str, str]]:
+    """The extras this command line needs, as (extra, what needs it)."""
+    command = f"moprl {args.command}"
+    needed = []
+    # planning over a run measures consecutive subtasks with its policies (unless the
+    # thesis's independent model is asked for; pairs already measured are checked in
+    # the library, which asks for the extra only when it must run policies)
+    over_run = (args.command == "plan" and not getattr(args, "hlm", None)
+                and not getattr(args, "independent", False))
+    if args.command in ("train", "run", "demo", "reproduce") or over_run:
+        needed.append(("learn", command + (" over a run" if over_run else "")))
+    if getattr(args, "backend", None) == "ray":
+        needed.append(("ray", "--backend ray"))
+    if getattr(args, "log", None) == "tensorboard":
+        needed.append(("tensorboard", "--log tensorboard"))
+    return needed
+
+
 def _check_early(args: argparse.Namespace) -> None:
-    """Refuse at once what would otherwise fail only after the work: an output file
-    that cannot be written, a malformed ``--pick``."""
+    """Refuse at once what would otherwise fail only after the work: a missing extra,
+    an output file that cannot be written, a malformed ``--pick``."""
+    from moprl.extras import require
     from moprl.io import check_output
+
+    for extra, needed_for in _needed_extras(args):
+        require(extra, needed_for)
 
     files = [getattr(args, name, None) for name in OUTPUT_FILE_OPTIONS]
     if args.func is cmd_show:

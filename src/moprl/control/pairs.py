@@ -50,6 +50,7 @@ from moprl.defaults import CONTROLLER_STEPS
 from moprl.domains.base import Domain
 from moprl.errors import MoprlError
 from moprl.io import atomic_write_text, cache_dir, dumps_json, parse_json, read_input_bytes
+from moprl.learning.config import require_learning
 from moprl.learning.domain_run import DomainRun
 from moprl.learning.store import Run
 from moprl.subtasks.spec import Subtask, obstacle_rooms
@@ -312,8 +313,6 @@ def domain_pair_counts(run: DomainRun, episodes: int = PAIR_EPISODES, *, fresh: 
     :param on_steps: called with the environment steps of each measurement made
         (nothing when the counts are read back from ``pairs.json``).
     """
-    from moprl.learning.domain import load_policies
-
     subs = run.subtasks
     usable = [n for n in subs if n in run.statistics and run.statistics[n].success > 0
               and n in run.weights]
@@ -326,6 +325,9 @@ def domain_pair_counts(run: DomainRun, episodes: int = PAIR_EPISODES, *, fresh: 
     dfa = _never_deciding()
 
     def measure() -> list[PairCount]:
+        require_learning("measuring consecutive subtasks with the run's policies")
+        from moprl.learning.domain import load_policies
+
         out = []
         for first, second in wanted:
             path = [subs[second]] if first == FRESH else [subs[first], subs[second]]

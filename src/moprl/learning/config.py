@@ -8,7 +8,6 @@ What each setting does and why it has its default: :mod:`moprl.learning.ppo`.
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import math
 import tomllib
@@ -20,6 +19,7 @@ from typing import Any
 
 from moprl.defaults import SUBTASK_STEPS
 from moprl.errors import MoprlError
+from moprl.extras import require
 from moprl.io import read_input_text
 from moprl.subtasks.env import DEFAULT_REWARDS, NUM_CODES, THESIS_REWARDS, Rewards
 
@@ -173,20 +173,15 @@ def _check_ranges(cfg: PpoConfig, where: str) -> None:
 
 
 #: The packages of the ``learn`` extra (training and running policies).
-LEARN_PACKAGES = ("torch", "stable_baselines3", "safetensors")
-
-
 def require_learning(action: str) -> None:
     """Fail with a message (not an import error halfway through) when the ``learn``
     extra is not installed; checked before anything is written.
 
     :param action: what needs it, for the message ("training", ...).
-    :raises MoprlError: naming the missing packages and the install command.
+    :raises moprl.extras.MissingExtra: naming the missing packages and the install
+        command.
     """
-    missing = [p for p in LEARN_PACKAGES if importlib.util.find_spec(p) is None]
-    if missing:
-        raise MoprlError(f"{action} needs the learn extra ({', '.join(missing)} not "
-                         "installed): pip install torch==2.13.0 && pip install 'moprl[learn]'")
+    require("learn", action)
 
 
 def lr_fraction(config: PpoConfig, rollout: int, rollouts: int) -> float:
