@@ -35,13 +35,16 @@ from moprl.learning.domain_run import DomainRun
 from moprl.learning.store import Run
 from moprl.planning import Hlm, ParetoPath, Plan, hlm_from_domain, hlm_from_world, plan
 from moprl.planning import conditioned as hlm_conditioned
+from moprl.progress import OnProgress
 from moprl.tasks import compile
 from moprl.tasks.automaton import Dfa
 
+__all__ = ["Evaluation", "evaluate", "evaluate_paths", "pick_path", "plan_task", "run_model"]
 
 def run_model(run: Run | DomainRun, conditioned: bool = True,
               pair_episodes: int = PAIR_EPISODES, *, fresh: bool = True,
-              on_pair_steps: Callable[[int], None] | None = None) -> Hlm:
+              on_pair_steps: Callable[[int], None] | None = None,
+              on_progress: OnProgress | None = None) -> Hlm:
     """The high-level model of a trained run: its subtasks with their estimated
     success and cost (subtasks never completed are left out by the planner).
 
@@ -58,18 +61,20 @@ def run_model(run: Run | DomainRun, conditioned: bool = True,
     :param fresh: (a domain run) also measure each subtask from a fresh start.
     :param on_pair_steps: (a domain run) called with the environment steps of each
         pair measurement made.
+    :param on_progress: ``(what, done, total)`` for each pair measured
+        (:mod:`moprl.progress`; nothing when the counts are read back).
     """
     stats = run.stats_pairs()
     if isinstance(run, DomainRun):
         domain = run.domain
-        counts = (domain_pair_counts(run, pair_episodes, fresh=fresh, on_steps=on_pair_steps)
-                  if conditioned else [])
+        counts = (domain_pair_counts(run, pair_episodes, fresh=fresh, on_steps=on_pair_steps,
+                                     on_progress=on_progress) if conditioned else [])
 
         def build(st: Mapping[str, tuple[float, float]]) -> Hlm:
             return hlm_from_domain(domain, st)
     else:
         grid = run
-        counts = pair_counts(run, pair_episodes) if conditioned else []
+        counts = pair_counts(run, pair_episodes, on_progress=on_progress) if conditioned else []
 
         def build(st: Mapping[str, tuple[float, float]]) -> Hlm:
             return hlm_from_world(grid.world, grid.subtasks, st)

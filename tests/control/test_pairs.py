@@ -12,6 +12,7 @@ import pytest
 import moprl.control.pairs as pairs
 from moprl.control.pairs import (
     FRESH,
+    MEASURING,
     PAIRS_FILE,
     dependent_pairs,
     fresh_success,
@@ -190,3 +191,18 @@ def test_a_read_only_run_keeps_its_counts_in_the_cache(
     assert pair_counts(run, 200) == expected and len(calls) == 1
     assert not file.exists() and len(list((tmp_path / "cache" / "pairs").iterdir())) == 1
     assert pair_counts(run, 200) == expected and len(calls) == 1  # from the cache
+
+
+def test_measuring_reports_progress_reading_back_does_not(run: Any) -> None:
+    """Each measured pair is reported (0 first, then 1..n, n = pairs measured); counts
+    read back from the run report nothing; the counts do not depend on reporting."""
+    file = Path(run.path) / PAIRS_FILE
+    file.unlink(missing_ok=True)
+    heard: list[tuple[str, int, int]] = []
+    counts = pair_counts(run, 80, on_progress=lambda *a: heard.append(a))
+    assert heard == [(MEASURING, k, len(counts)) for k in range(len(counts) + 1)]
+    heard.clear()
+    assert pair_counts(run, 80, on_progress=lambda *a: heard.append(a)) == counts
+    assert heard == []
+    file.unlink()
+    assert pair_counts(run, 80) == counts

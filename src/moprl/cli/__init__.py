@@ -18,6 +18,8 @@ from moprl.cli.training import parser_optimal, parser_train
 from moprl.cli.worlds import cmd_show, parser_show, parser_subtasks, parser_worlds
 from moprl.errors import MoprlError, Unsatisfiable
 
+__all__ = ["build_parser", "main"]
+
 # Lazy imports: the command modules import the library inside their handlers, so a
 # command pays only for what it uses (``moprl task`` never loads training or plotting).
 

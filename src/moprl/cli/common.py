@@ -4,13 +4,15 @@ and the options several commands share (each command keeps its own help text).""
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from typing import Any
 
 from moprl.defaults import (
     EPISODES,
 )
+from moprl.progress import OnProgress
 
 # Lazy imports: rich is imported where a table is printed.
 
@@ -114,3 +116,45 @@ def force_option() -> argparse.ArgumentParser:
 def unsat_json(result: Any, **empty: list[Any]) -> dict[str, Any]:
     """The ``--json`` document of an unsatisfiable task (exit status 1)."""
     return {"task": result.task, **empty, "satisfiable": False, "reason": result.explain()}
+
+
+@contextlib.contextmanager
+def progress_bars(enabled: bool = True) -> Iterator[tuple[OnProgress, Callable[[str], None]]]:
+    """Rich progress bars on stderr, one per stage of :mod:`moprl.progress` reports,
+    while the block runs (on a terminal only: redirected output stays clean), and a
+    ``log(message)`` that prints above them.
+
+    :param enabled: ``False`` shows nothing (``--json`` with ``--quiet``-style use).
+    """
+    from rich.console import Console
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+    )
+
+    console = Console(stderr=True)
+    bars = Progress(TextColumn("{task.description:<40}"), BarColumn(), MofNCompleteColumn(),
+                    TimeElapsedColumn(), console=console,
+                    disable=not enabled or not console.is_terminal)
+    rows: dict[str, Any] = {}
+
+    def on_progress(what: str, done: int, total: int) -> None:
+        if what not in rows:
+            rows[what] = bars.add_task(what, total=max(total, 1))
+        bars.update(rows[what], completed=done, total=max(total, 1))
+
+    def log(message: str) -> None:
+        console.print(message, markup=False, highlight=False, soft_wrap=True)
+
+    with bars:
+        yield on_progress, log
+
+
+def default_workers() -> int:
+    """The default of every ``--workers``: the machine's cores (as ``moprl train``)."""
+    import os
+
+    return max(1, os.cpu_count() or 1)

@@ -4,7 +4,6 @@ and the thesis's experiments."""
 from __future__ import annotations
 
 import argparse
-import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -12,6 +11,7 @@ from typing import Any
 
 from moprl.cli.common import (
     EXIT_OK,
+    default_workers,
     episodes_option,
     force_option,
     int_in,
@@ -19,6 +19,7 @@ from moprl.cli.common import (
     model_option,
     out_option,
     print_json,
+    progress_bars,
     seed_option,
     table_console,
     unsat_json,
@@ -71,7 +72,9 @@ def cmd_run(args: argparse.Namespace) -> int:
         raise MoprlError("--all simulates every Pareto path and --pick chooses one: give "
                          "one of them")
     run = load_run(args.run)
-    result = plan_task(run, args.task, run_model(run, conditioned=not args.independent))
+    with progress_bars() as (on_progress, _):
+        model = run_model(run, conditioned=not args.independent, on_progress=on_progress)
+    result = plan_task(run, args.task, model)
     if not result.satisfiable:
         if args.json:
             print_json(unsat_json(result, paths=[]))
@@ -157,9 +160,10 @@ def cmd_demo(args: argparse.Namespace) -> int:
     from moprl.experiments.demo import demo
 
     out = Path(args.out)
-    rows = demo(out, args.episodes, args.workers, args.seed,
-                log=lambda msg: print(msg, file=sys.stderr), conditioned=not args.independent,
-                force=args.force)
+    with progress_bars() as (on_progress, log):
+        rows = demo(out, args.episodes, args.workers, args.seed, log=log,
+                    conditioned=not args.independent, force=args.force,
+                    on_progress=on_progress)
     if args.json:
         print_json({"run": str(out / "run"), "results": [r.to_json() for r in rows]})
         return EXIT_OK
@@ -193,7 +197,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
 def parser_reproduce(sub: Any) -> None:
     """The ``moprl reproduce`` command line."""
-    parents = [workers_option("parallel workers (default 2)"),
+    parents = [workers_option("parallel workers (default: cores)"),
                out_option("output directory", default="reproduction"),
                json_flag("print results JSON on stdout"), force_option()]
     p = sub.add_parser(
@@ -232,14 +236,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     if bad:
         raise MoprlError(f"--only: unknown section(s) {', '.join(bad)} "
                          f"(choose from {', '.join(ALL_SECTIONS)})")
-    from rich.console import Console
-
-    console = Console(stderr=True)
     t0 = time.time()
-
-    def log(msg: str) -> None:
-        console.print(f"[{time.time() - t0:7.1f} s] {msg}")
-
     import shlex
 
     command = shlex.join(["moprl", *args.argv])
@@ -248,8 +245,13 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
         from moprl.learning.config import PpoConfig, load_config
 
         config = load_config(args.config, PpoConfig())
-    results = reproduce(args.out, budget, sections, args.workers or 2, log=log,
-                        command=command, config=config, force=args.force)
+    with progress_bars() as (on_progress, show):
+        def log(msg: str) -> None:
+            show(f"[{time.time() - t0:7.1f} s] {msg}")
+
+        results = reproduce(args.out, budget, sections, args.workers or default_workers(),
+                            log=log, command=command, config=config, force=args.force,
+                            on_progress=on_progress)
     if args.json:
         print_json(results)
     else:

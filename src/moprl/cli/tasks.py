@@ -13,6 +13,7 @@ from moprl.cli.common import (
     json_flag,
     model_option,
     print_json,
+    progress_bars,
     table_console,
     unsat_json,
 )
@@ -98,7 +99,10 @@ def _load_hlm_source(args: argparse.Namespace) -> tuple[Any, str]:
     from moprl.learning.store import load_run
     from moprl.pipeline import run_model
 
-    return run_model(load_run(args.args[0]), conditioned=not args.independent), args.args[1]
+    with progress_bars() as (on_progress, _):
+        model = run_model(load_run(args.args[0]), conditioned=not args.independent,
+                          on_progress=on_progress)
+    return model, args.args[1]
 
 
 def parser_plan(sub: Any) -> None:

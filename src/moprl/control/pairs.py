@@ -53,6 +53,7 @@ from moprl.io import atomic_write_text, cache_dir, dumps_json, parse_json, read_
 from moprl.learning.config import require_learning
 from moprl.learning.domain_run import DomainRun
 from moprl.learning.store import Run
+from moprl.progress import OnProgress, counted
 from moprl.subtasks.spec import Subtask, obstacle_rooms
 from moprl.tasks.automaton import Dfa
 from moprl.world.spec import World
@@ -69,6 +70,8 @@ _LOG = logging.getLogger("moprl")
 
 #: The file in a run directory that keeps the pair counts.
 PAIRS_FILE = "pairs.json"
+#: The stage name of the pair measurement in progress reports (:mod:`moprl.progress`).
+MEASURING = "measuring consecutive subtasks"
 
 _FORMAT = "moprl-pairs"
 _VERSION = 1
@@ -121,7 +124,8 @@ def pair_seed(seed: int, first: str, second: str) -> int:
 
 def estimate_pairs(run: Run, pairs: Sequence[tuple[str, str]],
                    episodes: int = PAIR_EPISODES, seed: int = 0,
-                   max_steps: int = CONTROLLER_STEPS) -> list[PairCount]:
+                   max_steps: int = CONTROLLER_STEPS, *,
+                   on_progress: OnProgress | None = None) -> list[PairCount]:
     """Run each pair as a two-subtask controller from the first's start.
 
     :param run: the trained run (its policies are loaded, hash-verified).
@@ -131,12 +135,13 @@ def estimate_pairs(run: Run, pairs: Sequence[tuple[str, str]],
     :param seed: base seed (each pair's own: :func:`pair_seed`).
     :param max_steps: the controller's overall cap (each subtask also has the cap
         it was estimated with, as in the controller).
+    :param on_progress: ``(what, done, total)`` after each pair (:mod:`moprl.progress`).
     :raises ValueError: on a pair that does not chain.
     """
     subs = {s.name: s for s in run.subtasks}
     dfa = _never_deciding()
     out = []
-    for first, second in pairs:
+    for first, second in counted(pairs, MEASURING, len(pairs), on_progress):
         b = subs[second]
         path = [b] if first == FRESH else [subs[first], b]
         if first != FRESH and subs[first].goal != b.start:
@@ -234,13 +239,15 @@ def _cache_file(run: Run, episodes: int, seed: int, wanted: list[tuple[str, str]
     return root / "pairs" / f"{digest}.json"
 
 
-def pair_counts(run: Run, episodes: int = PAIR_EPISODES) -> list[PairCount]:
+def pair_counts(run: Run, episodes: int = PAIR_EPISODES, *,
+                on_progress: OnProgress | None = None) -> list[PairCount]:
     """The counts of every usable subtask of ``run`` from a fresh start and of every
     dependent pair: read from the run directory when measured with these weights
     and episodes, otherwise measured (:func:`estimate_pairs`) and kept there. A run
     directory that cannot be written keeps them in the user's cache instead
     (:func:`moprl.io.cache_dir`), so they are measured once, not on every plan.
-    Empty when the run has no policies (statistics only)."""
+    Empty when the run has no policies (statistics only). ``on_progress`` hears of
+    each pair measured (nothing when the counts are read back)."""
     usable = [s.name for s in run.subtasks
               if s.name in run.statistics and run.statistics[s.name].success > 0]
     wanted = [(FRESH, n) for n in usable] + dependent_pairs(run.world, run.subtasks, usable)
@@ -257,7 +264,7 @@ def pair_counts(run: Run, episodes: int = PAIR_EPISODES) -> list[PairCount]:
     seed = int(settings.get("seed", 0) or 0) if settings is not None else 0
     return _kept(Path(run.path) / PAIRS_FILE, _cache_file(run, episodes, seed, wanted, weights),
                  episodes, seed, wanted, weights,
-                 lambda: estimate_pairs(run, wanted, episodes, seed))
+                 lambda: estimate_pairs(run, wanted, episodes, seed, on_progress=on_progress))
 
 
 def _kept(path: Path, cached: Path | None, episodes: int, seed: int,
@@ -302,7 +309,8 @@ def domain_dependent_pairs(domain: Domain, usable: Sequence[str]) -> list[tuple[
 
 
 def domain_pair_counts(run: DomainRun, episodes: int = PAIR_EPISODES, *, fresh: bool = True,
-                       on_steps: Callable[[int], None] | None = None) -> list[PairCount]:
+                       on_steps: Callable[[int], None] | None = None,
+                       on_progress: OnProgress | None = None) -> list[PairCount]:
     """:func:`pair_counts` for a domain run: every usable subtask from a fresh start
     and every chained pair (:func:`domain_dependent_pairs`), measured with the run's
     policies by the controller (:func:`~moprl.control.controller.simulate_domain`)
@@ -329,7 +337,7 @@ def domain_pair_counts(run: DomainRun, episodes: int = PAIR_EPISODES, *, fresh: 
         from moprl.learning.domain import load_policies
 
         out = []
-        for first, second in wanted:
+        for first, second in counted(wanted, MEASURING, len(wanted), on_progress):
             path = [subs[second]] if first == FRESH else [subs[first], subs[second]]
             s = pair_seed(run.seed, first, second)
             policies = load_policies(run, [p.name for p in path], s)

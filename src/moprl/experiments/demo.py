@@ -20,8 +20,12 @@ from moprl.learning.store import load_run
 from moprl.learning.train import train_run
 from moprl.pipeline import evaluate_paths, plan_task, run_model
 from moprl.planning.plots import draw_path, plot_front
+from moprl.progress import OnProgress, counted, no_progress
 from moprl.subtasks import load_subtasks
 from moprl.world import load_world
+
+#: The stage name of the training in progress reports.
+TRAINING = "training subtasks"
 
 #: The demo's world and subtask set.
 WORLD = "four-rooms"
@@ -50,7 +54,8 @@ class DemoRow:
 
 def demo(out: str | Path, episodes: int = EPISODES, workers: int | None = None,
          seed: int = 0, *, log: Callable[[str], None] = print,
-         conditioned: bool = True, force: bool = False) -> list[DemoRow]:
+         conditioned: bool = True, force: bool = False,
+         on_progress: OnProgress | None = None) -> list[DemoRow]:
     """Run the demo into ``out`` (the run in ``out/run``, plots beside it).
 
     :param out: output directory.
@@ -62,6 +67,8 @@ def demo(out: str | Path, episodes: int = EPISODES, workers: int | None = None,
         :func:`moprl.pipeline.run_model`); ``False``: the thesis's.
     :param force: replace existing plots in ``out`` that moprl did not write (checked
         before training, :func:`moprl.io.check_output`).
+    :param on_progress: ``(what, done, total)`` for the subtasks trained, the pairs
+        measured and the tasks planned and simulated (:mod:`moprl.progress`).
     """
     world = load_world(WORLD)
     out = Path(out)
@@ -71,14 +78,27 @@ def demo(out: str | Path, episodes: int = EPISODES, workers: int | None = None,
     steps = THESIS_STEPS[world.name]
     log(f"training the 20 small four-room subtasks ({steps:,} steps each) into "
         f"{out / 'run'} (reused if present)...")
-    train_run(world, load_subtasks(SUBTASKS, world), out / "run", steps, EPISODES, workers,
-              seed=seed)
+    subtasks = load_subtasks(SUBTASKS, world)
+    report = on_progress or no_progress
+    finished: set[str] = set()
+
+    def trained(name: str, done: int, episodes: int, successes: int) -> None:
+        if episodes < 0:  # a subtask trained and estimated
+            finished.add(name)
+            report(TRAINING, len(finished), len(subtasks))
+
+    report(TRAINING, 0, len(subtasks))
+    train_run(world, subtasks, out / "run", steps, EPISODES, workers, seed=seed,
+              on_progress=trained)
+    report(TRAINING, len(subtasks), len(subtasks))  # reused subtasks count as done
     run = load_run(out / "run")
     if conditioned:
         log("measuring consecutive subtasks with the run's policies (kept in the run)...")
-    model = run_model(run, conditioned=conditioned)
+    model = run_model(run, conditioned=conditioned, on_progress=on_progress)
     rows = []
-    for i, task in enumerate(FOUR_ROOM_TASKS, start=1):
+    tasks = counted(FOUR_ROOM_TASKS, "planning and simulating tasks", len(FOUR_ROOM_TASKS),
+                    on_progress)
+    for i, task in enumerate(tasks, start=1):
         result = plan_task(run, task, model)
         if not result.satisfiable:
             rows.append(DemoRow(task, unsat=result.explain()))

@@ -51,6 +51,7 @@ from moprl.methods.moprl import MoprlRun
 from moprl.pipeline import evaluate_paths, plan_task, run_model
 from moprl.planning import hlm_from_world, plan
 from moprl.planning.plots import plot_front
+from moprl.progress import OnProgress, counted, no_progress
 from moprl.subtasks import generate, load_subtasks
 from moprl.world import load_world
 
@@ -127,25 +128,27 @@ def _baseline_job(method: str, task: str, seed: int, steps: int, episodes: int,
 
 def _moprl_records(out: Path, steps: int, seeds: range, episodes: int, workers: int,
                    log: Callable[[str], None], config: PpoConfig | None,
-                   tag: str = "") -> list[dict[str, Any]]:
+                   tag: str = "", on_progress: OnProgress | None = None,
+                   what: str = "MOPRL runs") -> list[dict[str, Any]]:
     """The methods that train once for every task (MOPRL with small and big
     subtasks): ``steps`` per task, trained in ``out/runs``, every task simulated."""
     world = load_world("four-rooms")
     shared = [get(name, tag) for name in METHODS if name not in BASELINES]
     records: list[dict[str, Any]] = []
-    for seed in seeds:
-        for method in shared:
-            log(f"{method.name}, {steps} steps, seed {seed}: training")
-            trained = method.train(world, FOUR_ROOM_TASKS, steps, seed, episodes=episodes,
-                                   out=out, workers=workers, config=config)
-            for task in FOUR_ROOM_TASKS:
-                records.append(record(method, task, seed, steps,
-                                      trained.report(task, episodes, seed)))
+    cells = [(seed, method) for seed in seeds for method in shared]
+    for seed, method in counted(cells, what, len(cells), on_progress):
+        log(f"{method.name}, {steps} steps, seed {seed}: training")
+        trained = method.train(world, FOUR_ROOM_TASKS, steps, seed, episodes=episodes,
+                               out=out, workers=workers, config=config)
+        for task in FOUR_ROOM_TASKS:
+            records.append(record(method, task, seed, steps,
+                                  trained.report(task, episodes, seed)))
     return records
 
 
 def _baseline_records(jobs: list[tuple[str, str, int, int]], episodes: int, workers: int,
                       log: Callable[[str], None], config: PpoConfig | None,
+                      on_progress: OnProgress | None = None, what: str = "baseline jobs",
                       ) -> list[dict[str, Any]]:
     """``(method, task, seed, steps)`` baseline cells, on ``workers`` processes (longest
     first, returned in the order given)."""
@@ -157,7 +160,7 @@ def _baseline_records(jobs: list[tuple[str, str, int, int]], episodes: int, work
         futures = {i: ex.submit(_baseline_job, jobs[i][0], jobs[i][1], jobs[i][2],
                                 jobs[i][3], episodes, cfg) for i in order}
         results: dict[int, dict[str, Any]] = {}
-        for k, i in enumerate(order):
+        for k, i in enumerate(counted(order, what, len(order), on_progress)):
             results[i] = futures[i].result()
             log(f"baseline {k + 1}/{len(jobs)} done")
     return [results[i] for i in range(len(jobs))]
@@ -169,20 +172,24 @@ BASELINES = tuple(m for m in METHODS if get(m).per_task)
 
 
 def comparison(out: Path, budget: Budget, workers: int, log: Callable[[str], None],
-               config: PpoConfig | None = None) -> list[dict[str, Any]]:
+               config: PpoConfig | None = None,
+               on_progress: OnProgress | None = None) -> list[dict[str, Any]]:
     """Thesis Table A.1 with our numbers (every method with the learner ``config``)."""
     seeds = range(budget.seeds)
     records = _moprl_records(out, budget.task_steps, seeds, budget.episodes, workers,
-                             lambda m: log(f"comparison: {m}"), config)
+                             lambda m: log(f"comparison: {m}"), config,
+                             on_progress=on_progress, what="comparison: MOPRL runs")
     jobs = [(m, t, s, budget.task_steps) for s in seeds for m in BASELINES
             for t in FOUR_ROOM_TASKS]
     return records + _baseline_records(jobs, budget.episodes, workers,
-                                       lambda m: log(f"comparison: {m}"), config)
+                                       lambda m: log(f"comparison: {m}"), config,
+                                       on_progress, "comparison: baseline jobs")
 
 
 def curves(out: Path, budget: Budget, workers: int, log: Callable[[str], None],
            config: PpoConfig | None = None,
-           reuse: list[dict[str, Any]] | None = None) -> list[dict[str, Any]]:
+           reuse: list[dict[str, Any]] | None = None,
+           on_progress: OnProgress | None = None) -> list[dict[str, Any]]:
     """Success of every method and task after each budget of :attr:`Budget.curve_steps`.
 
     :param reuse: comparison records (same learner settings); the points at the
@@ -204,11 +211,13 @@ def curves(out: Path, budget: Budget, workers: int, log: Callable[[str], None],
             records += mine
         else:
             records += _moprl_records(out, steps, seeds, budget.episodes, workers,
-                                      lambda m: log(f"curves: {m}"), config, f"-{steps}")
+                                      lambda m: log(f"curves: {m}"), config, f"-{steps}",
+                                      on_progress, f"curves: MOPRL runs at {steps:,} steps")
         jobs += [(m, t, s, steps) for s in seeds for m in BASELINES for t in FOUR_ROOM_TASKS
                  if not (steps == budget.task_steps and (m, t, s) in have)]
     records += _baseline_records(jobs, budget.episodes, workers,
-                                 lambda m: log(f"curves: {m}"), config)
+                                 lambda m: log(f"curves: {m}"), config, on_progress,
+                                 "curves: baseline jobs")
     for r in records:
         r.pop("report", None)
     return sorted(records, key=lambda r: (METHODS.index(r["method"]),
@@ -217,7 +226,8 @@ def curves(out: Path, budget: Budget, workers: int, log: Callable[[str], None],
 
 
 def pareto(out: Path, budget: Budget, workers: int, log: Callable[[str], None],
-           config: PpoConfig | None = None) -> list[dict[str, Any]]:
+           config: PpoConfig | None = None,
+           on_progress: OnProgress | None = None) -> list[dict[str, Any]]:
     """Thesis Tables 5.3-5.5: every nine-room Pareto path, estimated vs measured."""
     world = load_world("nine-rooms")
     run_dir = out / "runs" / "nine-rooms-seed0"
@@ -225,9 +235,9 @@ def pareto(out: Path, budget: Budget, workers: int, log: Callable[[str], None],
     train_run(world, load_subtasks("nine-rooms/all", world), run_dir, budget.nine_steps,
               min(EPISODES, budget.episodes), workers, seed=0, config=config)
     run = load_run(run_dir)
-    model = run_model(run)
+    model = run_model(run, on_progress=on_progress)
     records = []
-    for task in NINE_ROOM_TASKS:
+    for task in counted(NINE_ROOM_TASKS, "pareto: tasks", len(NINE_ROOM_TASKS), on_progress):
         result = plan_task(run, task, model)
         for rank, path in enumerate(result.paths, start=1):
             log(f"pareto: {task}: path {rank}/{len(result.paths)}")
@@ -242,7 +252,8 @@ def pareto(out: Path, budget: Budget, workers: int, log: Callable[[str], None],
     return records
 
 
-def scalability(log: Callable[[str], None], runs: int = 20) -> list[dict[str, Any]]:
+def scalability(log: Callable[[str], None], runs: int = 20,
+                on_progress: OnProgress | None = None) -> list[dict[str, Any]]:
     """Thesis Table 5.6 with moprl's product and timings (synthetic statistics)."""
     tests = [("four-rooms", t) for t in (
         "F g", "F (p & F g)", "F (g & F (p & F (g & F start)))",
@@ -260,7 +271,8 @@ def scalability(log: Callable[[str], None], runs: int = 20) -> list[dict[str, An
         hlms[name] = hlm_from_world(world, subs, {
             s.name: (float(rng.uniform(0.75, 1.0)), float(rng.uniform(4, 14))) for s in subs})
     records = []
-    for i, (name, task) in enumerate(tests):
+    for i, (name, task) in enumerate(counted(tests, "scalability: tests", len(tests),
+                                             on_progress)):
         log(f"scalability: test {i + 1}")
         builds, searches = [], []
         for _ in range(runs):
@@ -276,11 +288,14 @@ def scalability(log: Callable[[str], None], runs: int = 20) -> list[dict[str, An
     return records
 
 
-def pac(out: Path, budget: Budget, log: Callable[[str], None]) -> list[dict[str, Any]]:
+def pac(out: Path, budget: Budget, log: Callable[[str], None],
+        on_progress: OnProgress | None = None) -> list[dict[str, Any]]:
     """Thesis Tables 5.9-5.12: guarantees for the safest path of the eight tasks."""
     records = []
-    for world_name, tasks, run_name in (("four-rooms", FOUR_ROOM_TASKS, "moprl-small-seed0"),
-                                        ("nine-rooms", NINE_ROOM_TASKS, "nine-rooms-seed0")):
+    worlds = (("four-rooms", FOUR_ROOM_TASKS, "moprl-small-seed0"),
+              ("nine-rooms", NINE_ROOM_TASKS, "nine-rooms-seed0"))
+    for world_name, tasks, run_name in counted(worlds, "pac: worlds", len(worlds),
+                                               on_progress):
         run_dir = out / "runs" / run_name
         if not (run_dir / "manifest.json").is_file():
             log(f"pac: no run {run_dir} (run the comparison/pareto sections first)")
@@ -520,7 +535,7 @@ def plot_curves(records: list[dict[str, Any]], out: Path, force: bool = False) -
 def reproduce(out: str | Path, budget: Budget, sections: tuple[str, ...] = SECTIONS,
               workers: int = 2, *, log: Callable[[str], None] = print,
               command: str = "moprl reproduce", config: PpoConfig | None = None,
-              force: bool = False) -> dict[str, Any]:
+              force: bool = False, on_progress: OnProgress | None = None) -> dict[str, Any]:
     """Run the chosen sections and write ``report.md``, ``results.json`` and figures.
 
     Sections not run now but present in ``out/results.json`` from an earlier run
@@ -530,6 +545,8 @@ def reproduce(out: str | Path, budget: Budget, sections: tuple[str, ...] = SECTI
     :param config: the learner settings of every method (default: the defaults).
     :param force: replace existing files in ``out`` that moprl did not write (checked
         before any work starts, :func:`moprl.io.check_output`).
+    :param on_progress: ``(what, done, total)`` for the sections (``"sections"``) and
+        the jobs of each (``"comparison: baseline jobs"``, ...; :mod:`moprl.progress`).
     """
     out = Path(out)
     for name in output_files(sections):
@@ -551,11 +568,21 @@ def reproduce(out: str | Path, budget: Budget, sections: tuple[str, ...] = SECTI
                     results[name] = old[name]
             results["sections"] = [n for n in ALL_SECTIONS if n in results or n in sections]
     t0 = time.perf_counter()
+    report = on_progress or no_progress
+    done = 0
+
+    def section_done() -> None:
+        nonlocal done
+        done += 1
+        report("sections", done, len(sections))
+
+    report("sections", 0, len(sections))
     if "comparison" in sections:
-        results["comparison"] = comparison(out, budget, workers, log, cfg)
+        results["comparison"] = comparison(out, budget, workers, log, cfg, on_progress)
         plot_comparison(results["comparison"], out / "comparison.png", force)
+        section_done()
     if "pareto" in sections:
-        results["pareto"] = pareto(out, budget, workers, log, cfg)
+        results["pareto"] = pareto(out, budget, workers, log, cfg, on_progress)
 
         for i, task in enumerate(NINE_ROOM_TASKS, start=1):
             rs = [r for r in results["pareto"] if r["task"] == task and not r.get("unsat")]
@@ -565,14 +592,18 @@ def reproduce(out: str | Path, budget: Budget, sections: tuple[str, ...] = SECTI
                             ("measured", [(r["measured"]["cost"] or 0.0,
                                            r["measured"]["success"]) for r in rs])],
                            out / f"pareto-task{i}.png", title=task, force=force)
+        section_done()
     if "scalability" in sections:
-        results["scalability"] = scalability(log)
+        results["scalability"] = scalability(log, on_progress=on_progress)
+        section_done()
     if "pac" in sections:
-        results["pac"] = pac(out, budget, log)
+        results["pac"] = pac(out, budget, log, on_progress)
+        section_done()
     if "curves" in sections:
         results["curves"] = curves(out, budget, workers, log, cfg,
-                                   results.get("comparison"))
+                                   results.get("comparison"), on_progress)
         plot_curves(results["curves"], out / "curves.png", force)
+        section_done()
     if "rooms" in sections:
         from moprl.experiments import rooms
 
@@ -581,6 +612,7 @@ def reproduce(out: str | Path, budget: Budget, sections: tuple[str, ...] = SECTI
             out, seeds=seeds, steps=min(rooms.ROOMS_STEPS, budget.task_steps),
             episodes=min(EPISODES, budget.episodes), workers=workers, config=config, log=log)
         rooms.plot(results["rooms"], out / "rooms.png", force)
+        section_done()
     results["seconds"] = round(time.perf_counter() - t0, 1)
     write_output_text(out / "results.json",
                       dumps_json(results, indent=2) + "\n", force)
