@@ -5,6 +5,9 @@ collision/truncation) of:
 
 - moprl's batched core (:class:`moprl.world.WorldBatch`) with N = 1, 64, 256,
 - moprl's single Gymnasium env (``moprl/FourRooms-v0``),
+- Gymnasium's vector envs of 64 worlds: ``gymnasium.make_vec(..., vectorization_mode=
+  "vector_entrypoint")`` (moprl's :class:`~moprl.world.vector.GridWorldVectorEnv` over
+  ``WorldBatch``) against ``"sync"`` (64 single envs in a ``SyncVectorEnv``), autoreset,
 - Minigrid's ``MiniGrid-Dynamic-Obstacles-16x16-v0`` (reference; ``pip install minigrid``).
 
 Run: ``python benchmarks/world_throughput.py [--seconds 2]``. Targets:
@@ -56,6 +59,23 @@ def bench_gym(make: object, seconds: float) -> float:
     return steps / (time.perf_counter() - t0)
 
 
+def bench_vector(mode: str, n: int, seconds: float) -> float:
+    import gymnasium as gym
+
+    import moprl  # noqa: F401  (registers the ids)
+
+    env = gym.make_vec("moprl/FourRooms-Goal-v0", num_envs=n, vectorization_mode=mode,
+                       max_steps=100)
+    env.reset(seed=0)
+    actions = np.random.default_rng(0).integers(0, 4, (256, n))
+    steps, t0 = 0, time.perf_counter()
+    while time.perf_counter() - t0 < seconds:
+        for i in range(32):
+            env.step(actions[(steps // n + i) % 256])
+        steps += 32 * n
+    return steps / (time.perf_counter() - t0)
+
+
 def minigrid_env(env: object) -> bool:
     return "minigrid" in type(getattr(env, "unwrapped", env)).__module__
 
@@ -78,6 +98,9 @@ def main() -> None:
                  bench_gym(lambda: GridWorldEnv("four-rooms", max_steps=100), args.seconds)))
     for n in (1, 64, 256):
         rows.append((f"moprl WorldBatch four-rooms N={n}", bench_batch(n, args.seconds)))
+    for mode in ("sync", "vector_entry_point"):
+        rows.append((f"make_vec {mode} FourRooms-Goal N=64", bench_vector(mode, 64,
+                                                                          args.seconds)))
     print(f"| {'environment':<46} | {'steps/s':>12} | {'x Minigrid':>10} |")
     print(f"|{'-' * 48}|{'-' * 14}|{'-' * 12}|")
     for name, sps in rows:

@@ -20,19 +20,34 @@ __version__ = "0.1.0"
 
 __all__ = ["__version__"]
 
-#: Gymnasium id -> built-in world.
+#: Gymnasium id -> built-in world (each also as ``<id>-Goal-v0`` with its goal and
+#: ``<id>-Subtask-v0``; see :mod:`moprl.world.env`).
 GYMNASIUM_IDS = {"moprl/FourRooms-v0": "four-rooms", "moprl/NineRooms-v0": "nine-rooms",
                  "moprl/LShape-v0": "l-shape"}
 
+#: The goal label of each world's ``-Goal-v0`` id (``moprl.world.env.GOALS``).
+_GOALS = {"four-rooms": "g", "nine-rooms": "g", "l-shape": "home"}
+
 
 def _register() -> None:
-    """Register the built-in worlds with Gymnasium (idempotent; the env module
-    loads only when an env is made)."""
+    """Register the built-in worlds with Gymnasium (idempotent; the env modules load
+    only when an env is made)."""
     import gymnasium
 
     for env_id, name in GYMNASIUM_IDS.items():
-        if env_id not in gymnasium.registry:
-            gymnasium.register(env_id, entry_point="moprl.world.env:GridWorldEnv",
+        base = env_id.removesuffix("-v0")
+        specs = {
+            env_id: ("moprl.world.env:GridWorldEnv", {"world": name}),
+            f"{base}-Goal-v0": ("moprl.world.env:GridWorldEnv",
+                                {"world": name, "goal": _GOALS[name]}),
+        }
+        for spec_id, (entry, kwargs) in specs.items():
+            if spec_id not in gymnasium.registry:
+                gymnasium.register(spec_id, entry_point=entry, kwargs=kwargs,
+                                   vector_entry_point="moprl.world.vector:GridWorldVectorEnv")
+        if f"{base}-Subtask-v0" not in gymnasium.registry:
+            gymnasium.register(f"{base}-Subtask-v0",
+                               entry_point="moprl.subtasks.env:make_subtask_env",
                                kwargs={"world": name})
 
 

@@ -36,8 +36,9 @@ def test_import_moprl_alone_registers_without_torch() -> None:
             "print(sorted(ids), heavy, type(env.unwrapped).__name__)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True).stdout.strip()
-    assert out == ("['moprl/FourRooms-v0', 'moprl/LShape-v0', 'moprl/NineRooms-v0'] [] "
-                   "GridWorldEnv")
+    ids = [f"'moprl/{w}{kind}-v0'" for w in ("FourRooms", "LShape", "NineRooms")
+           for kind in ("", "-Goal", "-Subtask")]
+    assert out == f"[{', '.join(sorted(ids))}] [] GridWorldEnv"
 
 
 def test_from_toml_file(tmp_path: object) -> None:

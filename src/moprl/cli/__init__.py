@@ -95,7 +95,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 #: Options naming a file a command writes (checked before any work starts).
-OUTPUT_FILE_OPTIONS = ("plot", "gif", "draw", "dot", "output")
+OUTPUT_FILE_OPTIONS = ("plot", "gif", "draw", "dot", "hoa", "output")
 
 
 def _needed_extras(args: argparse.Namespace) -> list[tuple[str, str]]:

@@ -38,6 +38,10 @@ def parser_task(sub: Any) -> None:
                    help="build the automaton over the letters this world produces (and warn "
                         "about atoms it never produces)")
     p.add_argument("--dot", metavar="FILE", help="write the automaton in Graphviz dot")
+    p.add_argument("--hoa", metavar="FILE",
+                   help="write the automaton in the HOA format (a Buchi automaton with "
+                        "Spot's finite-word encoding: the extra atom 'alive'), for Spot's "
+                        "autfilt and other omega-automata tools")
     p.set_defaults(func=cmd_task)
 
 
@@ -57,12 +61,18 @@ def cmd_task(args: argparse.Namespace) -> int:
     dfa = compile(formula, letters=letters)
     if args.dot:
         write_output_text(args.dot, dfa.to_dot(), args.force)
+    if args.hoa:
+        try:
+            hoa = dfa.to_hoa(name=args.formula)
+        except ValueError as exc:
+            raise MoprlError(str(exc)) from None
+        write_output_text(args.hoa, hoa, args.force)
     kind = dfa.kind
     doc = {"formula": str(formula), "atoms": sorted(formula.atoms), "states": dfa.num_states,
            "letters": len(dfa.alphabet), "safety": dfa.is_safety,
            "guarantee": dfa.is_guarantee, "rejecting_sink": dfa.rejecting_sink,
            "accepting_states": [int(q) for q in range(dfa.num_states) if dfa.is_accepting(q)],
-           "unknown_atoms": unknown, "dot": args.dot}
+           "unknown_atoms": unknown, "dot": args.dot, "hoa": args.hoa}
     for atom in unknown:
         print(f"moprl: warning: atom {atom!r} is never produced by world {args.world!r}",
               file=sys.stderr)
@@ -81,8 +91,9 @@ def cmd_task(args: argparse.Namespace) -> int:
         print(f"  q{q:<3} {mark:<10} {dfa.state_formulas[q]}")
     if dfa.num_states > 12:
         print(f"  ... {dfa.num_states - 12} more states")
-    if args.dot:
-        print(f"wrote {args.dot}")
+    for written in (args.dot, args.hoa):
+        if written:
+            print(f"wrote {written}")
     return EXIT_OK
 
 

@@ -34,6 +34,7 @@ starts at the subtask's start cell with freshly spawned obstacles.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, SupportsFloat
 
 import gymnasium as gym
@@ -45,7 +46,7 @@ from moprl.defaults import SUBTASK_STEPS
 from moprl.subtasks.spec import Subtask
 from moprl.world.core import CellCode, WorldBatch, key_from_generator
 from moprl.world.render import ascii_map
-from moprl.world.spec import Cell, World
+from moprl.world.spec import Cell, World, load_world
 
 NUM_CODES = len(CellCode)
 
@@ -285,7 +286,7 @@ class SubtaskEnv(gym.Env[NDArray[np.uint8], np.int64]):
     :param rewards: the reward of each event.
     """
 
-    metadata = {"render_modes": ["ansi"]}  # noqa: RUF012
+    metadata = {"render_modes": ["ansi"], "render_fps": 8}  # noqa: RUF012
 
     def __init__(self, world: World, subtask: Subtask, max_steps: int = SUBTASK_STEPS,
                  rewards: Rewards = THESIS_REWARDS, render_mode: str | None = None) -> None:
@@ -301,7 +302,7 @@ class SubtaskEnv(gym.Env[NDArray[np.uint8], np.int64]):
 
         self.batch.core.reset(keys=key_from_generator(self.np_random),
                               start=self.batch._start[None, :])
-        return self.batch.observe()[0], {}
+        return self.batch.observe()[0], {"is_success": False}
 
     def step(self, action: np.int64 | int,
              ) -> tuple[NDArray[np.uint8], SupportsFloat, bool, bool, dict[str, Any]]:
@@ -318,3 +319,51 @@ class SubtaskEnv(gym.Env[NDArray[np.uint8], np.int64]):
         core = self.batch.core
         ax, ay = (int(v) for v in core.agent_xy[0])
         return ascii_map(self.batch.world, (ax, ay), core.obstacles_xy[0]) + "\n"
+
+
+def make_subtask_env(world: World | str | Path = "four-rooms",
+                     start: tuple[int, int] | list[int] | None = None,
+                     goal: tuple[int, int] | list[int] | None = None,
+                     subtasks: str | Path | None = None, max_steps: int = SUBTASK_STEPS,
+                     rewards: str = "thesis", render_mode: str | None = None) -> SubtaskEnv:
+    """One subtask of a world as a Gymnasium environment (the entry point of the
+    ``moprl/<World>-Subtask-v0`` ids): :class:`~moprl.subtasks.env.SubtaskEnv`, whose
+    observation is the operation-area crop and whose episode ends on reaching ``goal``
+    (``info["is_success"]``), a collision or leaving the area.
+
+    :param world: a :class:`World`, a built-in world name or a TOML path.
+    :param start: the subtask's start cell ``(x, y)``; with ``goal``, picks the subtask
+        of ``subtasks`` that goes from ``start`` to ``goal`` (its area comes with it).
+        Neither: the set's first subtask.
+    :param goal: the subtask's goal cell ``(x, y)``.
+    :param subtasks: a subtask set name or TOML file (default: the world's built-in set,
+        ``small`` for four rooms, otherwise the generated one).
+    :param max_steps: truncation cap (default 100, the thesis's subtask cap).
+    :param rewards: ``"thesis"`` (+1 goal, -1 collision or leaving, -0.03 per step) or
+        ``"default"`` (moprl's default learner's rewards, shaping included).
+    :param render_mode: ``None`` or ``"ansi"``.
+    :raises ValueError: when no subtask of the set goes from ``start`` to ``goal``.
+    """
+    from moprl.subtasks.spec import load_subtasks
+
+    w = world if isinstance(world, World) else load_world(world)
+    if rewards not in ("thesis", "default"):
+        raise ValueError(f"rewards must be 'thesis' or 'default', not {rewards!r}")
+    default_set = "small" if w.name == "four-rooms" and subtasks is None else subtasks
+    subs = load_subtasks(default_set, w)
+    if (start is None) != (goal is None):
+        raise ValueError("give both start and goal, or neither (the set's first subtask)")
+    if start is None or goal is None:
+        chosen = subs[0]
+    else:
+        want = (tuple(int(v) for v in start), tuple(int(v) for v in goal))
+        found = [s for s in subs if (tuple(s.start), tuple(s.goal)) == want]
+        if not found:
+            pairs = ", ".join(f"{tuple(s.start)}->{tuple(s.goal)}" for s in subs[:12])
+            more = f" and {len(subs) - 12} more" if len(subs) > 12 else ""
+            raise ValueError(f"no subtask of world {w.name!r} goes from {want[0]} to "
+                             f"{want[1]}; its subtasks: {pairs}{more}")
+        chosen = found[0]
+    return SubtaskEnv(w, chosen, max_steps=max_steps,
+                      rewards=THESIS_REWARDS if rewards == "thesis" else DEFAULT_REWARDS,
+                      render_mode=render_mode)

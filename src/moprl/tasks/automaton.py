@@ -407,6 +407,56 @@ class Dfa:
             return "safety and guarantee"
         return "safety" if self.is_safety else "guarantee" if self.is_guarantee else "mixed"
 
+    def to_hoa(self, name: str | None = None, alive: str = "alive") -> str:
+        """The automaton in the Hanoi Omega-Automata format (HOA v1), with finite-word
+        acceptance encoded as Spot's ``from_ltlf`` does: a finite trace
+        ``a1 .. an`` is read as the infinite word ``(a1 + alive) .. (an + alive)``
+        followed by ``!alive`` forever. So the HOA automaton is a deterministic,
+        state-based Büchi automaton over :attr:`atoms` plus ``alive``: the DFA's
+        states read letters with ``alive``; an accepting DFA state moves on
+        ``!alive`` to one extra accepting state that loops on ``!alive``. Its language
+        equals that of ``spot.translate(spot.from_ltlf(formula))`` (checked in the
+        tests); letters outside :attr:`alphabet` (a world's impossible letters) have
+        no edge.
+
+        :param name: the automaton's ``name:`` (default: the formula).
+        :param alive: the name of the extra atom (Spot's default ``"alive"``); it must
+            not be one of the task's atoms.
+        :raises ValueError: when ``alive`` is one of the atoms.
+        """
+        if alive in self.atoms:
+            raise ValueError(f"the alive atom {alive!r} is one of the task's atoms; "
+                             "choose another name")
+        k = len(self.atoms)
+        ended = self.num_states  # the extra state after the trace's end
+
+        def quoted(text: str) -> str:
+            return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+        def conj(mask: int) -> str:
+            lits = [str(i) if mask >> i & 1 else f"!{i}" for i in range(k)]
+            return "&".join([str(k), *lits])
+
+        title = name if name is not None else (str(self.formula) if self.formula else "task")
+        lines = ["HOA: v1", f"name: {quoted(title)}", f"States: {self.num_states + 1}",
+                 f"Start: {self.initial}",
+                 f"AP: {k + 1} " + " ".join(quoted(a) for a in (*self.atoms, alive)),
+                 "acc-name: Buchi", "Acceptance: 1 Inf(0)",
+                 "properties: trans-labels explicit-labels state-acc deterministic",
+                 "--BODY--"]
+        for q in range(self.num_states):
+            lines.append(f"State: {q}")
+            by_dst: dict[int, list[str]] = {}
+            for c, mask in enumerate(self.alphabet):
+                by_dst.setdefault(int(self.table[q, c]), []).append(conj(mask))
+            for dst, labels in sorted(by_dst.items()):
+                label = labels[0] if len(labels) == 1 else " | ".join(f"({x})" for x in labels)
+                lines.append(f"[{label}] {dst}")
+            if self.accepting[q]:
+                lines.append(f"[!{k}] {ended}")
+        lines += [f"State: {ended} {{0}}", f"[!{k}] {ended}", "--END--"]
+        return "\n".join(lines) + "\n"
+
     def to_dot(self, name: str = "task") -> str:
         """The automaton in Graphviz dot (edges labelled with their letters)."""
         lines = [f'digraph "{name}" {{', "  rankdir=LR;", '  node [shape=circle];',
