@@ -92,7 +92,7 @@ def test_vector_seed_list_and_start_option() -> None:
     for x, y in zip(a, b, strict=True):
         for u, v in zip(x, y, strict=True):
             np.testing.assert_array_equal(u, v)
-    obs, info = vec.reset(seed=0, options={"start": (13, 1)})
+    _, info = vec.reset(seed=0, options={"start": (13, 1)})
     assert (info["agent"] == [13, 1]).all()
     with pytest.raises(ValueError, match="seeds for 3"):
         vec.reset(seed=[1, 2])
