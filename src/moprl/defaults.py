@@ -35,3 +35,17 @@ FOUR_ROOM_TASKS = ("F g | F p", "F (g & F p)", "F g", "F g & G !r3",
                    "F (g & F (p & F (g & F start)))")
 #: The thesis's three nine-room tasks (its Tables 5.3-5.5).
 NINE_ROOM_TASKS = ("F g | F y", "(!R4 U p) & (!R7 U g)", "F y & F c & F p & F g")
+
+#: Wall times on 2 cores, as ``--help``, the README and the docs state them (a test
+#: keeps the three in step). Measured on the 2-core CI-class machine, 2026-12-15:
+#: ``moprl demo`` 36 s with a fresh cache and 10 s reusing its run;
+#: ``moprl reproduce --quick`` 891 s (14 min 52 s wall); the pair measurement of the
+#: four-room set about 10 s; the full reproduction (three seeds) 75 minutes when
+#: ``docs/results.md`` was made (2026-12-13).
+TIME_ESTIMATES = {
+    "demo": "about 35 s",
+    "demo_reused": "about 10 s",
+    "pairs": "about 10 s",
+    "quick": "about 15 minutes",
+    "full": "about 75 minutes",
+}

@@ -28,6 +28,7 @@ from moprl.cli.common import (
 from moprl.defaults import (
     CONTROLLER_STEPS,
     EPISODES,
+    TIME_ESTIMATES,
 )
 from moprl.errors import MoprlError, Unsatisfiable
 
@@ -148,11 +149,14 @@ def parser_demo(sub: Any) -> None:
                json_flag(), model_option(), force_option()]
     p = sub.add_parser(
         "demo", parents=parents,
-        help="the main job end to end on four rooms (a few minutes)",
+        help=f"the main job end to end on four rooms ({TIME_ESTIMATES['demo']} on 2 cores, "
+             f"{TIME_ESTIMATES['demo_reused']} when its run is reused)",
         description="Train the 20 small four-room subtasks at the thesis's budget (reused on "
                     "a second call), plan the thesis's five four-room tasks, simulate the "
                     "cheapest and the safest path of each and print one table with "
-                    "estimated and measured performance and guarantees; writes plots.")
+                    "estimated and measured performance and guarantees; writes plots. "
+                    f"Takes {TIME_ESTIMATES['demo']} on 2 cores, "
+                    f"{TIME_ESTIMATES['demo_reused']} when the run is reused.")
     p.set_defaults(func=cmd_demo)
 
 
@@ -206,9 +210,11 @@ def parser_reproduce(sub: Any) -> None:
         description="Run the thesis's experiments (comparison with DiRL-style, "
                     "SPECTRL-style and flat PPO baselines; nine-room Pareto paths; planning "
                     "scalability; PAC guarantees) and write DIR/report.md, DIR/results.json "
-                    "and figures. The full run uses the thesis's budgets; --quick reduced ones "
-                    "(under 15 minutes on 2 cores) and says so in the report.")
-    p.add_argument("--quick", action="store_true", help="reduced budgets (about 10 minutes)")
+                    "and figures. The full run uses the thesis's budgets "
+                    f"({TIME_ESTIMATES['full']} on 2 cores); --quick reduced ones "
+                    f"({TIME_ESTIMATES['quick']}) and says so in the report.")
+    p.add_argument("--quick", action="store_true",
+                   help=f"reduced budgets ({TIME_ESTIMATES['quick']} on 2 cores)")
     p.add_argument("--tiny", action="store_true", help=argparse.SUPPRESS)
     p.add_argument("--seeds", type=int_in(1, 100),
                    help="seeds to average over (default 3; quick 1)")

@@ -17,6 +17,7 @@ from moprl.cli.common import (
     table_console,
     unsat_json,
 )
+from moprl.defaults import TIME_ESTIMATES
 from moprl.errors import MoprlError, Unsatisfiable
 
 # Lazy imports: the library is imported inside each handler (start-up of the command
@@ -128,7 +129,8 @@ def parser_plan(sub: Any) -> None:
                     "Pareto-optimal subtask sequence for (success probability, cost). "
                     "Over a RUN, a subtask's success may depend on the one before it: the "
                     "first plan measures consecutive subtasks with the run's policies "
-                    "(about 10 s for four rooms) and keeps the counts in RUN/pairs.json. "
+                    f"({TIME_ESTIMATES['pairs']} for four rooms) and keeps the counts in "
+                    "RUN/pairs.json. "
                     "Exit 1 if no subtask sequence satisfies the task.",
         usage="moprl plan (RUN | --hlm FILE) TASK [options]")
     p.add_argument("args", nargs="+", metavar="RUN TASK",

@@ -80,6 +80,10 @@ def parser_train(sub: Any) -> None:
                         "and exit; a file for --config")
     p.add_argument("--no-optimum", action="store_true",
                    help="do not compute the exact optimum of each subtask for the summary")
+    p.add_argument("--log", choices=["csv", "tensorboard"], default="csv",
+                   help="learning curves (success, return, losses per rollout): csv "
+                        "(default, RUN/curves/<subtask>.csv) or tensorboard (also event "
+                        "files in RUN/tensorboard; needs the tensorboard extra)")
     p.set_defaults(func=cmd_train)
 
 
@@ -110,7 +114,7 @@ def cmd_train(args: argparse.Namespace) -> int:
         result = train(world, subtasks, out, steps=steps, episodes=args.episodes,
                        workers=args.workers, backend=args.backend, seed=args.seed,
                        force=args.force, config=config, optimum=not args.no_optimum,
-                       on_progress=on_progress, ray_address=args.ray_address)
+                       on_progress=on_progress, ray_address=args.ray_address, log=args.log)
     summary, optima = result.summary, result.optima
     stats = summary.statistics
     if args.json:

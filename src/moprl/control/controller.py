@@ -35,8 +35,8 @@ from numpy.typing import NDArray
 from moprl.defaults import CONTROLLER_STEPS, EPISODES
 from moprl.domains.base import Domain, Episodes, LetterColumns, SubtaskSpec
 from moprl.domains.grid import GridDomain
-from moprl.learning.config import PpoConfig, require_learning
-from moprl.learning.store import Run, RunError, verify_weights
+from moprl.learning.config import require_learning
+from moprl.learning.store import Run
 from moprl.subtasks.spec import Subtask
 from moprl.tasks import compile
 from moprl.tasks.automaton import Dfa
@@ -341,37 +341,17 @@ def load_path_policies(run: Run, path: Sequence[Subtask], seed: int = 0) -> list
     acting in the execution mode (greedy or sampled) it was estimated with."""
     require_learning("running the policies")
     import torch
-    from safetensors import SafetensorError
-    from safetensors.torch import load_file
 
-    from moprl.learning.ppo import make_policy
+    from moprl.learning.export import load_policy, run_config
 
     torch.manual_seed(seed)
     torch.set_num_threads(1)
-    settings = run.manifest.hyperparameters if run.manifest is not None else None
-    config = PpoConfig.from_json(dict(settings or {}),
-                                 f"{run.path / 'manifest.json'}: hyperparameters")
+    config = run_config(run)
     cache: dict[str, Policy] = {}
     out = []
     for sub in path:
         if sub.name not in cache:
-            weights = verify_weights(run.path, sub.name, run.manifest)
-            policy = make_policy(run.world, sub, config)
-            try:
-                state = load_file(str(weights))
-                policy.load_state_dict(state)
-            except (SafetensorError, RuntimeError, KeyError, ValueError, OSError) as exc:
-                first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc)
-                raise RunError(f"{weights}: not the safetensors weights of subtask "
-                               f"{sub.name!r} for this run's network ({first}); retrain it",
-                               hint="retrain") from None
-            bad = sorted(k for k, t in state.items()
-                         if t.is_floating_point() and not bool(torch.isfinite(t).all()))
-            if bad:
-                raise RunError(f"{weights}: the weights of subtask {sub.name!r} hold NaN or "
-                               f"infinite values ({', '.join(bad[:3])}); retrain it",
-                               hint="retrain")
-            policy.set_training_mode(False)
+            policy = load_policy(run, sub.name, config)
             stats = run.statistics.get(sub.name)
             cache[sub.name] = torch_policy(policy, stats is not None and stats.deterministic)
         out.append(cache[sub.name])

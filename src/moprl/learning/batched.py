@@ -41,6 +41,7 @@ from torch import nn
 
 from moprl.errors import MoprlError
 from moprl.learning.config import PpoConfig, lr_fraction
+from moprl.learning.curves import curve_row
 from moprl.learning.ppo import (
     ACTION_FEATURES,
     SCORE_GAIN,
@@ -218,9 +219,14 @@ def train_batched(world: World, subtasks: Sequence[Subtask], steps: int, seeds: 
 
 def train_stacked(world: World, subtasks: Sequence[Subtask], steps: int, seeds: Sequence[int],
                   config: PpoConfig,
-                  report: Callable[[str, int, int, int], None] | None = None) -> _Stacked:
+                  report: Callable[[str, int, int, int], None] | None = None,
+                  curves: list[list[dict[str, float]]] | None = None) -> _Stacked:
     """:func:`train_batched`'s training: the trained stack itself (slice ``i`` is
-    subtask ``i``'s policy; :func:`export_state` gives its SB3 weights)."""
+    subtask ``i``'s policy; :func:`export_state` gives its SB3 weights).
+
+    :param curves: if given, one list per subtask receives a row per rollout
+        (:data:`moprl.learning.curves.COLUMNS`); recording changes no number.
+    """
     if not config.action_features or config.crop_features:
         raise MoprlError("the batched learner needs action features and no one-hot crop")
     shapes = {s.area[2:] for s in subtasks}
@@ -251,7 +257,13 @@ def train_stacked(world: World, subtasks: Sequence[Subtask], steps: int, seeds: 
     successes = np.zeros(k, dtype=np.int64)
     gamma, lam = config.gamma, config.gae_lambda
     last_done = torch.ones(k, e)  # every slot starts an episode
+    ep_return = np.zeros((k, e), dtype=np.float64)  # the running training return per slot
     for rollout in range(n_rollouts):
+        roll_eps = np.zeros(k, dtype=np.int64)
+        roll_succ = np.zeros(k, dtype=np.int64)
+        roll_ret = np.zeros(k, dtype=np.float64)
+        losses = torch.zeros(3, k)  # policy, value, entropy: summed over minibatches
+        n_mb = 0
         optim.lr = config.learning_rate * lr_fraction(config, rollout, n_rollouts)
         buf_obs = torch.zeros(t, k, e, n_feat)
         buf_act = torch.zeros(t, k, e, dtype=torch.long)
@@ -271,12 +283,19 @@ def train_stacked(world: World, subtasks: Sequence[Subtask], steps: int, seeds: 
             rew = np.zeros((k, e), dtype=np.float64)
             done = np.zeros((k, e), dtype=bool)
             trunc = np.zeros((k, e), dtype=bool)
+            reached = np.zeros((k, e), dtype=bool)
             for i, env in enumerate(envs):
                 res = env.step(acts[i].astype(np.int64))
-                rew[i], done[i] = res.reward, res.done
+                rew[i], done[i], reached[i] = res.reward, res.done, res.reached
                 trunc[i] = res.truncated & ~res.terminated
                 episodes[i] += int(res.done.sum())
                 successes[i] += int(res.reached.sum())
+            if curves is not None:
+                ep_return += rew
+                roll_eps += done.sum(axis=1)
+                roll_succ += reached.sum(axis=1)
+                roll_ret += np.where(done, ep_return, 0.0).sum(axis=1)
+                ep_return[done] = 0.0
             r = torch.as_tensor(rew, dtype=torch.float32)
             if trunc.any():  # bootstrap truncated episodes with V(last observation)
                 with torch.no_grad():
@@ -311,8 +330,14 @@ def train_stacked(world: World, subtasks: Sequence[Subtask], steps: int, seeds: 
                 ratio = torch.exp(logp - f_logp[rows, mb])
                 surrogate = torch.min(a * ratio, a * ratio.clamp(1 - config.clip_range,
                                                                  1 + config.clip_range))
-                loss = (-surrogate.mean(dim=1) - config.ent_coef * entropy.mean(dim=1)
-                        + VF_COEF * ((f_ret[rows, mb] - values) ** 2).mean(dim=1)).sum()
+                policy_loss = -surrogate.mean(dim=1)
+                value_loss = ((f_ret[rows, mb] - values) ** 2).mean(dim=1)
+                mean_entropy = entropy.mean(dim=1)
+                loss = (policy_loss - config.ent_coef * mean_entropy
+                        + VF_COEF * value_loss).sum()
+                if curves is not None:
+                    losses += torch.stack([policy_loss, value_loss, mean_entropy]).detach()
+                    n_mb += 1
                 optim.zero_grad()
                 loss.backward()
                 _clip_per_policy(model, MAX_GRAD_NORM)
@@ -320,6 +345,13 @@ def train_stacked(world: World, subtasks: Sequence[Subtask], steps: int, seeds: 
         if report is not None:
             for i, s in enumerate(subtasks):
                 report(s.name, (rollout + 1) * e * t, int(episodes[i]), int(successes[i]))
+        if curves is not None:
+            mean_losses = (losses / max(1, n_mb)).tolist()
+            for i in range(k):
+                curves[i].append(curve_row(
+                    (rollout + 1) * e * t, int(episodes[i]), int(roll_eps[i]),
+                    int(roll_succ[i]), float(roll_ret[i]), mean_losses[0][i],
+                    mean_losses[1][i], mean_losses[2][i]))
     return model
 
 

@@ -71,6 +71,7 @@ from typing import Any
 import numpy as np
 import torch
 from gymnasium import spaces
+from numpy.typing import NDArray
 from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.policies import ActorCriticPolicy
@@ -79,6 +80,7 @@ from torch import nn
 
 from moprl.defaults import SUBTASK_STEPS
 from moprl.learning.config import PpoConfig, lr_fraction
+from moprl.learning.curves import curve_row
 from moprl.learning.store import SubtaskStats
 from moprl.learning.vecenv import BatchVecEnv, SubtaskVecEnv
 from moprl.subtasks.env import (
@@ -330,18 +332,46 @@ def make_policy(world: World, subtask: Subtask, config: PpoConfig) -> ActorCriti
 
 
 class _Progress(BaseCallback):
-    def __init__(self, report: Callable[[int, int, int], None] | None) -> None:
+    """Reports (steps, episodes, successes) after each rollout and, with ``curve``,
+    appends a learning-curve row (:mod:`moprl.learning.curves`); reads only what SB3
+    computes anyway."""
+
+    def __init__(self, report: Callable[[int, int, int], None] | None,
+                 curve: list[dict[str, float]] | None = None) -> None:
         super().__init__()
         self.report = report
+        self.curve = curve
+        self._return: NDArray[np.float64] | None = None
+        self._ended = self._succeeded = 0
+        self._ended_return = 0.0
 
     def _on_step(self) -> bool:
+        if self.curve is not None:
+            rewards = np.asarray(self.locals["rewards"], dtype=np.float64)
+            dones = np.asarray(self.locals["dones"], dtype=bool)
+            if self._return is None:
+                self._return = np.zeros_like(rewards)
+            self._return += rewards
+            self._ended_return += float(self._return[dones].sum())
+            self._return[dones] = 0.0
         return True
 
     def _on_rollout_end(self) -> None:
+        env = self.training_env
+        assert isinstance(env, BatchVecEnv)
         if self.report is not None:
-            env = self.training_env
-            assert isinstance(env, BatchVecEnv)
             self.report(int(self.num_timesteps), env.episodes_done, env.episode_successes)
+        if self.curve is not None:
+            logged = self.model.logger.name_to_value
+            nan = math.nan
+            self.curve.append(curve_row(
+                int(self.num_timesteps), env.episodes_done, env.episodes_done - self._ended,
+                env.episode_successes - self._succeeded, self._ended_return,
+                float(logged.get("train/policy_gradient_loss", nan)),
+                float(logged.get("train/value_loss", nan)),
+                -float(logged.get("train/entropy_loss", nan))))
+            self._ended, self._succeeded = env.episodes_done, env.episode_successes
+            self._ended_return = 0.0
 
 
 def sb3_learning_rate(config: PpoConfig, steps: int) -> Callable[[float], float]:
@@ -362,7 +392,8 @@ def sb3_learning_rate(config: PpoConfig, steps: int) -> Callable[[float], float]
 def train_policy(world: World, subtask: Subtask, steps: int, seed: int,
                  config: PpoConfig | None = None,
                  report: Callable[[int, int, int], None] | None = None,
-                 avoid: frozenset[Cell] = frozenset()) -> ActorCriticPolicy:
+                 avoid: frozenset[Cell] = frozenset(),
+                 curve: list[dict[str, float]] | None = None) -> ActorCriticPolicy:
     """Train a PPO policy for ``subtask`` for ``steps`` environment steps.
 
     :param world: the world.
@@ -372,6 +403,8 @@ def train_policy(world: World, subtask: Subtask, steps: int, seed: int,
     :param config: hyper-parameters (default: :class:`PpoConfig`'s defaults).
     :param report: called after each rollout with (steps, episodes, successes).
     :param avoid: cells that end a training episode as a failure.
+    :param curve: if given, receives a learning-curve row per rollout
+        (:mod:`moprl.learning.curves`).
     :return: the trained policy.
     """
     config = config if config is not None else PpoConfig()
@@ -391,7 +424,7 @@ def train_policy(world: World, subtask: Subtask, steps: int, seed: int,
                                "features_extractor_kwargs": extractor_kwargs(
                                    world, subtask, config, avoid)})
     if steps > 0:
-        model.learn(total_timesteps=steps, callback=_Progress(report))
+        model.learn(total_timesteps=steps, callback=_Progress(report, curve))
     policy: ActorCriticPolicy = model.policy
     policy.set_training_mode(False)
     return policy

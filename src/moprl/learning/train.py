@@ -30,8 +30,10 @@ from typing import Any, Protocol
 
 from moprl.defaults import DEFAULT_STEPS, EPISODES, PICK_EPISODES, THESIS_STEPS
 from moprl.errors import MoprlError
+from moprl.extras import require
 from moprl.io import atomic_write_bytes
 from moprl.learning.config import PpoConfig, require_learning
+from moprl.learning.curves import write_curves, write_tensorboard
 from moprl.learning.store import (
     BACKUP,
     LOCK,
@@ -69,6 +71,10 @@ class Progress(Protocol):
     def put(self, item: tuple[str, int, int, int]) -> None: ...
 
 
+#: Where learning curves go: CSV only, or CSV and TensorBoard.
+LOGS = ("csv", "tensorboard")
+
+
 def default_steps(world: World) -> int:
     """The thesis's budget for its worlds, :data:`DEFAULT_STEPS` otherwise."""
     return THESIS_STEPS.get(world.name, DEFAULT_STEPS)
@@ -93,6 +99,9 @@ class Job:
     :param out: the run directory.
     :param save: names of the subtasks whose results are wanted (a batched group
         retrained on resume keeps the results it already has).
+    :param log: where learning curves go besides ``curves/<subtask>.csv``: ``"csv"``
+        (nowhere else) or ``"tensorboard"`` (event files too;
+        :mod:`moprl.learning.curves`).
     """
 
     world_toml: str
@@ -103,6 +112,7 @@ class Job:
     config: dict[str, Any]
     out: str
     save: tuple[str, ...]
+    log: str = "csv"
 
 
 def run_job(job: Job, progress: Progress | None = None) -> list[dict[str, Any]]:
@@ -125,14 +135,15 @@ def run_job(job: Job, progress: Progress | None = None) -> list[dict[str, Any]]:
             progress.put((subtask.name, steps, episodes, successes))
 
     t0 = time.perf_counter()
-    policy = train_policy(world, subtask, job.steps, seed, config, report)
+    curve: list[dict[str, float]] = []
+    policy = train_policy(world, subtask, job.steps, seed, config, report, curve=curve)
     t1 = time.perf_counter()
     greedy = config.pick_mode and pick_mode(policy, world, subtask, PICK_EPISODES,
                                             seed + 2, config.max_steps)
     stats = estimate(policy, world, subtask, job.episodes, seed + 1,
                      max_steps=config.max_steps, deterministic=greedy)
     t2 = time.perf_counter()
-    return [_save(job, subtask, policy.state_dict(), stats, t1 - t0, t2 - t1, progress)]
+    return [_save(job, subtask, policy.state_dict(), stats, t1 - t0, t2 - t1, progress, curve)]
 
 
 def _run_batched(job: Job, world: World, subtasks: Sequence[Subtask], config: PpoConfig,
@@ -149,7 +160,8 @@ def _run_batched(job: Job, world: World, subtasks: Sequence[Subtask], config: Pp
 
     k = len(subtasks)
     t0 = time.perf_counter()
-    model = train_stacked(world, subtasks, job.steps, job.seeds, config, report)
+    curves: list[list[dict[str, float]]] = [[] for _ in subtasks]
+    model = train_stacked(world, subtasks, job.steps, job.seeds, config, report, curves)
     t1 = time.perf_counter()
     if config.pick_mode:
         pick = [sd + 2 for sd in job.seeds]
@@ -164,15 +176,21 @@ def _run_batched(job: Job, world: World, subtasks: Sequence[Subtask], config: Pp
                              [sd + 1 for sd in job.seeds], modes, config)
     t2 = time.perf_counter()
     return [_save(job, sub, export_state(model, i, world, sub), stats[i], (t1 - t0) / k,
-                  (t2 - t1) / k, progress)
+                  (t2 - t1) / k, progress, curves[i])
             for i, sub in enumerate(subtasks) if sub.name in job.save]
 
 
 def _save(job: Job, subtask: Subtask, state: dict[str, Any], stats: SubtaskStats,
           train_seconds: float, estimate_seconds: float, progress: Progress | None,
+          curve: Sequence[dict[str, float]] = (),
           ) -> dict[str, Any]:
-    """Write a subtask's weights (safetensors, atomically): its manifest entry."""
+    """Write a subtask's learning curve and weights (safetensors, atomically): its
+    manifest entry."""
     from safetensors.torch import save
+
+    write_curves(job.out, subtask.name, curve)
+    if job.log == "tensorboard":
+        write_tensorboard(job.out, subtask.name, curve)
 
     rel = weights_file(subtask.name)
     path = Path(job.out) / rel
@@ -188,7 +206,7 @@ def _save(job: Job, subtask: Subtask, state: dict[str, Any], stats: SubtaskStats
 
 def make_jobs(world: World, subtasks: Sequence[Subtask], pending: Sequence[Subtask], *,
               steps: int, episodes: int, seed: int, config: PpoConfig, out: Path,
-              ) -> list[Job]:
+              log: str = "csv") -> list[Job]:
     """The jobs for the pending subtasks: one each with the SB3 learner; with the
     batched one, fixed groups of ``config.group`` subtasks of one crop shape, taken
     in order from the *whole* set, so that a group (and so every result) does not
@@ -197,7 +215,7 @@ def make_jobs(world: World, subtasks: Sequence[Subtask], pending: Sequence[Subta
     wanted = {s.name for s in pending}
     if config.learner != "batched":
         return [Job(toml, (s.to_dict(),), steps, episodes, (subtask_seed(seed, s.name),), cfg,
-                    str(out), (s.name,)) for s in pending]
+                    str(out), (s.name,), log) for s in pending]
     by_shape: dict[tuple[int, int], list[Subtask]] = {}
     for s in subtasks:
         by_shape.setdefault((s.area[2], s.area[3]), []).append(s)
@@ -209,7 +227,7 @@ def make_jobs(world: World, subtasks: Sequence[Subtask], pending: Sequence[Subta
             if save:
                 jobs.append(Job(toml, tuple(s.to_dict() for s in part), steps, episodes,
                                 tuple(subtask_seed(seed, s.name) for s in part), cfg,
-                                str(out), save))
+                                str(out), save, log))
     return jobs
 
 
@@ -255,7 +273,7 @@ def train_run(world: World, subtasks: Sequence[Subtask], out: str | Path, steps:
               backend: str = "local", seed: int = 0, force: bool = False,
               config: PpoConfig | None = None,
               on_progress: Callable[[str, int, int, int], None] | None = None,
-              ray_address: str | None = None) -> TrainSummary:
+              ray_address: str | None = None, log: str = "csv") -> TrainSummary:
     """Train every pending subtask into run directory ``out``.
 
     :param world: the world.
@@ -271,10 +289,16 @@ def train_run(world: World, subtasks: Sequence[Subtask], out: str | Path, steps:
     :param on_progress: called with (subtask, steps, episodes, successes) updates;
         ``episodes == -1`` marks a finished subtask.
     :param ray_address: a Ray cluster address (default: a local ``ray.init()``).
+    :param log: learning curves: ``"csv"`` (``curves/<subtask>.csv``, always written)
+        or ``"tensorboard"`` (TensorBoard event files too; :mod:`moprl.learning.curves`).
     """
     cfg = config if config is not None else PpoConfig()
     if steps < 0 or episodes < 1:
         raise MoprlError("steps must be >= 0 and episodes >= 1")
+    if log not in LOGS:
+        raise MoprlError(f"log must be one of {', '.join(LOGS)}, not {log!r}")
+    if log == "tensorboard":
+        require("tensorboard", "log='tensorboard'")
     require_learning("training")
     out = Path(out)
     if out.exists() and not out.is_dir():
@@ -293,13 +317,14 @@ def train_run(world: World, subtasks: Sequence[Subtask], out: str | Path, steps:
         return _train_locked(world, subtasks, out, steps, episodes=episodes, workers=workers,
                              backend=backend, seed=seed, force=force, cfg=cfg,
                              on_progress=on_progress, ray_address=ray_address,
-                             read_only=read_only)
+                             read_only=read_only, log=log)
 
 
 def _train_locked(world: World, subtasks: Sequence[Subtask], out: Path, steps: int, *,
                   episodes: int, workers: int | None, backend: str, seed: int, force: bool,
                   cfg: PpoConfig, on_progress: Callable[[str, int, int, int], None] | None,
-                  ray_address: str | None, read_only: bool = False) -> TrainSummary:
+                  ray_address: str | None, read_only: bool = False,
+                  log: str = "csv") -> TrainSummary:
     """:func:`train_run` while holding the run directory's lock (or, for a
     directory this process cannot write, only if nothing is left to do)."""
     settings = {"steps": steps, "episodes": episodes, "seed": seed, "ppo": cfg.to_json()}
@@ -345,7 +370,7 @@ def _train_locked(world: World, subtasks: Sequence[Subtask], out: Path, steps: i
         write_manifest(out, manifest)
     t0 = time.perf_counter()
     jobs = make_jobs(world, subtasks, pending, steps=steps, episodes=episodes, seed=seed,
-                     config=cfg, out=out)
+                     config=cfg, out=out, log=log)
 
     def record(result: dict[str, Any]) -> None:
         nonlocal manifest
@@ -572,7 +597,7 @@ def train(world: World, subtasks: Sequence[Subtask], out: str | Path, *, steps: 
           episodes: int = EPISODES, workers: int | None = None, backend: str = "local",
           seed: int = 0, force: bool = False, config: PpoConfig | None = None,
           optimum: bool = True, on_progress: Callable[[str, int, int, int], None] | None = None,
-          ray_address: str | None = None) -> TrainResult:
+          ray_address: str | None = None, log: str = "csv") -> TrainResult:
     """``moprl train``: :func:`train_run`, with each subtask's exact optimum beside it.
 
     The optima do not depend on training, so unless the run keeps them already they
@@ -595,7 +620,7 @@ def train(world: World, subtasks: Sequence[Subtask], out: str | Path, *, steps: 
         start_local_workers()  # a new run: its workers' imports overlap what follows
     summary = train_run(world, subtasks, out, steps, episodes, workers, backend=backend,
                         seed=seed, force=force, config=cfg, on_progress=on_progress,
-                        ray_address=ray_address)
+                        ray_address=ray_address, log=log)
     optima = run_optima(summary.out, None if job is None else job.result()) if optimum else {}
     return TrainResult(summary, optima)
 
