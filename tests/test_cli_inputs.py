@@ -258,7 +258,7 @@ def test_training_without_the_learn_extra_writes_nothing(
                         lambda name, *a: None if name == "torch" else real(name, *a))
     out = tmp_path / "run"
     _fails_cleanly(["train", "four-rooms", "--steps", "64", "--out", str(out)], capsys,
-                   "needs the learn extra (torch not installed)", "pip install")
+                   "needs the 'learn' extra", "missing: torch", "pip install")
     assert not out.exists()
 
 

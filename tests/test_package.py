@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib
+import inspect
 import pkgutil
 import subprocess
 import sys
@@ -27,6 +28,10 @@ def test_every_subpackage_exports_its_api() -> None:
         assert len(set(exported)) == len(exported), f"{name}: duplicates in __all__"
         for attr in exported:
             assert hasattr(module, attr), f"{name}.__all__ names {attr!r}, which it lacks"
+        submodules = {m.name for m in pkgutil.iter_modules(module.__path__)}
+        hiding = sorted(a for a in exported if a in submodules
+                        and not inspect.ismodule(getattr(module, a)))
+        assert not hiding, f"{name}.{hiding} hide the submodules of the same name"
     pipeline = importlib.import_module("moprl.pipeline")
     assert {"plan_task", "evaluate", "run_model"} <= set(pipeline.__all__)
     learning = importlib.import_module("moprl.learning")

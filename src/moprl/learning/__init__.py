@@ -2,7 +2,8 @@
 
 The names below import no torch: settings (:class:`PpoConfig`), run directories
 (:func:`load_run`, :class:`Run`, :class:`Manifest`, domain runs) and training, which
-starts its torch workers in other processes (:func:`train_run`, :func:`train`). The
+starts its torch workers in other processes (:func:`train_run`; ``moprl train``'s
+:func:`moprl.learning.train.train` adds the exact optima). The
 modules that do import torch are imported by name: :mod:`moprl.learning.ppo` (the
 stable-baselines3 learner and estimation), :mod:`moprl.learning.batched` (the stacked
 learner), :mod:`moprl.learning.domain` (PPO over any domain: ``train_domain``,
@@ -23,7 +24,7 @@ from moprl.learning.store import (
     load_run,
     verify_weights,
 )
-from moprl.learning.train import TrainResult, TrainSummary, default_steps, train, train_run
+from moprl.learning.train import TrainResult, TrainSummary, default_steps, train_run
 
 __all__ = [
     "DomainRun",
@@ -42,7 +43,6 @@ __all__ = [
     "load_manifest",
     "load_run",
     "require_learning",
-    "train",
     "train_run",
     "verify_weights",
 ]
