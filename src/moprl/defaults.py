@@ -38,12 +38,12 @@ NINE_ROOM_TASKS = ("F g | F y", "(!R4 U p) & (!R7 U g)", "F y & F c & F p & F g"
 
 #: Wall times on 2 cores, as ``--help``, the README and the docs state them (a test
 #: keeps the three in step). Measured on the 2-core CI-class machine, 2026-12-15:
-#: ``moprl demo`` 36 s with a fresh cache and 10 s reusing its run;
+#: ``moprl demo`` 36-38 s with a fresh cache and 10-11 s reusing its run;
 #: ``moprl reproduce --quick`` 891 s (14 min 52 s wall); the pair measurement of the
 #: four-room set about 10 s; the full reproduction (three seeds) 75 minutes when
 #: ``docs/results.md`` was made (2026-12-13).
 TIME_ESTIMATES = {
-    "demo": "about 35 s",
+    "demo": "about 40 s",
     "demo_reused": "about 10 s",
     "pairs": "about 10 s",
     "quick": "about 15 minutes",
