@@ -99,8 +99,7 @@ def main() -> None:
     for n in (1, 64, 256):
         rows.append((f"moprl WorldBatch four-rooms N={n}", bench_batch(n, args.seconds)))
     for mode in ("sync", "vector_entry_point"):
-        rows.append((f"make_vec {mode} FourRooms-Goal N=64", bench_vector(mode, 64,
-                                                                          args.seconds)))
+        rows.append((f"gym.make_vec {mode} N=64", bench_vector(mode, 64, args.seconds)))
     print(f"| {'environment':<46} | {'steps/s':>12} | {'x Minigrid':>10} |")
     print(f"|{'-' * 48}|{'-' * 14}|{'-' * 12}|")
     for name, sps in rows:
