@@ -72,6 +72,7 @@ nav:
       - Planning: planning.md
       - Learning: learning.md
       - Control and guarantees: control.md
+      - The explorable report: report.md
       - Your own environment: domains.md
       - Reproducing the thesis: reproducing.md
   - Results:

@@ -19,7 +19,10 @@ def main(dist: Path) -> int:
     metadata = zipfile.ZipFile(wheel).read(info).decode()
     for needed in ("moprl/__init__.py", "moprl/__main__.py", "moprl/py.typed",
                    "moprl/world/maps/four-rooms.toml", "moprl/world/maps/nine-rooms.toml",
-                   "moprl/cli/__init__.py", "moprl/domains/rooms.py"):
+                   "moprl/cli/__init__.py", "moprl/domains/rooms.py",
+                   "moprl/experiments/report_assets/template.html",
+                   "moprl/experiments/report_assets/report.js",
+                   "moprl/experiments/report_assets/report.css"):
         if needed not in names:
             problems.append(f"wheel lacks {needed}")
     if not any(n.endswith(".dist-info/licenses/LICENSE") for n in names):
@@ -34,6 +37,7 @@ def main(dist: Path) -> int:
     for needed in ("LICENSE", "README.md", "CHANGELOG.md", "CITATION.cff", "mkdocs.yml",
                    "pyproject.toml", "tests/conftest.py", "tests/test_package.py",
                    "docs/design.md", "docs/tutorial.md", "docs/examples/corridor.py",
+                   "docs/report-schema.json",
                    "benchmarks/README.md", "src/moprl/world/maps/four-rooms.toml"):
         if needed not in members:
             problems.append(f"sdist lacks {needed}")

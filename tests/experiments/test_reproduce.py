@@ -63,6 +63,10 @@ def test_tiny_reproduction_complete(tmp_path: Path) -> None:
     assert len(doc["pac"]) == 8 and doc["pac"][0]["cost_bound"]["lower"] == 16
     for name in ("comparison.png", "pareto-task1.png", "curves.png"):
         assert (tmp_path / name).read_bytes()[:4] == b"\x89PNG"
+    # the explorable report of the four-room run, linked from report.md
+    assert doc["html"] == "report.html" and "[report.html](report.html)" in report
+    page = (tmp_path / "report.html").read_text()
+    assert "moprl-data" in page and "F (g & F (p & F (g & F start)))" in page
     # how well the plans predicted the controller, from the records themselves
     from moprl.experiments.reproduce import agreement
 

@@ -10,9 +10,10 @@ from __future__ import annotations
 import argparse
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
 from moprl.cli.common import EXIT_BAD_INPUT, EXIT_OK, EXIT_UNSAT
-from moprl.cli.running import parser_demo, parser_reproduce, parser_run
+from moprl.cli.running import parser_demo, parser_report, parser_reproduce, parser_run
 from moprl.cli.tasks import parser_plan, parser_task
 from moprl.cli.training import parser_optimal, parser_train
 from moprl.cli.worlds import cmd_show, parser_show, parser_subtasks, parser_worlds
@@ -38,8 +39,8 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
 
     for register in (parser_worlds, parser_show, parser_task, parser_subtasks,
-                     parser_train, parser_optimal, parser_plan, parser_run, parser_demo,
-                     parser_reproduce):
+                     parser_train, parser_optimal, parser_plan, parser_run, parser_report,
+                     parser_demo, parser_reproduce):
         register(sub)
     return parser
 
@@ -107,7 +108,7 @@ def _needed_extras(args: argparse.Namespace) -> list[tuple[str, str]]:
     # the library, which asks for the extra only when it must run policies)
     over_run = (args.command == "plan" and not getattr(args, "hlm", None)
                 and not getattr(args, "independent", False))
-    if args.command in ("train", "run", "demo", "reproduce") or over_run:
+    if args.command in ("train", "run", "demo", "reproduce", "report") or over_run:
         needed.append(("learn", command + (" over a run" if over_run else "")))
     if getattr(args, "backend", None) == "ray":
         needed.append(("ray", "--backend ray"))
@@ -128,6 +129,9 @@ def _check_early(args: argparse.Namespace) -> None:
     files = [getattr(args, name, None) for name in OUTPUT_FILE_OPTIONS]
     if args.func is cmd_show:
         files.append(args.out)
+    html = getattr(args, "html", None)
+    if html is not None:  # moprl demo --html [FILE]
+        files.append(html or str(Path(args.out) / "report.html"))
     for path in files:
         if path:
             check_output(path, getattr(args, "force", False))

@@ -157,6 +157,9 @@ def parser_demo(sub: Any) -> None:
                     "estimated and measured performance and guarantees; writes plots. "
                     f"Takes {TIME_ESTIMATES['demo']} on 2 cores, "
                     f"{TIME_ESTIMATES['demo_reused']} when the run is reused.")
+    p.add_argument("--html", metavar="FILE", nargs="?", const="",
+                   help="also write the explorable HTML report of the five tasks (default "
+                        "FILE: OUT/report.html)")
     p.set_defaults(func=cmd_demo)
 
 
@@ -168,8 +171,10 @@ def cmd_demo(args: argparse.Namespace) -> int:
         rows = demo(out, args.episodes, args.workers, args.seed, log=log,
                     conditioned=not args.independent, force=args.force,
                     on_progress=on_progress)
+    html = _demo_html(args, out)
     if args.json:
-        print_json({"run": str(out / "run"), "results": [r.to_json() for r in rows]})
+        print_json({"run": str(out / "run"), "results": [r.to_json() for r in rows],
+                    "html": html})
         return EXIT_OK
     from rich.table import Table
 
@@ -196,7 +201,30 @@ def cmd_demo(args: argparse.Namespace) -> int:
     inside = [r.estimate_inside_clopper_pearson for r in reports]
     print(f"estimate inside the measured Clopper-Pearson interval: {sum(inside)} of "
           f"{len(inside)} paths; plots in {out}/")
+    if html:
+        print(f"report: {html} (open it in a browser)")
     return EXIT_OK
+
+
+def _demo_html(args: argparse.Namespace, out: Path) -> str | None:
+    """``moprl demo --html``: the report of the demo's five tasks (its run, episodes
+    and seed); the file's name, or ``None`` without ``--html``."""
+    if args.html is None:
+        return None
+    import shlex
+
+    from moprl.defaults import FOUR_ROOM_TASKS
+    from moprl.experiments.html_report import report_document, write_report
+    from moprl.learning.store import load_run
+
+    path = args.html or str(out / "report.html")
+    with progress_bars() as (on_progress, _):
+        doc = report_document(load_run(out / "run"), FOUR_ROOM_TASKS, episodes=args.episodes,
+                              seed=args.seed, conditioned=not args.independent,
+                              command=shlex.join(["moprl", *args.argv]),
+                              on_progress=on_progress)
+    write_report(doc, path, args.force)
+    return path
 
 
 def parser_reproduce(sub: Any) -> None:
@@ -262,4 +290,50 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
         print_json(results)
     else:
         print(f"wrote {args.out}/report.md and results.json in {results['seconds']} s")
+    return EXIT_OK
+
+
+def parser_report(sub: Any) -> None:
+    """The ``moprl report`` command line."""
+    parents = [seed_option("simulation seed (default 0)"),
+               episodes_option(f"episodes per simulated path (default {EPISODES})"),
+               json_flag("print the report's JSON document on stdout (the data the page "
+                         "embeds)"), model_option(), force_option()]
+    p = sub.add_parser(
+        "report", parents=parents,
+        help="an HTML page to explore the Pareto paths of tasks (offline, one file)",
+        description="Plan each TASK over a trained RUN, simulate its Pareto paths (up to "
+                    "--simulate of them; the others show their estimates) and write one "
+                    "self-contained HTML file: per task the Pareto front (click or keyboard "
+                    "to select a path), the path on the map, its subtasks' estimated and "
+                    "measured success and failure causes, its guarantees, and an animation "
+                    "of one recorded episode. Works offline; open it in a browser.",
+        usage="moprl report RUN TASK [TASK ...] -o FILE [options]")
+    p.add_argument("run", metavar="RUN", help="a run directory from 'moprl train'")
+    p.add_argument("tasks", nargs="+", metavar="TASK", help='e.g. "F g & G !r3"')
+    p.add_argument("-o", "--output", metavar="HTML", required=True, help="the HTML file")
+    p.add_argument("--simulate", type=int_in(1, 1000), default=12, metavar="K",
+                   help="paths of each front to simulate (default 12: all of a small front; "
+                        "of a larger one the cheapest, the safest and evenly spread others)")
+    p.set_defaults(func=cmd_report)
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    import shlex
+
+    from moprl.experiments.html_report import report_document, write_report
+    from moprl.learning.store import load_run
+
+    run = load_run(args.run)
+    with progress_bars() as (on_progress, _):
+        doc = report_document(run, args.tasks, episodes=args.episodes, seed=args.seed,
+                              conditioned=not args.independent, simulate=args.simulate,
+                              command=shlex.join(["moprl", *args.argv]),
+                              on_progress=on_progress)
+    size = write_report(doc, args.output, args.force)
+    if args.json:
+        print_json(doc)
+        return EXIT_OK
+    print(f"wrote {args.output} ({size / 1024:.0f} KiB, {len(doc['tasks'])} task(s)); open it "
+          "in a browser")
     return EXIT_OK

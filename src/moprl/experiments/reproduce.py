@@ -360,6 +360,10 @@ def report_markdown(results: dict[str, Any], budget: Budget, command: str) -> st
     """The report: every table, our numbers next to the thesis's."""
     lines = ["# moprl reproduction of the MOPRL thesis", "",
              f"Budgets: {budget.label}. Command: `{command}`.", ""]
+    if results.get("html"):
+        lines += [f"Explore the four-room Pareto paths in [{results['html']}]({results['html']}) "
+                  "(open it in a browser: the fronts, the paths on the map, the guarantees, "
+                  "an episode of each path).", ""]
     if "comparison" in results:
         recs = results["comparison"]
         lines += ["## Comparison (thesis Table A.1, Figures 5.3/5.4)", "",
@@ -613,6 +617,9 @@ def reproduce(out: str | Path, budget: Budget, sections: tuple[str, ...] = SECTI
             episodes=min(EPISODES, budget.episodes), workers=workers, config=config, log=log)
         rooms.plot(results["rooms"], out / "rooms.png", force)
         section_done()
+    html = _html_report(out, budget, command, force, on_progress)
+    if html is not None:
+        results["html"] = html
     results["seconds"] = round(time.perf_counter() - t0, 1)
     write_output_text(out / "results.json",
                       dumps_json(results, indent=2) + "\n", force)
@@ -620,10 +627,26 @@ def reproduce(out: str | Path, budget: Budget, sections: tuple[str, ...] = SECTI
     return results
 
 
+def _html_report(out: Path, budget: Budget, command: str, force: bool,
+                 on_progress: OnProgress | None) -> str | None:
+    """``report.html`` beside ``report.md``: the explorable report of the five
+    four-room tasks over MOPRL's (small subtasks, seed 0) run of the comparison, when
+    that run exists; its file name, else ``None``."""
+    from moprl.experiments.html_report import report_document, write_report
+
+    run_dir = out / "runs" / "moprl-small-seed0"
+    if not (run_dir / "manifest.json").is_file():
+        return None
+    doc = report_document(load_run(run_dir), FOUR_ROOM_TASKS, episodes=budget.episodes,
+                          seed=0, command=command, on_progress=on_progress)
+    write_report(doc, out / "report.html", force)
+    return "report.html"
+
+
 def output_files(sections: tuple[str, ...]) -> list[str]:
     """The files :func:`reproduce` writes into its folder for these sections (run
     directories under ``runs/`` aside)."""
-    names = ["results.json", "report.md"]
+    names = ["results.json", "report.md", "report.html"]
     if "comparison" in sections:
         names.append("comparison.png")
     if "pareto" in sections:

@@ -1,0 +1,255 @@
+"""``moprl report``: one self-contained HTML file to choose among the Pareto paths.
+
+For each task the file shows the Pareto front (success against cost, every point
+clickable and keyboard-selectable, the safest path picked), the selected path drawn on
+the world map with its subtasks' operation areas, the subtask list with estimated and
+measured success and failure causes, the guarantees (Hoeffding, Clopper-Pearson, the
+cost bound), and an animation of one recorded episode (agent and obstacles) with
+play/pause and a step slider; beside them the task's automaton and the run's settings
+and versions.
+
+The data is one JSON document (:func:`report_document`, schema ``moprl-report`` version
+1, written down in ``docs/report.md`` and ``docs/report-schema.json``) embedded in the
+page; the page's script and style are moprl's own (``report_assets/``), inlined, so
+the file needs no network and no server. :func:`report_html` renders a document,
+:func:`write_report` writes it (atomically, under the output-file rules).
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+from collections.abc import Sequence
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from moprl.defaults import EPISODES
+from moprl.errors import MoprlError
+from moprl.io import write_output_text
+from moprl.learning.store import Run
+from moprl.pipeline import evaluate_paths, plan_task, run_model
+from moprl.planning import ParetoPath, Plan
+from moprl.progress import OnProgress, counted
+from moprl.subtasks.spec import Subtask
+from moprl.world.paths import distances_to
+from moprl.world.spec import Cell, World
+
+__all__ = ["FORMAT", "VERSION", "report_document", "report_html", "simulated_ranks",
+           "write_report"]
+
+#: The document's ``format`` and ``version``.
+FORMAT = "moprl-report"
+VERSION = 1
+
+#: Paths of a front simulated by default (all of them up to this many).
+SIMULATE = 12
+
+
+def simulated_ranks(front: Sequence[ParetoPath], limit: int) -> list[int]:
+    """Which ranks (1-based, front order: by cost) of a front are simulated: all of
+    them up to ``limit``, otherwise the safest, the cheapest, the most expensive and
+    evenly spread others, ``limit`` in all (the safest alone for ``limit = 1``)."""
+    n = len(front)
+    if n <= limit:
+        return list(range(1, n + 1))
+    safest = max(range(n), key=lambda i: (front[i].success, -front[i].cost)) + 1
+    wanted = [safest, 1, n, *(int(r) for r in np.linspace(1, n, limit).round())]
+    picks: list[int] = []
+    for r in [*wanted, *range(1, n + 1)]:
+        if r not in picks:
+            picks.append(r)
+        if len(picks) == limit:
+            break
+    return sorted(picks)
+
+
+def _route(world: World, sub: Subtask) -> list[list[int]]:
+    """An obstacle-free shortest route of a subtask inside its area, start to goal
+    (cells ``[x, y]``), for drawing; the straight start and goal if none exists."""
+    x0, y0, w, h = sub.area
+    inside = np.zeros((world.height, world.width), dtype=bool)
+    inside[y0:y0 + h, x0:x0 + w] = True
+    for cx, cy in sub.exclude:
+        inside[cy, cx] = False
+    target = np.zeros_like(inside)
+    target[sub.goal[1], sub.goal[0]] = True
+    dist = distances_to(world, target, passable=inside)
+    cell = sub.start
+    route = [list(cell)]
+    if dist[cell[1], cell[0]] < 0:
+        return [list(sub.start), list(sub.goal)]
+    while cell != sub.goal:
+        x, y = cell
+        options: list[Cell] = [(x, y - 1), (x + 1, y), (x, y + 1), (x - 1, y)]
+        here = dist[y, x]
+        cell = next(c for c in options if 0 <= c[0] < world.width and 0 <= c[1] < world.height
+                    and dist[c[1], c[0]] == here - 1)
+        route.append(list(cell))
+    return route
+
+
+def _world_json(world: World) -> dict[str, Any]:
+    rooms = world.room
+    labelled = [{"cell": [x, y], "labels": list(labels),
+                 "color": next((world.label_color(lb) for lb in labels
+                                if world.label_color(lb)), None)}
+                for (x, y), labels in sorted(world.labelled_cells.items())]
+    return {"name": world.name, "description": world.description, "width": world.width,
+            "height": world.height,
+            "walls": ["".join("#" if world.wall[y, x] else "." for x in range(world.width))
+                      for y in range(world.height)],
+            "doors": [list(c) for c in world.doors],
+            "rooms": [[int(v) for v in row] for row in rooms.tolist()],
+            "room_names": list(world.room_labels), "labelled": labelled,
+            "start": list(world.start), "obstacles": int(world.num_obstacles)}
+
+
+def _versions() -> dict[str, str]:
+    from importlib.metadata import PackageNotFoundError, version
+
+    out = {"python": platform.python_version()}
+    for pkg in ("moprl", "numpy", "gymnasium", "stable-baselines3", "torch"):
+        try:
+            out[pkg] = version(pkg)
+        except PackageNotFoundError:
+            continue
+    return out
+
+
+def _stage_failures(sim: Any, n: int) -> list[dict[str, int]]:
+    """Per subtask of the path: the failed episodes that ended in it, by cause."""
+    out: list[dict[str, int]] = [{} for _ in range(n)]
+    for i, (stage, cause) in enumerate(zip(sim.stage.tolist(), sim.cause, strict=True)):
+        if not sim.success[i] and cause and 0 <= stage < n:
+            out[stage][cause] = out[stage].get(cause, 0) + 1
+    return out
+
+
+def _episode(sim: Any) -> dict[str, Any]:
+    frames = [{"agent": list(agent), "obstacles": [list(o) for o in obstacles]}
+              for agent, obstacles in sim.trajectories]
+    return {"success": bool(sim.success[0]), "cause": sim.cause[0] or None,
+            "steps": int(sim.steps[0]), "frames": frames}
+
+
+def _task_json(run: Run, result: Plan, episodes: int, seed: int, limit: int,
+               ) -> dict[str, Any]:
+    dfa = result.dfa
+    doc: dict[str, Any] = {
+        "task": result.task, "satisfiable": result.satisfiable,
+        "explanation": None if result.satisfiable else result.explain(),
+        "automaton": {"states": int(dfa.num_states), "letters": len(dfa.alphabet),
+                      "class": dfa.kind},
+        "front": [], "picked": None, "simulated": {}}
+    if not result.satisfiable:
+        return doc
+    paths = list(result.paths)
+    cheapest, safest = result.cheapest(), result.safest()
+    for rank, p in enumerate(paths, start=1):
+        choice = "safest" if p is safest else "cheapest" if p is cheapest else None
+        doc["front"].append({"rank": rank, "success": p.success, "cost": p.cost,
+                             "subtasks": list(p.subtasks), "choice": choice})
+    doc["picked"] = paths.index(safest) + 1
+    ranks = simulated_ranks(paths, limit)
+    evals = evaluate_paths(run, result, [paths[r - 1] for r in ranks], episodes, seed,
+                           record=True, choices=[f"rank {r}" for r in ranks])
+    for r, ev in zip(ranks, evals, strict=True):
+        doc["simulated"][str(r)] = {
+            "report": ev.report.to_json(),
+            "stage_failures": _stage_failures(ev.simulation, len(ev.path.subtasks)),
+            "episode": _episode(ev.simulation)}
+    return doc
+
+
+def report_document(run: Run, tasks: Sequence[str], *, episodes: int = EPISODES,
+                    seed: int = 0, conditioned: bool = True, simulate: int = SIMULATE,
+                    command: str = "", on_progress: OnProgress | None = None,
+                    ) -> dict[str, Any]:
+    """The report's data: the world, the run's subtasks, and per task its front, the
+    simulated paths' reports and one recorded episode each.
+
+    :param run: a trained grid run (:func:`moprl.learning.load_run`).
+    :param tasks: the tasks (LTLf text).
+    :param episodes: controller episodes per simulated path.
+    :param seed: the simulations' seed (the same for every path).
+    :param conditioned: plan with the conditioned model (:func:`moprl.pipeline.run_model`).
+    :param simulate: how many paths of each front to simulate (:func:`simulated_ranks`;
+        the others show their estimates only).
+    :param command: the command line that made it (shown in the page).
+    :param on_progress: ``(what, done, total)`` per task (:mod:`moprl.progress`).
+    :raises MoprlError: for no task, or a run of another domain than a grid world.
+    """
+    if not isinstance(run, Run):
+        raise MoprlError("the HTML report draws a grid world: give a run of a grid world")
+    if not tasks:
+        raise MoprlError("give at least one task")
+    if simulate < 1:
+        raise MoprlError("simulate must be >= 1")
+    model = run_model(run, conditioned=conditioned, on_progress=on_progress)
+    world = run.world
+    subtasks = []
+    for sub in run.subtasks:
+        st = run.statistics.get(sub.name)
+        subtasks.append({"name": sub.name, "start": list(sub.start), "goal": list(sub.goal),
+                         "area": list(sub.area), "exclude": sorted(list(c) for c in sub.exclude),
+                         "success": None if st is None else st.success,
+                         "cost": None if st is None else st.cost,
+                         "mode": None if st is None else
+                         ("greedy" if st.deterministic else "sampled"),
+                         "route": _route(world, sub)})
+    settings = run.manifest.settings if run.manifest is not None else None
+    hyper = run.manifest.hyperparameters if run.manifest is not None else None
+    docs = [_task_json(run, plan_task(run, task, model), episodes, seed, simulate)
+            for task in counted(tasks, "report: tasks", len(tasks), on_progress)]
+    return {"format": FORMAT, "version": VERSION, "command": command,
+            "versions": _versions(),
+            "run": {"path": str(run.path), "settings": dict(settings or {}),
+                    "learner": dict(hyper or {}), "subtasks": len(run.subtasks)},
+            "settings": {"episodes": episodes, "seed": seed, "conditioned": conditioned,
+                         "simulated_per_task": simulate},
+            "world": _world_json(world), "subtasks": subtasks, "tasks": docs}
+
+
+def _asset(name: str) -> str:
+    return resources.files("moprl.experiments").joinpath("report_assets", name).read_text(
+        encoding="utf-8")
+
+
+def report_html(doc: dict[str, Any]) -> str:
+    """The page of a report document: the template with the style, the script and
+    the document (as ``application/json``, ``</`` escaped) inlined."""
+    data = json.dumps(_finite(doc), separators=(",", ":"), allow_nan=False)
+    data = data.replace("</", "<\\/")
+    title = "moprl report: " + ", ".join(t["task"] for t in doc["tasks"])
+    page = _asset("template.html")
+    for key, value in (("{{TITLE}}", _escape(title)), ("{{STYLE}}", _asset("report.css")),
+                       ("{{SCRIPT}}", _asset("report.js")), ("{{DATA}}", data)):
+        page = page.replace(key, value)
+    return page
+
+
+def _finite(value: Any) -> Any:
+    """``value`` with NaN and infinities as ``None`` (JSON has no NaN)."""
+    if isinstance(value, float):
+        return value if np.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_finite(v) for v in value]
+    return value
+
+
+def _escape(text: str) -> str:
+    return (text.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;")
+            .replace('"', "&quot;"))
+
+
+def write_report(doc: dict[str, Any], path: str | Path, force: bool = False) -> int:
+    """Write the page of ``doc`` to ``path`` (atomically; another user's file only
+    with ``force``); returns its size in bytes."""
+    page = report_html(doc)
+    write_output_text(path, page, force)
+    return len(page.encode("utf-8"))

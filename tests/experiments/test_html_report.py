@@ -1,0 +1,266 @@
+"""The explorable HTML report: its JSON document against the schema in docs/, its
+contents against the plan and the simulations, the page self-contained, and (where a
+browser is installed; required in .ci/run) the page driven in headless Chromium."""
+
+from __future__ import annotations
+
+import copy
+import itertools
+import json
+import os
+import re
+import shutil
+import time
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+pytest.importorskip("torch")
+
+from moprl.cli import main
+from moprl.experiments.html_report import (
+    report_document,
+    report_html,
+    simulated_ranks,
+    write_report,
+)
+from moprl.learning import load_run
+from moprl.planning import ParetoPath
+
+ROOT = Path(__file__).resolve().parents[2]
+SCHEMA = json.loads((ROOT / "docs" / "report-schema.json").read_text())
+TASKS = ["F g | F p", "F g & G !r3", "G !start"]   # the last one cannot be satisfied
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The demo's run: the 20 small four-room subtasks at the thesis's budget, seed 0
+    (its F g | F p front has three paths)."""
+    from moprl.learning.train import train_run
+    from moprl.subtasks import load_subtasks
+    from moprl.world import load_world
+
+    world = load_world("four-rooms")
+    out = tmp_path_factory.mktemp("report") / "run"
+    train_run(world, load_subtasks("small", world), out, 5000, 600, 2, seed=0)
+    return out
+
+
+@pytest.fixture(scope="module")
+def doc(run_dir: Path) -> dict[str, Any]:
+    return report_document(load_run(run_dir), TASKS, episodes=120, seed=0, command="test")
+
+
+def test_document_matches_the_schema(doc: dict[str, Any]) -> None:
+    jsonschema = pytest.importorskip("jsonschema")
+    validator = jsonschema.Draft202012Validator(SCHEMA)
+    validator.check_schema(SCHEMA)
+    embedded = _embedded(report_html(doc))
+    validator.validate(embedded)
+    for broken in (lambda d: d.pop("tasks"), lambda d: d.update(format="other"),
+                   lambda d: d["tasks"][0]["front"][0].update(success=1.5),
+                   lambda d: d["world"].update(walls=["#x#"]),
+                   lambda d: d["tasks"][0]["simulated"].update({"0": {}})):
+        bad = copy.deepcopy(embedded)
+        broken(bad)
+        with pytest.raises(jsonschema.ValidationError):
+            validator.validate(bad)
+
+
+def test_document_is_the_plan_and_its_simulations(doc: dict[str, Any], run_dir: Path) -> None:
+    from moprl.pipeline import plan_task, run_model
+
+    run = load_run(run_dir)
+    model = run_model(run)
+    first, avoid, unsat = doc["tasks"]
+    plan = plan_task(run, "F g | F p", model)
+    assert [(p["success"], p["cost"], tuple(p["subtasks"])) for p in first["front"]] == \
+        [(p.success, p.cost, p.subtasks) for p in plan.paths]
+    assert len(first["front"]) >= 2
+    assert first["front"][first["picked"] - 1]["subtasks"] == list(plan.safest().subtasks)
+    assert first["automaton"] == {"states": plan.dfa.num_states,
+                                  "letters": len(plan.dfa.alphabet), "class": plan.dfa.kind}
+    for task in (first, avoid):
+        assert sorted(task["simulated"], key=int) == [str(r["rank"]) for r in task["front"]]
+        for rank, sim in task["simulated"].items():
+            rep = sim["report"]
+            assert rep["path"] == task["front"][int(rank) - 1]["subtasks"]
+            m = rep["measured"]
+            assert m["episodes"] == 120
+            lost = sum(sum(f.values()) for f in sim["stage_failures"])
+            assert lost == m["episodes"] - m["successes"]          # every failure placed
+            assert [s["subtask"] for s in rep["stages"]] == rep["path"]
+            ep = sim["episode"]
+            assert ep["frames"][0]["agent"] == doc["world"]["start"]
+            assert len(ep["frames"][0]["obstacles"]) == doc["world"]["obstacles"]
+            assert ep["success"] == (ep["cause"] is None)
+    assert unsat["satisfiable"] is False and unsat["front"] == [] and unsat["explanation"]
+    names = {s["name"]: s for s in doc["subtasks"]}
+    for s in names.values():                 # routes go cell by cell, start to goal
+        route = s["route"]
+        assert route[0] == s["start"] and route[-1] == s["goal"]
+        assert all(abs(a[0] - b[0]) + abs(a[1] - b[1]) == 1 for a, b in itertools.pairwise(route))
+
+
+def _embedded(page: str) -> dict[str, Any]:
+    match = re.search(r'<script type="application/json" id="moprl-data">(.*?)</script>', page,
+                      re.DOTALL)
+    assert match is not None
+    return json.loads(match.group(1))
+
+
+def test_page_is_self_contained_and_small(doc: dict[str, Any], tmp_path: Path) -> None:
+    out = tmp_path / "r.html"
+    size = write_report(doc, out)
+    page = out.read_text()
+    assert size == len(page.encode()) and size < 400_000
+    assert not re.search(r"<(script|link|img)[^>]+(src|href)=", page)   # nothing loaded
+    assert "http://" not in page.replace("http://www.w3.org/2000/svg", "")
+    data = page.split('id="moprl-data">', 1)[1].split("</script>", 1)[0]
+    assert "</" not in data
+    evil = copy.deepcopy(doc)
+    evil["command"] = "</script><script>alert(1)</script>"
+    assert _embedded(report_html(evil))["command"] == evil["command"]
+
+
+def test_simulated_ranks() -> None:
+    def front(n: int, best: int) -> list[ParetoPath]:
+        return [ParetoPath(0.99 if i + 1 == best else 0.5, float(i), ("a",), (), ())
+                for i in range(n)]
+    assert simulated_ranks(front(5, 5), 12) == [1, 2, 3, 4, 5]
+    assert simulated_ranks(front(5, 3), 1) == [3]                  # the safest alone
+    assert simulated_ranks(front(5, 3), 3) == [1, 3, 5]
+    picked = simulated_ranks(front(100, 37), 12)
+    assert len(picked) == 12 and picked == sorted(set(picked))
+    assert {1, 37, 100} <= set(picked)
+
+
+def test_cli_report(run_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "report.html"
+    assert main(["report", str(run_dir), "F g", "-o", str(out), "--episodes", "40",
+                 "--simulate", "1"]) == 0
+    assert "wrote" in capsys.readouterr().out
+    doc = _embedded(out.read_text())
+    assert doc["settings"]["episodes"] == 40 and len(doc["tasks"][0]["simulated"]) == 1
+    mine = tmp_path / "mine.html"
+    mine.write_text("my notes")
+    assert main(["report", str(run_dir), "F g", "-o", str(mine)]) == 2
+    assert mine.read_text() == "my notes"
+
+
+# ------------------------------------------------------------------ in a real browser
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+        "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+
+
+@pytest.fixture(scope="module")
+def browser() -> Any:
+    required = os.environ.get("MOPRL_REQUIRE_BROWSER") == "1"
+    try:
+        from playwright.sync_api import sync_playwright
+    except ImportError:
+        if required:
+            raise
+        pytest.skip("playwright is not installed (pip install playwright)")
+    if CHROMIUM is None:
+        if required:
+            raise RuntimeError("MOPRL_REQUIRE_BROWSER=1 but no chromium on PATH")
+        pytest.skip("no chromium installed (apt-get install chromium)")
+    with sync_playwright() as pw:
+        b = pw.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+        yield b
+        b.close()
+
+
+def _open(browser: Any, path: Path, width: int = 1280, height: int = 800) -> tuple[Any, list]:
+    page = browser.new_page(viewport={"width": width, "height": height})
+    errors: list[str] = []
+    page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+    page.on("pageerror", lambda e: errors.append(str(e)))
+    page.goto(path.as_uri())
+    return page, errors
+
+
+@pytest.mark.browser
+def test_page_in_chromium(browser: Any, doc: dict[str, Any], tmp_path: Path) -> None:
+    out = tmp_path / "report.html"
+    write_report(doc, out)
+    page, errors = _open(browser, out)
+    task = doc["tasks"][0]
+    picked = task["picked"]
+    assert page.locator("#front .point").count() == len(task["front"])
+    assert page.locator("#app").get_attribute("data-selected") == str(picked)
+    boxes = {s: page.locator(s).bounding_box() for s in (
+        "#front-panel", "#plan-panel", "#map-panel", "#info-panel", ".table-box",
+        "#guarantees", "#plan-path", "#map")}
+    other = next(r["rank"] for r in task["front"] if r["rank"] != picked)
+    path = task["front"][other - 1]["subtasks"]
+    page.locator(f'#front .point[data-rank="{other}"]').click()
+    assert page.locator("#map-path").get_attribute("data-rank") == str(other)
+    assert page.locator("#plan-path").inner_text().endswith(" \u2192 ".join(path))
+    rows = page.locator("#subtask-table tbody tr td:nth-child(2)").all_inner_texts()
+    assert rows == path
+    drawn = page.locator("#map-path polyline").evaluate_all(
+        "els => els.map(e => e.getAttribute('data-subtask'))")
+    assert drawn == path
+    for sel, box in boxes.items():             # no layout shift on selection
+        assert page.locator(sel).bounding_box() == box, sel
+    page.locator("#play").click()
+    page.wait_for_timeout(700)
+    step = int(page.locator("#frame-label").inner_text().split()[1])
+    assert step >= 3
+    assert page.locator("#map-agents .agent").count() == 1
+    assert page.locator("#map-agents .obstacle").count() == doc["world"]["obstacles"]
+    page.locator(f'#front .point[data-rank="{other}"]').focus()
+    page.keyboard.press("ArrowLeft" if other > 1 else "ArrowRight")
+    moved = page.locator("#app").get_attribute("data-selected")
+    assert moved == str(other - 1 if other > 1 else other + 1)
+    page.locator("#tasks button").nth(2).click()          # the unsatisfiable task
+    assert "No subtask sequence" in (page.locator("#front").text_content() or "")
+    page.screenshot(path=str(tmp_path / "report.png"))
+    assert (tmp_path / "report.png").stat().st_size > 10_000
+    assert errors == []
+    narrow, errors = _open(browser, out, 560, 900)          # a narrow window: no overflow
+    assert narrow.evaluate("document.documentElement.scrollWidth") <= 560
+    assert errors == []
+
+
+@pytest.mark.browser
+def test_a_thousand_path_front_loads_without_lag(browser: Any, doc: dict[str, Any],
+                                                 tmp_path: Path) -> None:
+    big = copy.deepcopy(doc)
+    task = big["tasks"][0]
+    template = task["front"][0]
+    task["front"] = [{**template, "rank": i + 1, "cost": 10.0 + i * 0.05,
+                      "success": 0.5 + 0.49 * i / 999, "choice": None} for i in range(1000)]
+    task["picked"] = 1000
+    task["simulated"] = {"1": doc["tasks"][0]["simulated"]["1"]}
+    out = tmp_path / "big.html"
+    write_report(big, out)
+    t0 = time.perf_counter()
+    page, errors = _open(browser, out)
+    assert page.locator("#front .point").count() == 1000
+    loaded = time.perf_counter() - t0
+    t1 = time.perf_counter()
+    page.locator('#front .point[data-rank="500"]').dispatch_event("click")  # dense: no gap
+    assert page.locator("#app").get_attribute("data-selected") == "500"
+    clicked = time.perf_counter() - t1
+    assert loaded < 5.0 and clicked < 1.0, (loaded, clicked)
+    assert errors == []
+
+
+def test_demo_html(run_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """``moprl demo --html`` (its run reused: the module's run is the demo's) writes the
+    report of the five tasks beside the plots and names it."""
+    out = tmp_path / "demo"
+    shutil.copytree(run_dir, out / "run", ignore=shutil.ignore_patterns(".moprl.lock"))
+    assert main(["demo", "--out", str(out), "--episodes", "60", "--html"]) == 0
+    text = capsys.readouterr().out
+    assert f"report: {out / 'report.html'}" in text
+    doc = _embedded((out / "report.html").read_text())
+    from moprl.defaults import FOUR_ROOM_TASKS
+
+    assert [t["task"] for t in doc["tasks"]] == list(FOUR_ROOM_TASKS)
+    assert doc["settings"]["episodes"] == 60
