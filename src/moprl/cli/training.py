@@ -84,19 +84,37 @@ def parser_train(sub: Any) -> None:
                    help="learning curves (success, return, losses per rollout): csv "
                         "(default, RUN/curves/<subtask>.csv) or tensorboard (also event "
                         "files in RUN/tensorboard; needs the tensorboard extra)")
+    p.add_argument("--target", type=float, metavar="P",
+                   help="train each subtask in rounds of the budget until the lower end of "
+                        "the 95%% Clopper-Pearson interval of its estimated success reaches P "
+                        "(or its exact optimum minus 0.005, where that is lower), or until "
+                        "--max-steps-per-subtask; the manifest keeps each subtask's rounds, "
+                        "steps and why it stopped (also a 'target' setting of --config)")
+    p.add_argument("--max-steps-per-subtask", type=int_in(1, 10**10), metavar="N",
+                   help="with --target: the most steps one subtask may take (default: 10x "
+                        "the per-subtask budget)")
     p.set_defaults(func=cmd_train)
 
 
 def cmd_train(args: argparse.Namespace) -> int:
     from moprl.learning.config import PpoConfig, dumps_config
-    from moprl.learning.store import default_run_dir, optima_json
+    from moprl.learning.store import default_run_dir, load_manifest, optima_json
+    from moprl.learning.target import lower_bound
     from moprl.learning.train import default_steps, train
     from moprl.subtasks import load_subtasks
     from moprl.world import load_world
 
-    config = PpoConfig.resolve(args.preset, args.config,
-                               None if args.learner is None else {"learner": args.learner},
-                               "--learner")
+    overrides: dict[str, object] = {}
+    if args.learner is not None:
+        overrides["learner"] = args.learner
+    if args.target is not None:
+        overrides["target"] = args.target
+    if args.max_steps_per_subtask is not None:
+        overrides["target_steps"] = args.max_steps_per_subtask
+    config = PpoConfig.resolve(args.preset, args.config, overrides or None,
+                               "--learner, --target, --max-steps-per-subtask")
+    if config.target_steps is not None and config.target is None:
+        raise MoprlError("--max-steps-per-subtask bounds training to a target: give --target")
     if args.print_config:
         if args.json:
             print_json(config.to_json())
@@ -117,34 +135,54 @@ def cmd_train(args: argparse.Namespace) -> int:
                        on_progress=on_progress, ray_address=args.ray_address, log=args.log)
     summary, optima = result.summary, result.optima
     stats = summary.statistics
+    training = load_manifest(summary.out).training or {}
     if args.json:
-        print_json({"run": str(summary.out), "world": world.name, "steps": steps,
-                     "trained": summary.trained, "skipped": summary.skipped,
-                     "seconds": summary.seconds,
-                     "statistics": {k: v.to_json() for k, v in stats.items()},
-                     "optimum": optima_json(optima)})
+        doc = {"run": str(summary.out), "world": world.name, "steps": steps,
+               "trained": summary.trained, "skipped": summary.skipped,
+               "seconds": summary.seconds,
+               "statistics": {k: v.to_json() for k, v in stats.items()},
+               "optimum": optima_json(optima)}
+        if config.target is not None:
+            doc["target"] = config.target
+            doc["training"] = dict(training)
+        print_json(doc)
         return EXIT_OK
     from rich.table import Table
 
     table = Table(title=f"{len(stats)} subtasks in {summary.out} ({steps} steps each, "
                         f"{args.episodes} evaluation episodes)")
-    for col in ("subtask", "success", "optimum", "mode", "cost", "optimal cost", "cost std"):
+    columns = ["subtask", "success", "optimum", "mode", "cost", "optimal cost", "cost std"]
+    if config.target is not None:
+        columns += ["CP low", "rounds", "steps", "stopped"]
+    for col in columns:
         table.add_column(col, justify="left" if col == "subtask" else "right")
     for s in subtasks:
         st = stats.get(s.name)
         if st is None:
             continue
         opt = optima.get(s.name)
-        table.add_row(s.name, f"{st.success:.3f}",
-                      "-" if opt is None else f"{opt.success:.3f}",
-                      "greedy" if st.deterministic else "sampled",
-                      "-" if st.cost is None else f"{st.cost:.1f}",
-                      "-" if opt is None or opt.cost is None else f"{opt.cost:.1f}",
-                      "-" if st.cost_std is None else f"{st.cost_std:.1f}")
+        cells = [s.name, f"{st.success:.3f}",
+                 "-" if opt is None else f"{opt.success:.3f}",
+                 "greedy" if st.deterministic else "sampled",
+                 "-" if st.cost is None else f"{st.cost:.1f}",
+                 "-" if opt is None or opt.cost is None else f"{opt.cost:.1f}",
+                 "-" if st.cost_std is None else f"{st.cost_std:.1f}"]
+        if config.target is not None:
+            rec = training.get(s.name) or {}
+            cells += [f"{lower_bound(st):.4f}", str(rec.get("rounds", "-")),
+                      f"{rec.get('steps', 0):,}", str(rec.get("stopped") or "-")]
+        table.add_row(*cells)
     table_console().print(table)
     mean = sum(v.success for v in stats.values()) / max(1, len(stats))
     print(f"trained {len(summary.trained)}, reused {len(summary.skipped)} in "
           f"{summary.seconds:.1f} s; mean success {mean:.3f}")
+    if config.target is not None and training:
+        spent = sum(int(r.get("steps", 0)) for r in training.values())
+        why = [str(r.get("stopped")) for r in training.values()]
+        print(f"target {config.target}: {spent:,} steps in all "
+              f"({spent / max(1, len(training)):,.0f} per subtask); stopped: "
+              + ", ".join(f"{w} {why.count(w)}" for w in ("target", "optimum", "cap")
+                          if why.count(w)))
     return EXIT_OK
 
 

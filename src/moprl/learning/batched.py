@@ -220,12 +220,16 @@ def train_batched(world: World, subtasks: Sequence[Subtask], steps: int, seeds: 
 def train_stacked(world: World, subtasks: Sequence[Subtask], steps: int, seeds: Sequence[int],
                   config: PpoConfig,
                   report: Callable[[str, int, int, int], None] | None = None,
-                  curves: list[list[dict[str, float]]] | None = None) -> _Stacked:
+                  curves: list[list[dict[str, float]]] | None = None,
+                  init: Sequence[dict[str, torch.Tensor] | None] | None = None) -> _Stacked:
     """:func:`train_batched`'s training: the trained stack itself (slice ``i`` is
     subtask ``i``'s policy; :func:`export_state` gives its SB3 weights).
 
     :param curves: if given, one list per subtask receives a row per rollout
         (:data:`moprl.learning.curves.COLUMNS`); recording changes no number.
+    :param init: per subtask, weights to start from (a stored policy's state dict, as
+        :func:`export_state` gives it) instead of a fresh initialisation; training to a
+        target continues this way round after round.
     """
     if not config.action_features or config.crop_features:
         raise MoprlError("the batched learner needs action features and no one-hot crop")
@@ -250,6 +254,9 @@ def train_stacked(world: World, subtasks: Sequence[Subtask], steps: int, seeds: 
     obs_now = features(np.concatenate([env.observe() for env in envs]))
     n_feat = obs_now.shape[-1]
     model = _Stacked(k, n_feat, config.net_arch, seeds)
+    for i, state in enumerate(init or []):
+        if state is not None:
+            import_state(model, i, state)
     optim = _Adam(list(model.parameters()), lr=config.learning_rate, eps=ADAM_EPS)
     n_rollouts = max(1, math.ceil(steps / (e * t))) if steps > 0 else 0
     batch = min(config.batch_size, e * t)
@@ -463,6 +470,23 @@ def export_state(model: _Stacked, i: int, world: World, subtask: Subtask,
         state["value_net.weight"] = model.val_w[i].T.clone()
         state["value_net.bias"] = model.val_b[i, 0].clone()
     return {k: v.contiguous() for k, v in state.items()}
+
+
+def import_state(model: _Stacked, i: int, state: dict[str, torch.Tensor]) -> None:
+    """Set policy ``i`` of the stack from a stored policy's state dict (the inverse of
+    :func:`export_state`)."""
+    with torch.no_grad():
+        for j, (w, b) in enumerate(zip(model.pi_w, model.pi_b, strict=True)):
+            w[i] = state[f"mlp_extractor.inner.policy_net.{2 * j}.weight"].T
+            b[i, 0] = state[f"mlp_extractor.inner.policy_net.{2 * j}.bias"]
+        for j, (w, b) in enumerate(zip(model.vf_w, model.vf_b, strict=True)):
+            w[i] = state[f"mlp_extractor.inner.value_net.{2 * j}.weight"].T
+            b[i, 0] = state[f"mlp_extractor.inner.value_net.{2 * j}.bias"]
+        model.score[i] = state["action_net.score"]
+        model.act_w[i] = state["action_net.linear.weight"].T
+        model.act_b[i, 0] = state["action_net.linear.bias"]
+        model.val_w[i] = state["value_net.weight"].T
+        model.val_b[i, 0] = state["value_net.bias"]
 
 
 def _clip_per_policy(model: _Stacked, max_norm: float) -> None:

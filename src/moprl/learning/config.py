@@ -63,6 +63,13 @@ class PpoConfig:
     :param group: subtasks per batched model.
     :param lr_schedule: ``"constant"`` or ``"linear"`` (the step size falls linearly
         over the rollouts, see :func:`lr_fraction`).
+    :param target: train each subtask in rounds until the lower end of the 95%
+        Clopper-Pearson interval of its estimated success reaches ``target`` (or its
+        exact optimum minus :data:`TARGET_SLACK`, where that is lower), or until
+        ``target_steps`` (``moprl train --target``; docs/learning.md, "Training to a
+        target"). ``None`` (default): one round of the budget, as the thesis.
+    :param target_steps: the most steps one subtask may take with ``target``, restarts
+        included (default: :data:`TARGET_CAP` times the per-subtask budget).
     """
 
     n_envs: int = 16
@@ -85,11 +92,17 @@ class PpoConfig:
     learner: str = "batched"
     group: int = 10
     lr_schedule: str = "linear"
+    target: float | None = None
+    target_steps: int | None = None
 
     def to_json(self) -> dict[str, Any]:
-        """JSON-ready dict."""
+        """JSON-ready dict (the target settings only when set, so a run trained without
+        them keeps the manifest it always had)."""
         d = asdict(self)
         d["net_arch"] = list(self.net_arch)
+        for name in ("target", "target_steps"):
+            if d[name] is None:
+                del d[name]
         return d
 
     @staticmethod
@@ -126,6 +139,12 @@ class PpoConfig:
             return PpoConfig(action_features=False, crop_features=True, rewards=THESIS_REWARDS,
                              pick_mode=False, learner="sb3", lr_schedule="constant")
         raise MoprlError(f"unknown learner preset {name!r} (default or thesis)")
+
+
+#: With a target: the most steps per subtask, as a multiple of the per-subtask budget.
+TARGET_CAP = 10
+#: With a target: how far below a known exact optimum counts as reaching it.
+TARGET_SLACK = 0.005
 
 
 #: What a run written before a setting existed used (:meth:`PpoConfig.from_json`).
@@ -203,6 +222,13 @@ def _checked(name: str, value: Any, kind: str, where: str) -> Any:
     what = {"bool": "true or false", "float": "a number", "str": "a string",
             "tuple[int, ...]": "a list of positive integers"}.get(kind, kind)
     bad = MoprlError(f"{where}: {name} must be {what}, not {value!r}")
+    if name == "target":
+        if isinstance(value, bool) or not isinstance(value, int | float) \
+                or not 0.0 < value < 1.0:
+            raise MoprlError(f"{where}: target must be a success probability between 0 and 1 "
+                             f"(exclusive), not {value!r}")
+        return float(value)
+    kind = kind.removesuffix(" | None")
     if kind == "bool":
         if not isinstance(value, bool):
             raise bad

@@ -393,7 +393,8 @@ def train_policy(world: World, subtask: Subtask, steps: int, seed: int,
                  config: PpoConfig | None = None,
                  report: Callable[[int, int, int], None] | None = None,
                  avoid: frozenset[Cell] = frozenset(),
-                 curve: list[dict[str, float]] | None = None) -> ActorCriticPolicy:
+                 curve: list[dict[str, float]] | None = None,
+                 init: dict[str, torch.Tensor] | None = None) -> ActorCriticPolicy:
     """Train a PPO policy for ``subtask`` for ``steps`` environment steps.
 
     :param world: the world.
@@ -405,6 +406,8 @@ def train_policy(world: World, subtask: Subtask, steps: int, seed: int,
     :param avoid: cells that end a training episode as a failure.
     :param curve: if given, receives a learning-curve row per rollout
         (:mod:`moprl.learning.curves`).
+    :param init: a stored policy's state dict to start from (training to a target
+        continues a subtask this way).
     :return: the trained policy.
     """
     config = config if config is not None else PpoConfig()
@@ -423,6 +426,8 @@ def train_policy(world: World, subtask: Subtask, steps: int, seed: int,
                                "features_extractor_class": OneHotCrop,
                                "features_extractor_kwargs": extractor_kwargs(
                                    world, subtask, config, avoid)})
+    if init is not None:
+        model.policy.load_state_dict(init)
     if steps > 0:
         model.learn(total_timesteps=steps, callback=_Progress(report, curve))
     policy: ActorCriticPolicy = model.policy

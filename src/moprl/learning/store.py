@@ -154,7 +154,7 @@ class WeightsRecord:
 
 #: The manifest's keys in the order they are written (any others are kept after them).
 _MANIFEST_KEYS = ("format", "version", "world", "subtasks", "statistics", "weights", "config",
-                  "seeds", "hyperparameters", "versions", "timing", "optimum")
+                  "seeds", "hyperparameters", "versions", "timing", "optimum", "training")
 
 
 @dataclass(frozen=True)
@@ -174,6 +174,8 @@ class Manifest:
     :param versions: package versions that trained the run.
     :param timing: per subtask, seconds of training and estimation.
     :param optimum: the exact optima kept for the summary.
+    :param training: per subtask trained to a target, its rounds, steps and why it
+        stopped (:class:`moprl.learning.target.TrainingRecord`); ``None`` otherwise.
     :param extra: any other keys of the file, kept as they are.
     :param damaged_weights: subtasks whose weights entry was malformed and left out
         (only when read with ``strict=False``; never written).
@@ -190,6 +192,7 @@ class Manifest:
     versions: Mapping[str, str] | None = None
     timing: Mapping[str, Mapping[str, float]] | None = None
     optimum: Mapping[str, Any] | None = None
+    training: Mapping[str, Any] | None = None
     extra: Mapping[str, Any] = field(default_factory=dict)
     damaged_weights: tuple[str, ...] = ()
 
@@ -239,6 +242,7 @@ class Manifest:
                         {k: parse_stats(k, v, where) for k, v in raw_stats.items()}, weights,
                         table("config"), table("seeds"), table("hyperparameters"),
                         table("versions"), table("timing"), table("optimum"),
+                        table("training"),
                         {k: v for k, v in doc.items() if k not in _MANIFEST_KEYS},
                         tuple(damaged))
 
@@ -253,7 +257,7 @@ class Manifest:
         for key, value in (("config", self.settings), ("seeds", self.seeds),
                            ("hyperparameters", self.hyperparameters),
                            ("versions", self.versions), ("timing", self.timing),
-                           ("optimum", self.optimum)):
+                           ("optimum", self.optimum), ("training", self.training)):
             if value is not None:
                 out[key] = _plain(value)
         out.update(self.extra)
@@ -277,6 +281,10 @@ class Manifest:
         """This manifest with subtask ``name``'s results dropped (to retrain it)."""
         return replace(self, statistics={k: v for k, v in self.statistics.items() if k != name},
                        weights={k: v for k, v in self.weights.items() if k != name})
+
+    def with_training(self, name: str, record: Mapping[str, Any]) -> Manifest:
+        """This manifest with subtask ``name``'s training-to-a-target record."""
+        return replace(self, training={**(self.training or {}), name: dict(record)})
 
     def with_optimum(self, optimum: Mapping[str, Any]) -> Manifest:
         """This manifest with the exact optima kept for the summary."""

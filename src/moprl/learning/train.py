@@ -19,7 +19,7 @@ import select
 import threading
 import time
 import zlib
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from functools import partial
@@ -32,7 +32,7 @@ from moprl.defaults import DEFAULT_STEPS, EPISODES, PICK_EPISODES, THESIS_STEPS
 from moprl.errors import MoprlError
 from moprl.extras import require
 from moprl.io import atomic_write_bytes
-from moprl.learning.config import PpoConfig, require_learning
+from moprl.learning.config import TARGET_CAP, PpoConfig, require_learning
 from moprl.learning.curves import write_curves, write_tensorboard
 from moprl.learning.store import (
     BACKUP,
@@ -57,6 +57,15 @@ from moprl.learning.store import (
     weights_file,
     write_manifest,
 )
+from moprl.learning.target import (
+    EXTEND,
+    TrainingRecord,
+    borderline,
+    decide,
+    merge_stats,
+    target_episodes,
+    target_goal,
+)
 from moprl.subtasks.spec import Subtask, subtasks_from_records
 from moprl.world.spec import World, loads_world
 
@@ -70,6 +79,9 @@ class Progress(Protocol):
 
     def put(self, item: tuple[str, int, int, int]) -> None: ...
 
+
+#: Seed offset of each extension of a borderline estimate (training to a target).
+EXTEND_SEED = 7919
 
 #: Where learning curves go: CSV only, or CSV and TensorBoard.
 LOGS = ("csv", "tensorboard")
@@ -102,6 +114,8 @@ class Job:
     :param log: where learning curves go besides ``curves/<subtask>.csv``: ``"csv"``
         (nowhere else) or ``"tensorboard"`` (event files too;
         :mod:`moprl.learning.curves`).
+    :param init: per subtask, the weights file (relative to ``out``) to continue from,
+        or ``None`` for a fresh start (training to a target, rounds after the first).
     """
 
     world_toml: str
@@ -113,6 +127,7 @@ class Job:
     out: str
     save: tuple[str, ...]
     log: str = "csv"
+    init: tuple[str | None, ...] = ()
 
 
 def run_job(job: Job, progress: Progress | None = None) -> list[dict[str, Any]]:
@@ -136,12 +151,19 @@ def run_job(job: Job, progress: Progress | None = None) -> list[dict[str, Any]]:
 
     t0 = time.perf_counter()
     curve: list[dict[str, float]] = []
-    policy = train_policy(world, subtask, job.steps, seed, config, report, curve=curve)
+    policy = train_policy(world, subtask, job.steps, seed, config, report, curve=curve,
+                          init=_init_states(job)[0])
     t1 = time.perf_counter()
     greedy = config.pick_mode and pick_mode(policy, world, subtask, PICK_EPISODES,
                                             seed + 2, config.max_steps)
     stats = estimate(policy, world, subtask, job.episodes, seed + 1,
                      max_steps=config.max_steps, deterministic=greedy)
+    for j in range(EXTEND):  # with a target: settle a borderline estimate
+        if config.target is None or not borderline(stats, config.target):
+            break
+        stats = merge_stats(stats, estimate(policy, world, subtask, job.episodes,
+                                            seed + 1 + EXTEND_SEED * (j + 1),
+                                            max_steps=config.max_steps, deterministic=greedy))
     t2 = time.perf_counter()
     return [_save(job, subtask, policy.state_dict(), stats, t1 - t0, t2 - t1, progress, curve)]
 
@@ -161,7 +183,8 @@ def _run_batched(job: Job, world: World, subtasks: Sequence[Subtask], config: Pp
     k = len(subtasks)
     t0 = time.perf_counter()
     curves: list[list[dict[str, float]]] = [[] for _ in subtasks]
-    model = train_stacked(world, subtasks, job.steps, job.seeds, config, report, curves)
+    model = train_stacked(world, subtasks, job.steps, job.seeds, config, report, curves,
+                          init=_init_states(job))
     t1 = time.perf_counter()
     if config.pick_mode:
         pick = [sd + 2 for sd in job.seeds]
@@ -174,10 +197,29 @@ def _run_batched(job: Job, world: World, subtasks: Sequence[Subtask], config: Pp
         modes = [False] * k
     stats = estimate_stacked(model, world, subtasks, job.episodes,
                              [sd + 1 for sd in job.seeds], modes, config)
+    for j in range(EXTEND):  # with a target: settle the borderline estimates
+        target = config.target
+        if target is None or not any(borderline(st, target) for st in stats):
+            break
+        more = estimate_stacked(model, world, subtasks, job.episodes,
+                                [sd + 1 + EXTEND_SEED * (j + 1) for sd in job.seeds], modes,
+                                config)
+        stats = [merge_stats(st, extra) if borderline(st, target) else st
+                 for st, extra in zip(stats, more, strict=True)]
     t2 = time.perf_counter()
     return [_save(job, sub, export_state(model, i, world, sub), stats[i], (t1 - t0) / k,
                   (t2 - t1) / k, progress, curves[i])
             for i, sub in enumerate(subtasks) if sub.name in job.save]
+
+
+def _init_states(job: Job) -> list[Any]:
+    """The state dicts a job continues from (``None`` for a fresh start), read from
+    inside its run directory (the main process verified their hashes)."""
+    from safetensors.torch import load_file
+
+    if not job.init:
+        return [None] * len(job.subtasks)
+    return [None if rel is None else load_file(str(Path(job.out) / rel)) for rel in job.init]
 
 
 def _save(job: Job, subtask: Subtask, state: dict[str, Any], stats: SubtaskStats,
@@ -206,16 +248,26 @@ def _save(job: Job, subtask: Subtask, state: dict[str, Any], stats: SubtaskStats
 
 def make_jobs(world: World, subtasks: Sequence[Subtask], pending: Sequence[Subtask], *,
               steps: int, episodes: int, seed: int, config: PpoConfig, out: Path,
-              log: str = "csv") -> list[Job]:
+              log: str = "csv", init: Mapping[str, str] | None = None,
+              seeds: Mapping[str, int] | None = None) -> list[Job]:
     """The jobs for the pending subtasks: one each with the SB3 learner; with the
     batched one, fixed groups of ``config.group`` subtasks of one crop shape, taken
     in order from the *whole* set, so that a group (and so every result) does not
     depend on the number of workers or on what an interrupted run finished."""
     toml, cfg = world.to_toml(), config.to_json()
     wanted = {s.name for s in pending}
+    starts = dict(init or {})
+    own = dict(seeds or {})
+
+    def sd(s: Subtask) -> int:
+        return own.get(s.name, subtask_seed(seed, s.name))
+
+    def inits(part: Sequence[Subtask]) -> tuple[str | None, ...]:
+        return tuple(starts.get(s.name) for s in part) if starts else ()
+
     if config.learner != "batched":
-        return [Job(toml, (s.to_dict(),), steps, episodes, (subtask_seed(seed, s.name),), cfg,
-                    str(out), (s.name,), log) for s in pending]
+        return [Job(toml, (s.to_dict(),), steps, episodes, (sd(s),), cfg,
+                    str(out), (s.name,), log, inits([s])) for s in pending]
     by_shape: dict[tuple[int, int], list[Subtask]] = {}
     for s in subtasks:
         by_shape.setdefault((s.area[2], s.area[3]), []).append(s)
@@ -226,8 +278,8 @@ def make_jobs(world: World, subtasks: Sequence[Subtask], pending: Sequence[Subta
             save = tuple(s.name for s in part if s.name in wanted)
             if save:
                 jobs.append(Job(toml, tuple(s.to_dict() for s in part), steps, episodes,
-                                tuple(subtask_seed(seed, s.name) for s in part), cfg,
-                                str(out), save, log))
+                                tuple(sd(s) for s in part), cfg, str(out), save, log,
+                                inits(part)))
     return jobs
 
 
@@ -273,7 +325,8 @@ def train_run(world: World, subtasks: Sequence[Subtask], out: str | Path, steps:
               backend: str = "local", seed: int = 0, force: bool = False,
               config: PpoConfig | None = None,
               on_progress: Callable[[str, int, int, int], None] | None = None,
-              ray_address: str | None = None, log: str = "csv") -> TrainSummary:
+              ray_address: str | None = None, log: str = "csv",
+              optima: Callable[[], Mapping[str, Any]] | None = None) -> TrainSummary:
     """Train every pending subtask into run directory ``out``.
 
     :param world: the world.
@@ -291,6 +344,10 @@ def train_run(world: World, subtasks: Sequence[Subtask], out: str | Path, steps:
     :param ray_address: a Ray cluster address (default: a local ``ray.init()``).
     :param log: learning curves: ``"csv"`` (``curves/<subtask>.csv``, always written)
         or ``"tensorboard"`` (TensorBoard event files too; :mod:`moprl.learning.curves`).
+    :param optima: with ``config.target``: gives the subtasks' exact optima (name ->
+        record with ``success``, or ``None``), asked once when the first decision needs
+        them; a subtask whose optimum is below the target stops at the optimum minus
+        the slack (:mod:`moprl.learning.target`).
     """
     cfg = config if config is not None else PpoConfig()
     if steps < 0 or episodes < 1:
@@ -317,14 +374,15 @@ def train_run(world: World, subtasks: Sequence[Subtask], out: str | Path, steps:
         return _train_locked(world, subtasks, out, steps, episodes=episodes, workers=workers,
                              backend=backend, seed=seed, force=force, cfg=cfg,
                              on_progress=on_progress, ray_address=ray_address,
-                             read_only=read_only, log=log)
+                             read_only=read_only, log=log, optima=optima)
 
 
 def _train_locked(world: World, subtasks: Sequence[Subtask], out: Path, steps: int, *,
                   episodes: int, workers: int | None, backend: str, seed: int, force: bool,
                   cfg: PpoConfig, on_progress: Callable[[str, int, int, int], None] | None,
                   ray_address: str | None, read_only: bool = False,
-                  log: str = "csv") -> TrainSummary:
+                  log: str = "csv",
+                  optima: Callable[[], Mapping[str, Any]] | None = None) -> TrainSummary:
     """:func:`train_run` while holding the run directory's lock (or, for a
     directory this process cannot write, only if nothing is left to do)."""
     settings = {"steps": steps, "episodes": episodes, "seed": seed, "ppo": cfg.to_json()}
@@ -350,40 +408,108 @@ def _train_locked(world: World, subtasks: Sequence[Subtask], out: Path, steps: i
         settings, {"run": seed, "subtasks": {s.name: subtask_seed(seed, s.name)
                                              for s in subtasks}},
         cfg.to_json(), _versions())
-    pending, skipped = [], []
+    records = ({n: TrainingRecord.from_json(v) for n, v in (manifest.training or {}).items()}
+               if cfg.target is not None else {})
+    pending, skipped, going_on = [], [], []
     for s in subtasks:
         if s.name in manifest.statistics:
             try:
                 verify_weights(out, s.name, manifest)
-                skipped.append(s.name)
+                rec = records.get(s.name)
+                if rec is not None and rec.stopped is None:
+                    going_on.append(s)  # an interrupted training to a target: on it goes
+                else:
+                    skipped.append(s.name)
                 continue
             except MoprlError:
                 if not force:
                     raise
             manifest = manifest.without(s.name)
+            records.pop(s.name, None)
         pending.append(s)
     if read_only:
-        if pending or restored:
-            raise RunError(f"{out} is not writable and {len(pending)} subtask(s) still need "
-                           "training; make it writable or use another run directory", hint="out")
+        if pending or going_on or restored:
+            raise RunError(f"{out} is not writable and {len(pending) + len(going_on)} "
+                           "subtask(s) still need training; make it writable or use another "
+                           "run directory", hint="out")
     elif pending or restored or manifest.to_json() != read_manifest_or_none(out):
         write_manifest(out, manifest)
     t0 = time.perf_counter()
-    jobs = make_jobs(world, subtasks, pending, steps=steps, episodes=episodes, seed=seed,
-                     config=cfg, out=out, log=log)
+    target = cfg.target
+    est_episodes = episodes if target is None else target_episodes(target, episodes)
+    cap = cfg.target_steps or TARGET_CAP * steps
+    known: dict[str, Any] = {}
+
+    def optimum_of(name: str) -> float | None:
+        if optima is None:
+            return None
+        if not known:
+            known.update(optima() or {})
+            known.setdefault("", None)
+        rec = known.get(name)
+        return None if rec is None else float(rec.success)
 
     def record(result: dict[str, Any]) -> None:
         nonlocal manifest
         name = result["name"]
-        manifest = manifest.with_result(
-            name, parse_stats(name, result["statistics"], "<job result>"),
-            WeightsRecord(result["weights"]["file"], result["weights"]["sha256"]),
-            result["seconds"])
+        stats = parse_stats(name, result["statistics"], "<job result>")
+        weights = WeightsRecord(result["weights"]["file"], result["weights"]["sha256"])
+        if target is None:
+            manifest = manifest.with_result(name, stats, weights, result["seconds"])
+            write_manifest(out, manifest)
+            return
+        goal, reason = target_goal(target, optimum_of(name))
+        rec, best = decide(records.get(name, TrainingRecord()), stats, steps, goal, reason, cap)
+        records[name] = rec
+        main, kept = out / weights.file, out / (weights.file + ".best")
+        if best:  # this round's weights and estimate stand (a copy for later rounds)
+            atomic_write_bytes(kept, main.read_bytes())
+            manifest = manifest.with_result(name, stats, weights, result["seconds"])
+        else:      # back to the best round's weights (the manifest keeps its estimate)
+            atomic_write_bytes(main, kept.read_bytes())
+        if rec.stopped is not None:
+            kept.unlink(missing_ok=True)
+        manifest = manifest.with_training(name, rec.to_json())
         write_manifest(out, manifest)
 
+    jobs = make_jobs(world, subtasks, pending, steps=steps, episodes=est_episodes, seed=seed,
+                     config=cfg, out=out, log=log)
+    trained = [s.name for s in pending]
+    while True:
+        if going_on:  # later rounds: from the best weights, or afresh, each its own seed
+            for s in going_on:
+                main = out / weights_file(s.name)
+                kept = out / (weights_file(s.name) + ".best")
+                if not kept.exists():  # resumed: the manifest's weights are the best
+                    atomic_write_bytes(kept, main.read_bytes())
+            jobs += make_jobs(
+                world, going_on, going_on, steps=steps, episodes=est_episodes, seed=seed,
+                config=cfg, out=out, log=log,
+                init={s.name: weights_file(s.name) for s in going_on
+                      if not records[s.name].fresh},
+                seeds={s.name: subtask_seed(seed, f"{s.name}/round{records[s.name].rounds + 1}")
+                       for s in going_on})
+            trained += [s.name for s in going_on if s.name not in trained]
+        if not jobs:
+            break
+        _run_jobs(jobs, record, backend, workers, ray_address, on_progress)
+        jobs = []
+        going_on = [s for s in subtasks if target is not None and s.name in records
+                    and records[s.name].stopped is None]
+        if not going_on:
+            break
+    stats = load_run(out).statistics
+    return TrainSummary(out, trained, skipped, stats, time.perf_counter() - t0)
+
+
+def _run_jobs(jobs: Sequence[Job], record: Callable[[dict[str, Any]], None], backend: str,
+              workers: int | None, ray_address: str | None,
+              on_progress: Callable[[str, int, int, int], None] | None) -> None:
+    """Run the jobs on the backend; each finished subtask's result goes to ``record``
+    (in this process)."""
     n_workers = max(1, workers or os.cpu_count() or 1)
     if backend == "ray":
-        _run_ray(jobs, record, ray_address, on_progress)
+        _run_ray(list(jobs), record, ray_address, on_progress)
     elif backend != "local":
         raise MoprlError(f"unknown backend {backend!r} (local or ray)")
     elif n_workers == 1 or len(jobs) <= 1:
@@ -394,10 +520,7 @@ def _train_locked(world: World, subtasks: Sequence[Subtask], out: Path, steps: i
             for result in results:
                 record(result)
     else:
-        _run_local(jobs, record, n_workers, on_progress)
-    stats = load_run(out).statistics
-    return TrainSummary(out, [s.name for s in pending], skipped, stats,
-                        time.perf_counter() - t0)
+        _run_local(list(jobs), record, n_workers, on_progress)
 
 
 def read_manifest_or_none(out: Path) -> dict[str, Any] | None:
@@ -620,9 +743,23 @@ def train(world: World, subtasks: Sequence[Subtask], out: str | Path, *, steps: 
         start_local_workers()  # a new run: its workers' imports overlap what follows
     summary = train_run(world, subtasks, out, steps, episodes, workers, backend=backend,
                         seed=seed, force=force, config=cfg, on_progress=on_progress,
-                        ray_address=ray_address, log=log)
+                        ray_address=ray_address, log=log,
+                        optima=_optima_source(out, subtasks, cfg, optimum, job))
     optima = run_optima(summary.out, None if job is None else job.result()) if optimum else {}
     return TrainResult(summary, optima)
+
+
+def _optima_source(out: str | Path, subtasks: Sequence[Subtask], cfg: PpoConfig,
+                   optimum: bool, job: Background | None,
+                   ) -> Callable[[], Mapping[str, Any]] | None:
+    """Where training to a target finds the optima: the background computation, or
+    the ones the run keeps; none without a target or with ``optimum=False``."""
+    if cfg.target is None or not optimum:
+        return None
+    if job is not None:
+        return job.result
+    names = {s.name for s in subtasks}
+    return lambda: stored_optima(read_manifest(Path(out)), names, cfg.max_steps) or {}
 
 
 def _keeps_optima(out: str | Path, subtasks: Sequence[Subtask], cap: int) -> bool:

@@ -1,0 +1,116 @@
+"""Training to a target: the stopping rule (pure) and the rounds of train_run."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import pytest
+
+from moprl.learning.config import TARGET_SLACK, PpoConfig
+from moprl.learning.store import SubtaskStats
+from moprl.learning.target import (
+    TrainingRecord,
+    borderline,
+    decide,
+    lower_bound,
+    merge_stats,
+    target_episodes,
+    target_goal,
+)
+
+
+def _stats(k: int, n: int, cost: float = 10.0, std: float = 1.0) -> SubtaskStats:
+    return SubtaskStats(k / n, cost if k else None, std if k else None, n, k, True, 100)
+
+
+def test_target_episodes_let_a_perfect_policy_show_the_target() -> None:
+    for target in (0.99, 0.995, 0.999):
+        n = target_episodes(target, 600)
+        assert n % 4 == 0 and n > 600
+        assert lower_bound(_stats(n, n)) >= target                 # a perfect policy passes
+        assert lower_bound(_stats(n // 4, n // 4)) >= target       # even on a quarter
+        assert lower_bound(_stats(n // 4 - 1, n // 4 - 1)) < target  # but no fewer
+    assert target_episodes(0.995, 600) == 2944
+    assert target_episodes(0.5, 600) == 600
+
+
+def test_goal_is_the_optimum_minus_the_slack_where_lower() -> None:
+    assert target_goal(0.995, 1.0) == (0.995, "target")
+    assert target_goal(0.995, None) == (0.995, "target")
+    goal, reason = target_goal(0.995, 0.97)
+    assert reason == "optimum" and goal == pytest.approx(0.97 - TARGET_SLACK)
+
+
+def test_decide_stops_keeps_the_best_and_restarts_after_stalls() -> None:
+    rec = TrainingRecord()
+    rec, best = decide(rec, _stats(2900, 3000), 5000, 0.995, "target", 50_000)
+    assert best and rec.rounds == 1 and rec.steps == 5000 and rec.stopped is None
+    low = rec.best_low
+    rec, best = decide(rec, _stats(2800, 3000), 5000, 0.995, "target", 50_000)  # worse
+    assert not best and rec.best_low == low and rec.stalled == 1 and not rec.fresh
+    rec, best = decide(rec, _stats(2850, 3000), 5000, 0.995, "target", 50_000)  # worse again
+    assert not best and rec.fresh and rec.restarts == 1 and rec.stalled == 0
+    rec, best = decide(rec, _stats(2999, 3000), 5000, 0.995, "target", 50_000)
+    assert best and rec.stopped == "target" and rec.rounds == 4 and rec.steps == 20_000
+    capped, _ = decide(TrainingRecord(rounds=9, steps=45_000), _stats(2900, 3000), 5000,
+                       0.995, "target", 50_000)
+    assert capped.stopped == "cap" and capped.steps == 50_000
+    again = TrainingRecord.from_json(json.loads(json.dumps(rec.to_json())))
+    assert again == rec
+    assert TrainingRecord.from_json({"rounds": "x"}) == TrainingRecord()
+
+
+def test_merge_and_borderline() -> None:
+    a, b = _stats(595, 600, 10.0, 1.0), _stats(600, 600, 12.0, 2.0)
+    m = merge_stats(a, b)
+    assert (m.episodes, m.successes) == (1200, 1195)
+    assert m.cost == pytest.approx((595 * 10 + 600 * 12) / 1195)
+    second = (595 * (1 + 100) + 600 * (4 + 144)) / 1195
+    assert m.cost_std == pytest.approx(math.sqrt(second - m.cost ** 2))
+    assert borderline(_stats(598, 600), 0.995) and not borderline(_stats(590, 600), 0.995)
+    assert not borderline(_stats(2999, 3000), 0.995)        # already above: nothing to settle
+
+
+def test_config_keeps_old_manifests() -> None:
+    assert "target" not in PpoConfig().to_json()             # runs without a target unchanged
+    cfg = PpoConfig(target=0.99, target_steps=20_000)
+    assert PpoConfig.from_json(cfg.to_json()) == cfg
+
+
+torch = pytest.importorskip("torch")
+
+
+def test_train_run_in_rounds(tmp_path: Path) -> None:
+    """A target no policy reaches at this budget: rounds until the cap, the best round
+    kept; a target reached at once: one round; resuming continues the rounds."""
+    from moprl.learning import load_manifest, load_run
+    from moprl.learning.train import train_run
+    from moprl.subtasks import builtin_set
+    from moprl.world import load_world
+
+    world = load_world("four-rooms")
+    subs = [s for s in builtin_set("four-rooms/small", world) if s.name == "d1->p"]
+    hard = PpoConfig(target=0.99, target_steps=3 * 512)  # out of reach at 512 steps
+    out = tmp_path / "hard"
+    summary = train_run(world, subs, out, 512, 100, workers=1, seed=0, config=hard)
+    rec = load_manifest(out).training["d1->p"]
+    assert (rec["rounds"], rec["steps"], rec["stopped"]) == (3, 1536, "cap")
+    assert summary.statistics["d1->p"].episodes >= target_episodes(0.99, 100)
+    assert not list((out / "policies").glob("*.best"))         # the best copy is gone
+    assert lower_bound(load_run(out).statistics["d1->p"]) == pytest.approx(rec["best_low"])
+    easy = PpoConfig(target=0.01)
+    out2 = tmp_path / "easy"
+    train_run(world, subs, out2, 512, 100, workers=1, seed=0, config=easy)
+    assert load_manifest(out2).training["d1->p"]["stopped"] == "target"
+    assert load_manifest(out2).training["d1->p"]["rounds"] == 1
+    # an interrupted training (the record says it goes on) resumes its rounds
+    doc = json.loads((out / "manifest.json").read_text())
+    doc["training"]["d1->p"].update(stopped=None, rounds=1, steps=512)
+    for name in ("manifest.json", "manifest.backup.json"):
+        (out / name).write_text(json.dumps(doc))
+    again = train_run(world, subs, out, 512, 100, workers=1, seed=0, config=hard)
+    assert again.trained == ["d1->p"]
+    rec = load_manifest(out).training["d1->p"]
+    assert (rec["rounds"], rec["steps"], rec["stopped"]) == (3, 1536, "cap")
