@@ -29,7 +29,6 @@ import math
 from dataclasses import dataclass, replace
 from typing import Any
 
-from moprl.guarantees.bounds import clopper_pearson
 from moprl.learning.config import TARGET_SLACK
 from moprl.learning.store import SubtaskStats
 
@@ -58,9 +57,12 @@ def target_episodes(target: float, episodes: int) -> int:
 
 def lower_bound(stats: SubtaskStats) -> float:
     """The lower end of the 95% Clopper-Pearson interval of an estimate."""
-    if stats.episodes <= 0:
+    if stats.episodes <= 0 or stats.successes <= 0:
         return 0.0
-    return float(clopper_pearson(stats.successes, stats.episodes, 0.95).low)
+    from scipy.stats import beta  # the exact interval's lower end (as moprl.guarantees)
+
+    k, n = stats.successes, stats.episodes
+    return float(beta.ppf(0.025, k, n - k + 1))
 
 
 def borderline(stats: SubtaskStats, target: float) -> bool:
