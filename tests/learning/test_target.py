@@ -114,3 +114,34 @@ def test_train_run_in_rounds(tmp_path: Path) -> None:
     assert again.trained == ["d1->p"]
     rec = load_manifest(out).training["d1->p"]
     assert (rec["rounds"], rec["steps"], rec["stopped"]) == (3, 1536, "cap")
+
+
+def test_lower_bound_is_the_guarantees_clopper_pearson() -> None:
+    from moprl.guarantees.bounds import clopper_pearson
+
+    for k, n in ((0, 10), (5, 10), (598, 600), (2944, 2944)):
+        assert lower_bound(_stats(k, n)) == pytest.approx(clopper_pearson(k, n).low, abs=1e-12)
+
+
+def test_target_gains_and_the_cli(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from moprl.cli import main
+    from moprl.planning import ParetoPath, target_gains
+
+    path = ParetoPath(0.9 * 0.99 * 0.8, 30.0, ("a", "b", "c"), (), (), (), (0.9, 0.99, 0.8))
+    (g,) = target_gains([path], 0.95)
+    assert [w["subtask"] for w in g["weak"]] == ["a", "c"]
+    assert g["at_target"] == pytest.approx(0.95 * 0.99 * 0.95)
+    assert g["gain"] == pytest.approx(g["at_target"] - path.success)
+    hlm = tmp_path / "hlm.json"
+    hlm.write_text(json.dumps({"start": "s0", "start_labels": ["start"], "subtasks": [
+        {"name": "x", "from": "s0", "to": "s1", "labels": ["d"], "possible": [],
+         "success": 0.9, "cost": 3},
+        {"name": "y", "from": "s1", "to": "s2", "labels": ["g"], "possible": [],
+         "success": 0.999, "cost": 3}]}))
+    assert main(["plan", "--hlm", str(hlm), "F g", "--target", "0.99", "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)["target"]
+    assert doc["target"] == 0.99
+    assert doc["paths"][0]["weak"] == [{"subtask": "x", "success": 0.9}]
+    assert doc["paths"][0]["at_target"] == pytest.approx(0.99 * 0.999)
+    with pytest.raises(SystemExit):
+        main(["plan", "--hlm", str(hlm), "F g", "--target", "1.5"])

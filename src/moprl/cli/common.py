@@ -40,6 +40,17 @@ def print_json(doc: Any) -> None:
 MAX_EPISODES = 10_000_000
 
 
+def probability(text: str) -> float:
+    """An argparse type: a number strictly between 0 and 1 (a target success)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not 0.0 < value < 1.0:
+        raise argparse.ArgumentTypeError(f"must be between 0 and 1 (exclusive), not {text}")
+    return value
+
+
 def int_in(lo: int, hi: int | None = None) -> Callable[[str], int]:
     """An argparse type: a whole number in ``[lo, hi]`` (a clear message otherwise,
     exit status 2 through argparse)."""

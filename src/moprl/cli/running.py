@@ -19,6 +19,7 @@ from moprl.cli.common import (
     model_option,
     out_option,
     print_json,
+    probability,
     progress_bars,
     seed_option,
     table_console,
@@ -62,6 +63,9 @@ def parser_run(sub: Any) -> None:
                    help="greedy actions (default: sampled, as in the thesis)")
     p.add_argument("--plot", metavar="PNG", help="plot estimated and measured fronts")
     p.add_argument("--gif", metavar="GIF", help="animate episode 0 of the picked path")
+    p.add_argument("--target", type=probability, metavar="P",
+                   help="also list the simulated paths' subtasks estimated below P and each "
+                        "path's success if they reached P")
     p.set_defaults(func=cmd_run)
 
 
@@ -96,11 +100,23 @@ def cmd_run(args: argparse.Namespace) -> int:
                     ("measured", [(r.measured.cost or 0.0, r.measured.success)
                                   for r in reports])], args.plot,
                    title=f"estimated vs measured: {args.task}", force=args.force)
+    gains = None
+    if args.target is not None:
+        from moprl.planning import target_gains
+
+        gains = target_gains(chosen, args.target)
     if args.json:
         docs = [r.to_json() for r in reports]
+        if gains is not None:
+            for d, g in zip(docs, gains, strict=True):
+                d["target"] = {"target": args.target, **g}
         print_json(docs[0] if len(docs) == 1 else {"task": args.task, "paths": docs})
         return EXIT_OK
     _print_run_tables(reports, args)
+    if gains is not None:
+        from moprl.cli.tasks import print_target_gains
+
+        print_target_gains(table_console(), gains, args.target)
     return EXIT_OK
 
 

@@ -13,6 +13,7 @@ from moprl.cli.common import (
     json_flag,
     model_option,
     print_json,
+    probability,
     progress_bars,
     table_console,
     unsat_json,
@@ -142,6 +143,10 @@ def parser_plan(sub: Any) -> None:
     p.add_argument("--draw", metavar="PNG", help="draw the picked path on the map (RUN only)")
     p.add_argument("--pick", default="safest",
                    help="path to --draw: safest (default), cheapest or a rank 1..N")
+    p.add_argument("--target", type=probability, metavar="P",
+                   help="list, per Pareto path, the subtasks estimated below P and the "
+                        "path's success if they reached P (where 'moprl train --target P' "
+                        "would pay)")
     p.set_defaults(func=cmd_plan)
 
 
@@ -171,8 +176,16 @@ def cmd_plan(args: argparse.Namespace) -> int:
         from moprl.planning.plots import draw_path
 
         draw_path(result, picked, args.draw, args.force)
+    gains = None
+    if args.target is not None:
+        from moprl.planning import target_gains
+
+        gains = target_gains(result.paths, args.target)
     if args.json:
-        print_json(result.to_json())
+        doc = result.to_json()
+        if gains is not None:
+            doc["target"] = {"target": args.target, "paths": gains}
+        print_json(doc)
         return EXIT_OK
     from rich.table import Table
 
@@ -185,6 +198,8 @@ def cmd_plan(args: argparse.Namespace) -> int:
                       " -> ".join(p.vertices))
     console = table_console()
     console.print(table)
+    if gains is not None:
+        print_target_gains(console, gains, args.target)
     console.print(f"automaton {result.dfa.num_states} states; product {result.product.size} "
                   f"(vertices x edges); build {result.build_seconds * 1e3:.1f} ms, "
                   f"{result.algorithm} search {result.search_seconds * 1e3:.1f} ms")
@@ -192,3 +207,18 @@ def cmd_plan(args: argparse.Namespace) -> int:
         if path:
             console.print(f"wrote {path} ({what})")
     return EXIT_OK
+
+
+def print_target_gains(console: Any, gains: list[dict[str, Any]], target: float) -> None:
+    """The table of ``--target``: per path, its subtasks below the target and what
+    reaching it would give."""
+    from rich.table import Table
+
+    table = Table(title=f"where training to {target} pays: subtasks estimated below it")
+    for col in ("rank", "success", f"at {target}", "gain", "subtasks below"):
+        table.add_column(col, justify="left" if col == "subtasks below" else "right")
+    for k, g in enumerate(gains, start=1):
+        weak = ", ".join(f"{w['subtask']} {w['success']:.3f}" for w in g["weak"]) or "none"
+        table.add_row(str(k), f"{g['success']:.4f}", f"{g['at_target']:.4f}",
+                      f"{g['gain']:+.4f}", weak)
+    console.print(table)

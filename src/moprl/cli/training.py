@@ -15,6 +15,7 @@ from moprl.cli.common import (
     json_flag,
     out_option,
     print_json,
+    probability,
     seed_option,
     table_console,
     workers_option,
@@ -84,7 +85,7 @@ def parser_train(sub: Any) -> None:
                    help="learning curves (success, return, losses per rollout): csv "
                         "(default, RUN/curves/<subtask>.csv) or tensorboard (also event "
                         "files in RUN/tensorboard; needs the tensorboard extra)")
-    p.add_argument("--target", type=float, metavar="P",
+    p.add_argument("--target", type=probability, metavar="P",
                    help="train each subtask in rounds of the budget until the lower end of "
                         "the 95%% Clopper-Pearson interval of its estimated success reaches P "
                         "(or its exact optimum minus 0.005, where that is lower), or until "

@@ -20,6 +20,7 @@ from moprl.planning.hlm import (
 from moprl.planning.pareto import Solution, boa_star, brute_force, martins, pareto_filter
 from moprl.planning.planner import ParetoPath, Plan, explain_unsat, plan, product_size
 from moprl.planning.product import Product, build_product, task_automaton, usable_matrix
+from moprl.planning.select import target_gains, useful_subtasks
 
 __all__ = [
     "Hlm",
@@ -44,6 +45,8 @@ __all__ = [
     "pareto_filter",
     "plan",
     "product_size",
+    "target_gains",
     "task_automaton",
     "usable_matrix",
+    "useful_subtasks",
 ]

@@ -12,12 +12,16 @@ dominated by a much cheaper one under the prior.
 from __future__ import annotations
 
 import heapq
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from moprl.planning.hlm import Hlm, HlmEdge
 from moprl.planning.product import build_product, task_automaton
+
+if TYPE_CHECKING:
+    from moprl.planning.planner import ParetoPath
 
 
 def _dijkstra(n: int, adjacency: list[list[tuple[int, float]]],
@@ -75,3 +79,28 @@ def useful_subtasks(hlm: Hlm, task: str, slack: float = 0.0,
             if from_start[u] + float(product.cost[k]) + to_goal[v] <= best + slack + 1e-9:
                 keep.add(prior.edges[int(product.edge_ids[k])].runs)
     return [e.name for e in hlm.edges if e.name in keep]
+
+
+def target_gains(paths: Sequence[ParetoPath], target: float) -> list[dict[str, Any]]:
+    """Where training to ``target`` pays, before it is spent (``moprl plan --target``):
+    for each path, its subtasks whose estimated success (as the plan used it, so
+    conditioned on the subtask before where the model is) is below ``target``, and the
+    path's success if each of them reached ``target`` (the others unchanged).
+
+    :param paths: Pareto paths (:attr:`moprl.planning.Plan.paths`).
+    :param target: the success each subtask would reach.
+    :return: per path (in the order given): ``success``, ``cost``, ``subtasks``,
+        ``weak`` (a list of ``{"subtask", "success"}``), ``at_target`` (the path's
+        success with the weak ones at the target) and ``gain`` (the difference).
+    """
+    out = []
+    for p in paths:
+        edges = list(p.edge_success) if p.edge_success else None
+        if edges is None or len(edges) != len(p.subtasks):
+            raise ValueError("a path without its subtasks' estimates (edge_success)")
+        weak = [{"subtask": n, "success": e} for n, e in zip(p.subtasks, edges, strict=True)
+                if e < target]
+        raised = float(np.prod([max(e, target) for e in edges]))
+        out.append({"success": p.success, "cost": p.cost, "subtasks": list(p.subtasks),
+                    "weak": weak, "at_target": raised, "gain": raised - p.success})
+    return out
