@@ -10,6 +10,12 @@ compared (``--preset default thesis``), one after the other in the same run.
 
 Run: ``python benchmarks/learning_quality.py [--world nine-rooms] [--seeds 0,1,2,3,4]
 [--preset default thesis] [--steps N] [--workers 2]``. It is a benchmark, not a test.
+
+``--target 0.99 0.995`` compares training to a target (``moprl train --target``) with the
+fixed budget, side by side in one run: per seed and setting, the training steps spent
+(all subtasks, and per subtask), the mean and worst subtask estimate, the subtasks that
+stopped at their cap, the training wall time, and the measured success of each task's
+safest Pareto path (600 controller episodes, the conditioned model).
 """
 
 from __future__ import annotations
@@ -118,6 +124,63 @@ def report(res: dict[str, Any]) -> None:
           f"collapsed {int((table < 0.5).sum())} of {table.size}")
 
 
+def target_run(world_name: str, seeds: list[int], steps: int, targets: list[float | None],
+               workers: int) -> list[dict[str, Any]]:
+    """Train each seed at the fixed budget and at each target (scratch runs), then
+    simulate every task's safest path."""
+    import tempfile
+    from dataclasses import replace
+
+    from moprl.defaults import FOUR_ROOM_TASKS, NINE_ROOM_TASKS
+    from moprl.learning import load_manifest, load_run
+    from moprl.learning.config import PpoConfig
+    from moprl.learning.train import train
+    from moprl.pipeline import evaluate, plan_task, run_model
+
+    world = load_world(world_name)
+    subs = builtin_set(SETS[world_name], world)
+    tasks = FOUR_ROOM_TASKS if world_name == "four-rooms" else NINE_ROOM_TASKS
+    rows = []
+    for sd in seeds:
+        for target in targets:
+            cfg = replace(PpoConfig(), target=target)
+            with tempfile.TemporaryDirectory() as tmp:
+                t0 = time.perf_counter()
+                res = train(world, subs, f"{tmp}/run", steps=steps, episodes=600,
+                            workers=workers, seed=sd, config=cfg)
+                seconds = time.perf_counter() - t0
+                training = load_manifest(f"{tmp}/run").training or {}
+                spent = ([int(r["steps"]) for r in training.values()] if target is not None
+                         else [steps] * len(subs))
+                run = load_run(f"{tmp}/run")
+                model = run_model(run)
+                measured = {}
+                for task in tasks:
+                    plan = plan_task(run, task, model)
+                    ev = evaluate(run, plan, pick="safest", episodes=600, seed=0)
+                    measured[task] = ev.report.measured.success
+            succ = [st.success for st in res.summary.statistics.values()]
+            rows.append({"seed": sd, "target": target, "steps": sum(spent),
+                         "max_steps": max(spent), "mean": float(np.mean(succ)),
+                         "worst": float(np.min(succ)),
+                         "capped": sum(1 for r in training.values() if r["stopped"] == "cap"),
+                         "seconds": round(seconds, 1), "tasks": measured})
+            print(json.dumps(rows[-1]), flush=True)
+    return rows
+
+
+def target_report(rows: list[dict[str, Any]], steps: int, n_subtasks: int) -> None:
+    thesis = steps * n_subtasks
+    print("\n| seed | target | steps (x thesis) | most per subtask | mean | worst | at cap | "
+          "train s | tasks (safest path, measured) |")
+    print("|---:|---|---:|---:|---:|---:|---:|---:|---|")
+    for r in rows:
+        tasks = " / ".join(f"{v:.3f}" for v in r["tasks"].values())
+        print(f"| {r['seed']} | {r['target'] or 'fixed'} | {r['steps']:,} "
+              f"({r['steps'] / thesis:.1f}x) | {r['max_steps']:,} | {r['mean']:.4f} | "
+              f"{r['worst']:.4f} | {r['capped']} | {r['seconds']:.0f} | {tasks} |")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--world", choices=sorted(SETS), default="four-rooms")
@@ -127,9 +190,18 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--learner", choices=["sb3", "batched"], default="batched")
     ap.add_argument("--json", metavar="FILE", help="also write the results as JSON")
+    ap.add_argument("--target", type=float, nargs="+", metavar="P",
+                    help="compare training to these targets with the fixed budget")
     args = ap.parse_args()
     seeds = [int(s) for s in args.seeds.split(",")]
     steps = args.steps or default_steps(load_world(args.world))
+    if args.target:
+        rows = target_run(args.world, seeds, steps, [None, *args.target], args.workers)
+        target_report(rows, steps, len(builtin_set(SETS[args.world], load_world(args.world))))
+        if args.json:
+            with open(args.json, "w", encoding="utf-8") as fh:
+                json.dump(rows, fh, indent=1)
+        return
     out = [run(args.world, seeds, steps, p, args.workers, args.learner) for p in args.preset]
     for res in out:
         report(res)
