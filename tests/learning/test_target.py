@@ -97,7 +97,7 @@ def test_train_run_in_rounds(tmp_path: Path) -> None:
     summary = train_run(world, subs, out, 512, 100, workers=1, seed=0, config=hard)
     rec = load_manifest(out).training["d1->p"]
     assert (rec["rounds"], rec["steps"], rec["stopped"]) == (3, 1536, "cap")
-    assert summary.statistics["d1->p"].episodes >= target_episodes(0.99, 100)
+    assert summary.statistics["d1->p"].episodes >= target_episodes(0.99, 100) // 4
     assert not list((out / "policies").glob("*.best"))         # the best copy is gone
     assert lower_bound(load_run(out).statistics["d1->p"]) == pytest.approx(rec["best_low"])
     easy = PpoConfig(target=0.01)
@@ -145,3 +145,24 @@ def test_target_gains_and_the_cli(tmp_path: Path, capsys: pytest.CaptureFixture[
     assert doc["paths"][0]["at_target"] == pytest.approx(0.99 * 0.999)
     with pytest.raises(SystemExit):
         main(["plan", "--hlm", str(hlm), "F g", "--target", "1.5"])
+
+
+def test_staged_estimate() -> None:
+    from moprl.learning.target import staged_estimate
+
+    calls: list[tuple[int, int]] = []
+    rates = [0.999, 0.9, 0.996]      # reaches, clearly below, borderline at first
+
+    def estimate(n: int, stage: int) -> list[SubtaskStats]:
+        calls.append((n, stage))
+        bump = [0.0, 0.0, 0.0009 * stage]
+        return [_stats(round(n * min(1.0, r + b)), n) for r, b in zip(rates, bump,
+                                                                       strict=True)]
+
+    assert staged_estimate(estimate, 600, None)[0].episodes == 600 and calls == [(600, 0)]
+    calls.clear()
+    out = staged_estimate(estimate, 2944, 0.995)
+    assert calls[:2] == [(736, 0), (2208, 1)]
+    assert out[1].episodes == 736                            # clearly below: a quarter only
+    assert out[0].episodes >= 2944 and out[2].episodes >= 2944
+    assert all(st.episodes <= 2944 * 4 for st in out)

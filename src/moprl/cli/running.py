@@ -227,20 +227,30 @@ def _demo_html(args: argparse.Namespace, out: Path) -> str | None:
     and seed); the file's name, or ``None`` without ``--html``."""
     if args.html is None:
         return None
-    import shlex
-
     from moprl.defaults import FOUR_ROOM_TASKS
-    from moprl.experiments.html_report import report_document, write_report
-    from moprl.learning.store import load_run
 
     path = args.html or str(out / "report.html")
+    _write_html(args, out / "run", FOUR_ROOM_TASKS, path)
+    return path
+
+
+def _write_html(args: argparse.Namespace, run_dir: str | Path, tasks: Sequence[str],
+                path: str, simulate: int | None = None) -> tuple[dict[str, Any], int]:
+    """Build the HTML report of ``tasks`` over a run (the command's episodes, seed and
+    model) and write it to ``path``: the document and the file's size."""
+    import shlex
+
+    from moprl.experiments.html_report import SIMULATE, report_document, write_report
+    from moprl.learning.store import load_run
+
+    run = load_run(run_dir)
     with progress_bars() as (on_progress, _):
-        doc = report_document(load_run(out / "run"), FOUR_ROOM_TASKS, episodes=args.episodes,
-                              seed=args.seed, conditioned=not args.independent,
+        doc = report_document(run, tasks, episodes=args.episodes, seed=args.seed,
+                              conditioned=not args.independent,
+                              simulate=SIMULATE if simulate is None else simulate,
                               command=shlex.join(["moprl", *args.argv]),
                               on_progress=on_progress)
-    write_report(doc, path, args.force)
-    return path
+    return doc, write_report(doc, path, args.force)
 
 
 def parser_reproduce(sub: Any) -> None:
@@ -335,18 +345,7 @@ def parser_report(sub: Any) -> None:
 
 
 def cmd_report(args: argparse.Namespace) -> int:
-    import shlex
-
-    from moprl.experiments.html_report import report_document, write_report
-    from moprl.learning.store import load_run
-
-    run = load_run(args.run)
-    with progress_bars() as (on_progress, _):
-        doc = report_document(run, args.tasks, episodes=args.episodes, seed=args.seed,
-                              conditioned=not args.independent, simulate=args.simulate,
-                              command=shlex.join(["moprl", *args.argv]),
-                              on_progress=on_progress)
-    size = write_report(doc, args.output, args.force)
+    doc, size = _write_html(args, args.run, args.tasks, args.output, args.simulate)
     if args.json:
         print_json(doc)
         return EXIT_OK

@@ -28,7 +28,7 @@ import numpy as np
 
 from moprl.defaults import EPISODES
 from moprl.errors import MoprlError
-from moprl.io import write_output_text
+from moprl.io import finite_json, write_output_text
 from moprl.learning.store import Run
 from moprl.pipeline import evaluate_paths, plan_task, run_model
 from moprl.planning import ParetoPath, Plan
@@ -221,7 +221,7 @@ def _asset(name: str) -> str:
 def report_html(doc: dict[str, Any]) -> str:
     """The page of a report document: the template with the style, the script and
     the document (as ``application/json``, ``</`` escaped) inlined."""
-    data = json.dumps(_finite(doc), separators=(",", ":"), allow_nan=False)
+    data = json.dumps(finite_json(doc), separators=(",", ":"), allow_nan=False)
     data = data.replace("</", "<\\/")
     title = "moprl report: " + ", ".join(t["task"] for t in doc["tasks"])
     page = _asset("template.html")
@@ -229,17 +229,6 @@ def report_html(doc: dict[str, Any]) -> str:
                        ("{{SCRIPT}}", _asset("report.js")), ("{{DATA}}", data)):
         page = page.replace(key, value)
     return page
-
-
-def _finite(value: Any) -> Any:
-    """``value`` with NaN and infinities as ``None`` (JSON has no NaN)."""
-    if isinstance(value, float):
-        return value if np.isfinite(value) else None
-    if isinstance(value, dict):
-        return {k: _finite(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_finite(v) for v in value]
-    return value
 
 
 def _escape(text: str) -> str:

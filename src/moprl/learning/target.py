@@ -17,15 +17,18 @@ the round; a quarter of it for continuing rounds made seed 0 of four rooms worse
 without a better estimate than the best so far make the next round start afresh (a
 new initialisation and seed: a run stuck in a poor optimum), counted against the same
 cap. Estimates in target mode use enough episodes that a policy at the target can show
-it (:func:`target_episodes`); one whose point value reaches the target but whose lower
-end does not is extended by as many episodes again, up to :data:`EXTEND` times, before
-another round is trained (more episodes of the same policy, not more training). Pure
+it (:func:`target_episodes`), in stages (:func:`staged_estimate`): a quarter of them
+first, the rest only for a policy whose point value reaches the target, and one whose
+point value reaches it but whose lower end does not is extended by as many episodes
+again, up to :data:`EXTEND` times, before another round is trained (more episodes of
+the same policy, not more training). Pure
 functions: the run loop is :func:`moprl.learning.train.train_run`.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -33,7 +36,7 @@ from moprl.learning.config import TARGET_SLACK
 from moprl.learning.store import SubtaskStats
 
 __all__ = ["EXTEND", "STOP_REASONS", "TrainingRecord", "borderline", "decide",
-           "lower_bound", "merge_stats", "target_episodes", "target_goal"]
+           "lower_bound", "merge_stats", "staged_estimate", "target_episodes", "target_goal"]
 
 #: Why a subtask stopped training: reached the target, reached its optimum (minus the
 #: slack), or ran into its cap of steps.
@@ -84,6 +87,39 @@ def merge_stats(a: SubtaskStats, b: SubtaskStats) -> SubtaskStats:
     n = a.episodes + b.episodes
     return SubtaskStats(k / n if n else 0.0, cost, cost_std, n, k, a.deterministic,
                         a.max_steps)
+
+
+def staged_estimate(estimate: Callable[[int, int], list[SubtaskStats]], episodes: int,
+                    target: float | None) -> list[SubtaskStats]:
+    """Estimates of a group of policies, in stages when there is a target.
+
+    Without one: ``estimate(episodes, 0)``. With one: a quarter of the episodes first;
+    the policies whose point estimate reaches the target get the other three quarters
+    (the rest are clearly below it: another round will be trained, the quarter tells
+    it enough); then a borderline one (:func:`borderline`) gets ``episodes`` more, up to
+    :data:`EXTEND` times.
+
+    :param estimate: ``estimate(n, stage)`` estimates every policy of the group on
+        ``n`` episodes with the stage's own seeds (stage 0 the usual ones).
+    :param episodes: the full number of episodes (:func:`target_episodes`).
+    """
+    if target is None:
+        return estimate(episodes, 0)
+    first = max(1, episodes // 4)
+    stats = estimate(first, 0)
+    want = [st.success >= target for st in stats]
+    if any(want):
+        more = estimate(episodes - first, 1)
+        stats = [merge_stats(a, b) if w else a for a, b, w in zip(stats, more, want,
+                                                                  strict=True)]
+    for stage in range(2, EXTEND + 2):
+        want = [borderline(st, target) for st in stats]
+        if not any(want):
+            break
+        more = estimate(episodes, stage)
+        stats = [merge_stats(a, b) if w else a for a, b, w in zip(stats, more, want,
+                                                                  strict=True)]
+    return stats
 
 
 def target_goal(target: float, optimum: float | None) -> tuple[float, str]:

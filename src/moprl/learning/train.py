@@ -58,11 +58,9 @@ from moprl.learning.store import (
     write_manifest,
 )
 from moprl.learning.target import (
-    EXTEND,
     TrainingRecord,
-    borderline,
     decide,
-    merge_stats,
+    staged_estimate,
     target_episodes,
     target_goal,
 )
@@ -156,14 +154,10 @@ def run_job(job: Job, progress: Progress | None = None) -> list[dict[str, Any]]:
     t1 = time.perf_counter()
     greedy = config.pick_mode and pick_mode(policy, world, subtask, PICK_EPISODES,
                                             seed + 2, config.max_steps)
-    stats = estimate(policy, world, subtask, job.episodes, seed + 1,
-                     max_steps=config.max_steps, deterministic=greedy)
-    for j in range(EXTEND):  # with a target: settle a borderline estimate
-        if config.target is None or not borderline(stats, config.target):
-            break
-        stats = merge_stats(stats, estimate(policy, world, subtask, job.episodes,
-                                            seed + 1 + EXTEND_SEED * (j + 1),
-                                            max_steps=config.max_steps, deterministic=greedy))
+    (stats,) = staged_estimate(
+        lambda n, stage: [estimate(policy, world, subtask, n, seed + 1 + EXTEND_SEED * stage,
+                                   max_steps=config.max_steps, deterministic=greedy)],
+        job.episodes, config.target)
     t2 = time.perf_counter()
     return [_save(job, subtask, policy.state_dict(), stats, t1 - t0, t2 - t1, progress, curve)]
 
@@ -195,17 +189,11 @@ def _run_batched(job: Job, world: World, subtasks: Sequence[Subtask], config: Pp
         modes = [greedy_wins(g, s) for g, s in zip(greedy, sampled, strict=True)]
     else:
         modes = [False] * k
-    stats = estimate_stacked(model, world, subtasks, job.episodes,
-                             [sd + 1 for sd in job.seeds], modes, config)
-    for j in range(EXTEND):  # with a target: settle the borderline estimates
-        target = config.target
-        if target is None or not any(borderline(st, target) for st in stats):
-            break
-        more = estimate_stacked(model, world, subtasks, job.episodes,
-                                [sd + 1 + EXTEND_SEED * (j + 1) for sd in job.seeds], modes,
-                                config)
-        stats = [merge_stats(st, extra) if borderline(st, target) else st
-                 for st, extra in zip(stats, more, strict=True)]
+    stats = staged_estimate(
+        lambda n, stage: estimate_stacked(model, world, subtasks, n,
+                                          [sd + 1 + EXTEND_SEED * stage for sd in job.seeds],
+                                          modes, config),
+        job.episodes, config.target)
     t2 = time.perf_counter()
     return [_save(job, sub, export_state(model, i, world, sub), stats[i], (t1 - t0) / k,
                   (t2 - t1) / k, progress, curves[i])
