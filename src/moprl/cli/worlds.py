@@ -1,4 +1,4 @@
-"""``moprl worlds``, ``moprl show`` and ``moprl subtasks generate``: worlds and their
+"""``moprl worlds`` (and ``worlds generate``), ``moprl show`` and ``moprl subtasks generate``: worlds and their
 subtask sets."""
 
 from __future__ import annotations
@@ -10,6 +10,7 @@ from typing import Any
 from moprl.cli.common import (
     EXIT_OK,
     force_option,
+    int_in,
     json_flag,
     out_option,
     print_json,
@@ -22,14 +23,90 @@ from moprl.cli.common import (
 
 
 def parser_worlds(sub: Any) -> None:
-    """The ``moprl worlds`` command line."""
+    """The ``moprl worlds`` command line (list, or ``generate``)."""
     parents = [json_flag()]
     p = sub.add_parser(
         "worlds", parents=parents,
-        help="list the built-in worlds",
+        help="list the built-in worlds, or generate a large one",
         description="List the built-in worlds with their size, rooms, doors "
-                    "and obstacles.")
+                    "and obstacles; 'moprl worlds generate' writes a generated "
+                    "grid of rooms.")
     p.set_defaults(func=cmd_worlds)
+    wsub = p.add_subparsers(dest="subcommand", metavar="SUBCOMMAND")
+    g = wsub.add_parser(
+        "generate", parents=[json_flag(), force_option()],
+        help="generate a grid of rooms joined by doors as a world file",
+        description="Write a world of ROWSxCOLS rooms, each joined to its neighbours "
+                    "by one door in the middle of their wall, with the start in the "
+                    "top-left room and a few labelled goals (g in the bottom-right "
+                    "room, then p, y, c, ... in rooms drawn with --seed), and moving "
+                    "obstacles in every room. The same arguments give the same file. "
+                    "Its subtasks are generated as for any world ('moprl subtasks "
+                    "generate'; 1,000 for 10x10).")
+    g.add_argument("--rooms", type=dims("rooms"), required=True, metavar="ROWSxCOLS",
+                   help="rooms per column and per row, e.g. 10x10")
+    g.add_argument("--room-size", type=dims("room size", 3), default=(5, 5),
+                   metavar="WxH", help="interior of each room in cells (default 5x5)")
+    g.add_argument("--obstacles", type=int_in(0, 1000), default=1, metavar="N",
+                   help="moving obstacles per room (default 1)")
+    g.add_argument("--goals", type=int_in(0, 8), default=None, metavar="N",
+                   help="labelled goals, 0-8, each in its own room but the start's "
+                        "(default 4: g, p, y, c; fewer in a world of fewer rooms)")
+    g.add_argument("--seed", type=int_in(0, 2**63 - 1), default=0,
+                   help="seed of the goals' rooms and cells (default 0)")
+    g.add_argument("--name", help="the world's name (default rooms-ROWSxCOLS)")
+    g.add_argument("-o", "--output", metavar="FILE",
+                   help="write the TOML file here (default: print it)")
+    g.set_defaults(func=cmd_worlds_generate)
+
+
+def dims(what: str, least: int = 1) -> Any:
+    """An argparse type: ``AxB`` with whole numbers ``>= least``, as ``(A, B)``."""
+
+    def parse(text: str) -> tuple[int, int]:
+        parts = text.lower().split("x")
+        try:
+            a, b = (int(x) for x in parts)
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"{what} must look like 10x10, got {text!r}") from None
+        if a < least or b < least:
+            raise argparse.ArgumentTypeError(f"{what} must be at least {least}x{least}")
+        return a, b
+
+    return parse
+
+
+def cmd_worlds_generate(args: argparse.Namespace) -> int:
+    from moprl.errors import MoprlError
+    from moprl.io import write_output_text
+    from moprl.subtasks import generate
+    from moprl.world.generate import generated_world
+
+    rows, cols = args.rooms
+    goals = min(4, rows * cols - 1) if args.goals is None else args.goals
+    try:
+        world = generated_world(rows, cols, args.room_size, obstacles=args.obstacles,
+                                goals=goals, seed=args.seed, name=args.name)
+    except ValueError as exc:
+        raise MoprlError(str(exc)) from None
+    text = world.to_toml()
+    n_subtasks = len(generate(world))
+    if args.output:
+        write_output_text(args.output, text, args.force)
+    if args.json:
+        print_json({"name": world.name, "width": world.width, "height": world.height,
+                    "rooms": world.num_rooms, "doors": len(world.doors),
+                    "obstacles": world.num_obstacles, "atoms": sorted(world.atoms),
+                    "subtasks": n_subtasks, "file": args.output,
+                    **({} if args.output else {"toml": text})})
+    elif args.output:
+        print(f"wrote {args.output}: {world.width} x {world.height}, {world.num_rooms} rooms, "
+              f"{len(world.doors)} doors, {world.num_obstacles} obstacles, "
+              f"{n_subtasks} generated subtasks", file=sys.stderr)
+    else:
+        sys.stdout.write(text)
+    return EXIT_OK
 
 
 def cmd_worlds(args: argparse.Namespace) -> int:

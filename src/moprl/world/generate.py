@@ -1,44 +1,67 @@
-"""Generated worlds: a rectangular grid of rooms joined by doors (for scale tests)."""
+"""Generated worlds: a rectangular grid of rooms joined by doors (``moprl worlds
+generate``; scale tests and benchmarks)."""
 
 from __future__ import annotations
+
+from collections.abc import Mapping
 
 import numpy as np
 
 from moprl.world.spec import World, loads_world
 
 _DOOR_CHARS = [chr(c) for c in range(0x100, 0x2000)]  # one character per door
+_GOAL_CHARS = [chr(c) for c in range(0x2100, 0x2180)]  # one character per goal
+
+#: The goals a generated world gets, in order: label and plot colour (the nine-room
+#: world's four, then more).
+GOALS = (("g", "green"), ("p", "purple"), ("y", "gold"), ("c", "cyan"), ("o", "orange"),
+         ("b", "blue"), ("m", "magenta"), ("k", "black"))
+
+#: Largest generated world, in rooms (a 100 x 100 grid of rooms is about 20,000 doors).
+MAX_ROOMS = 10_000
 
 
-def rooms_grid(rows: int, cols: int, room: int = 6, goals: dict[str, tuple[int, int]] | None = None,
-               obstacles_per_room: int = 1, seed: int = 0, name: str | None = None) -> World:
-    """A ``rows x cols`` grid of ``room x room`` rooms; every pair of neighbouring
-    rooms is joined by one door in the middle of their wall.
+def rooms_grid(rows: int, cols: int, room: int | tuple[int, int] = 6,
+               goals: Mapping[str, tuple[int, int]] | None = None,
+               obstacles_per_room: int = 1, seed: int = 0, name: str | None = None,
+               colors: Mapping[str, str] | None = None, description: str | None = None,
+               ) -> World:
+    """A ``rows x cols`` grid of rooms; every pair of neighbouring rooms is joined
+    by one door in the middle of their wall. The start is the top-left room's
+    top-left cell; rooms are ``R1..R{rows*cols}``, row by row.
 
     :param rows: rooms per column.
     :param cols: rooms per row.
-    :param room: interior size of each room in cells (>= 3).
+    :param room: interior size of each room in cells, ``n`` or ``(width, height)``
+        (each >= 3).
     :param goals: label -> (room row, room column); the goal cell is drawn at a
-        seeded random interior cell of that room.
-    :param obstacles_per_room: moving obstacles in every room.
+        seeded random free interior cell of that room.
+    :param obstacles_per_room: moving obstacles in every room (fewer than its free
+        cells).
     :param seed: seed for the goal cells.
     :param name: the world's name (default ``rooms-RxC``).
+    :param colors: label -> plot colour of a goal (default green).
+    :param description: the world's one-line description.
     """
-    if room < 3 or rows < 1 or cols < 1:
-        raise ValueError("need rows, cols >= 1 and room >= 3")
+    rw, rh = (room, room) if isinstance(room, int) else room
+    if rw < 3 or rh < 3 or rows < 1 or cols < 1:
+        raise ValueError("need rows, cols >= 1 and rooms of at least 3 x 3 cells")
+    if obstacles_per_room < 0:
+        raise ValueError("obstacles per room must be >= 0")
     rng = np.random.default_rng(seed)
-    h, w = rows * (room + 1) + 1, cols * (room + 1) + 1
+    h, w = rows * (rh + 1) + 1, cols * (rw + 1) + 1
     grid = np.full((h, w), "#", dtype="<U1")
     for r in range(rows):
         for c in range(cols):
-            y0, x0 = r * (room + 1) + 1, c * (room + 1) + 1
-            grid[y0:y0 + room, x0:x0 + room] = "."
+            y0, x0 = r * (rh + 1) + 1, c * (rw + 1) + 1
+            grid[y0:y0 + rh, x0:x0 + rw] = "."
     symbols = ['S = { labels = ["start"] }']
     doors = 0
-    mid = room // 2
     for r in range(rows):
         for c in range(cols):
-            y0, x0 = r * (room + 1) + 1, c * (room + 1) + 1
-            for dy, dx, cell in ((0, 1, (y0 + mid, x0 + room)), (1, 0, (y0 + room, x0 + mid))):
+            y0, x0 = r * (rh + 1) + 1, c * (rw + 1) + 1
+            for dy, dx, cell in ((0, 1, (y0 + rh // 2, x0 + rw)),
+                                 (1, 0, (y0 + rh, x0 + rw // 2))):
                 if r + dy < rows and c + dx < cols:
                     ch = _DOOR_CHARS[doors]
                     doors += 1
@@ -46,16 +69,70 @@ def rooms_grid(rows: int, cols: int, room: int = 6, goals: dict[str, tuple[int, 
                     symbols.append(f'"{ch}" = {{ labels = ["d{doors}"], door = true }}')
     grid[1, 1] = "S"
     for k, (label, (r, c)) in enumerate((goals or {}).items()):
-        y0, x0 = r * (room + 1) + 1, c * (room + 1) + 1
-        while True:
-            y, x = y0 + int(rng.integers(0, room)), x0 + int(rng.integers(0, room))
-            if grid[y, x] == ".":
-                break
-        grid[y, x] = chr(0x2100 + k)
-        symbols.append(f'"{grid[y, x]}" = {{ labels = ["{label}"], color = "green" }}')
+        if not (0 <= r < rows and 0 <= c < cols):
+            raise ValueError(f"goal {label!r}: room ({r}, {c}) is outside the grid")
+        y0, x0 = r * (rh + 1) + 1, c * (rw + 1) + 1
+        free = [(y, x) for y in range(y0, y0 + rh) for x in range(x0, x0 + rw)
+                if grid[y, x] == "."]
+        if not free:
+            raise ValueError(f"goal {label!r}: room ({r}, {c}) has no free cell")
+        y, x = free[int(rng.integers(0, len(free)))]
+        grid[y, x] = _GOAL_CHARS[k]
+        color = (colors or {}).get(label, "green")
+        symbols.append(f'"{grid[y, x]}" = {{ labels = ["{label}"], color = "{color}" }}')
+    free_cells = rw * rh - (len(goals or {}) > 0)
+    if obstacles_per_room >= free_cells:
+        raise ValueError(f"{obstacles_per_room} obstacles do not fit a {rw} x {rh} room")
     rows_text = "\n".join("".join(row) for row in grid)
-    obstacles = "\n".join(f"R{i + 1} = {obstacles_per_room}" for i in range(rows * cols))
-    text = (f'name = "{name or f"rooms-{rows}x{cols}"}"\nroom_prefix = "R"\n'
+    obstacles = "\n".join(f"R{i + 1} = {obstacles_per_room}" for i in range(rows * cols)
+                          if obstacles_per_room)
+    desc = f"description = {_quoted(description)}\n" if description else ""
+    text = (f'name = "{name or f"rooms-{rows}x{cols}"}"\n{desc}room_prefix = "R"\n'
             f'grid = """\n{rows_text}\n"""\n[symbols]\n' + "\n".join(symbols)
             + f"\n[obstacles]\n{obstacles}\n")
     return loads_world(text, "<generated>")
+
+
+def _quoted(text: str) -> str:
+    return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+
+def generated_world(rows: int, cols: int, room: tuple[int, int] = (5, 5), *,
+                    obstacles: int = 1, goals: int = 4, seed: int = 0,
+                    name: str | None = None) -> World:
+    """``moprl worlds generate``: a ``rows x cols`` grid of rooms with a start in the
+    top-left room and ``goals`` labelled goals (:data:`GOALS`: ``g``, ``p``, ``y``,
+    ``c``, ...) in distinct rooms drawn with ``seed`` among all but the start's,
+    the first goal always in the room farthest from the start (the bottom-right
+    one), so a reach task crosses the map. Deterministic: the same arguments give
+    the same file.
+
+    :param rows: rooms per column (>= 1).
+    :param cols: rooms per row (>= 1).
+    :param room: interior ``(width, height)`` of each room in cells (each >= 3).
+    :param obstacles: moving obstacles per room (>= 0).
+    :param goals: number of goals (0 to ``len(GOALS)``, and fewer than the rooms).
+    :param seed: seed of the goal rooms and cells.
+    :param name: the world's name (default ``rooms-RxC``).
+    """
+    if rows < 1 or cols < 1 or rows * cols > MAX_ROOMS:
+        raise ValueError(f"need 1 to {MAX_ROOMS} rooms, got {rows} x {cols}")
+    if not 0 <= goals <= len(GOALS):
+        raise ValueError(f"goals must be 0 to {len(GOALS)}")
+    if goals > max(rows * cols - 1, 0) and goals:
+        raise ValueError(f"{goals} goals need at least {goals + 1} rooms")
+    rng = np.random.default_rng(seed)
+    others = [(r, c) for r in range(rows) for c in range(cols)
+              if (r, c) not in ((0, 0), (rows - 1, cols - 1))]
+    picked = [(rows - 1, cols - 1)] if goals else []
+    if goals > 1:
+        order = rng.permutation(len(others))[:goals - 1]
+        picked += [others[int(i)] for i in order]
+    labels = GOALS[:goals]
+    where = {lab: rc for (lab, _), rc in zip(labels, picked, strict=True)}
+    desc = (f"{cols * (room[0] + 1) + 1} x {rows * (room[1] + 1) + 1}, generated: "
+            f"{rows} x {cols} rooms of {room[0]} x {room[1]} cells, "
+            f"{obstacles} moving obstacle(s) per room, goals "
+            + (", ".join(lab for lab, _ in labels) or "none") + f" (seed {seed}).")
+    return rooms_grid(rows, cols, room, where, obstacles, seed=seed, name=name,
+                      colors=dict(labels), description=desc)
