@@ -74,6 +74,7 @@ nav:
       - Control and guarantees: control.md
       - The explorable report: report.md
       - Your own environment: domains.md
+      - Large worlds and clusters: cluster.md
       - Reproducing the thesis: reproducing.md
   - Results:
       - Against the thesis: results.md

@@ -44,7 +44,7 @@ __all__ = ["Evaluation", "evaluate", "evaluate_paths", "pick_path", "plan_task",
 def run_model(run: Run | DomainRun, conditioned: bool = True,
               pair_episodes: int = PAIR_EPISODES, *, fresh: bool = True,
               on_pair_steps: Callable[[int], None] | None = None,
-              on_progress: OnProgress | None = None) -> Hlm:
+              on_progress: OnProgress | None = None, workers: int | None = None) -> Hlm:
     """The high-level model of a trained run: its subtasks with their estimated
     success and cost (subtasks never completed are left out by the planner).
 
@@ -63,6 +63,8 @@ def run_model(run: Run | DomainRun, conditioned: bool = True,
         pair measurement made.
     :param on_progress: ``(what, done, total)`` for each pair measured
         (:mod:`moprl.progress`; nothing when the counts are read back).
+    :param workers: (a grid run) processes measuring the pairs (``None``: one per
+        core; the counts do not depend on it).
     """
     stats = run.stats_pairs()
     if isinstance(run, DomainRun):
@@ -74,7 +76,8 @@ def run_model(run: Run | DomainRun, conditioned: bool = True,
             return hlm_from_domain(domain, st)
     else:
         grid = run
-        counts = pair_counts(run, pair_episodes, on_progress=on_progress) if conditioned else []
+        counts = (pair_counts(run, pair_episodes, on_progress=on_progress, workers=workers)
+                  if conditioned else [])
 
         def build(st: Mapping[str, tuple[float, float]]) -> Hlm:
             return hlm_from_world(grid.world, grid.subtasks, st)

@@ -192,3 +192,53 @@ def test_simulation_json() -> None:
                    "deterministic": True, "max_steps": 300}
     none = Simulation(1, np.array([False]), np.array([3]), ["collision"], False, 300)
     assert none.to_json()["cost"] is None
+
+
+@pytest.mark.parametrize("world_name", ["nine-rooms", "generated"])
+def test_far_obstacles_left_out_change_no_episode(world_name: str) -> None:
+    """The controller simulates only the obstacles of rooms its path's areas touch
+    (and a recording every obstacle): with random sampled actions, which follow the
+    episodes exactly, both give the same successes, steps and causes."""
+    from moprl.domains.grid import GridDomain
+    from moprl.world.generate import generated_world
+
+    world = (generated_world(3, 3, obstacles=2, seed=1) if world_name == "generated"
+             else load_world(world_name))
+    subs = {s.name: s for s in generate(world)}
+    first = next(s for s in subs.values() if s.start == world.start)
+    second = next(s for s in subs.values() if s.start == first.goal and s.goal != first.start
+                  and "g" not in world.letter(s.goal))
+    path = [first, second]
+    assert GridDomain(world, path).near_rooms != list(range(world.num_rooms))
+
+    def runs(record: bool) -> object:
+        rng = np.random.default_rng(3)
+
+        def act(obs: NDArray[np.uint8], deterministic: bool) -> NDArray[np.int64]:
+            return rng.integers(0, 4, obs.shape[0])
+
+        task = compile("F g", letters=world.letters)
+        return simulate(world, path, [act, act], task, episodes=300, seed=9, record=record,
+                        start=first.start)
+
+    a, b = runs(False), runs(True)
+    assert (a.success == b.success).all() and (a.steps == b.steps).all()  # type: ignore[attr-defined]
+    assert a.cause == b.cause  # type: ignore[attr-defined]
+
+
+def test_a_world_with_more_atoms_than_a_mask_holds() -> None:
+    """10 x 10 rooms: 285 atoms (rooms, doors, goals, start). The controller reads the
+    grid's letter codes, so the task monitor sees every atom."""
+    from moprl.world.generate import generated_world
+
+    world = generated_world(10, 10)
+    assert len(world.atoms) > 64
+    subs = {s.name: s for s in generate(world)}
+    path = [subs["start->d1"], subs["d1->d4"]]  # R1 -> R2, then R2's south door
+    dfa = compile("F d4 & G !R11", letters=world.letters)
+    sim = simulate(world, path, [greedy_to_goal] * 2, dfa, episodes=50, seed=1)
+    assert sim.successes > 25  # reaches d4 through R2 (R11 is never entered)
+    assert set(sim.cause) <= {"", "collision"}
+    late = compile("F R100", letters=world.letters)  # an atom past bit 64 (room 100)
+    assert simulate(world, path, [greedy_to_goal] * 2, late, episodes=20, seed=1
+                    ).successes == 0

@@ -7,7 +7,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from moprl.control.controller import simulate, simulate_domain
-from moprl.domains.base import Domain, Episodes, LetterColumns, letter_mask, mask_letter
+from moprl.domains.base import Domain, Episodes, LetterColumns, letter_mask
 from moprl.domains.grid import GridDomain
 from moprl.domains.subtask import SubtaskEpisodes
 from moprl.planning.hlm import hlm_from_domain, hlm_from_world
@@ -36,10 +36,11 @@ def test_grid_domain_satisfies_the_protocols() -> None:
     assert isinstance(d.episodes(3, 0), Episodes)
     assert d.start == WORLD.cell_name(WORLD.start)
     assert [s.name for s in d.subtasks] == [s.name for s in SUBS]
-    # the letter masks decode to the cells' letters
+    # the letter codes decode to the cells' letters (a world may have any number of
+    # atoms, more than a 64-bit mask holds)
     eps = d.episodes(5, 0)
     eps.reset()
-    (letter,) = {mask_letter(d.atoms, int(m)) for m in eps.letters()}
+    (letter,) = {eps.letter_of(int(m)) for m in eps.letters()}
     assert letter == WORLD.letter(WORLD.start)
 
 

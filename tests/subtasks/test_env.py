@@ -48,7 +48,8 @@ def _scripted(sub_name: str, actions: list[int], place: dict[int, tuple[int, int
     core.obstacles[0] = core.flat((13, 13 - 1))
     parked = [core.flat(c) for c in ((12, 12), (12, 13), (11, 13), (10, 13), (9, 13))]
     core.obstacles[0] = parked[: core.k]
-    core._py_free_nbrs = [() for _ in core._py_free_nbrs]  # obstacles frozen
+    core._python_tables()
+    core._py_free_nbrs = [() for _ in core._py_free_nbrs or []]  # obstacles frozen
     for j, cell in (place or {}).items():
         core.obstacles[0, j] = core.flat(cell)
     out = []
@@ -193,7 +194,8 @@ def test_default_rewards_never_reward_a_failure() -> None:
     batch.reset()
     core = batch.core
     core.obstacles[0] = [core.flat((3, 6))]  # parked far from the path, frozen
-    core._py_free_nbrs = [() for _ in core._py_free_nbrs]
+    core._python_tables()
+    core._py_free_nbrs = [() for _ in core._py_free_nbrs or []]
     for a in [1] * 5 + [2, 2, 1]:
         out.append(batch.step(np.array([a])))
     assert out[-1].reached[0] and abs(out[-1].reward[0] - 1.3) < 1e-12

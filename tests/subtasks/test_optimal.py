@@ -63,7 +63,7 @@ def _run_policy(world: World, sub: Subtask, policy: OptimalPolicy, max_steps: in
         idx = np.flatnonzero(active)
         actions = np.zeros(n, dtype=np.int64)
         actions[idx] = policy.act(max_steps - batch.core.steps[idx], batch.core.agent[idx],
-                                  batch.core.obstacles[idx])
+                                  batch.core.obstacles[idx], batch.core.obstacle_ids)
         res = batch.step(actions, active)
         done = res.done & active
         success |= res.reached & active

@@ -184,3 +184,50 @@ def test_obstacles_move_before_the_agent(batched: bool) -> None:
     b.obstacles[0, 0] = b.flat((5, 1))
     collided = bool(b.step(np.array([3]))[0]) if batched else bool(b.step_one(0, 3))
     assert not collided and int(b.agent[0]) == b.flat((2, 1))
+
+
+@pytest.mark.parametrize("world_name", ["four-rooms", "nine-rooms", "generated"])
+def test_a_batch_of_some_rooms_moves_them_as_the_full_batch(world_name: str) -> None:
+    """Obstacles of the kept rooms spawn and move exactly as in the batch of every
+    obstacle (keyed by their index among all; counters advance by the total), in the
+    batched step and in ``step_one``, for any subset of rooms."""
+    from moprl.world.generate import generated_world
+
+    world = (generated_world(3, 3, obstacles=2, seed=4) if world_name == "generated"
+             else load_world(world_name))
+    rng = np.random.default_rng(5)
+    starts = [world.start, *world.doors]
+    for trial in range(6):
+        rooms = sorted(int(r) for r in rng.choice(world.num_rooms, rng.integers(1, 4),
+                                                   replace=False))
+        full = WorldBatch(world, 24, seed=trial)
+        part = WorldBatch(world, 24, seed=trial, rooms=rooms)
+        kept = np.isin(np.asarray(world.obstacle_rooms), rooms)
+        assert part.k == int(kept.sum())
+        cells = np.array([starts[int(i)] for i in rng.integers(0, len(starts), 24)])
+        full.reset(start=cells)
+        part.reset(start=cells)
+        assert (part.obstacles == full.obstacles[:, kept]).all()
+        for _ in range(40):
+            acts = rng.integers(0, 4, 24)
+            active = rng.random(24) < 0.8
+            full.step(acts, active)
+            part.move_obstacles(active)
+            part.agent = full.agent.copy()
+            assert (part.obstacles == full.obstacles[:, kept]).all()
+        for _ in range(10):
+            a = int(rng.integers(0, 4))
+            full.step_one(3, a)
+            part.move_obstacles(np.arange(24) == 3)
+            part.agent = full.agent.copy()
+            assert (part.obstacles == full.obstacles[:, kept]).all()
+        one = WorldBatch(world, 24, seed=trial, rooms=rooms)
+        many = WorldBatch(world, 24, seed=trial, rooms=rooms)
+        one.reset(start=cells)
+        many.reset(start=cells)
+        for _ in range(10):  # step_one of a restricted batch equals its batched step
+            a = int(rng.integers(0, 4))
+            hit = one.step_one(5, a)
+            assert hit == bool(many.step(np.full(24, a), np.arange(24) == 5)[5])
+            assert (one.obstacles[5] == many.obstacles[5]).all()
+            assert one.agent[5] == many.agent[5]

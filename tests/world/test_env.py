@@ -77,7 +77,8 @@ def test_goal_reward_and_truncation() -> None:
     # park the obstacles in room r4 and freeze them: the walk below is then exact
     parked = [core.flat(c) for c in ((12, 12), (12, 13), (11, 13), (10, 13), (9, 13))]
     core.obstacles[0] = parked[: core.k]
-    core._py_free_nbrs = [() for _ in core._py_free_nbrs]
+    core._python_tables()
+    core._py_free_nbrs = [() for _ in core._py_free_nbrs or []]
     # down 2, then right 6 to (7, 3) = d1: seven steps without reward, the goal +1
     rewards, term = [], False
     for a in [2, 2] + [1] * 6:

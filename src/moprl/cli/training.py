@@ -157,10 +157,14 @@ def cmd_train(args: argparse.Namespace) -> int:
         columns += ["CP low", "rounds", "steps", "stopped"]
     for col in columns:
         table.add_column(col, justify="left" if col == "subtask" else "right")
-    for s in subtasks:
-        st = stats.get(s.name)
-        if st is None:
-            continue
+    shown = [s for s in subtasks if s.name in stats]
+    if len(shown) > MANY_SUBTASKS:  # the weakest ones; --json lists every subtask
+        shown = sorted(shown, key=lambda s: (stats[s.name].success, s.name))[:SUMMARY_ROWS]
+        table.title = (f"the {SUMMARY_ROWS} weakest of {len(stats)} subtasks in {summary.out} "
+                       f"({steps} steps each, {args.episodes} evaluation episodes; --json "
+                       "lists all)")
+    for s in shown:
+        st = stats[s.name]
         opt = optima.get(s.name)
         cells = [s.name, f"{st.success:.3f}",
                  "-" if opt is None else f"{opt.success:.3f}",
@@ -175,8 +179,9 @@ def cmd_train(args: argparse.Namespace) -> int:
         table.add_row(*cells)
     table_console().print(table)
     mean = sum(v.success for v in stats.values()) / max(1, len(stats))
+    worst = min((v.success for v in stats.values()), default=0.0)
     print(f"trained {len(summary.trained)}, reused {len(summary.skipped)} in "
-          f"{summary.seconds:.1f} s; mean success {mean:.3f}")
+          f"{summary.seconds:.1f} s; mean success {mean:.3f}, worst {worst:.3f}")
     if config.target is not None and training:
         spent = sum(int(r.get("steps", 0)) for r in training.values())
         why = [str(r.get("stopped")) for r in training.values()]
@@ -187,10 +192,17 @@ def cmd_train(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+#: Above this many subtasks, training shows one overall bar and a row per subtask in
+#: progress only, and the summary table lists the weakest :data:`SUMMARY_ROWS`.
+MANY_SUBTASKS = 40
+SUMMARY_ROWS = 20
+
+
 def _train_progress(names: Sequence[str], steps: int, quiet: bool,
                     ) -> tuple[Any, Callable[[str, int, int, int], None]]:
-    """A progress display of one row per subtask (on a terminal, not with --json)
-    and the callback that updates it."""
+    """A progress display (on a terminal, not with --json) and the callback that
+    updates it: one row per subtask, or for a large set (more than
+    :data:`MANY_SUBTASKS`) an overall bar and rows only for the subtasks in progress."""
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
 
@@ -198,12 +210,28 @@ def _train_progress(names: Sequence[str], steps: int, quiet: bool,
     progress = Progress(TextColumn("{task.description:<14}"), BarColumn(), MofNCompleteColumn(),
                         TextColumn("{task.fields[info]}"), console=console,
                         disable=quiet or not console.is_terminal)
-    rows = {n: progress.add_task(n, total=steps, info="waiting", visible=True) for n in names}
+    many = len(names) > MANY_SUBTASKS
+    total = progress.add_task("subtasks", total=len(names), info="trained and estimated") \
+        if many else None
+    rows: dict[str, Any] = {} if many else {
+        n: progress.add_task(n, total=steps, info="waiting", visible=True) for n in names}
+    finished: set[str] = set()
 
     def on_progress(name: str, done: int, episodes: int, successes: int) -> None:
-        row = rows[name]
+        row = rows.get(name)
+        if row is None:
+            if name in finished:
+                return
+            row = rows[name] = progress.add_task(name, total=steps, info="")
         if episodes < 0:
-            progress.update(row, completed=steps, info="trained and estimated")
+            if many:
+                progress.remove_task(row)
+                del rows[name]
+                finished.add(name)
+                if total is not None:
+                    progress.advance(total)
+            else:
+                progress.update(row, completed=steps, info="trained and estimated")
         else:
             rate = successes / episodes if episodes else 0.0
             progress.update(row, completed=done,

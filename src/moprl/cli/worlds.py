@@ -1,5 +1,5 @@
-"""``moprl worlds`` (and ``worlds generate``), ``moprl show`` and ``moprl subtasks generate``: worlds and their
-subtask sets."""
+"""``moprl worlds`` (and ``worlds generate``), ``moprl show`` and ``moprl subtasks
+generate``: worlds and their subtask sets."""
 
 from __future__ import annotations
 
@@ -84,10 +84,9 @@ def cmd_worlds_generate(args: argparse.Namespace) -> int:
     from moprl.world.generate import generated_world
 
     rows, cols = args.rooms
-    goals = min(4, rows * cols - 1) if args.goals is None else args.goals
     try:
         world = generated_world(rows, cols, args.room_size, obstacles=args.obstacles,
-                                goals=goals, seed=args.seed, name=args.name)
+                                goals=args.goals, seed=args.seed, name=args.name)
     except ValueError as exc:
         raise MoprlError(str(exc)) from None
     text = world.to_toml()

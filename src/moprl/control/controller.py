@@ -193,7 +193,8 @@ def simulate(world: World, path: Sequence[Subtask], policies: Sequence[Policy], 
     specs = [domain.subtasks[i] for i in range(len(path))]
 
     def one(n: int, s: int, rec: bool) -> Simulation:
-        eps = domain.episodes(n, s)
+        # the same episodes either way; a recording draws every obstacle
+        eps = domain.episodes(n, s, every_obstacle=rec)
         eps.reset_cell(start)
         return control(eps, specs, policies, dfa, atoms=domain.atoms, max_steps=max_steps,
                        deterministic=deterministic, record=rec, on_step=on_step,
@@ -242,7 +243,7 @@ def control(eps: Episodes, path: Sequence[SubtaskSpec], policies: Sequence[Polic
     The other parameters are :func:`simulate`'s.
     """
     episodes = eps.n
-    columns = LetterColumns(tuple(atoms), dfa.column)
+    columns = LetterColumns(tuple(atoms), dfa.column, getattr(eps, "letter_of", None))
     table, accepting, rejecting = dfa.table, dfa.accepting, dfa.rejecting
     q = np.full(episodes, dfa.initial, dtype=np.int64)
     q = table[q, columns(eps.letters())]

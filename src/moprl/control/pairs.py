@@ -37,8 +37,11 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import logging
+import math
+import os
 import zlib
 from collections.abc import Callable, Mapping, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -52,7 +55,8 @@ from moprl.errors import MoprlError
 from moprl.io import atomic_write_text, cache_dir, dumps_json, parse_json, read_input_bytes
 from moprl.learning.config import require_learning
 from moprl.learning.domain_run import DomainRun
-from moprl.learning.store import Run
+from moprl.learning.store import Run, load_run
+from moprl.learning.train import watch_parent, worker_context
 from moprl.progress import OnProgress, counted
 from moprl.subtasks.spec import Subtask, obstacle_rooms
 from moprl.tasks.automaton import Dfa
@@ -125,7 +129,8 @@ def pair_seed(seed: int, first: str, second: str) -> int:
 def estimate_pairs(run: Run, pairs: Sequence[tuple[str, str]],
                    episodes: int = PAIR_EPISODES, seed: int = 0,
                    max_steps: int = CONTROLLER_STEPS, *,
-                   on_progress: OnProgress | None = None) -> list[PairCount]:
+                   on_progress: OnProgress | None = None,
+                   workers: int | None = 1) -> list[PairCount]:
     """Run each pair as a two-subtask controller from the first's start.
 
     :param run: the trained run (its policies are loaded, hash-verified).
@@ -135,17 +140,72 @@ def estimate_pairs(run: Run, pairs: Sequence[tuple[str, str]],
     :param seed: base seed (each pair's own: :func:`pair_seed`).
     :param max_steps: the controller's overall cap (each subtask also has the cap
         it was estimated with, as in the controller).
-    :param on_progress: ``(what, done, total)`` after each pair (:mod:`moprl.progress`).
+    :param on_progress: ``(what, done, total)`` as pairs are measured
+        (:mod:`moprl.progress`; in parallel, after each finished chunk).
+    :param workers: worker processes (``None``: one per core). The pairs are split
+        into chunks measured in the training's worker processes (forked from a server
+        that has imported torch once); each pair has its own seed, so the counts are
+        the same for any number of workers.
     :raises ValueError: on a pair that does not chain.
     """
     subs = {s.name: s for s in run.subtasks}
+    for first, second in pairs:
+        if first != FRESH and subs[first].goal != subs[second].start:
+            raise ValueError(f"{second!r} does not start at the goal of {first!r}")
+    n_workers = max(1, workers or os.cpu_count() or 1)
+    if n_workers == 1 or len(pairs) < PARALLEL_PAIRS:
+        return [c for pair in counted(pairs, MEASURING, len(pairs), on_progress)
+                for c in _measure(run, [pair], episodes, seed, max_steps)]
+    size = max(1, math.ceil(len(pairs) / (n_workers * CHUNKS_PER_WORKER)))
+    chunks = [list(pairs[i:i + size]) for i in range(0, len(pairs), size)]
+    results: dict[int, list[PairCount]] = {}
+    done = 0
+    if on_progress is not None:
+        on_progress(MEASURING, 0, len(pairs))
+    with ProcessPoolExecutor(max_workers=min(n_workers, len(chunks)),
+                             mp_context=worker_context(), initializer=_init_pair_worker,
+                             initargs=(os.getpid(), str(run.path))) as pool:
+        futures = {pool.submit(_measure_chunk, chunk, episodes, seed, max_steps): i
+                   for i, chunk in enumerate(chunks)}
+        for future in as_completed(futures):
+            i = futures[future]
+            results[i] = future.result()
+            done += len(chunks[i])
+            if on_progress is not None:
+                on_progress(MEASURING, done, len(pairs))
+    return [c for i in range(len(chunks)) for c in results[i]]
+
+
+#: Fewer pairs than this are measured in this process (a worker pool's start-up is
+#: about 2 s).
+PARALLEL_PAIRS = 64
+#: Chunks per worker: small enough to balance the workers, large enough that each
+#: chunk's round trip is negligible.
+CHUNKS_PER_WORKER = 8
+
+#: The run a pair-measuring worker process measures (set by its initializer).
+_WORKER_RUN: list[Run] = []
+
+
+def _init_pair_worker(parent: int, path: str) -> None:
+    watch_parent(parent)  # ends with the process that started the pool, even on kill -9
+    _WORKER_RUN[:] = [load_run(path)]  # weights hash-checked again as they load
+
+
+def _measure_chunk(pairs: Sequence[tuple[str, str]], episodes: int, seed: int,
+                   max_steps: int) -> list[PairCount]:
+    return _measure(_WORKER_RUN[0], pairs, episodes, seed, max_steps)
+
+
+def _measure(run: Run, pairs: Sequence[tuple[str, str]], episodes: int, seed: int,
+             max_steps: int) -> list[PairCount]:
+    """The counts of ``pairs`` measured in this process, one simulation each."""
+    subs = {s.name: s for s in run.subtasks}
     dfa = _never_deciding()
     out = []
-    for first, second in counted(pairs, MEASURING, len(pairs), on_progress):
+    for first, second in pairs:
         b = subs[second]
         path = [b] if first == FRESH else [subs[first], b]
-        if first != FRESH and subs[first].goal != b.start:
-            raise ValueError(f"{second!r} does not start at the goal of {first!r}")
         s = pair_seed(seed, first, second)
         policies = load_path_policies(run, path, s)
         caps = [run.statistics[p.name].max_steps if p.name in run.statistics else None
@@ -240,14 +300,16 @@ def _cache_file(run: Run, episodes: int, seed: int, wanted: list[tuple[str, str]
 
 
 def pair_counts(run: Run, episodes: int = PAIR_EPISODES, *,
-                on_progress: OnProgress | None = None) -> list[PairCount]:
+                on_progress: OnProgress | None = None,
+                workers: int | None = None) -> list[PairCount]:
     """The counts of every usable subtask of ``run`` from a fresh start and of every
     dependent pair: read from the run directory when measured with these weights
     and episodes, otherwise measured (:func:`estimate_pairs`) and kept there. A run
     directory that cannot be written keeps them in the user's cache instead
     (:func:`moprl.io.cache_dir`), so they are measured once, not on every plan.
     Empty when the run has no policies (statistics only). ``on_progress`` hears of
-    each pair measured (nothing when the counts are read back)."""
+    each pair measured (nothing when the counts are read back); ``workers`` processes
+    measure them (``None``: one per core; :func:`estimate_pairs`)."""
     usable = [s.name for s in run.subtasks
               if s.name in run.statistics and run.statistics[s.name].success > 0]
     wanted = [(FRESH, n) for n in usable] + dependent_pairs(run.world, run.subtasks, usable)
@@ -264,7 +326,8 @@ def pair_counts(run: Run, episodes: int = PAIR_EPISODES, *,
     seed = int(settings.get("seed", 0) or 0) if settings is not None else 0
     return _kept(Path(run.path) / PAIRS_FILE, _cache_file(run, episodes, seed, wanted, weights),
                  episodes, seed, wanted, weights,
-                 lambda: estimate_pairs(run, wanted, episodes, seed, on_progress=on_progress))
+                 lambda: estimate_pairs(run, wanted, episodes, seed, on_progress=on_progress,
+                                        workers=workers))
 
 
 def _kept(path: Path, cached: Path | None, episodes: int, seed: int,

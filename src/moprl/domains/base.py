@@ -29,7 +29,7 @@ bit masks over :attr:`Domain.atoms` (bit ``i`` = atom ``i``), at most 63 atoms.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol, runtime_checkable
 
@@ -119,7 +119,8 @@ class Episodes(Protocol):
 
     def letters(self) -> NDArray[np.uint64]:
         """The letter of each episode's current state: a bit mask over
-        :attr:`Domain.atoms`."""
+        :attr:`Domain.atoms` (or, for episodes with a ``letter_of(code) -> Letter``
+        method, a code it decodes: any number of atoms)."""
         ...
 
     def observe(self, subtask: SubtaskSpec, idx: NDArray[np.int64]) -> NDArray[Any]:
@@ -248,10 +249,13 @@ class LetterColumns:
 
     :param atoms: the domain's atoms (the masks' bit order).
     :param column: the DFA's column of a letter.
+    :param decode: the letter of a code, for episodes whose ``letters()`` are codes
+        (their ``letter_of``); default: codes are bit masks over ``atoms``.
     """
 
     atoms: tuple[str, ...]
     column: Any
+    decode: Callable[[int], Letter] | None = None
     _cache: dict[int, int] = field(default_factory=dict)
 
     def __call__(self, masks: NDArray[np.uint64]) -> NDArray[np.int64]:
@@ -261,7 +265,9 @@ class LetterColumns:
         for j, m in enumerate(u.tolist()):
             c = self._cache.get(m)
             if c is None:
-                c = self._cache[m] = int(self.column(mask_letter(self.atoms, m)))
+                letter = (mask_letter(self.atoms, m) if self.decode is None
+                          else self.decode(m))
+                c = self._cache[m] = int(self.column(letter))
             cols[j] = c
         out: NDArray[np.int64] = cols[inv.ravel()]
         return out

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import hashlib
 from collections.abc import Mapping, Sequence
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -28,11 +29,11 @@ from gymnasium import spaces
 from numpy.typing import NDArray
 
 from moprl.defaults import SUBTASK_STEPS
-from moprl.domains.base import Capabilities, DomainError, Letter, SubtaskSpec, letter_mask
+from moprl.domains.base import Capabilities, DomainError, Letter, SubtaskSpec
 from moprl.subtasks.env import NUM_CODES, CropView, in_area_mask
 from moprl.subtasks.optimal import Optimum, optimum
 from moprl.subtasks.spec import Subtask
-from moprl.world.core import WorldBatch
+from moprl.world.core import WorldBatch, rooms_near
 from moprl.world.spec import Cell, World
 
 
@@ -81,9 +82,6 @@ class GridDomain:
                         s.possible or frozenset(), s.letters_before(world),
                         int(caps.get(s.name, SUBTASK_STEPS)), f"{s.area}")
             for s in subtasks)
-        #: bit mask over :attr:`atoms` of every letter of ``world.letters``
-        self.letter_masks = np.array([letter_mask(self.atoms, lt) for lt in world.letters],
-                                     dtype=np.uint64)
 
     def grid_subtask(self, subtask: SubtaskSpec | str) -> Subtask:
         """The grid spec of a subtask."""
@@ -93,9 +91,23 @@ class GridDomain:
         except KeyError:
             raise DomainError(f"{name!r} is not a subtask of this grid domain") from None
 
-    def episodes(self, n: int, seed: int | np.random.Generator | None) -> GridEpisodes:
-        """``n`` episodes (one :class:`~moprl.world.core.WorldBatch` seeded with ``seed``)."""
-        return GridEpisodes(self, n, seed)
+    def episodes(self, n: int, seed: int | np.random.Generator | None, *,
+                 every_obstacle: bool = False) -> GridEpisodes:
+        """``n`` episodes (one :class:`~moprl.world.core.WorldBatch` seeded with ``seed``).
+
+        :param every_obstacle: simulate every obstacle of the world (to draw them);
+            by default only those of the rooms within one step of a subtask's area or
+            of the start, the only ones an episode can meet (each fails on leaving its
+            subtask's area): the same episodes, faster in a large world.
+        """
+        return GridEpisodes(self, n, seed, None if every_obstacle else self.near_rooms)
+
+    @cached_property
+    def near_rooms(self) -> list[int]:
+        """The rooms whose obstacles the episodes simulate by default."""
+        sx, sy = self.world.start
+        return rooms_near(self.world, [s.area for s in self.grid_subtasks.values()]
+                          + [(sx, sy, 1, 1)])
 
     def observation_space(self, subtask: SubtaskSpec) -> spaces.Box:
         """The operation-area crop of cell codes."""
@@ -122,10 +134,11 @@ class GridEpisodes:
     """
 
     def __init__(self, domain: GridDomain, n: int,
-                 seed: int | np.random.Generator | None) -> None:
+                 seed: int | np.random.Generator | None,
+                 rooms: Sequence[int] | None = None) -> None:
         self.domain = domain
         self.n = n
-        self.core = WorldBatch(domain.world, n, seed)
+        self.core = WorldBatch(domain.world, n, seed, rooms=rooms)
         self._views: dict[str, CropView] = {}
         self._inside: dict[str, NDArray[np.bool_]] = {}
         self._goal: dict[str, int] = {}
@@ -156,9 +169,15 @@ class GridEpisodes:
         return collided
 
     def letters(self) -> NDArray[np.uint64]:
-        """The letter of the agent's cell, as a mask over the domain's atoms."""
-        out: NDArray[np.uint64] = self.domain.letter_masks[self.core.letter_ids()]
+        """The letter of the agent's cell as a code: its index in ``world.letters``
+        (:meth:`letter_of` decodes it; a world may have more atoms than a 64-bit mask
+        holds: 285 for 10 x 10 rooms)."""
+        out: NDArray[np.uint64] = self.core.letter_ids().astype(np.uint64)
         return out
+
+    def letter_of(self, code: int) -> Letter:
+        """The letter of a code from :meth:`letters`."""
+        return self.domain.world.letters[code]
 
     def observe(self, subtask: SubtaskSpec, idx: NDArray[np.int64]) -> NDArray[np.uint8]:
         """The operation-area crops of episodes ``idx``."""

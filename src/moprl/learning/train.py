@@ -3,8 +3,9 @@
 Each subtask is an independent job (train, estimate, save weights) with its own
 seed derived from the run seed and the subtask's name, so results do not depend
 on how jobs are spread over workers. Jobs run in local worker processes (default:
-one per core) or as Ray tasks (``backend="ray"``). After each finished job the
-manifest is rewritten atomically; a rerun of the same command skips every
+one per core) or as Ray tasks (``backend="ray"``, results shipped back to this
+process). After each finished job (a batched group) the manifest is rewritten
+atomically, once; a rerun of the same command skips every
 subtask whose statistics and (hash-verified) weights are stored.
 """
 
@@ -21,7 +22,7 @@ import time
 import zlib
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import partial
 from importlib.metadata import PackageNotFoundError, version
 from multiprocessing import forkserver
@@ -437,14 +438,13 @@ def _train_locked(world: World, subtasks: Sequence[Subtask], out: Path, steps: i
         rec = known.get(name)
         return None if rec is None else float(rec.success)
 
-    def record(result: dict[str, Any]) -> None:
+    def record_one(result: dict[str, Any]) -> None:
         nonlocal manifest
         name = result["name"]
         stats = parse_stats(name, result["statistics"], "<job result>")
         weights = WeightsRecord(result["weights"]["file"], result["weights"]["sha256"])
         if target is None:
             manifest = manifest.with_result(name, stats, weights, result["seconds"])
-            write_manifest(out, manifest)
             return
         goal, reason = target_goal(target, optimum_of(name))
         rec, best = decide(records.get(name, TrainingRecord()), stats, steps, goal, reason, cap)
@@ -458,7 +458,14 @@ def _train_locked(world: World, subtasks: Sequence[Subtask], out: Path, steps: i
         if rec.stopped is not None:
             kept.unlink(missing_ok=True)
         manifest = manifest.with_training(name, rec.to_json())
-        write_manifest(out, manifest)
+
+    def record(results: Sequence[dict[str, Any]]) -> None:
+        """A finished job's subtasks: into the manifest, written once per job (a
+        1,000-subtask manifest is 0.4 MB)."""
+        for result in results:
+            record_one(result)
+        if results:
+            write_manifest(out, manifest)
 
     jobs = make_jobs(world, subtasks, pending, steps=steps, episodes=est_episodes, seed=seed,
                      config=cfg, out=out, log=log)
@@ -490,11 +497,11 @@ def _train_locked(world: World, subtasks: Sequence[Subtask], out: Path, steps: i
     return TrainSummary(out, trained, skipped, stats, time.perf_counter() - t0)
 
 
-def _run_jobs(jobs: Sequence[Job], record: Callable[[dict[str, Any]], None], backend: str,
-              workers: int | None, ray_address: str | None,
+def _run_jobs(jobs: Sequence[Job], record: Callable[[list[dict[str, Any]]], None],
+              backend: str, workers: int | None, ray_address: str | None,
               on_progress: Callable[[str, int, int, int], None] | None) -> None:
-    """Run the jobs on the backend; each finished subtask's result goes to ``record``
-    (in this process)."""
+    """Run the jobs on the backend; each finished job's results (one per subtask it
+    saves) go to ``record`` at once (in this process)."""
     n_workers = max(1, workers or os.cpu_count() or 1)
     if backend == "ray":
         _run_ray(list(jobs), record, ray_address, on_progress)
@@ -505,8 +512,7 @@ def _run_jobs(jobs: Sequence[Job], record: Callable[[dict[str, Any]], None], bac
         for job in jobs:
             results = run_job(job, q)
             _drain(q, on_progress)
-            for result in results:
-                record(result)
+            record(results)
     else:
         _run_local(list(jobs), record, n_workers, on_progress)
 
@@ -583,7 +589,7 @@ def _run_queued(job: Job) -> list[dict[str, Any]]:
     return run_job(job, _PROGRESS)
 
 
-def _worker_context() -> Any:
+def worker_context() -> Any:
     """How local workers start: from a fork server that has imported torch and the
     learner once (each spawned worker would import them again, about 1.5 s of CPU
     each, taken from the optimum thread and the other workers), else spawned. The
@@ -601,15 +607,15 @@ def start_local_workers() -> None:
     """Start the local workers' fork server now (where there is one): its imports
     (about 1.5 s) then overlap the caller's own start-up instead of following it.
     Harmless when no job runs after all: the server ends with this process."""
-    ctx = _worker_context()
+    ctx = worker_context()
     if ctx.get_start_method() == "forkserver":
         with contextlib.suppress(OSError):
             forkserver.ensure_running()
 
 
-def _run_local(jobs: list[Job], record: Callable[[dict[str, Any]], None], n_workers: int,
+def _run_local(jobs: list[Job], record: Callable[[list[dict[str, Any]]], None], n_workers: int,
                on_progress: Callable[[str, int, int, int], None] | None) -> None:
-    ctx = _worker_context()
+    ctx = worker_context()
     parent = os.getpid()
     q = ctx.Queue()  # handed to each worker when it starts (no manager process)
     with ProcessPoolExecutor(max_workers=min(n_workers, len(jobs)), mp_context=ctx,
@@ -620,8 +626,7 @@ def _run_local(jobs: list[Job], record: Callable[[dict[str, Any]], None], n_work
                 done, futures = wait(futures, timeout=0.2, return_when=FIRST_COMPLETED)
                 _drain(q, on_progress)
                 for f in done:
-                    for result in f.result():
-                        record(result)
+                    record(f.result())
             _drain(q, on_progress)
         except BaseException:
             for f in futures:
@@ -629,9 +634,15 @@ def _run_local(jobs: list[Job], record: Callable[[dict[str, Any]], None], n_work
             raise
 
 
-def _run_ray(jobs: list[Job], record: Callable[[dict[str, Any]], None],
+def _run_ray(jobs: list[Job], record: Callable[[list[dict[str, Any]]], None],
              address: str | None,
              on_progress: Callable[[str, int, int, int], None] | None) -> None:
+    """The jobs as Ray tasks (one CPU each). Results are shipped, not shared: a task
+    gets the files it continues from with the job, trains in a scratch folder on its
+    node and returns the files it wrote; this process writes them into the run
+    directory (atomically) and records them, so a cluster needs no shared file
+    system and a node that dies loses only its unfinished jobs (Ray retries them
+    elsewhere, or a rerun does)."""
     try:
         import ray
     except ImportError:
@@ -641,20 +652,59 @@ def _run_ray(jobs: list[Job], record: Callable[[dict[str, Any]], None],
         ray.init(address=address, include_dashboard=False, log_to_driver=False,
                  ignore_reinit_error=True)
         started = True
+    out = Path(jobs[0].out) if jobs else Path()
     try:
-        remote = ray.remote(num_cpus=1)(run_job)
-        pending = {remote.remote(j): j for j in jobs}
+        remote = ray.remote(num_cpus=1)(run_shipped)
+        pending = {remote.remote(j, shipped_inputs(j)): j for j in jobs}
         while pending:
             done, _ = ray.wait(list(pending), num_returns=1, timeout=1.0)
             for ref in done:
                 job = pending.pop(ref)
-                for result in ray.get(ref):
-                    if on_progress is not None:
+                results, files = ray.get(ref)
+                write_shipped(out, files)
+                if on_progress is not None:
+                    for result in results:
                         on_progress(result["name"], job.steps, -1, -1)
-                    record(result)
+                record(results)
     finally:
         if started:
             ray.shutdown()
+
+
+def shipped_inputs(job: Job) -> dict[str, bytes]:
+    """The files a job continues from (its ``init`` weights), relative path -> bytes."""
+    return {rel: (Path(job.out) / rel).read_bytes() for rel in job.init if rel is not None}
+
+
+def run_shipped(job: Job, inputs: Mapping[str, bytes],
+                ) -> tuple[list[dict[str, Any]], dict[str, bytes]]:
+    """:func:`run_job` in a scratch folder of this node (a Ray task): the ``inputs``
+    written there first; returns the results and every file the job wrote (relative
+    path -> bytes)."""
+    import tempfile
+
+    with tempfile.TemporaryDirectory(prefix="moprl-job-") as tmp:
+        root = Path(tmp)
+        for rel, data in inputs.items():
+            (root / rel).parent.mkdir(parents=True, exist_ok=True)
+            (root / rel).write_bytes(data)
+        results = run_job(replace(job, out=tmp))
+        files = {p.relative_to(root).as_posix(): p.read_bytes()
+                 for p in sorted(root.rglob("*")) if p.is_file()
+                 and p.relative_to(root).as_posix() not in inputs}
+    return results, files
+
+
+def write_shipped(out: Path, files: Mapping[str, bytes]) -> None:
+    """Write a shipped job's files into run directory ``out`` (atomically each);
+    a path that would leave the directory is refused."""
+    root = out.resolve()
+    for rel, data in files.items():
+        path = (out / rel).resolve()
+        if rel.startswith("/") or root not in path.parents:
+            raise MoprlError(f"a Ray task returned the file {rel!r} outside the run directory")
+        path.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write_bytes(path, data)
 
 
 class Background:

@@ -44,7 +44,7 @@ from numpy.typing import NDArray
 
 from moprl.defaults import SUBTASK_STEPS
 from moprl.subtasks.spec import Subtask
-from moprl.world.core import CellCode, WorldBatch, key_from_generator
+from moprl.world.core import CellCode, WorldBatch, key_from_generator, rooms_near
 from moprl.world.render import ascii_map
 from moprl.world.spec import Cell, World, load_world
 
@@ -219,7 +219,8 @@ class SubtaskBatch:
         self.n = n
         self.max_steps = int(max_steps)
         self.rewards = rewards
-        self.core = WorldBatch(world, n, seed)
+        # only the obstacles an episode can meet (it fails on leaving the area)
+        self.core = WorldBatch(world, n, seed, rooms=rooms_near(world, [subtask.area]))
         self.view = CropView(world, self.core, subtask)
         self.shape = self.view.shape
         self._in_area = in_area_mask(world, self.core, subtask, avoid)

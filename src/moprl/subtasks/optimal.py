@@ -113,10 +113,17 @@ class OptimalPolicy:
     placement_index: NDArray[np.int64] = field(default_factory=lambda: np.zeros(1, np.int64))
     placements: int = 1
 
-    def state(self, agent: NDArray[np.int64], obstacles: NDArray[np.int64]) -> NDArray[np.int64]:
-        """State indices of core states (``agent`` (N,), ``obstacles`` (N, K) flat cells)."""
+    def state(self, agent: NDArray[np.int64], obstacles: NDArray[np.int64],
+              obstacle_ids: NDArray[np.int64] | None = None) -> NDArray[np.int64]:
+        """State indices of core states (``agent`` (N,), ``obstacles`` (N, K) flat
+        cells; ``obstacle_ids``: each column's index among the world's obstacles, as
+        :attr:`~moprl.world.core.WorldBatch.obstacle_ids`; default: all, in order)."""
         code = np.zeros(agent.shape[0], dtype=np.int64)
-        for j, slot in enumerate(self.obstacle_slots.tolist()):
+        slots = self.obstacle_slots.tolist()
+        if obstacle_ids is not None:
+            column = {int(g): c for c, g in enumerate(np.asarray(obstacle_ids).tolist())}
+            slots = [column[s] for s in slots]
+        for j, slot in enumerate(slots):
             code += self.local[j][obstacles[:, slot]] * self.radix[j]
         placement = self.placement_index[code]
         a = self.agent_index[agent]
@@ -125,12 +132,14 @@ class OptimalPolicy:
         return a * self.placements + placement
 
     def act(self, steps_left: int | NDArray[np.int64], agent: NDArray[np.int64],
-            obstacles: NDArray[np.int64]) -> NDArray[np.int64]:
-        """Actions with ``steps_left`` (1..max_steps, one or one per state) steps to go."""
+            obstacles: NDArray[np.int64], obstacle_ids: NDArray[np.int64] | None = None,
+            ) -> NDArray[np.int64]:
+        """Actions with ``steps_left`` (1..max_steps, one or one per state) steps to go
+        (``obstacle_ids`` as in :meth:`state`)."""
         left = np.asarray(steps_left, dtype=np.int64)
         if np.any(left < 1) or np.any(left > self.actions.shape[0]):
             raise ValueError(f"steps left must be in 1..{self.actions.shape[0]}")
-        return self.actions[left - 1, self.state(agent, obstacles)].astype(np.int64)
+        return self.actions[left - 1, self.state(agent, obstacles, obstacle_ids)].astype(np.int64)
 
 
 def _room_placements(cells: int, k: int) -> NDArray[np.int64]:

@@ -6,7 +6,7 @@
 ``moprl/FourRooms-v0``, ``moprl/NineRooms-v0`` and ``moprl/LShape-v0``.
 """
 
-from moprl.world.core import ACTIONS, CellCode, WorldBatch
+from moprl.world.core import ACTIONS, CellCode, WorldBatch, rooms_near
 from moprl.world.paths import distance, distances_from
 from moprl.world.spec import BUILTIN_WORLDS, Cell, Letter, Symbol, World, load_world, loads_world
 
@@ -23,4 +23,5 @@ __all__ = [
     "distances_from",
     "load_world",
     "loads_world",
+    "rooms_near",
 ]

@@ -26,7 +26,7 @@ each side, so a move is one addition and a wall test one lookup.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from enum import IntEnum
 from typing import TYPE_CHECKING, Any
 
@@ -97,6 +97,18 @@ def _readonly(a: NDArray[Any]) -> NDArray[Any]:
     return view
 
 
+def rooms_near(world: World, areas: Iterable[tuple[int, int, int, int]]) -> list[int]:
+    """The rooms (indices into ``world.room_labels``) with a cell inside, or one step
+    outside, one of the ``(x, y, w, h)`` rectangles: the obstacles an agent that
+    stays in those rectangles (and fails as soon as it leaves them) can ever meet."""
+    rooms: set[int] = set()
+    for x, y, w, h in areas:  # the rectangle grown by one cell up, down, left, right
+        for block in (world.room[max(0, y - 1):y + h + 1, x:x + w],
+                      world.room[y:y + h, max(0, x - 1):x + w + 1]):
+            rooms.update(int(r) for r in np.unique(block) if r >= 0)
+    return sorted(rooms)
+
+
 class WorldBatch:
     """N independent copies of a world, stepped together.
 
@@ -104,13 +116,20 @@ class WorldBatch:
     :param n: number of copies.
     :param seed: seed of the Generator that draws the worlds' keys at the first
         :meth:`reset` (an ``int``, a Generator, or ``None`` for fresh entropy).
+    :param rooms: simulate only the obstacles of these rooms (indices into
+        ``world.room_labels``; default: every room). Those obstacles move exactly as
+        in the full batch (their random numbers do not depend on the others, and
+        obstacles of different rooms never meet), so an agent that cannot get within
+        one step of another room sees the same world at a fraction of the cost
+        (:func:`rooms_near`).
 
     Attributes (all numpy arrays over the batch): ``agent`` (N,) and ``obstacles``
-    (N, K) flat padded cell indices, ``steps`` (N,) steps since reset.
+    (N, K) flat padded cell indices (K: the simulated obstacles), ``steps`` (N,)
+    steps since reset.
     """
 
     def __init__(self, world: World, n: int, seed: int | np.random.Generator | None = None,
-                 ) -> None:
+                 *, rooms: Iterable[int] | None = None) -> None:
         if n < 1:
             raise ValueError("a batch needs at least one world")
         self.world = world
@@ -129,21 +148,35 @@ class WorldBatch:
         letters[1:-1, 1:-1] = world.letter_table[1]
         self._letter = letters.ravel()
         self.offsets = np.array([dy * self.pw + dx for dx, dy in MOVES], dtype=np.int64)
-        self.obstacle_rooms = np.asarray(world.obstacle_rooms)
+        every = np.asarray(world.obstacle_rooms)
+        kept = np.ones(every.size, dtype=bool) if rooms is None else np.isin(
+            every, np.fromiter(rooms, dtype=np.int64))
+        #: room index of every simulated obstacle (all of the world's by default)
+        self.obstacle_rooms = every[kept]
         self.k = int(self.obstacle_rooms.size)
+        # Each obstacle's random numbers are keyed by its index among all of the
+        # world's obstacles, and each step advances the counters by their total, so a
+        # batch restricted to some rooms moves those rooms' obstacles exactly as the
+        # full batch does (obstacles of different rooms never interact).
+        self._k_all = int(every.size)
         # spawn tables: the free cells of every room with obstacles, grouped by room
-        cells_all, group, take = [], [], []
-        offset = 0
-        for g, r in enumerate(np.unique(self.obstacle_rooms)):
+        # (counters and sort bands as in the full table, for the same reason)
+        cells_all, group, take, counter = [], [], [], []
+        offset = full = 0
+        for g, r in enumerate(np.unique(every)):
             ys, xs = np.nonzero((world.room == r) & world.free_cells)
-            cells_all.append((ys + 1) * self.pw + xs + 1)
-            group.append(np.full(ys.size, 2.0 * g))
-            take.append(offset + np.arange(int(np.count_nonzero(self.obstacle_rooms == r))))
-            offset += ys.size
+            if np.any(self.obstacle_rooms == r):
+                cells_all.append((ys + 1) * self.pw + xs + 1)
+                group.append(np.full(ys.size, 2.0 * g))
+                take.append(offset + np.arange(int(np.count_nonzero(self.obstacle_rooms == r))))
+                counter.append(full + np.arange(ys.size, dtype=np.uint64))
+                offset += ys.size
+            full += ys.size
         self._spawn_cells = np.concatenate(cells_all) if cells_all else np.zeros(0, np.int64)
         self._spawn_group = np.concatenate(group) if group else np.zeros(0)
         self._spawn_take = np.concatenate(take) if take else np.zeros(0, np.int64)
-        self._spawn_counter = np.arange(self._spawn_cells.size, dtype=np.uint64)
+        self._spawn_counter = (np.concatenate(counter) if counter
+                               else np.zeros(0, dtype=np.uint64))
         base = np.full((h, w), int(CellCode.FLOOR), dtype=np.uint8)
         base[world.labelled] = int(CellCode.LABEL)
         base[world.door] = int(CellCode.DOOR)
@@ -179,12 +212,14 @@ class WorldBatch:
             sel[m, : allowed.size] = allowed
         self._select = sel
         self._nbr4 = np.ascontiguousarray(nbr[:, :4])
-        self._obstacle_counter = np.arange(self.k, dtype=np.uint64)
+        self._obstacle_counter = np.flatnonzero(kept).astype(np.uint64)
         self._free_tiled = np.tile(self._free, n)
         self._row_off = np.arange(0, n * p, p, dtype=np.int64)
-        # plain-Python copies for the single-world fast path
-        self._py_free_nbrs = [tuple(int(c) for c in row[:4] if self._free[c]) for row in nbr]
-        self._py_agent_to = [tuple(int(v) for v in row) for row in self._agent_to]
+        # plain-Python copies for the single-world fast path (built on its first use:
+        # a Python loop over every cell, 30 ms for a 61 x 61 map)
+        self._py_free_nbrs: list[tuple[int, ...]] | None = None
+        self._py_agent_to: list[tuple[int, ...]] = []
+        self._counters_py = self._obstacle_counter.tolist()
         self.agent = np.full(n, self.flat(world.start), dtype=np.int64)
         self.obstacles = np.zeros((n, self.k), dtype=np.int64)
         self.keys = np.zeros(n, dtype=np.uint64)
@@ -195,6 +230,11 @@ class WorldBatch:
 
     # ------------------------------------------------------------- conversion
     # ------------------------------------------------ read-only tables (public API)
+    @property
+    def obstacle_ids(self) -> NDArray[np.int64]:
+        """Each column of :attr:`obstacles`: its index among the world's obstacles."""
+        return self._obstacle_counter.astype(np.int64)
+
     @property
     def open_cells(self) -> NDArray[np.bool_]:
         """Per flat padded cell (``(y + 1) * pw + x + 1``): not a wall (read only)."""
@@ -362,10 +402,10 @@ class WorldBatch:
             free[new + row_off[:, None]] = False
             obs[:, sel] = new
         if idx is None:
-            self.draws = draws + np.uint64(self.k)
+            self.draws = draws + np.uint64(self._k_all)
         else:
             self.obstacles[idx] = obs
-            self.draws[idx] = draws + np.uint64(self.k)
+            self.draws[idx] = draws + np.uint64(self._k_all)
 
     def move_agents(self, actions: NDArray[np.int64],
                     active: NDArray[np.bool_] | None = None) -> NDArray[np.bool_]:
@@ -399,6 +439,13 @@ class WorldBatch:
         self.move_obstacles(active)
         return self.move_agents(acts, active)
 
+    def _python_tables(self) -> None:
+        """The plain-Python tables of :meth:`step_one`: each cell's free neighbours
+        and the agent's move targets."""
+        self._py_free_nbrs = [tuple(int(c) for c in row[:4] if self._free[c])
+                              for row in self._nbr]
+        self._py_agent_to = [tuple(int(v) for v in row) for row in self._agent_to]
+
     def step_one(self, i: int, action: int) -> bool:
         """Step world ``i`` alone with plain Python scalars (same rules and random
         numbers as :meth:`step`; much faster than numpy for a single world).
@@ -411,18 +458,21 @@ class WorldBatch:
         agent = int(self.agent[i])
         key = int(self.keys[i])
         draw = int(self.draws[i])
+        if self._py_free_nbrs is None:
+            self._python_tables()
         free_nbrs = self._py_free_nbrs
-        for j, pos in enumerate(obs):
+        assert free_nbrs is not None
+        for i_obs, (j, pos) in enumerate(zip(self._counters_py, obs, strict=True)):
             options = [c for c in free_nbrs[pos] if c != agent and c not in obs]
             if options:
                 z = (key + (draw + j + 1) * _GOLDEN_INT) & _MASK64
                 z = ((z ^ (z >> 30)) * _M1_INT) & _MASK64
                 z = ((z ^ (z >> 27)) * _M2_INT) & _MASK64
-                obs[j] = options[(((z ^ (z >> 31)) >> 11) * len(options)) >> 53]
+                obs[i_obs] = options[(((z ^ (z >> 31)) >> 11) * len(options)) >> 53]
         target = self._py_agent_to[agent][action]
         collided = target in obs
         self.obstacles[i] = obs
-        self.draws[i] = draw + self.k
+        self.draws[i] = draw + self._k_all
         self.steps[i] += 1
         if not collided:
             self.agent[i] = target

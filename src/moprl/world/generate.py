@@ -98,7 +98,7 @@ def _quoted(text: str) -> str:
 
 
 def generated_world(rows: int, cols: int, room: tuple[int, int] = (5, 5), *,
-                    obstacles: int = 1, goals: int = 4, seed: int = 0,
+                    obstacles: int = 1, goals: int | None = None, seed: int = 0,
                     name: str | None = None) -> World:
     """``moprl worlds generate``: a ``rows x cols`` grid of rooms with a start in the
     top-left room and ``goals`` labelled goals (:data:`GOALS`: ``g``, ``p``, ``y``,
@@ -111,12 +111,15 @@ def generated_world(rows: int, cols: int, room: tuple[int, int] = (5, 5), *,
     :param cols: rooms per row (>= 1).
     :param room: interior ``(width, height)`` of each room in cells (each >= 3).
     :param obstacles: moving obstacles per room (>= 0).
-    :param goals: number of goals (0 to ``len(GOALS)``, and fewer than the rooms).
+    :param goals: number of goals (0 to ``len(GOALS)``, and fewer than the rooms;
+        default 4, or one fewer than the rooms where that is less).
     :param seed: seed of the goal rooms and cells.
     :param name: the world's name (default ``rooms-RxC``).
     """
     if rows < 1 or cols < 1 or rows * cols > MAX_ROOMS:
         raise ValueError(f"need 1 to {MAX_ROOMS} rooms, got {rows} x {cols}")
+    if goals is None:
+        goals = min(4, rows * cols - 1)
     if not 0 <= goals <= len(GOALS):
         raise ValueError(f"goals must be 0 to {len(GOALS)}")
     if goals > max(rows * cols - 1, 0) and goals:
