@@ -146,7 +146,10 @@ def test_two_node_cluster_equals_local_and_survives_a_lost_node(
             proc.kill()
     after = _entries(broken)
     assert all(after[name] == entry for name, entry in before.items())
-    assert _nodes(address) == 1
+    deadline = time.monotonic() + 180  # the head notices a dead node within a minute
+    while _nodes(address) != 1:
+        assert time.monotonic() < deadline, "the killed node is still alive"
+        time.sleep(2)
     subprocess.run(_train_cmd(broken, address, config), check=True, timeout=600,
                    stdout=subprocess.DEVNULL)
     assert _entries(broken) == expected
