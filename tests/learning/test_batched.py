@@ -226,3 +226,50 @@ def test_advantages_by_hand() -> None:
     adv, ret = gae_returns(r, v, starts, torch.tensor([4.0]), torch.tensor([0.0]), 0.5, 0.5)
     # step 1: delta = 2 + 0.5 * 4 - 0.25 = 3.75; step 0: delta = 1 - 0.5 = 0.5 (terminal)
     assert adv[:, 0].tolist() == [0.5, 3.75] and ret[:, 0].tolist() == [1.0, 4.0]
+
+
+def test_a_policy_is_the_same_in_a_group_of_any_size() -> None:
+    """Groups are cut to keep the workers busy, so a policy must not depend on how
+    many subtasks share its model (3 and 7 here; 17 measured on nine rooms)."""
+    names = ["d1->p", "d3->g", "g->d4"]
+    others = [n for n in SUBS if n not in names][:4]
+    small = train_batched(WORLD, [SUBS[n] for n in names], 512, [1, 2, 3], CFG)
+    big = train_batched(WORLD, [SUBS[n] for n in others + names], 512,
+                        [7, 8, 9, 10, 1, 2, 3], CFG)
+    for x, y in zip(small, big[4:], strict=True):
+        assert all(torch.equal(v, y.state_dict()[k]) for k, v in x.state_dict().items())
+
+
+def test_jobs_keep_every_worker_busy_and_never_lose_a_subtask() -> None:
+    from moprl.learning.train import balanced_parts, make_jobs
+
+    assert balanced_parts([68], 20, 2) == [4]      # nine rooms: 4 x 17
+    assert balanced_parts([68], 10, 2) == [8]      # not 7 groups on two workers
+    assert balanced_parts([20], 20, 2) == [2]      # four rooms: 2 x 10, not 1 x 20
+    assert balanced_parts([3], 20, 4) == [1]       # never groups of one
+    assert balanced_parts([1000], 20, 2) == [50]
+    assert sum(balanced_parts([7, 30, 2], 10, 3)) % 3 == 0
+    world = load_world("nine-rooms")
+    subs = generate(world)
+    cfg = PpoConfig()
+    jobs = make_jobs(world, subs, subs[5:], steps=10, episodes=10, seed=0, config=cfg,
+                     out=Path("/nonexistent"), workers=2)
+    names = [n for j in jobs for n in j.save]
+    assert sorted(names) == sorted(s.name for s in subs[5:]) and len(set(names)) == len(names)
+    assert len(jobs) % 2 == 0 and max(len(j.subtasks) for j in jobs) <= cfg.group
+    assert [len(j.subtasks) for j in jobs] == sorted((len(j.subtasks) for j in jobs),
+                                                     reverse=True)
+
+
+def test_a_run_resumes_with_another_group_size(tmp_path: Path) -> None:
+    subs = [SUBS[n] for n in ("start->d1", "d1->p", "d3->g")]
+    first = train_run(WORLD, subs[:2], tmp_path / "run", 256, 30, workers=1, seed=4,
+                      config=replace(CFG, group=2))
+    assert sorted(first.trained) == ["d1->p", "start->d1"]
+    # another subtask set is another run; the same set with another group size resumes
+    again = train_run(WORLD, subs[:2], tmp_path / "run", 256, 30, workers=1, seed=4,
+                      config=replace(CFG, group=7))
+    assert again.trained == [] and sorted(again.skipped) == ["d1->p", "start->d1"]
+    with pytest.raises(Exception, match="other settings"):
+        train_run(WORLD, subs[:2], tmp_path / "run", 256, 30, workers=1, seed=4,
+                  config=replace(CFG, group=7, n_epochs=3))

@@ -70,7 +70,7 @@ def parser_train(sub: Any) -> None:
                         "(the thesis's rewards +1/-1/-1/-0.03, one-hot crop, sampled)")
     p.add_argument("--learner", choices=["sb3", "batched"],
                    help="batched (the default preset's: the same PPO and network for groups "
-                        "of 10 subtasks in one batched model, several times faster) or sb3 "
+                        "of up to 20 subtasks in one batched model, several times faster) or sb3 "
                         "(stable-baselines3's PPO, one process per subtask; the thesis "
                         "preset's)")
     p.add_argument("--config", metavar="TOML",

@@ -60,7 +60,10 @@ class PpoConfig:
         algorithm and network for ``group`` subtasks at once in one process) or
         ``"sb3"`` (stable-baselines3's PPO, one process per subtask; the thesis
         preset, and runs written before the batched learner existed).
-    :param group: subtasks per batched model.
+    :param group: the most subtasks per batched model (a performance setting only: a
+        policy is bitwise the same in any group, so runs with another value resume).
+        20 measured best on two cores (nine rooms: 157 s against 176 s with 10;
+        ``benchmarks/README.md``).
     :param lr_schedule: ``"constant"`` or ``"linear"`` (the step size falls linearly
         over the rollouts, see :func:`lr_fraction`).
     :param target: train each subtask in rounds until the lower end of the 95%
@@ -90,7 +93,7 @@ class PpoConfig:
     pick_mode: bool = True
     codes: int = NUM_CODES
     learner: str = "batched"
-    group: int = 10
+    group: int = 20
     lr_schedule: str = "linear"
     target: float | None = None
     target_steps: int | None = None

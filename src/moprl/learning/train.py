@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import contextlib
 import errno
+import math
 import multiprocessing as mp
 import os
 import queue
@@ -28,6 +29,8 @@ from importlib.metadata import PackageNotFoundError, version
 from multiprocessing import forkserver
 from pathlib import Path
 from typing import Any, Protocol
+
+import numpy as np
 
 from moprl.defaults import DEFAULT_STEPS, EPISODES, PICK_EPISODES, THESIS_STEPS
 from moprl.errors import MoprlError
@@ -238,11 +241,14 @@ def _save(job: Job, subtask: Subtask, state: dict[str, Any], stats: SubtaskStats
 def make_jobs(world: World, subtasks: Sequence[Subtask], pending: Sequence[Subtask], *,
               steps: int, episodes: int, seed: int, config: PpoConfig, out: Path,
               log: str = "csv", init: Mapping[str, str] | None = None,
-              seeds: Mapping[str, int] | None = None) -> list[Job]:
+              seeds: Mapping[str, int] | None = None, workers: int = 1) -> list[Job]:
     """The jobs for the pending subtasks: one each with the SB3 learner; with the
-    batched one, fixed groups of ``config.group`` subtasks of one crop shape, taken
-    in order from the *whole* set, so that a group (and so every result) does not
-    depend on the number of workers or on what an interrupted run finished."""
+    batched one, groups of one crop shape of at most ``config.group`` subtasks, as
+    many as keep ``workers`` busy to the end (a multiple of them where there is
+    enough work), largest first. A batched policy is bitwise the same whatever its
+    batch mates (each slice has its own seed and its own gradient), so the grouping
+    changes no number: not the number of workers, not what an interrupted run had
+    finished (``subtasks``, the whole set, is only the order)."""
     toml, cfg = world.to_toml(), config.to_json()
     wanted = {s.name for s in pending}
     starts = dict(init or {})
@@ -259,17 +265,32 @@ def make_jobs(world: World, subtasks: Sequence[Subtask], pending: Sequence[Subta
                     str(out), (s.name,), log, inits([s])) for s in pending]
     by_shape: dict[tuple[int, int], list[Subtask]] = {}
     for s in subtasks:
-        by_shape.setdefault((s.area[2], s.area[3]), []).append(s)
+        if s.name in wanted:
+            by_shape.setdefault((s.area[2], s.area[3]), []).append(s)
+    parts = balanced_parts([len(v) for v in by_shape.values()], config.group, workers)
     jobs = []
-    for group in by_shape.values():
-        for i in range(0, len(group), config.group):
-            part = group[i:i + config.group]
-            save = tuple(s.name for s in part if s.name in wanted)
-            if save:
-                jobs.append(Job(toml, tuple(s.to_dict() for s in part), steps, episodes,
-                                tuple(sd(s) for s in part), cfg, str(out), save, log,
-                                inits(part)))
-    return jobs
+    for group, n_parts in zip(by_shape.values(), parts, strict=True):
+        for chunk in np.array_split(np.arange(len(group)), n_parts):
+            part = [group[int(i)] for i in chunk]
+            jobs.append(Job(toml, tuple(s.to_dict() for s in part), steps, episodes,
+                            tuple(sd(s) for s in part), cfg, str(out),
+                            tuple(s.name for s in part), log, inits(part)))
+    return sorted(jobs, key=lambda j: -len(j.subtasks))  # the longest first
+
+
+def balanced_parts(sizes: Sequence[int], most: int, workers: int) -> list[int]:
+    """How many groups to cut each of ``sizes`` subtasks into: at most ``most`` per
+    group, and in all a multiple of ``workers`` (splitting the largest groups
+    further) while every group keeps at least two subtasks, so that no worker
+    idles while another trains its last group."""
+    parts = [max(1, math.ceil(n / most)) for n in sizes]
+    workers = max(1, workers)
+    while sum(parts) % workers:
+        best = max(range(len(sizes)), key=lambda i: sizes[i] / parts[i])
+        if sizes[best] / (parts[best] + 1) < 2:
+            break
+        parts[best] += 1
+    return parts
 
 
 def _versions() -> dict[str, str]:
@@ -293,9 +314,22 @@ class TrainSummary:
     seconds: float
 
 
+#: Learner settings that change no result (a run trained with another value resumes).
+PERFORMANCE_SETTINGS = ("group",)
+
+
+def _results_settings(settings: Mapping[str, Any]) -> dict[str, Any]:
+    """The settings without :data:`PERFORMANCE_SETTINGS`."""
+    out = dict(settings)
+    if isinstance(out.get("ppo"), Mapping):
+        out["ppo"] = {k: v for k, v in out["ppo"].items() if k not in PERFORMANCE_SETTINGS}
+    return out
+
+
 def _check_compatible(out: Path, manifest: Manifest, world: World,
                       subtasks: Sequence[Subtask], config: dict[str, Any]) -> None:
-    old = dict(manifest.settings or {})
+    old = _results_settings(manifest.settings or {})
+    config = _results_settings(config)
     if manifest.world_toml != world.to_toml():
         raise MoprlError(f"{out} holds a run of another world; use another run directory",
                          hint="out")
@@ -467,8 +501,9 @@ def _train_locked(world: World, subtasks: Sequence[Subtask], out: Path, steps: i
         if results:
             write_manifest(out, manifest)
 
+    busy = max(1, workers or os.cpu_count() or 1)  # workers to keep busy to the end
     jobs = make_jobs(world, subtasks, pending, steps=steps, episodes=est_episodes, seed=seed,
-                     config=cfg, out=out, log=log)
+                     config=cfg, out=out, log=log, workers=busy)
     trained = [s.name for s in pending]
     while True:
         if going_on:  # later rounds: from the best weights, or afresh, each its own seed
@@ -479,7 +514,7 @@ def _train_locked(world: World, subtasks: Sequence[Subtask], out: Path, steps: i
                     atomic_write_bytes(kept, main.read_bytes())
             jobs += make_jobs(
                 world, going_on, going_on, steps=steps, episodes=est_episodes, seed=seed,
-                config=cfg, out=out, log=log,
+                config=cfg, out=out, log=log, workers=busy,
                 init={s.name: weights_file(s.name) for s in going_on
                       if not records[s.name].fresh},
                 seeds={s.name: subtask_seed(seed, f"{s.name}/round{records[s.name].rounds + 1}")
