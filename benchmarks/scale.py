@@ -6,8 +6,8 @@ subtask, all cores, the exact optima), then three tasks: a reach across the map
 (``F g``, g in the bottom-right room), an ordering of three goals
 (``F (p & F (y & F g))``) and an avoid task (``F g & G !R2``, the room east of the
 start). Each task is planned (``moprl plan``) and its safest path run
-(``moprl run``, 600 controller episodes). The first plan measures the run's
-consecutive subtask pairs (``RUN/pairs.json``): its time minus a second plan's is
+(``moprl run``, 600 controller episodes, ``--max-steps``: default 2,000). The first
+plan measures the run's consecutive subtask pairs (``RUN/pairs.json``): its time minus a second plan's is
 the pair time. Every command is a child process, timed by wall clock, and its
 process tree's resident memory (summed over the processes, sampled every 0.1 s)
 gives the peak.
@@ -82,7 +82,7 @@ def moprl(*args: str) -> list[str]:
     return [sys.executable, "-m", "moprl", *args]
 
 
-def one_size(size: str, out: Path) -> dict[str, Any]:
+def one_size(size: str, out: Path, max_steps: int) -> dict[str, Any]:
     world, run = out / f"rooms-{size}.toml", out / f"run-{size}"
     timed(moprl("worlds", "generate", "--rooms", size, "-o", str(world), "--force"))
     rec: dict[str, Any] = {"size": size}
@@ -107,7 +107,8 @@ def one_size(size: str, out: Path) -> dict[str, Any]:
     rec["pairs"] = len(pairs)
     runs, measured, rmem = [], [], []
     for task in TASKS:
-        s, m, text = timed(moprl("run", str(run), task, "--json"))
+        s, m, text = timed(moprl("run", str(run), task, "--json", "--max-steps",
+                                 str(max_steps)))
         runs.append(s)
         rmem.append(m)
         report = json.loads(text) if text.strip() else {}
@@ -123,6 +124,9 @@ def main() -> None:
     ap.add_argument("--sizes", nargs="+", default=["2x2", "3x3", "5x5", "7x7", "10x10"])
     ap.add_argument("--out", default="scale-runs")
     ap.add_argument("--json", help="also write the records to this JSON file")
+    ap.add_argument("--max-steps", type=int, default=2000,
+                    help="the controller's step cap (default 2,000: a path across 100 "
+                         "rooms needs more than the thesis's 300)")
     args = ap.parse_args()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -131,7 +135,7 @@ def main() -> None:
           "| total s | peak GB | mean / worst subtask | measured (3 tasks) |")
     print("|---|---:|---:|---:|---:|---:|---:|---:|---|---|")
     for size in args.sizes:
-        r = one_size(size, out)
+        r = one_size(size, out, args.max_steps)
         records.append(r)
         meas = " / ".join("-" if m is None else f"{m:.3f}" for m in r["measured"])
         print(f"| {size} | {r['subtasks']} | {r['train_s']:.1f} | {r['pair_s']:.1f} "

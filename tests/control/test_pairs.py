@@ -206,3 +206,19 @@ def test_measuring_reports_progress_reading_back_does_not(run: Any) -> None:
     assert heard == []
     file.unlink()
     assert pair_counts(run, 80) == counts
+
+
+def test_workers_measure_the_same_counts(run: Any, monkeypatch: pytest.MonkeyPatch) -> None:
+    """In worker processes (chunks of pairs, each its own seed) the counts are those
+    of one process, in the same order; progress ends at every pair."""
+    wanted = [(FRESH, "p->d1"), (FRESH, "d1->p"), ("p->d1", "d1->p"), ("d1->p", "p->d1")]
+    one = pairs.estimate_pairs(run, wanted, 150, seed=3, workers=1)
+    monkeypatch.setattr(pairs, "PARALLEL_PAIRS", 2)
+    monkeypatch.setattr(pairs, "CHUNKS_PER_WORKER", 2)  # chunks of one pair
+    heard: list[tuple[str, int, int]] = []
+    two = pairs.estimate_pairs(run, wanted, 150, seed=3, workers=2,
+                               on_progress=lambda *a: heard.append(a))
+    assert two == one
+    assert heard[0] == (MEASURING, 0, 4) and heard[-1] == (MEASURING, 4, 4)
+    with pytest.raises(ValueError, match="does not start"):
+        pairs.estimate_pairs(run, [("p->d1", "p->d1")], 10, workers=2)

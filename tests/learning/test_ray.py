@@ -29,3 +29,34 @@ def test_ray_backend_equals_local(tmp_path: Path) -> None:
         ray.shutdown()
     assert remote.statistics == local.statistics
     assert sorted(remote.trained) == sorted(s.name for s in subs)
+
+
+def test_a_shipped_job_writes_what_a_local_job_writes(tmp_path: Path) -> None:
+    """The Ray task's body without Ray: it trains in a scratch folder and returns its
+    files; written into the run directory they are the local job's, byte for byte."""
+    from moprl.learning.config import PpoConfig
+    from moprl.learning.train import make_jobs, run_job, run_shipped, write_shipped
+
+    world = load_world("four-rooms")
+    subs = [s for s in generate(world) if s.name in ("d3->d4", "d4->d3")]
+    local, shipped = tmp_path / "local", tmp_path / "shipped"
+    local.mkdir()
+    shipped.mkdir()
+    cfg = PpoConfig()
+    (job,) = make_jobs(world, subs, subs, steps=256, episodes=20, seed=2, config=cfg,
+                       out=local)
+    expected = run_job(job)
+    results, files = run_shipped(
+        make_jobs(world, subs, subs, steps=256, episodes=20, seed=2, config=cfg,
+                  out=shipped)[0], {})
+    assert [r["statistics"] for r in results] == [r["statistics"] for r in expected]
+    assert [r["weights"] for r in results] == [r["weights"] for r in expected]
+    assert not any(shipped.iterdir())  # nothing written on the "node" side
+    write_shipped(shipped, files)
+    for rel in files:
+        assert (shipped / rel).read_bytes() == (local / rel).read_bytes(), rel
+    assert {p.relative_to(local).as_posix() for p in local.rglob("*") if p.is_file()} \
+        == set(files)
+    with pytest.raises(Exception, match="outside the run directory"):
+        write_shipped(shipped, {"../escape.txt": b"x"})
+    assert not (tmp_path / "escape.txt").exists()

@@ -4,6 +4,7 @@ and the thesis's experiments."""
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -85,6 +86,12 @@ def cmd_run(args: argparse.Namespace) -> int:
             print_json(unsat_json(result, paths=[]))
         raise Unsatisfiable(result.explain())
     chosen = list(result.paths) if args.all else [pick_path(result, args.pick or "safest")]
+    long = [p for p in chosen if p.cost > args.max_steps]
+    if long:  # a large world: the thesis's 300 steps do not fit a path across it
+        most = max(p.cost for p in long)
+        print(f"moprl: warning: {len(long)} path(s) expect more steps ({most:.0f}) than "
+              f"the episode's step cap ({args.max_steps}); most of their episodes will "
+              "stop at the cap: raise --max-steps", file=sys.stderr)
     evals = evaluate_paths(run, result, chosen, args.episodes, args.seed,
                            deterministic=args.deterministic, max_steps=args.max_steps,
                            record=bool(args.gif))
