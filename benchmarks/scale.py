@@ -7,8 +7,8 @@ subtask, all cores, the exact optima), then three tasks: a reach across the map
 (``F (p & F (y & F g))``) and an avoid task (``F g & G !R2``, the room east of the
 start). Each task is planned (``moprl plan``) and its safest path run
 (``moprl run``, 600 controller episodes, ``--max-steps``: default 2,000). The first
-plan measures the run's consecutive subtask pairs (``RUN/pairs.json``): its time minus a second plan's is
-the pair time. Every command is a child process, timed by wall clock, and its
+plan measures the run's consecutive subtask pairs (``RUN/pairs.json``): its time
+minus a second plan's is the pair time. Every command is a child process, timed by wall clock, and its
 process tree's resident memory (summed over the processes, sampled every 0.1 s)
 gives the peak.
 
