@@ -8,9 +8,9 @@ subtask, all cores, the exact optima), then three tasks: a reach across the map
 start). Each task is planned (``moprl plan``) and its safest path run
 (``moprl run``, 600 controller episodes, ``--max-steps``: default 2,000). The first
 plan measures the run's consecutive subtask pairs (``RUN/pairs.json``): its time
-minus a second plan's is the pair time. Every command is a child process, timed by wall clock, and its
-process tree's resident memory (summed over the processes, sampled every 0.1 s)
-gives the peak.
+minus a second plan's is the pair time. Every command is a child process, timed by
+wall clock, and its process tree's resident memory (summed over the processes,
+sampled every 0.1 s) gives the peak.
 
 Run: ``python benchmarks/scale.py [--sizes 2x2 ... 10x10] [--out DIR] [--json FILE]``.
 It is a benchmark, not a test; ``benchmarks/README.md`` ("Scale") has the table.
