@@ -62,8 +62,8 @@ class PpoConfig:
         preset, and runs written before the batched learner existed).
     :param group: the most subtasks per batched model (a performance setting only: a
         policy is bitwise the same in any group, so runs with another value resume).
-        20 measured best on two cores (nine rooms: 157 s against 176 s with 10;
-        ``benchmarks/README.md``).
+        20 measured best on two cores (nine rooms: 157 s against 176 s with 10 in
+        one sequence of runs; ``benchmarks/README.md``, "Scale").
     :param lr_schedule: ``"constant"`` or ``"linear"`` (the step size falls linearly
         over the rollouts, see :func:`lr_fraction`).
     :param target: train each subtask in rounds until the lower end of the 95%
