@@ -231,3 +231,22 @@ def test_a_batch_of_some_rooms_moves_them_as_the_full_batch(world_name: str) -> 
             assert hit == bool(many.step(np.full(24, a), np.arange(24) == 5)[5])
             assert (one.obstacles[5] == many.obstacles[5]).all()
             assert one.agent[5] == many.agent[5]
+
+
+def test_an_agent_on_a_free_cell_spawns_every_room_correctly() -> None:
+    """A start on a free cell of a room with obstacles (a subtask file may start
+    mid-room): the spawn never fails and never takes the agent's cell, and the next
+    room's obstacles stay uniform over its free cells (the agent's sort key once
+    spilled into the next room's band: "room r2 has no free cell left")."""
+    world = load_world("four-rooms")
+    batch = WorldBatch(world, 20_000, seed=1)
+    batch.reset(start=(3, 3))  # a free cell of r1
+    assert not (batch.obstacles == batch.agent[:, None]).any()
+    r2 = [j for j, r in enumerate(world.obstacle_rooms.tolist()) if world.room_labels[r] == "r2"]
+    cells = np.concatenate([batch.obstacles[:, j] for j in r2])
+    ys, xs = np.nonzero((world.room == world.room_labels.index("r2")) & world.free_cells)
+    free = (ys + 1) * batch.pw + xs + 1
+    counts = np.array([np.count_nonzero(cells == c) for c in free])
+    assert counts.sum() == cells.size  # only r2's free cells
+    expected = cells.size / free.size
+    assert (np.abs(counts - expected) < 5 * np.sqrt(expected)).all()

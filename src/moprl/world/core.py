@@ -357,7 +357,8 @@ class WorldBatch:
         keys = self.keys[idx] ^ _SPAWN_SALT
         u = uniform(keys[:, None], self._spawn_counter[None, :])
         u += self._spawn_group[None, :]
-        u[self._spawn_cells[None, :] == self.agent[idx][:, None]] += 1.5
+        # the agent's cell last within its room's band [2g, 2g + 2) (keys are in [0, 1))
+        u[self._spawn_cells[None, :] == self.agent[idx][:, None]] += 1.0
         order = np.argsort(u, axis=1, kind="stable")
         picked = self._spawn_cells[order[:, self._spawn_take]]
         agent_taken = (picked == self.agent[idx][:, None]).any(axis=1)
