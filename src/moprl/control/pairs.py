@@ -56,7 +56,7 @@ from moprl.io import atomic_write_text, cache_dir, dumps_json, parse_json, read_
 from moprl.learning.config import require_learning
 from moprl.learning.domain_run import DomainRun
 from moprl.learning.store import Run, load_run
-from moprl.learning.train import watch_parent, worker_context
+from moprl.learning.train import watch_parent, worker_context, worker_count
 from moprl.progress import OnProgress, counted
 from moprl.subtasks.spec import Subtask, obstacle_rooms
 from moprl.tasks.automaton import Dfa
@@ -152,7 +152,7 @@ def estimate_pairs(run: Run, pairs: Sequence[tuple[str, str]],
     for first, second in pairs:
         if first != FRESH and subs[first].goal != subs[second].start:
             raise ValueError(f"{second!r} does not start at the goal of {first!r}")
-    n_workers = max(1, workers or os.cpu_count() or 1)
+    n_workers = worker_count(workers)
     if n_workers == 1 or len(pairs) < PARALLEL_PAIRS:
         return [c for pair in counted(pairs, MEASURING, len(pairs), on_progress)
                 for c in _measure(run, [pair], episodes, seed, max_steps)]

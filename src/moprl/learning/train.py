@@ -501,7 +501,7 @@ def _train_locked(world: World, subtasks: Sequence[Subtask], out: Path, steps: i
         if results:
             write_manifest(out, manifest)
 
-    busy = max(1, workers or os.cpu_count() or 1)  # workers to keep busy to the end
+    busy = worker_count(workers)  # the workers to keep busy to the end
     jobs = make_jobs(world, subtasks, pending, steps=steps, episodes=est_episodes, seed=seed,
                      config=cfg, out=out, log=log, workers=busy)
     trained = [s.name for s in pending]
@@ -532,12 +532,17 @@ def _train_locked(world: World, subtasks: Sequence[Subtask], out: Path, steps: i
     return TrainSummary(out, trained, skipped, stats, time.perf_counter() - t0)
 
 
+def worker_count(workers: int | None) -> int:
+    """The worker processes to use: ``workers``, or one per core (``None`` or 0)."""
+    return max(1, workers or os.cpu_count() or 1)
+
+
 def _run_jobs(jobs: Sequence[Job], record: Callable[[list[dict[str, Any]]], None],
               backend: str, workers: int | None, ray_address: str | None,
               on_progress: Callable[[str, int, int, int], None] | None) -> None:
     """Run the jobs on the backend; each finished job's results (one per subtask it
     saves) go to ``record`` at once (in this process)."""
-    n_workers = max(1, workers or os.cpu_count() or 1)
+    n_workers = worker_count(workers)
     if backend == "ray":
         _run_ray(list(jobs), record, ray_address, on_progress)
     elif backend != "local":
