@@ -182,3 +182,17 @@ def test_settings_resolve_preset_file_overrides(tmp_path: Path) -> None:
     assert PpoConfig.resolve() == PpoConfig()
     with pytest.raises(MoprlError, match="--learner: learner must be"):
         PpoConfig.resolve("default", None, {"learner": "nope"}, "--learner")
+
+
+def test_training_leaves_no_folder_in_the_temporary_directory(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    # SB3's own logger makes an empty SB3-<date> folder per learn() call
+    import tempfile
+
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    trained = train_policy(WORLD, SUBS["d3->d4"], 512, seed=5)
+    assert list(tmp_path.iterdir()) == []
+    again = train_policy(WORLD, SUBS["d3->d4"], 512, seed=5)  # and the numbers stay
+    for (k, a), b in zip(trained.state_dict().items(), again.state_dict().values(),
+                         strict=True):
+        assert torch.equal(a, b), k

@@ -55,7 +55,7 @@ from torch import nn
 from moprl.control.controller import CAUSES, Simulation
 from moprl.defaults import CONTROLLER_STEPS, EPISODES
 from moprl.learning.config import PpoConfig
-from moprl.learning.ppo import OneHotCrop, sb3_learning_rate
+from moprl.learning.ppo import OneHotCrop, learn, sb3_learning_rate
 from moprl.learning.vecenv import BatchVecEnv
 from moprl.subtasks.env import NUM_CODES
 from moprl.tasks.automaton import Dfa
@@ -287,7 +287,7 @@ def train_product_policy(world: World, dfa: Dfa, steps: int, seed: int, mode: st
                                    "height": world.height, "width": world.width,
                                    "num_states": dfa.num_states}})
     if steps > 0:
-        model.learn(total_timesteps=steps)
+        learn(model, steps)
     policy: ActorCriticPolicy = model.policy
     policy.set_training_mode(False)
     return policy

@@ -44,7 +44,7 @@ from moprl.domains.base import Domain, SubtaskSpec
 from moprl.domains.subtask import SubtaskEpisodes
 from moprl.learning.config import PpoConfig
 from moprl.learning.domain_run import DomainRun, load_domain_run
-from moprl.learning.ppo import _Progress, sb3_learning_rate
+from moprl.learning.ppo import _Progress, learn, sb3_learning_rate
 from moprl.learning.store import RunError, SubtaskStats, WeightsRecord, run_lock, sha256_file
 from moprl.learning.store import verify_weights as _verify
 from moprl.learning.train import subtask_seed
@@ -128,7 +128,7 @@ def _train(domain: Domain, subtask: SubtaskSpec, steps: int, seed: int, config: 
                 clip_range=config.clip_range, seed=seed, device="cpu", verbose=0,
                 policy_kwargs={"net_arch": list(config.net_arch)})
     if steps > 0:
-        model.learn(total_timesteps=steps, callback=_Progress(report))
+        learn(model, steps, _Progress(report))
     policy: ActorCriticPolicy = model.policy
     policy.set_training_mode(False)
     return policy, int(model.num_timesteps)

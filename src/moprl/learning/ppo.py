@@ -74,6 +74,7 @@ from gymnasium import spaces
 from numpy.typing import NDArray
 from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.logger import Logger
 from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, MlpExtractor
 from torch import nn
@@ -374,6 +375,19 @@ class _Progress(BaseCallback):
             self._ended_return = 0.0
 
 
+def learn(model: PPO, steps: int, callback: BaseCallback | None = None) -> None:
+    """``model.learn(steps)`` with an in-memory logger.
+
+    Left to itself, SB3 configures a logger at the start of every ``learn`` that
+    creates an empty ``SB3-<date>`` folder in the system's temporary directory even
+    when it writes nothing (one per subtask trained: thousands on a large run). The
+    logger set here records the same values (the learning curves read them from
+    ``model.logger.name_to_value``) and writes no file.
+    """
+    model.set_logger(Logger(folder=None, output_formats=[]))
+    model.learn(total_timesteps=steps, callback=callback)
+
+
 def sb3_learning_rate(config: PpoConfig, steps: int) -> Callable[[float], float]:
     """``config``'s step-size schedule as SB3 takes it: a function of the remaining
     progress, which SB3 computes as ``1 - timesteps / steps`` after each rollout of
@@ -429,7 +443,7 @@ def train_policy(world: World, subtask: Subtask, steps: int, seed: int,
     if init is not None:
         model.policy.load_state_dict(init)
     if steps > 0:
-        model.learn(total_timesteps=steps, callback=_Progress(report, curve))
+        learn(model, steps, _Progress(report, curve))
     policy: ActorCriticPolicy = model.policy
     policy.set_training_mode(False)
     return policy
