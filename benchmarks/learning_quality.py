@@ -12,10 +12,12 @@ Run: ``python benchmarks/learning_quality.py [--world nine-rooms] [--seeds 0,1,2
 [--preset default thesis] [--steps N] [--workers 2]``. It is a benchmark, not a test.
 
 ``--target 0.99 0.995`` compares training to a target (``moprl train --target``) with the
-fixed budget, side by side in one run: per seed and setting, the training steps spent
-(all subtasks, and per subtask), the mean and worst subtask estimate, the subtasks that
-stopped at their cap, the training wall time, and the measured success of each task's
-safest Pareto path (600 controller episodes, the conditioned model).
+fixed budget, side by side in one run: the fixed budget without and with the risk shield,
+each target with the shield on as ``moprl train`` sets it (``--shield both``: each also
+without). Per seed and setting: the training steps spent (all subtasks, and per
+subtask), the mean and worst subtask estimate, the subtasks that stopped at their cap,
+the training wall time, and the measured success of each task's safest Pareto path (600
+controller episodes, the conditioned model).
 """
 
 from __future__ import annotations
@@ -124,12 +126,13 @@ def report(res: dict[str, Any]) -> None:
           f"collapsed {int((table < 0.5).sum())} of {table.size}")
 
 
-def target_run(world_name: str, seeds: list[int], steps: int, targets: list[float | None],
+def target_run(world_name: str, seeds: list[int], steps: int,
+               settings: list[tuple[float | None, bool | None]],
                workers: int) -> list[dict[str, Any]]:
-    """Train each seed at the fixed budget and at each target (scratch runs), then
-    simulate every task's safest path."""
+    """Train each seed in each setting, ``(target or None for the fixed budget, shield
+    or None for the default)`` (scratch runs, the settings resolved as ``moprl train``
+    resolves them), then simulate every task's safest path."""
     import tempfile
-    from dataclasses import replace
 
     from moprl.defaults import FOUR_ROOM_TASKS, NINE_ROOM_TASKS
     from moprl.learning import load_manifest, load_run
@@ -142,8 +145,11 @@ def target_run(world_name: str, seeds: list[int], steps: int, targets: list[floa
     tasks = FOUR_ROOM_TASKS if world_name == "four-rooms" else NINE_ROOM_TASKS
     rows = []
     for sd in seeds:
-        for target in targets:
-            cfg = replace(PpoConfig(), target=target)
+        for target, shield in settings:
+            given: dict[str, Any] = {} if target is None else {"target": target}
+            if shield is not None:
+                given["shield"] = shield
+            cfg = PpoConfig.resolve(overrides=given)
             with tempfile.TemporaryDirectory() as tmp:
                 t0 = time.perf_counter()
                 res = train(world, subs, f"{tmp}/run", steps=steps, episodes=600,
@@ -160,7 +166,8 @@ def target_run(world_name: str, seeds: list[int], steps: int, targets: list[floa
                     ev = evaluate(run, plan, pick="safest", episodes=600, seed=0)
                     measured[task] = ev.report.measured.success
             succ = [st.success for st in res.summary.statistics.values()]
-            rows.append({"seed": sd, "target": target, "steps": sum(spent),
+            rows.append({"seed": sd, "target": target, "shield": cfg.shield,
+                         "steps": sum(spent),
                          "max_steps": max(spent), "mean": float(np.mean(succ)),
                          "worst": float(np.min(succ)),
                          "capped": sum(1 for r in training.values() if r["stopped"] == "cap"),
@@ -171,12 +178,13 @@ def target_run(world_name: str, seeds: list[int], steps: int, targets: list[floa
 
 def target_report(rows: list[dict[str, Any]], steps: int, n_subtasks: int) -> None:
     thesis = steps * n_subtasks
-    print("\n| seed | target | steps (x thesis) | most per subtask | mean | worst | at cap | "
-          "train s | tasks (safest path, measured) |")
-    print("|---:|---|---:|---:|---:|---:|---:|---:|---|")
+    print("\n| seed | target | shield | steps (x thesis) | most per subtask | mean | worst | "
+          "at cap | train s | tasks (safest path, measured) |")
+    print("|---:|---|---|---:|---:|---:|---:|---:|---:|---|")
     for r in rows:
         tasks = " / ".join(f"{v:.3f}" for v in r["tasks"].values())
-        print(f"| {r['seed']} | {r['target'] or 'fixed'} | {r['steps']:,} "
+        print(f"| {r['seed']} | {r['target'] or 'fixed'} | {'on' if r['shield'] else 'off'} "
+              f"| {r['steps']:,} "
               f"({r['steps'] / thesis:.1f}x) | {r['max_steps']:,} | {r['mean']:.4f} | "
               f"{r['worst']:.4f} | {r['capped']} | {r['seconds']:.0f} | {tasks} |")
 
@@ -192,11 +200,18 @@ def main() -> None:
     ap.add_argument("--json", metavar="FILE", help="also write the results as JSON")
     ap.add_argument("--target", type=float, nargs="+", metavar="P",
                     help="compare training to these targets with the fixed budget")
+    ap.add_argument("--shield", choices=["auto", "both"], default="auto",
+                    help="with --target: the fixed budget without and with the risk shield "
+                         "and each target as moprl train sets it (auto: the shield on), or "
+                         "(both) each target also without the shield")
     args = ap.parse_args()
     seeds = [int(s) for s in args.seeds.split(",")]
     steps = args.steps or default_steps(load_world(args.world))
     if args.target:
-        rows = target_run(args.world, seeds, steps, [None, *args.target], args.workers)
+        settings: list[tuple[float | None, bool | None]] = [(None, False), (None, True)]
+        for t in args.target:
+            settings += [(t, False), (t, True)] if args.shield == "both" else [(t, None)]
+        rows = target_run(args.world, seeds, steps, settings, args.workers)
         target_report(rows, steps, len(builtin_set(SETS[args.world], load_world(args.world))))
         if args.json:
             with open(args.json, "w", encoding="utf-8") as fh:

@@ -94,6 +94,11 @@ def parser_train(sub: Any) -> None:
     p.add_argument("--max-steps-per-subtask", type=int_in(1, 10**10), metavar="N",
                    help="with --target: the most steps one subtask may take (default: 10x "
                         "the per-subtask budget)")
+    p.add_argument("--shield", action=argparse.BooleanOptionalAction, default=None,
+                   help="the risk shield: a policy never takes a move riskier than its "
+                        "least risky move that stays in the area, and the risk counts an "
+                        "obstacle that leaves the cell for another to enter (default: on "
+                        "with --target, off otherwise; also a 'shield' setting of --config)")
     p.set_defaults(func=cmd_train)
 
 
@@ -112,8 +117,10 @@ def cmd_train(args: argparse.Namespace) -> int:
         overrides["target"] = args.target
     if args.max_steps_per_subtask is not None:
         overrides["target_steps"] = args.max_steps_per_subtask
+    if args.shield is not None:
+        overrides["shield"] = args.shield
     config = PpoConfig.resolve(args.preset, args.config, overrides or None,
-                               "--learner, --target, --max-steps-per-subtask")
+                               "--learner, --target, --max-steps-per-subtask, --shield")
     if config.target_steps is not None and config.target is None:
         raise MoprlError("--max-steps-per-subtask bounds training to a target: give --target")
     if args.print_config:

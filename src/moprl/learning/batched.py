@@ -49,6 +49,7 @@ from moprl.learning.ppo import (
     agent_index,
     crop_distances,
     make_policy,
+    shield_logits,
     window_features,
 )
 from moprl.learning.store import SubtaskStats
@@ -63,7 +64,7 @@ MAX_GRAD_NORM = 0.5
 
 
 def batched_features(obs: torch.Tensor, dist: torch.Tensor, radius: int,
-                     num_codes: int) -> torch.Tensor:
+                     num_codes: int, shield: bool = False) -> torch.Tensor:
     """:class:`~moprl.learning.ppo.OneHotCrop`'s features (window and per-action
     features, no crop) for crops of one shape with one distance map per crop.
 
@@ -71,12 +72,13 @@ def batched_features(obs: torch.Tensor, dist: torch.Tensor, radius: int,
     :param dist: ``(N, h + 2, w + 2)`` padded distances to each crop's goal.
     :param radius: window radius.
     :param num_codes: one-hot width.
+    :param shield: the shield's risk (``PpoConfig.shield``).
     :return: ``(N, (2r+1)^2 * num_codes + 16)`` float features.
     """
     idx = obs.long().clamp(0, num_codes - 1)
     agent = agent_index(idx)
     feats = [window_features(idx, agent, radius, num_codes)] if radius > 0 else []
-    feats.append(action_features(idx, agent, dist))
+    feats.append(action_features(idx, agent, dist, shield))
     return torch.cat(feats, dim=1)
 
 
@@ -100,9 +102,10 @@ class _Stacked(nn.Module):
     """
 
     def __init__(self, k: int, n_features: int, hidden: Sequence[int],
-                 seeds: Sequence[int]) -> None:
+                 seeds: Sequence[int], shield: bool = False) -> None:
         super().__init__()
         self.k = k
+        self.shield = shield
         dims = [n_features, *hidden]
         self.pi_w = nn.ParameterList()
         self.pi_b = nn.ParameterList()
@@ -134,6 +137,8 @@ class _Stacked(nn.Module):
         feats = x[:, :, -4 * ACTION_FEATURES:].reshape(self.k, x.shape[1], 4, ACTION_FEATURES)
         out: torch.Tensor = torch.baddbmm(self.act_b, h, self.act_w) + torch.einsum(
             "kbaf,kf->kba", feats, SCORE_GAIN * self.score)
+        if self.shield:
+            out = out + shield_logits(feats)
         return out
 
     def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -248,12 +253,13 @@ def train_stacked(world: World, subtasks: Sequence[Subtask], steps: int, seeds: 
     rngs = [np.random.default_rng([int(sd), 7]) for sd in seeds]
 
     def features(obs: NDArray[np.uint8]) -> torch.Tensor:  # (K*E, h, w) -> (K, E, F)
-        f = batched_features(torch.as_tensor(obs), dist_rows, config.window, config.codes)
+        f = batched_features(torch.as_tensor(obs), dist_rows, config.window, config.codes,
+                             config.shield)
         return f.reshape(k, e, -1)
 
     obs_now = features(np.concatenate([env.observe() for env in envs]))
     n_feat = obs_now.shape[-1]
-    model = _Stacked(k, n_feat, config.net_arch, seeds)
+    model = _Stacked(k, n_feat, config.net_arch, seeds, config.shield)
     for i, state in enumerate(init or []):
         if state is not None:
             import_state(model, i, state)
@@ -429,7 +435,7 @@ def estimate_stacked(model: _Stacked, world: World, subtasks: Sequence[Subtask],
         obs = np.concatenate([b.view.observe(b.core, x) for b, x in zip(batches, live,
                                                                          strict=True)])
         feats = batched_features(torch.as_tensor(obs), dist[owner], config.window,
-                                 config.codes)  # only the unfinished episodes
+                                 config.codes, config.shield)  # only the unfinished episodes
         padded = torch.zeros(k, int(counts.max()), feats.shape[1])  # padding is ignored
         padded[owner, slot] = feats
         logits = model.logits(padded).numpy()

@@ -73,6 +73,15 @@ class PpoConfig:
         target"). ``None`` (default): one round of the budget, as the thesis.
     :param target_steps: the most steps one subtask may take with ``target``, restarts
         included (default: :data:`TARGET_CAP` times the per-subtask budget).
+    :param shield: the risk shield of the per-action features (needs
+        ``action_features``): the risk of a move also counts the chance that the
+        obstacle now on its target cell leaves it and a neighbouring one enters, and a
+        move whose risk is above the least risk among the moves that stay in the area
+        is never taken (masked in training and in execution;
+        :func:`~moprl.learning.ppo.shield_logits`). Off by default, so the default
+        learner's numbers stay as published; :meth:`resolve` turns it on for training
+        to a target unless the settings say otherwise (docs/learning.md, "The risk
+        shield").
     """
 
     n_envs: int = 16
@@ -97,15 +106,18 @@ class PpoConfig:
     lr_schedule: str = "linear"
     target: float | None = None
     target_steps: int | None = None
+    shield: bool = False
 
     def to_json(self) -> dict[str, Any]:
-        """JSON-ready dict (the target settings only when set, so a run trained without
-        them keeps the manifest it always had)."""
+        """JSON-ready dict (the target settings and the shield only when set, so a run
+        trained without them keeps the manifest it always had)."""
         d = asdict(self)
         d["net_arch"] = list(self.net_arch)
         for name in ("target", "target_steps"):
             if d[name] is None:
                 del d[name]
+        if not self.shield:
+            del d["shield"]
         return d
 
     @staticmethod
@@ -123,12 +135,19 @@ class PpoConfig:
                 where: str = "overrides") -> PpoConfig:
         """The effective learner settings: the named :meth:`preset`, then a settings
         file (:func:`load_config`), then ``overrides`` (checked like the file;
-        ``where`` names them in messages)."""
+        ``where`` names them in messages). With a ``target`` and the per-action
+        features, the ``shield`` is on unless the file or the overrides set it."""
         config = PpoConfig.preset(preset)
+        given: set[str] = set()
         if file is not None:
-            config = load_config(file, config)
+            doc = read_settings(file)
+            given |= set(doc)
+            config = config_from_mapping(config, doc, str(file))
         if overrides:
+            given |= set(overrides)
             config = config_from_mapping(config, overrides, where)
+        if "shield" not in given and config.target is not None and config.action_features:
+            config = replace(config, shield=True)
         return config
 
     @staticmethod
@@ -294,6 +313,9 @@ def config_from_mapping(base: PpoConfig, settings: Mapping[str, Any],
                              f"not {values[name]!r}")
     out = replace(base, **values)
     _check_ranges(out, where)
+    if out.shield and not out.action_features:
+        raise MoprlError(f"{where}: shield needs action_features = true (the risk it masks "
+                         "is one of them)")
     if out.learner == "batched" and (not out.action_features or out.crop_features):
         raise MoprlError(f"{where}: the batched learner needs action_features = true and "
                          "crop_features = false")
@@ -302,6 +324,12 @@ def config_from_mapping(base: PpoConfig, settings: Mapping[str, Any],
 
 def load_config(path: str | Path, base: PpoConfig) -> PpoConfig:
     """``base`` with the settings of a TOML file (see :func:`config_from_mapping`)."""
+    return config_from_mapping(base, read_settings(path), str(path))
+
+
+def read_settings(path: str | Path) -> dict[str, Any]:
+    """The settings of a TOML file as read, unchecked (a clear error when it cannot be
+    read or is not TOML)."""
     try:
         text = read_input_text(path, "settings file")
     except OSError as exc:
@@ -313,7 +341,7 @@ def load_config(path: str | Path, base: PpoConfig) -> PpoConfig:
         raise MoprlError(f"{path}: not TOML ({exc})") from None
     except (ValueError, RecursionError) as exc:  # e.g. an integer of 5,000 digits
         raise MoprlError(f"{path}: not TOML ({exc or 'nested too deeply'})") from None
-    return config_from_mapping(base, doc, str(path))
+    return doc
 
 
 def dumps_config(config: PpoConfig) -> str:

@@ -120,11 +120,13 @@ class OneHotCrop(BaseFeaturesExtractor):
         (``inf`` where unreachable), or ``None`` for no action features.
     :param crop: include the one-hot crop (``False``: only the window and the
         action features).
+    :param shield: the shield's risk (:func:`action_features`); the policy's action
+        head (:class:`ActionScorerPolicy`) then masks the risky moves.
     """
 
     def __init__(self, observation_space: spaces.Box, num_codes: int = NUM_CODES,
                  radius: int = 2, distance: Sequence[float] | None = None,
-                 crop: bool = True) -> None:
+                 crop: bool = True, shield: bool = False) -> None:
         h, w = observation_space.shape
         window = (2 * radius + 1) ** 2 if radius > 0 else 0
         extra = 4 * ACTION_FEATURES if distance is not None else 0
@@ -134,6 +136,7 @@ class OneHotCrop(BaseFeaturesExtractor):
         self.num_codes = num_codes
         self.radius = radius
         self.action_features = distance is not None
+        self.shield = shield and self.action_features
         if distance is not None:
             d = torch.as_tensor(np.asarray(distance, dtype=np.float32).reshape(h, w))
             far = float(d[torch.isfinite(d)].max()) + 1.0 if torch.isfinite(d).any() else 1.0
@@ -149,7 +152,7 @@ class OneHotCrop(BaseFeaturesExtractor):
             feats.append(window_features(idx, agent, self.radius, self.num_codes))
         if self.action_features:
             dist: torch.Tensor = self.distance  # type: ignore[assignment]
-            feats.append(action_features(idx, agent, dist))
+            feats.append(action_features(idx, agent, dist, self.shield))
         return torch.cat(feats, dim=1)
 
 
@@ -173,7 +176,7 @@ def window_features(idx: torch.Tensor, agent: torch.Tensor, radius: int, num_cod
 
 
 def action_features(idx: torch.Tensor, agent: torch.Tensor, dist: torch.Tensor,
-                    ) -> torch.Tensor:
+                    shield: bool = False) -> torch.Tensor:
     """Risk, progress, blocked and leave for each of the four moves (see
     :class:`OneHotCrop`).
 
@@ -181,6 +184,13 @@ def action_features(idx: torch.Tensor, agent: torch.Tensor, dist: torch.Tensor,
     :param agent: the agent's row-major cell per crop.
     :param dist: the padded ``(h + 2, w + 2)`` distances to the goal, one map for
         all crops or ``(b, h + 2, w + 2)`` one per crop.
+    :param shield: the shield's risk (``PpoConfig.shield``): a cell an obstacle holds
+        now also has the chance that it moves away and a neighbouring obstacle enters
+        it (half of each neighbour's ``1 / (free neighbours + 1)``: the order in which
+        the obstacles move is not observed, and the neighbour enters only if it moves
+        second). Without it such a cell has risk 0 unless its obstacle cannot move,
+        and a policy trained to a target spends most of its failures there (four
+        rooms, seed 1: 40-70% of the collisions of the subtasks at their cap).
     """
     b, _, w = idx.shape
 
@@ -193,7 +203,11 @@ def action_features(idx: torch.Tensor, agent: torch.Tensor, dist: torch.Tensor,
     free_nbrs = cross(enterable)
     moves_in = torch.where(free_nbrs > 0, obstacle / free_nbrs.clamp(min=1.0), 0.0)
     stays = obstacle * (free_nbrs == 0).float()
-    risk = (enterable * cross(moves_in) + stays).clamp(max=1.0)
+    risk = enterable * cross(moves_in) + stays
+    if shield:
+        vacated = 0.5 * cross(obstacle / (free_nbrs + 1.0))
+        risk = risk + obstacle * (1.0 - stays) * vacated.clamp(max=1.0)
+    risk = risk.clamp(max=1.0)
     risk = nn.functional.pad(risk, (1, 1, 1, 1))
     wall = nn.functional.pad((idx == int(CellCode.WALL)).float(), (1, 1, 1, 1))
     excluded = (idx == int(CellCode.OUTSIDE)).float()
@@ -223,6 +237,25 @@ ACTION_FEATURES = 4
 #: learning rate per update whatever its scale, so the gain sets how fast the
 #: per-action features can become decisive.
 SCORE_GAIN = 20.0
+#: What :func:`shield_logits` adds to a masked move's logit: its probability becomes 0
+#: in float32 (the log-probabilities and the entropy stay finite).
+MASKED = -1e4
+
+
+def shield_logits(feats: torch.Tensor) -> torch.Tensor:
+    """The shield's mask as logits to add: :data:`MASKED` for every move whose risk is
+    above the least risk among the moves that stay in the area (all four when every
+    move leaves it), 0 for the others; at least one move always stays open.
+
+    :param feats: ``(..., 4, ACTION_FEATURES)`` per-action features (risk first,
+        leave last).
+    :return: ``(..., 4)``.
+    """
+    risk, leave = feats[..., 0], feats[..., 3]
+    staying = torch.where(leave > 0, torch.full_like(risk, 2.0), risk)  # risk <= 1
+    least = staying.min(dim=-1, keepdim=True).values
+    least = torch.where(least > 1.0, risk.min(dim=-1, keepdim=True).values, least)
+    return torch.where(risk > least + 1e-6, MASKED, 0.0)
 
 
 class _SkipMlpExtractor(nn.Module):
@@ -254,17 +287,20 @@ class _ActionScorer(nn.Module):
     up next to an obstacle is as bad as moving left next to one)."""
 
     def __init__(self, latent: int, per_action: int, n_actions: int = 4,
-                 gain: float = SCORE_GAIN) -> None:
+                 gain: float = SCORE_GAIN, shield: bool = False) -> None:
         super().__init__()
         self.gain = gain
         self.latent = latent
         self.shape = (n_actions, per_action)
+        self.shield = shield
         self.linear = nn.Linear(latent, n_actions)
         self.score = nn.Parameter(torch.zeros(per_action))
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         feats = x[:, self.latent:].reshape(-1, *self.shape)
         out: torch.Tensor = self.linear(x[:, :self.latent]) + feats @ (self.gain * self.score)
+        if self.shield:
+            out = out + shield_logits(feats)
         return out
 
 
@@ -286,7 +322,9 @@ class ActionScorerPolicy(ActorCriticPolicy):
         super()._build(lr_schedule)
         extractor = self.mlp_extractor
         assert isinstance(extractor, _SkipMlpExtractor)
-        self.action_net = _ActionScorer(extractor.inner.latent_dim_pi, ACTION_FEATURES)
+        shield = bool(getattr(self.features_extractor, "shield", False))
+        self.action_net = _ActionScorer(extractor.inner.latent_dim_pi, ACTION_FEATURES,
+                                        shield=shield)
         if self.ortho_init:
             self.action_net.linear.apply(partial(self.init_weights, gain=0.01))
         self.optimizer = self.optimizer_class(  # type: ignore[call-arg]
@@ -319,6 +357,8 @@ def extractor_kwargs(world: World, subtask: Subtask, config: PpoConfig,
                            "num_codes": config.codes}
     if config.action_features:
         out["distance"] = crop_distances(world, subtask, avoid)
+        if config.shield:
+            out["shield"] = True
     return out
 
 
