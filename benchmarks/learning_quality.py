@@ -11,13 +11,13 @@ compared (``--preset default thesis``), one after the other in the same run.
 Run: ``python benchmarks/learning_quality.py [--world nine-rooms] [--seeds 0,1,2,3,4]
 [--preset default thesis] [--steps N] [--workers 2]``. It is a benchmark, not a test.
 
-``--target 0.99 0.995`` compares training to a target (``moprl train --target``) with the
-fixed budget, side by side in one run: the fixed budget without and with the risk shield,
-each target with the shield on as ``moprl train`` sets it (``--shield both``: each also
-without). Per seed and setting: the training steps spent (all subtasks, and per
-subtask), the mean and worst subtask estimate, the subtasks that stopped at their cap,
-the training wall time, and the measured success of each task's safest Pareto path (600
-controller episodes, the conditioned model).
+``--target 0.99 0.995`` compares training to a target (``moprl train --target``) with
+the fixed budget, side by side in one run: the fixed budget without and with the risk
+shield, each target with the shield on as ``moprl train`` sets it (``--shield both``:
+each also without; ``--shield on``: only with it). Per seed and setting: the training
+steps spent (all subtasks, and per subtask), the mean and worst subtask estimate, the
+subtasks that stopped at their cap, the training wall time, and the measured success of
+each task's safest Pareto path (600 controller episodes, the conditioned model).
 """
 
 from __future__ import annotations
@@ -200,15 +200,18 @@ def main() -> None:
     ap.add_argument("--json", metavar="FILE", help="also write the results as JSON")
     ap.add_argument("--target", type=float, nargs="+", metavar="P",
                     help="compare training to these targets with the fixed budget")
-    ap.add_argument("--shield", choices=["auto", "both"], default="auto",
+    ap.add_argument("--shield", choices=["auto", "both", "on"], default="auto",
                     help="with --target: the fixed budget without and with the risk shield "
-                         "and each target as moprl train sets it (auto: the shield on), or "
-                         "(both) each target also without the shield")
+                         "and each target as moprl train sets it (auto: the shield on); "
+                         "both: each target also without the shield; on: every setting "
+                         "with the shield only")
     args = ap.parse_args()
     seeds = [int(s) for s in args.seeds.split(",")]
     steps = args.steps or default_steps(load_world(args.world))
     if args.target:
-        settings: list[tuple[float | None, bool | None]] = [(None, False), (None, True)]
+        settings: list[tuple[float | None, bool | None]] = [(None, True)]
+        if args.shield != "on":
+            settings.insert(0, (None, False))
         for t in args.target:
             settings += [(t, False), (t, True)] if args.shield == "both" else [(t, None)]
         rows = target_run(args.world, seeds, steps, settings, args.workers)

@@ -393,6 +393,19 @@ def test_print_config_round_trips(tmp_path: Path, capsys: pytest.CaptureFixture[
         {k: v for k, v in thesis.items() if k not in ("learning_rate", "net_arch")}
 
 
+def test_train_shield_flag(capsys: pytest.CaptureFixture[str]) -> None:
+    """--shield/--no-shield; on by default with --target; refused without the risk."""
+    def shield(*extra: str) -> bool | None:
+        assert main(["train", "--print-config", "--json", *extra]) == 0
+        value: bool | None = json.loads(capsys.readouterr().out).get("shield")
+        return value
+
+    assert shield() is None and shield("--target", "0.99") is True
+    assert shield("--target", "0.99", "--no-shield") is None and shield("--shield") is True
+    assert main(["train", "--preset", "thesis", "--shield", "--print-config"]) == 2
+    assert "shield needs action_features" in capsys.readouterr().err
+
+
 @pytest.mark.parametrize(("content", "message"), [
     ("lr = 1\n", "unknown setting 'lr'"),
     ("learning_rate = 'fast'\n", "learning_rate must be a number"),

@@ -53,23 +53,28 @@ def _states(name: str, n: int = 48, steps: int = 6) -> torch.Tensor:
     return torch.as_tensor(batch.observe())
 
 
+@pytest.mark.parametrize("shield", [False, True])
 @pytest.mark.parametrize("name", ["start->d2", "d1->p", "d3->g", "g->d4"])
-def test_features_equal_the_sb3_extractor(name: str) -> None:
+def test_features_equal_the_sb3_extractor(name: str, shield: bool) -> None:
     """Exactly OneHotCrop's output, excluded cells and obstacles included."""
     obs = _states(name)
     sub = SUBS[name]
-    ref = OneHotCrop(observation_space(sub), **extractor_kwargs(WORLD, sub, CFG))(obs.float())
+    cfg = replace(CFG, shield=shield)
+    ref = OneHotCrop(observation_space(sub), **extractor_kwargs(WORLD, sub, cfg))(obs.float())
     dist = padded_distances(WORLD, sub).expand(obs.shape[0], -1, -1)
-    got = batched_features(obs, dist, CFG.window, CFG.codes)
+    got = batched_features(obs, dist, cfg.window, cfg.codes, shield)
     assert torch.equal(ref, got)
     assert got[:, -16:].abs().sum() > 0  # the per-action features are not all zero
 
 
-def test_exported_policy_acts_as_the_stacked_model() -> None:
-    """Each exported SB3 policy computes its slice's logits and values."""
+@pytest.mark.parametrize("shield", [False, True])
+def test_exported_policy_acts_as_the_stacked_model(shield: bool) -> None:
+    """Each exported SB3 policy computes its slice's logits and values (with the
+    shield: its mask too)."""
     names = ["start->d1", "d1->p", "d3->g"]
-    policies = train_batched(WORLD, [SUBS[n] for n in names], 256, [5, 6, 7], CFG)
-    model = _Stacked(3, 216, CFG.net_arch, [5, 6, 7])
+    cfg = replace(CFG, shield=shield)
+    policies = train_batched(WORLD, [SUBS[n] for n in names], 256, [5, 6, 7], cfg)
+    model = _Stacked(3, 216, cfg.net_arch, [5, 6, 7], shield)
     # rebuild the stack from the exports and compare both ways on real states
     for i, (n, pol) in enumerate(zip(names, policies, strict=True)):
         obs = _states(n)
@@ -86,7 +91,7 @@ def test_exported_policy_acts_as_the_stacked_model() -> None:
             model.val_w[i] = sd["value_net.weight"].T
             model.val_b[i, 0] = sd["value_net.bias"]
             feats = batched_features(obs, padded_distances(WORLD, SUBS[n]).expand(
-                obs.shape[0], -1, -1), CFG.window, CFG.codes)
+                obs.shape[0], -1, -1), cfg.window, cfg.codes, shield)
             x = torch.zeros(3, obs.shape[0], feats.shape[1])
             x[i] = feats
             logits, values = model(x)
@@ -94,6 +99,7 @@ def test_exported_policy_acts_as_the_stacked_model() -> None:
             ref_logits = dist.distribution.logits
             ref_values = pol.predict_values(obs.float())[:, 0]
         assert torch.allclose(torch.log_softmax(logits[i], -1), ref_logits, atol=1e-5)
+        assert bool((ref_logits < -1000).any()) == shield  # some moves masked
         assert torch.allclose(values[i], ref_values, atol=1e-5)
         assert float(sd["action_net.score"].abs().sum()) > 0  # it was trained
 

@@ -7,6 +7,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 pytest.importorskip("stable_baselines3")
 import torch
@@ -20,6 +22,8 @@ from moprl.learning.ppo import (
     estimate,
     make_policy,
     observation_space,
+    policy_actions,
+    shield_logits,
     train_policy,
     window_features,
 )
@@ -31,8 +35,9 @@ WORLD = load_world("four-rooms")
 SUBS = {s.name: s for s in generate(WORLD)}
 
 
-def _features(sub: Subtask, crop: np.ndarray) -> np.ndarray:
-    ext = OneHotCrop(observation_space(sub), distance=crop_distances(WORLD, sub), crop=False)
+def _features(sub: Subtask, crop: np.ndarray, shield: bool = False) -> np.ndarray:
+    ext = OneHotCrop(observation_space(sub), distance=crop_distances(WORLD, sub), crop=False,
+                     shield=shield)
     out = ext(torch.as_tensor(crop[None], dtype=torch.float32))[0, -16:]
     return out.reshape(4, 4).numpy()  # per action (up, right, down, left): risk, progress,
     # blocked, leave
@@ -59,6 +64,82 @@ def test_action_features_by_hand() -> None:
     f = _features(sub, crop)
     assert f[0, 2] == 1.0 and f[0, 0] == 0.0 and f[0, 1] == 0.0
     assert f[1, 0] == 1.0  # right: (9,8) boxed in by walls, obstacles and the agent
+
+
+def test_shield_risk_of_an_occupied_cell_by_hand() -> None:
+    """With the shield, a cell an obstacle holds now is entered by its neighbour with
+    half of the neighbour's 1 / (free neighbours + 1): the first one moves away
+    (it has two free cells), the second may take its place if it moves second."""
+    sub = SUBS["d3->g"]
+    from moprl.subtasks.env import area_static_codes
+
+    crop = area_static_codes(WORLD, sub).copy()
+    crop[3, 3] = CellCode.AGENT  # world (10, 10)
+    crop[3, 4] = CellCode.OBSTACLE  # right of the agent: free (2, 4) and (4, 4)
+    crop[3, 5] = CellCode.OBSTACLE  # its neighbour: free (2, 5), (4, 5), (3, 6)
+    plain, shielded = _features(sub, crop), _features(sub, crop, shield=True)
+    assert plain[1, 0] == 0.0  # the one-step risk misses the second obstacle
+    assert shielded[1, 0] == pytest.approx(0.5 * 1 / (3 + 1))
+    np.testing.assert_array_equal(np.delete(plain, 1, axis=0), np.delete(shielded, 1, axis=0))
+    np.testing.assert_array_equal(plain[:, 1:], shielded[:, 1:])
+    # boxed in on the target cell: certain collision either way
+    crop[2, 4] = crop[4, 4] = CellCode.OBSTACLE
+    assert _features(sub, crop, shield=True)[1, 0] == 1.0
+
+
+def test_shield_logits_by_hand() -> None:
+    # (risk, progress, blocked, leave) per move
+    feats = torch.tensor([[[0.25, 1, 0, 0], [0.0, -1, 0, 0], [0.0, -1, 0, 0], [0.5, 1, 0, 0]],
+                          [[0.0, -1, 0, 1], [0.5, 1, 0, 0], [0.25, 1, 0, 0], [0.5, 0, 1, 0]],
+                          [[0.0, -1, 0, 1], [0.0, -1, 0, 1], [0.0, -1, 0, 1], [0.0, -1, 0, 1]]])
+    mask = shield_logits(feats)
+    assert (mask[0] < 0).tolist() == [True, False, False, True]
+    # a move that leaves is no reference: the least risk among the others is 0.25
+    assert (mask[1] < 0).tolist() == [True, True, False, True]
+    assert (mask[2] == 0).all()  # every move leaves: none is masked
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), n_obstacles=st.integers(1, 6))
+def test_the_shield_never_takes_a_riskier_move(seed: int, n_obstacles: int) -> None:
+    """Greedy and sampled, a shielded policy whose risk weight favours risk moves only
+    into the least risky of the cells that stay in the area; unshielded, it does not."""
+    sub = SUBS["d3->g"]
+    from moprl.subtasks.env import area_static_codes
+
+    rng = np.random.default_rng(seed)
+    static = area_static_codes(WORLD, sub)
+    free = np.argwhere(static == CellCode.FLOOR)
+    crops = []
+    for _ in range(64):
+        crop = static.copy()
+        cells = free[rng.choice(len(free), n_obstacles + 1, replace=False)]
+        crop[tuple(cells[0])] = CellCode.AGENT
+        for c in cells[1:]:
+            crop[tuple(c)] = CellCode.OBSTACLE
+        crops.append(crop)
+    obs = np.stack(crops)
+    torch.manual_seed(seed % 1000)
+    taken = {}
+    for shield in (False, True):
+        policy = make_policy(WORLD, sub, replace(PpoConfig(), shield=shield))
+        with torch.no_grad():
+            policy.action_net.score.copy_(torch.tensor([1.0, 0.0, 0.0, 0.0]))  # seeks risk
+        f = _features_batch(sub, obs, shield=True)
+        risk, leave = f[..., 0], f[..., 3]
+        least = np.where(leave > 0, 2.0, risk).min(axis=1)
+        for deterministic in (True, False):
+            a = policy_actions(policy, obs, deterministic)
+            taken[shield, deterministic] = risk[np.arange(len(a)), a] <= least + 1e-6
+    assert taken[True, True].all() and taken[True, False].all()
+    assert not taken[False, True].all()  # the test can tell
+
+
+def _features_batch(sub: Subtask, crops: np.ndarray, shield: bool) -> np.ndarray:
+    ext = OneHotCrop(observation_space(sub), distance=crop_distances(WORLD, sub), crop=False,
+                     shield=shield)
+    out = ext(torch.as_tensor(crops, dtype=torch.float32))[:, -16:]
+    return out.reshape(-1, 4, 4).numpy()
 
 
 def test_window_features_by_hand() -> None:
@@ -182,6 +263,30 @@ def test_settings_resolve_preset_file_overrides(tmp_path: Path) -> None:
     assert PpoConfig.resolve() == PpoConfig()
     with pytest.raises(MoprlError, match="--learner: learner must be"):
         PpoConfig.resolve("default", None, {"learner": "nope"}, "--learner")
+
+
+def test_the_shield_comes_with_a_target_unless_the_settings_say_otherwise(
+        tmp_path: Path) -> None:
+    assert not PpoConfig.resolve().shield  # the default learner: unchanged
+    assert PpoConfig.resolve(overrides={"target": 0.99}).shield
+    assert not PpoConfig.resolve(overrides={"target": 0.99, "shield": False}).shield
+    assert PpoConfig.resolve(overrides={"shield": True}).shield
+    f = tmp_path / "ppo.toml"
+    f.write_text("target = 0.995\n")
+    assert PpoConfig.resolve(file=f).shield  # a target in the file: on too
+    f.write_text("target = 0.995\nshield = false\n")
+    assert not PpoConfig.resolve(file=f).shield
+    assert not PpoConfig.resolve(file=f, overrides={"target": 0.99}).shield
+    # the thesis preset has no risk to shield: not turned on, refused when asked for
+    assert not PpoConfig.resolve("thesis", overrides={"target": 0.99}).shield
+    with pytest.raises(MoprlError, match="shield needs action_features"):
+        PpoConfig.resolve("thesis", overrides={"shield": True}, where="--shield")
+    # the manifest: written only when on; a run written before it existed has it off
+    assert "shield" not in PpoConfig().to_json()
+    on = PpoConfig.resolve(overrides={"target": 0.99})
+    assert on.to_json()["shield"] is True and PpoConfig.from_json(on.to_json()) == on
+    legacy = {k: v for k, v in on.to_json().items() if k != "shield"}
+    assert not PpoConfig.from_json(legacy).shield
 
 
 def test_training_leaves_no_folder_in_the_temporary_directory(
