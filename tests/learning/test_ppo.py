@@ -94,7 +94,7 @@ def test_shield_logits_by_hand() -> None:
                           [[0.0, -1, 0, 1], [0.0, -1, 0, 1], [0.0, -1, 0, 1], [0.0, -1, 0, 1]]])
     mask = shield_logits(feats)
     assert (mask[0] < 0).tolist() == [True, False, False, True]
-    # a move that leaves is no reference: the least risk among the others is 0.25
+    # a move that leaves fails for sure: masked, and the least risk is 0.25
     assert (mask[1] < 0).tolist() == [True, True, False, True]
     assert (mask[2] == 0).all()  # every move leaves: none is masked
 
@@ -102,8 +102,9 @@ def test_shield_logits_by_hand() -> None:
 @settings(max_examples=40, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), n_obstacles=st.integers(1, 6))
 def test_the_shield_never_takes_a_riskier_move(seed: int, n_obstacles: int) -> None:
-    """Greedy and sampled, a shielded policy whose risk weight favours risk moves only
-    into the least risky of the cells that stay in the area; unshielded, it does not."""
+    """Greedy and sampled, a shielded policy whose risk weight favours risk takes only
+    the least risky moves (leaving the area counts as certain failure); unshielded, it
+    does not."""
     sub = SUBS["d3->g"]
     from moprl.subtasks.env import area_static_codes
 
@@ -126,11 +127,11 @@ def test_the_shield_never_takes_a_riskier_move(seed: int, n_obstacles: int) -> N
         with torch.no_grad():
             policy.action_net.score.copy_(torch.tensor([1.0, 0.0, 0.0, 0.0]))  # seeks risk
         f = _features_batch(sub, obs, shield=True)
-        risk, leave = f[..., 0], f[..., 3]
-        least = np.where(leave > 0, 2.0, risk).min(axis=1)
+        fail = np.maximum(f[..., 0], f[..., 3])  # leaving the area fails for sure
+        least = fail.min(axis=1)
         for deterministic in (True, False):
             a = policy_actions(policy, obs, deterministic)
-            taken[shield, deterministic] = risk[np.arange(len(a)), a] <= least + 1e-6
+            taken[shield, deterministic] = fail[np.arange(len(a)), a] <= least + 1e-6
     assert taken[True, True].all() and taken[True, False].all()
     assert not taken[False, True].all()  # the test can tell
 

@@ -96,9 +96,10 @@ def parser_train(sub: Any) -> None:
                         "the per-subtask budget)")
     p.add_argument("--shield", action=argparse.BooleanOptionalAction, default=None,
                    help="the risk shield: a policy never takes a move riskier than its "
-                        "least risky move that stays in the area, and the risk counts an "
-                        "obstacle that leaves the cell for another to enter (default: on "
-                        "with --target, off otherwise; also a 'shield' setting of --config)")
+                        "least risky one (leaving the area counts as certain failure), and "
+                        "the risk counts an obstacle that leaves the cell for another to "
+                        "enter (default: on with --target, off otherwise; also a 'shield' "
+                        "setting of --config)")
     p.set_defaults(func=cmd_train)
 
 

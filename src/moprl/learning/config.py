@@ -76,8 +76,8 @@ class PpoConfig:
     :param shield: the risk shield of the per-action features (needs
         ``action_features``): the risk of a move also counts the chance that the
         obstacle now on its target cell leaves it and a neighbouring one enters, and a
-        move whose risk is above the least risk among the moves that stay in the area
-        is never taken (masked in training and in execution;
+        move riskier than the least risky of the four (leaving the area counts as
+        certain failure) is never taken (masked in training and in execution;
         :func:`~moprl.learning.ppo.shield_logits`). Off by default, so the default
         learner's numbers stay as published; :meth:`resolve` turns it on for training
         to a target unless the settings say otherwise (docs/learning.md, "The risk

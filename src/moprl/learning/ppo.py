@@ -243,19 +243,17 @@ MASKED = -1e4
 
 
 def shield_logits(feats: torch.Tensor) -> torch.Tensor:
-    """The shield's mask as logits to add: :data:`MASKED` for every move whose risk is
-    above the least risk among the moves that stay in the area (all four when every
-    move leaves it), 0 for the others; at least one move always stays open.
+    """The shield's mask as logits to add: :data:`MASKED` for every move whose chance
+    of failing at once (its risk; 1 for a move that leaves the area) is above the
+    least among the four, 0 for the others; at least one move always stays open.
 
     :param feats: ``(..., 4, ACTION_FEATURES)`` per-action features (risk first,
         leave last).
     :return: ``(..., 4)``.
     """
-    risk, leave = feats[..., 0], feats[..., 3]
-    staying = torch.where(leave > 0, torch.full_like(risk, 2.0), risk)  # risk <= 1
-    least = staying.min(dim=-1, keepdim=True).values
-    least = torch.where(least > 1.0, risk.min(dim=-1, keepdim=True).values, least)
-    return torch.where(risk > least + 1e-6, MASKED, 0.0)
+    fail = torch.maximum(feats[..., 0], feats[..., 3])
+    least = fail.min(dim=-1, keepdim=True).values
+    return torch.where(fail > least + 1e-6, MASKED, 0.0)
 
 
 class _SkipMlpExtractor(nn.Module):
