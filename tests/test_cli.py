@@ -455,7 +455,9 @@ def test_config_is_kept_in_the_manifest(tmp_path: Path,
     assert manifest["hyperparameters"]["n_epochs"] == 2
     assert manifest["hyperparameters"]["lr_schedule"] == "constant"
     assert main(args) == 2  # other settings than the run's: refused, nothing retrained
-    assert "other settings" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "other settings" in err and "ppo.n_epochs: 2 there, 10 here" in err
+    assert "ppo.lr_schedule: constant there, linear here" in err
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="per-thread priorities")

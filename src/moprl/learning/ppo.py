@@ -50,6 +50,18 @@ What each lever gave (four-room small set, 5,000 steps, 600 estimation episodes;
 - the step size falling linearly to 1/20 over the rollouts (the default, both
   learners): seeds 0-4 0.979-0.983, worst 0.918; seeds 5-9 0.972-0.982, worst
   0.908 (batched learner); that run 0.993 greedy.
+- the risk shield (``PpoConfig.shield``; off by default so these numbers stay, on
+  when training to a target). Found by training to 0.995 without it (seed 1: 620,000
+  steps, 7 subtasks at their 50,000-step cap, worst 0.988) and replaying the capped
+  subtasks' greedy policies for 20,000 episodes each: every failure a collision,
+  40-70% of them into a cell an obstacle held (risk 0: the one-step risk ignored a
+  neighbour taking the vacated cell), the rest a move of risk 0.25-0.5 taken for
+  progress while a risk-free one existed (a state too rare for PPO to correct).
+  The occupied-cell risk alone: 560,000 steps, 4 at the cap, worst 0.992; with the
+  mask too: 105,000 steps, none at the cap, worst 0.997. As finally built (leaving
+  also masked), seeds 0-4 at the thesis's 5,000 steps: 0.9993-0.9999, worst
+  0.995 (without: 0.979-0.983, worst 0.918), task 5 measured 0.993-0.997 (without:
+  0.84-0.88), training no slower (6-7 s).
 
 The thesis's setup stays available as ``PpoConfig.preset("thesis")``
 (``moprl train --preset thesis``): the text's rewards (+1 / -1 / -1 / -0.03), the

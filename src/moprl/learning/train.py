@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import contextlib
 import errno
+import json
 import math
 import multiprocessing as mp
 import os
@@ -337,10 +338,40 @@ def _check_compatible(out: Path, manifest: Manifest, world: World,
         raise MoprlError(f"{out} holds a run with other subtasks; use another run directory",
                          hint="out")
     if old and old != config:
-        diff = sorted(k for k in set(old) | set(config) if old.get(k) != config.get(k))
-        raise MoprlError(f"{out} was trained with other settings ({', '.join(diff)}); rerun "
+        diff = []
+        for k in sorted(set(old) | set(config)):
+            was, now = old.get(k), config.get(k)
+            if was == now:
+                continue
+            if k == "ppo":  # every field, a missing one as the run that lacks it used
+                was, now = _full_config(was), _full_config(now)
+            if isinstance(was, Mapping) and isinstance(now, Mapping):  # name the fields
+                diff += [f"{k}.{f}: {_setting(was.get(f))} there, {_setting(now.get(f))} "
+                         "here" for f in sorted(set(was) | set(now)) if was.get(f) != now.get(f)]
+            else:
+                diff.append(k)
+        raise MoprlError(f"{out} was trained with other settings ({'; '.join(diff)}); rerun "
                          "with the same settings to resume, or use another run directory",
                          hint="out")
+
+
+def _full_config(doc: Any) -> Any:
+    """A manifest's learner settings with every field (as :meth:`PpoConfig.from_json`
+    reads them), or as they are if they do not read."""
+    from dataclasses import asdict
+
+    try:
+        full = asdict(PpoConfig.from_json(doc))
+    except MoprlError:
+        return doc
+    return {k: v for k, v in full.items() if k not in PERFORMANCE_SETTINGS}
+
+
+def _setting(value: Any) -> str:
+    """A setting as a message shows it (``unset`` for a missing one)."""
+    if value is None:
+        return "unset"
+    return json.dumps(value) if not isinstance(value, str) else value
 
 
 def train_run(world: World, subtasks: Sequence[Subtask], out: str | Path, steps: int,
