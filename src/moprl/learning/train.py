@@ -492,14 +492,14 @@ def _train_locked(world: World, subtasks: Sequence[Subtask], out: Path, steps: i
     target = cfg.target
     est_episodes = episodes if target is None else target_episodes(target, episodes)
     cap = cfg.target_steps or TARGET_CAP * steps
-    known: dict[str, Any] = {}
+    known: dict[str, Any] | None = None  # the optima, asked for once when first needed
 
     def optimum_of(name: str) -> float | None:
+        nonlocal known
         if optima is None:
             return None
-        if not known:
-            known.update(optima() or {})
-            known.setdefault("", None)
+        if known is None:
+            known = dict(optima() or {})
         rec = known.get(name)
         return None if rec is None else float(rec.success)
 
