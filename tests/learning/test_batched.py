@@ -140,6 +140,16 @@ def test_stacked_estimate_is_the_policy_estimate() -> None:
         assert abs(sampled[i].success - ref.success) < 0.08
         assert sampled[i].episodes == 400 and sampled[i].max_steps == CFG.max_steps
     assert {round(st.success, 2) for st in greedy} != {0.0}  # they learned something
+    # a part of the stack estimated alone: each policy's numbers as with all of them
+    for which in ([2], [0, 2], [1]):
+        part = estimate_stacked(model, WORLD, [subs[i] for i in which], 200,
+                                [11 + i for i in which], [True] * len(which), CFG,
+                                slices=which)
+        assert part == [greedy[i] for i in which]
+        part = estimate_stacked(model, WORLD, [subs[i] for i in which], 400,
+                                [11 + i for i in which], [False] * len(which), CFG,
+                                slices=which)
+        assert part == [sampled[i] for i in which]
 
 
 def test_deterministic_and_independent_of_batch_mates() -> None:

@@ -150,19 +150,21 @@ def test_target_gains_and_the_cli(tmp_path: Path, capsys: pytest.CaptureFixture[
 def test_staged_estimate() -> None:
     from moprl.learning.target import staged_estimate
 
-    calls: list[tuple[int, int]] = []
+    calls: list[tuple[int, int, list[int]]] = []
     rates = [0.999, 0.9, 0.996]      # reaches, clearly below, borderline at first
 
-    def estimate(n: int, stage: int) -> list[SubtaskStats]:
-        calls.append((n, stage))
+    def estimate(n: int, stage: int, which: list[int]) -> list[SubtaskStats]:
+        calls.append((n, stage, which))
         bump = [0.0, 0.0, 0.0009 * stage]
-        return [_stats(round(n * min(1.0, r + b)), n) for r, b in zip(rates, bump,
-                                                                       strict=True)]
+        return [_stats(round(n * min(1.0, rates[i] + bump[i])), n) for i in which]
 
-    assert staged_estimate(estimate, 600, None)[0].episodes == 600 and calls == [(600, 0)]
+    assert staged_estimate(estimate, 3, 600, None)[0].episodes == 600
+    assert calls == [(600, 0, [0, 1, 2])]
     calls.clear()
-    out = staged_estimate(estimate, 2944, 0.995)
-    assert calls[:2] == [(736, 0), (2208, 1)]
+    out = staged_estimate(estimate, 3, 2944, 0.995)
+    # only the policies that take part in a stage are run in it
+    assert calls[:2] == [(736, 0, [0, 1, 2]), (2208, 1, [0, 2])]
+    assert all(1 not in which for _, stage, which in calls if stage > 0)
     assert out[1].episodes == 736                            # clearly below: a quarter only
     assert out[0].episodes >= 2944 and out[2].episodes >= 2944
     assert all(st.episodes <= 2944 * 4 for st in out)

@@ -400,23 +400,30 @@ def gae_returns(rewards: torch.Tensor, values: torch.Tensor, starts: torch.Tenso
 @torch.no_grad()
 def estimate_stacked(model: _Stacked, world: World, subtasks: Sequence[Subtask],
                      episodes: int, seeds: Sequence[int], deterministic: Sequence[bool],
-                     config: PpoConfig) -> list[SubtaskStats]:
+                     config: PpoConfig, slices: Sequence[int] | None = None,
+                     ) -> list[SubtaskStats]:
     """:func:`~moprl.learning.ppo.estimate` for every policy of a stack at once:
     ``episodes`` episodes of each subtask (``SubtaskBatch`` seeded with its seed, as
     ``estimate`` does), each step one batched forward pass over the unfinished
     episodes of all subtasks. Sampled actions come from a numpy Generator per
     subtask (Gumbel-max over the logits), greedy ones are the logits' argmax.
 
-    :param model: the trained stack (slice ``i``: ``subtasks[i]``).
+    :param model: the trained stack (slice ``i``: ``subtasks[i]``, or ``slices[i]``).
     :param world: the world.
     :param subtasks: the subtasks.
     :param episodes: episodes per subtask.
     :param seeds: one seed per subtask (episodes and action sampling).
     :param deterministic: per subtask, greedy instead of sampled actions.
     :param config: the hyper-parameters (step cap, window, codes).
+    :param slices: the model slice of each subtask (default: ``0, 1, ...``): a part
+        of the stack estimated alone gives each policy the numbers it gets with all.
     :return: one estimate per subtask, as ``estimate`` returns it.
     """
     k = len(subtasks)
+    rows = list(range(k)) if slices is None else [int(i) for i in slices]
+    if len(rows) != k:
+        raise ValueError("one model slice per subtask")
+    row_of = torch.as_tensor(rows)
     batches = [SubtaskBatch(world, s, episodes, seed=sd, max_steps=config.max_steps)
                for s, sd in zip(subtasks, seeds, strict=True)]
     for b in batches:
@@ -436,13 +443,13 @@ def estimate_stacked(model: _Stacked, world: World, subtasks: Sequence[Subtask],
                                                                          strict=True)])
         feats = batched_features(torch.as_tensor(obs), dist[owner], config.window,
                                  config.codes, config.shield)  # only the unfinished episodes
-        padded = torch.zeros(k, int(counts.max()), feats.shape[1])  # padding is ignored
-        padded[owner, slot] = feats
+        padded = torch.zeros(model.k, int(counts.max()), feats.shape[1])  # padding ignored
+        padded[row_of[owner], slot] = feats
         logits = model.logits(padded).numpy()
         for i, (b, x) in enumerate(zip(batches, live, strict=True)):
             if not x.size:
                 continue
-            lg = logits[i, :x.size]
+            lg = logits[rows[i], :x.size]
             if not deterministic[i]:
                 lg = lg + rngs[i].gumbel(size=lg.shape)
             actions[:] = 0

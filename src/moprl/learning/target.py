@@ -89,36 +89,42 @@ def merge_stats(a: SubtaskStats, b: SubtaskStats) -> SubtaskStats:
                         a.max_steps)
 
 
-def staged_estimate(estimate: Callable[[int, int], list[SubtaskStats]], episodes: int,
-                    target: float | None) -> list[SubtaskStats]:
+def staged_estimate(estimate: Callable[[int, int, list[int]], list[SubtaskStats]],
+                    count: int, episodes: int, target: float | None) -> list[SubtaskStats]:
     """Estimates of a group of policies, in stages when there is a target.
 
-    Without one: ``estimate(episodes, 0)``. With one: a quarter of the episodes first;
-    the policies whose point estimate reaches the target get the other three quarters
-    (the rest are clearly below it: another round will be trained, the quarter tells
-    it enough); then a borderline one (:func:`borderline`) gets ``episodes`` more, up to
-    :data:`EXTEND` times.
+    Without one: every policy on ``episodes``. With one: a quarter of the episodes
+    first; the policies whose point estimate reaches the target get the other three
+    quarters (the rest are clearly below it: another round will be trained, the
+    quarter tells it enough); then a borderline one (:func:`borderline`) gets
+    ``episodes`` more, up to :data:`EXTEND` times. Each stage runs only the policies
+    that take part in it.
 
-    :param estimate: ``estimate(n, stage)`` estimates every policy of the group on
-        ``n`` episodes with the stage's own seeds (stage 0 the usual ones).
+    :param estimate: ``estimate(n, stage, which)`` estimates the policies ``which``
+        (indices into the group, in order) on ``n`` episodes each with the stage's own
+        seeds (stage 0 the usual ones), one estimate per index; a policy's estimate
+        must not depend on which others are estimated with it.
+    :param count: the policies in the group.
     :param episodes: the full number of episodes (:func:`target_episodes`).
     """
+    everyone = list(range(count))
     if target is None:
-        return estimate(episodes, 0)
+        return estimate(episodes, 0, everyone)
     first = max(1, episodes // 4)
-    stats = estimate(first, 0)
-    want = [st.success >= target for st in stats]
-    if any(want):
-        more = estimate(episodes - first, 1)
-        stats = [merge_stats(a, b) if w else a for a, b, w in zip(stats, more, want,
-                                                                  strict=True)]
+    stats = estimate(first, 0, everyone)
+
+    def extend(n: int, stage: int, which: list[int]) -> None:
+        for i, more in zip(which, estimate(n, stage, which), strict=True):
+            stats[i] = merge_stats(stats[i], more)
+
+    want = [i for i, st in enumerate(stats) if st.success >= target]
+    if want:
+        extend(episodes - first, 1, want)
     for stage in range(2, EXTEND + 2):
-        want = [borderline(st, target) for st in stats]
-        if not any(want):
+        want = [i for i, st in enumerate(stats) if borderline(st, target)]
+        if not want:
             break
-        more = estimate(episodes, stage)
-        stats = [merge_stats(a, b) if w else a for a, b, w in zip(stats, more, want,
-                                                                  strict=True)]
+        extend(episodes, stage, want)
     return stats
 
 

@@ -160,9 +160,10 @@ def run_job(job: Job, progress: Progress | None = None) -> list[dict[str, Any]]:
     greedy = config.pick_mode and pick_mode(policy, world, subtask, PICK_EPISODES,
                                             seed + 2, config.max_steps)
     (stats,) = staged_estimate(
-        lambda n, stage: [estimate(policy, world, subtask, n, seed + 1 + EXTEND_SEED * stage,
-                                   max_steps=config.max_steps, deterministic=greedy)],
-        job.episodes, config.target)
+        lambda n, stage, _: [estimate(policy, world, subtask, n,
+                                      seed + 1 + EXTEND_SEED * stage,
+                                      max_steps=config.max_steps, deterministic=greedy)],
+        1, job.episodes, config.target)
     t2 = time.perf_counter()
     return [_save(job, subtask, policy.state_dict(), stats, t1 - t0, t2 - t1, progress, curve)]
 
@@ -195,10 +196,11 @@ def _run_batched(job: Job, world: World, subtasks: Sequence[Subtask], config: Pp
     else:
         modes = [False] * k
     stats = staged_estimate(
-        lambda n, stage: estimate_stacked(model, world, subtasks, n,
-                                          [sd + 1 + EXTEND_SEED * stage for sd in job.seeds],
-                                          modes, config),
-        job.episodes, config.target)
+        lambda n, stage, which: estimate_stacked(
+            model, world, [subtasks[i] for i in which], n,
+            [job.seeds[i] + 1 + EXTEND_SEED * stage for i in which],
+            [modes[i] for i in which], config, slices=which),
+        k, job.episodes, config.target)
     t2 = time.perf_counter()
     return [_save(job, sub, export_state(model, i, world, sub), stats[i], (t1 - t0) / k,
                   (t2 - t1) / k, progress, curves[i])
