@@ -330,3 +330,39 @@ def test_excluding_waypoints_only_improves_fronts() -> None:
                 assert any(c2 <= c + 1e-9 and p2 >= p - 1e-12 for c2, p2 in after), task
             gained += after != before
         assert gained  # the exclusion matters somewhere in each world
+
+
+
+#: A model the hypothesis generators produced (test_conditioned, seed 2) on which the
+#: depth-first listing ran for hours: (from, to, labels, possible, success, cost).
+DENSE = [("v0", "v1", "a", "", .5, 0), ("v0", "v1", "a", "", .5, 1), ("v0", "v1", "a", "", .5, 0),
+         ("v0", "v1", "a", "", .5, 1), ("v0", "v1", "a", "", .5, 1), ("v1", "v0", "a", "", .5, 1),
+         ("v1", "v0", "a", "", .5, 1), ("v1", "v0", "a", "", .5, 1), ("v0", "v1", "ab", "", .5, 1),
+         ("v0", "v1", "ab", "", .5, 1), ("v0", "v1", "ab", "", .278, 10.89),
+         ("v1", "v0", "ba", "", .8, 7), ("v1", "v0", "ba", "", .8, 7),
+         ("v1", "v0", "ba", "", .877, 10.46), ("v0", "v1", "ab", "", .5, 0),
+         ("v0", "v1", "ab", "", .9, 0), ("v0", "v1", "b", "ca", .5, 1),
+         ("v0", "v1", "b", "ca", 1, 6), ("v0", "v1", "b", "ca", .6, 3),
+         ("v0", "v1", "a", "", 1, 3), ("v0", "v1", "a", "", .5, 1),
+         ("v0", "v1", "a", "", .786, 13.32)]
+DENSE_PAIRS = {("e7", "e17"): .738, ("e7", "e3"): .583, ("e12", "e21"): .637,
+               ("e12", "e8"): 1.0, ("e5", "e19"): 0.0}
+
+
+def test_brute_force_on_a_dense_multigraph_gives_up_instead_of_running_for_hours() -> None:
+    """The simple paths of a dense multigraph's product are too many to list even where
+    few reach a goal: the listing says so after a bounded number of steps (or, with
+    room enough, agrees with BOA*)."""
+    from moprl.planning import conditioned
+
+    doc = {"start": "v0", "start_labels": ["a"], "subtasks": [
+        {"name": f"e{i}", "from": a, "to": b, "labels": list(lab), "possible": list(pos),
+         "success": p, "cost": float(c)} for i, (a, b, lab, pos, p, c) in enumerate(DENSE)]}
+    hlm = conditioned(hlm_from_dict(doc), DENSE_PAIRS)
+    product = build_product(hlm, task_automaton("F b & F c", hlm))
+    try:
+        got = brute_force(product)
+    except RuntimeError as exc:
+        assert "too many paths" in str(exc)
+    else:
+        assert close(points(got), points(boa_star(product)))

@@ -305,11 +305,17 @@ def martins(product: Product, heuristic: bool = True) -> list[Solution]:
     return pareto_filter(found)
 
 
-def brute_force(product: Product, max_paths: int = 200_000) -> list[Solution]:
+def brute_force(product: Product, max_paths: int = 200_000,
+                max_steps: int = 2_000_000) -> list[Solution]:
     """Every simple product path to a goal, Pareto-filtered (exponential; for tests).
 
     Pareto-optimal points never need a repeated product vertex: with
-    non-negative objectives, cutting a cycle out never makes a path worse.
+    non-negative objectives, cutting a cycle out never makes a path worse. Only
+    vertices from which a goal can be reached are entered.
+
+    :raises RuntimeError: after ``max_paths`` paths to a goal or ``max_steps``
+        vertices entered (a dense multigraph has too many simple paths to list, even
+        where few or none reach a goal).
     """
     trivial = _trivial(product)
     if trivial is not None:
@@ -317,9 +323,13 @@ def brute_force(product: Product, max_paths: int = 200_000) -> list[Solution]:
     out: list[Solution] = []
     offsets, targets = product.offsets, product.targets
     on_path = np.zeros(product.num_vertices, dtype=bool)
+    alive = _reaches_goal(product)
+    steps = 0
 
     def walk(v: int, c: float, w: float, path: list[int]) -> None:
-        if len(out) > max_paths:
+        nonlocal steps
+        steps += 1
+        if len(out) > max_paths or steps > max_steps:
             raise RuntimeError("too many paths for brute force")
         if product.goal[v]:
             out.append(Solution(c, w, tuple(path)))
@@ -327,7 +337,7 @@ def brute_force(product: Product, max_paths: int = 200_000) -> list[Solution]:
         on_path[v] = True
         for e in range(int(offsets[v]), int(offsets[v + 1])):
             t = int(targets[e])
-            if not on_path[t]:
+            if not on_path[t] and alive[t]:
                 path.append(e)
                 walk(t, c + float(product.cost[e]), w + float(product.neglogp[e]), path)
                 path.pop()
@@ -335,6 +345,19 @@ def brute_force(product: Product, max_paths: int = 200_000) -> list[Solution]:
 
     walk(0, 0.0, 0.0, [])
     return pareto_filter(out)
+
+
+def _reaches_goal(product: Product) -> NDArray[np.bool_]:
+    """Which product vertices have a path to a goal vertex."""
+    n = product.num_vertices
+    sources = np.repeat(np.arange(n), np.diff(product.offsets))
+    alive = np.asarray(product.goal, dtype=bool).copy()
+    while True:
+        grown = alive.copy()
+        np.logical_or.at(grown, sources, alive[product.targets])
+        if (grown == alive).all():
+            return alive
+        alive = grown
 
 
 ALGORITHMS: dict[str, Callable[[Product], list[Solution]]] = {
