@@ -47,7 +47,13 @@ def test_plain_module_and_ppo_act_like_the_controller(tiny_run_dir: Path) -> Non
         assert torch.equal(value, saved[key])
 
 
-def test_ppo_trains_on_from_the_weights(tiny_run_dir: Path, tmp_path: Path) -> None:
+def test_ppo_trains_on_from_the_weights(tiny_run_dir: Path, tmp_path: Path,
+                                        monkeypatch: pytest.MonkeyPatch) -> None:
+    import tempfile
+
+    # the user's own SB3 object logs as SB3 does (an SB3-<date> folder in the temporary
+    # directory): keep it in the test's
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
     run = load_run(tiny_run_dir)
     model = ppo_model(run, "d1->p", seed=1)
     before = {k: v.clone() for k, v in model.policy.state_dict().items()}
