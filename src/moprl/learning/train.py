@@ -24,7 +24,7 @@ import time
 import zlib
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
-from dataclasses import dataclass, replace
+from dataclasses import asdict, dataclass, replace
 from functools import partial
 from importlib.metadata import PackageNotFoundError, version
 from multiprocessing import forkserver
@@ -360,8 +360,6 @@ def _check_compatible(out: Path, manifest: Manifest, world: World,
 def _full_config(doc: Any) -> Any:
     """A manifest's learner settings with every field (as :meth:`PpoConfig.from_json`
     reads them), or as they are if they do not read."""
-    from dataclasses import asdict
-
     try:
         full = asdict(PpoConfig.from_json(doc))
     except MoprlError:
