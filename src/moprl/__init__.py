@@ -10,9 +10,20 @@ sequence of subtasks, and run the chosen sequence as a controller.
 Importing the package registers the built-in worlds with Gymnasium
 (``moprl/FourRooms-v0``, ``moprl/NineRooms-v0``, ``moprl/LShape-v0``, entry point
 :class:`moprl.world.env.GridWorldEnv`), as ``import minigrid`` does; it imports
-nothing heavier than Gymnasium (never torch). Import the concept modules
+nothing heavier than Gymnasium (never torch). Before that it pins the numerics
+(:mod:`moprl.numerics`: the same seed gives the same numbers on any x86-64 CPU with
+AVX2). Import the concept modules
 (:mod:`moprl.world`, :mod:`moprl.tasks`, :mod:`moprl.planning`) directly.
 """
+
+# Numerics first: the libraries below read their kernel choices from the environment
+# when they load (moprl.numerics; MOPRL_NUMERICS=native leaves them alone).
+import contextlib as _contextlib
+
+from moprl import numerics as _numerics
+
+with _contextlib.suppress(_numerics.NumericsError):  # reported where it matters (CLI: 2)
+    _numerics.pin()
 
 # Lazy imports: gymnasium is imported where the environments are registered.
 

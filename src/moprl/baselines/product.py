@@ -52,6 +52,7 @@ from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from torch import nn
 
+from moprl import numerics
 from moprl.control.controller import CAUSES, Simulation
 from moprl.defaults import CONTROLLER_STEPS, EPISODES
 from moprl.learning.config import PpoConfig
@@ -62,6 +63,8 @@ from moprl.tasks.automaton import Dfa
 from moprl.world.core import WorldBatch
 from moprl.world.paths import distances_to
 from moprl.world.spec import World
+
+numerics.configure_torch()  # pinned numerics: one torch thread, no oneDNN
 
 MODES = ("flat", "spectrl")
 

@@ -42,7 +42,21 @@ def build_parser() -> argparse.ArgumentParser:
                      parser_train, parser_optimal, parser_plan, parser_run, parser_report,
                      parser_demo, parser_reproduce):
         register(sub)
+    # before or after the command; the command's own copy only when given
+    parser.add_argument("--numerics", choices=NUMERIC_MODES, help=NUMERICS_HELP)
+    for name in ("train", "optimal", "plan", "run", "report", "demo", "reproduce"):
+        sub.choices[name].add_argument("--numerics", choices=NUMERIC_MODES,
+                                       default=argparse.SUPPRESS, help=NUMERICS_HELP)
     return parser
+
+
+#: The numerics modes (:mod:`moprl.numerics`; imported by name: it imports nothing).
+NUMERIC_MODES = ("pinned", "native")
+NUMERICS_HELP = ("pinned (default): the same seed gives the same numbers on any x86-64 CPU "
+                 "with AVX2 (torch, MKL, numpy and OpenBLAS held to one kernel level, one "
+                 "torch thread per process); native: every library picks its kernels for "
+                 "this CPU (numbers hold on this machine only). Also MOPRL_NUMERICS; the "
+                 "run's manifest records it")
 
 
 def _show_notes() -> None:
@@ -67,6 +81,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     args.argv = list(argv) if argv is not None else sys.argv[1:]  # as the command was given
     try:
+        from moprl import numerics
+
+        numerics.pin(args.numerics)  # before torch loads: every command imports it late
         _check_early(args)
         status: int = args.func(args)
     except MoprlError as exc:

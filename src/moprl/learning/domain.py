@@ -39,6 +39,7 @@ from safetensors.torch import load_file, save_file
 from stable_baselines3 import PPO
 from stable_baselines3.common.policies import ActorCriticPolicy
 
+from moprl import numerics
 from moprl.defaults import PICK_EPISODES
 from moprl.domains.base import Domain, SubtaskSpec
 from moprl.domains.subtask import SubtaskEpisodes
@@ -49,6 +50,8 @@ from moprl.learning.store import RunError, SubtaskStats, WeightsRecord, run_lock
 from moprl.learning.store import verify_weights as _verify
 from moprl.learning.train import subtask_seed
 from moprl.learning.vecenv import BatchVecEnv
+
+numerics.configure_torch()  # pinned numerics: one torch thread, no oneDNN
 
 Policy = Callable[[NDArray[Any], bool], NDArray[Any]]
 
@@ -268,6 +271,15 @@ def train_domain(domain: Domain, out: str | Path, steps: int, seed: int = 0, *,
                        f"{domain.name!r}")
     todo = [i for i, sub in enumerate(domain.subtasks) if sub.name in wanted
             and not (sub.name in run.statistics and sub.name in run.weights)]
+    here = numerics.state()
+    if todo and run.statistics \
+            and numerics.fingerprint(run.numerics) != numerics.fingerprint(here):
+        raise RunError(f"{path}: trained with other numerics ({numerics.describe(run.numerics)} "
+                       f"there, {numerics.describe(here)} here); resume it with "
+                       f"{numerics.MODE_VARIABLE}={(run.numerics or {}).get('mode', 'native')},"
+                       " or choose another directory", hint="out")
+    if todo:
+        run.numerics = numerics.merge([run.numerics if run.statistics else None, here])
     path.mkdir(parents=True, exist_ok=True)
     with run_lock(path):
         (path / "policies").mkdir(exist_ok=True)

@@ -45,6 +45,9 @@ class DomainRun:
     :param samples: per finished subtask, the environment steps its training and
         estimation took (DiRL's count of samples).
     :param seconds: per finished subtask, the wall time of its training and estimation.
+    :param numerics: what the training processes computed with
+        (:func:`moprl.numerics.state`); ``None`` for a run written before moprl
+        recorded it.
     """
 
     path: Path
@@ -57,6 +60,7 @@ class DomainRun:
     weights: dict[str, WeightsRecord] = field(default_factory=dict)
     samples: dict[str, int] = field(default_factory=dict)
     seconds: dict[str, float] = field(default_factory=dict)
+    numerics: dict[str, Any] | None = None
 
     @property
     def subtasks(self) -> Mapping[str, SubtaskSpec]:
@@ -77,7 +81,8 @@ class DomainRun:
                 "subtasks": [s.to_json() for s in self.domain.subtasks],
                 "statistics": {k: v.to_json() for k, v in self.statistics.items()},
                 "weights": {k: v.to_json() for k, v in self.weights.items()},
-                "samples": dict(self.samples), "seconds": dict(self.seconds)}
+                "samples": dict(self.samples), "seconds": dict(self.seconds),
+                **({"numerics": self.numerics} if self.numerics is not None else {})}
 
     def save(self) -> None:
         """Write the manifest atomically."""
@@ -130,7 +135,10 @@ def load_domain_run(domain: Domain, path: str | Path) -> DomainRun:
             or not all(isinstance(v, int | float) and not isinstance(v, bool) and v >= 0
                        for v in seconds.values()):
         raise RunError(f"{where}: samples and seconds must map subtasks to numbers >= 0")
+    numerics = doc.get("numerics")
+    if numerics is not None and not isinstance(numerics, dict):
+        raise RunError(f"{where}: numerics must be an object")
     return DomainRun(p, domain, doc["seed"], doc["steps"], doc["episodes"], config,
                      stats, weights, {k: v for k, v in samples.items() if k in names},
-                     {k: float(v) for k, v in seconds.items() if k in names})
+                     {k: float(v) for k, v in seconds.items() if k in names}, numerics)
 

@@ -27,8 +27,11 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.policies import ActorCriticPolicy
 from torch import nn
 
+from moprl import numerics
 from moprl.learning.config import PpoConfig
 from moprl.learning.store import Run, RunError, verify_weights
+
+numerics.configure_torch()  # pinned numerics: one torch thread, no oneDNN
 
 __all__ = ["GreedyModule", "greedy_module", "load_policy", "ppo_model", "run_config"]
 

@@ -91,6 +91,7 @@ from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, MlpExtractor
 from torch import nn
 
+from moprl import numerics
 from moprl.defaults import SUBTASK_STEPS
 from moprl.learning.config import PpoConfig, lr_fraction
 from moprl.learning.curves import curve_row
@@ -105,6 +106,8 @@ from moprl.subtasks.env import (
 from moprl.subtasks.spec import Subtask
 from moprl.world.core import MOVES, CellCode, WorldBatch
 from moprl.world.spec import Cell, World
+
+numerics.configure_torch()  # pinned numerics: one torch thread, no oneDNN
 
 
 class OneHotCrop(BaseFeaturesExtractor):

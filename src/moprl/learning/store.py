@@ -8,7 +8,8 @@ A run directory holds ``manifest.json``::
      "statistics": {"<subtask>": {"success": p, "cost": c, "cost_std": s,
                                   "episodes": n, "successes": k}, ...},
      "weights": {"<subtask>": {"file": "...", "sha256": "..."}, ...},
-     "hyperparameters": {...}, "seeds": {...}, "versions": {...}}
+     "hyperparameters": {...}, "seeds": {...}, "versions": {...},
+     "numerics": {"mode": "pinned", "level": "x86-64-v3", "cpu": {...}, ...}}
 
 The world is stored as TOML text so a run is self-contained. The manifest is
 written atomically, each time followed by an identical backup copy
@@ -154,7 +155,8 @@ class WeightsRecord:
 
 #: The manifest's keys in the order they are written (any others are kept after them).
 _MANIFEST_KEYS = ("format", "version", "world", "subtasks", "statistics", "weights", "config",
-                  "seeds", "hyperparameters", "versions", "timing", "optimum", "training")
+                  "seeds", "hyperparameters", "versions", "timing", "optimum", "training",
+                  "numerics")
 
 
 @dataclass(frozen=True)
@@ -176,6 +178,9 @@ class Manifest:
     :param optimum: the exact optima kept for the summary.
     :param training: per subtask trained to a target, its rounds, steps and why it
         stopped (:class:`moprl.learning.target.TrainingRecord`); ``None`` otherwise.
+    :param numerics: what the training processes computed with
+        (:func:`moprl.numerics.state`: mode, level, CPU, each library's kernels);
+        ``None`` for a run written before moprl recorded it (0.1: native).
     :param extra: any other keys of the file, kept as they are.
     :param damaged_weights: subtasks whose weights entry was malformed and left out
         (only when read with ``strict=False``; never written).
@@ -193,6 +198,7 @@ class Manifest:
     timing: Mapping[str, Mapping[str, float]] | None = None
     optimum: Mapping[str, Any] | None = None
     training: Mapping[str, Any] | None = None
+    numerics: Mapping[str, Any] | None = None
     extra: Mapping[str, Any] = field(default_factory=dict)
     damaged_weights: tuple[str, ...] = ()
 
@@ -242,7 +248,7 @@ class Manifest:
                         {k: parse_stats(k, v, where) for k, v in raw_stats.items()}, weights,
                         table("config"), table("seeds"), table("hyperparameters"),
                         table("versions"), table("timing"), table("optimum"),
-                        table("training"),
+                        table("training"), table("numerics"),
                         {k: v for k, v in doc.items() if k not in _MANIFEST_KEYS},
                         tuple(damaged))
 
@@ -257,7 +263,8 @@ class Manifest:
         for key, value in (("config", self.settings), ("seeds", self.seeds),
                            ("hyperparameters", self.hyperparameters),
                            ("versions", self.versions), ("timing", self.timing),
-                           ("optimum", self.optimum), ("training", self.training)):
+                           ("optimum", self.optimum), ("training", self.training),
+                           ("numerics", self.numerics)):
             if value is not None:
                 out[key] = _plain(value)
         out.update(self.extra)
@@ -285,6 +292,10 @@ class Manifest:
     def with_training(self, name: str, record: Mapping[str, Any]) -> Manifest:
         """This manifest with subtask ``name``'s training-to-a-target record."""
         return replace(self, training={**(self.training or {}), name: dict(record)})
+
+    def with_numerics(self, numerics: Mapping[str, Any] | None) -> Manifest:
+        """This manifest with the numerics its training processes computed with."""
+        return replace(self, numerics=numerics)
 
     def with_optimum(self, optimum: Mapping[str, Any]) -> Manifest:
         """This manifest with the exact optima kept for the summary."""

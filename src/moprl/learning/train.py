@@ -33,6 +33,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from moprl import numerics
 from moprl.defaults import DEFAULT_STEPS, EPISODES, PICK_EPISODES, THESIS_STEPS
 from moprl.errors import MoprlError
 from moprl.extras import require
@@ -134,10 +135,20 @@ class Job:
 
 
 def run_job(job: Job, progress: Progress | None = None) -> list[dict[str, Any]]:
-    """Train, estimate and save the job's subtasks; returns their manifest entries."""
+    """Train, estimate and save the job's subtasks; returns their manifest entries,
+    each with the numerics this process computed them with (:mod:`moprl.numerics`)."""
+    results = _run_job(job, progress)
+    computed = numerics.state()
+    for result in results:
+        result["numerics"] = computed
+    return results
+
+
+def _run_job(job: Job, progress: Progress | None) -> list[dict[str, Any]]:
     import torch
 
     torch.set_num_threads(1)
+    numerics.configure_torch()
     world = loads_world(job.world_toml, "<run world>")
     subtasks = subtasks_from_records(list(job.subtasks), world, "<job>")
     config = PpoConfig.from_json(job.config)
@@ -481,6 +492,15 @@ def _train_locked(world: World, subtasks: Sequence[Subtask], out: Path, steps: i
             manifest = manifest.without(s.name)
             records.pop(s.name, None)
         pending.append(s)
+    here = numerics.state()  # raises for an unknown MOPRL_NUMERICS (exit 2)
+    if (pending or going_on) and manifest.statistics \
+            and numerics.fingerprint(manifest.numerics) != numerics.fingerprint(here):
+        raise MoprlError(
+            f"{out} was trained with other numerics ({numerics.describe(manifest.numerics)} "
+            f"there, {numerics.describe(here)} here); resume it with "
+            f"{numerics.MODE_VARIABLE}={(manifest.numerics or {}).get('mode', 'native')}, or "
+            "use another run directory", hint="out")
+    seen = [manifest.numerics] if manifest.numerics and manifest.statistics else []
     if read_only:
         if pending or going_on or restored:
             raise RunError(f"{out} is not writable and {len(pending) + len(going_on)} "
@@ -527,9 +547,13 @@ def _train_locked(world: World, subtasks: Sequence[Subtask], out: Path, steps: i
     def record(results: Sequence[dict[str, Any]]) -> None:
         """A finished job's subtasks: into the manifest, written once per job (a
         1,000-subtask manifest is 0.4 MB)."""
+        nonlocal manifest
         for result in results:
             record_one(result)
+            if isinstance(result.get("numerics"), dict):
+                seen.append(result["numerics"])
         if results:
+            manifest = manifest.with_numerics(numerics.merge(seen))
             write_manifest(out, manifest)
 
     busy = worker_count(workers)  # the workers to keep busy to the end
@@ -725,7 +749,9 @@ def _run_ray(jobs: list[Job], record: Callable[[list[dict[str, Any]]], None],
         started = True
     out = Path(jobs[0].out) if jobs else Path()
     try:
-        remote = ray.remote(num_cpus=1)(run_shipped)
+        # the numerics travel with each task (a node's workers have their own environment)
+        remote = ray.remote(num_cpus=1, runtime_env={
+            "env_vars": numerics.worker_environment()})(run_shipped)
         pending = {remote.remote(j, shipped_inputs(j)): j for j in jobs}
         while pending:
             done, _ = ray.wait(list(pending), num_returns=1, timeout=1.0)
