@@ -1,5 +1,9 @@
 """Shared test settings."""
 
+# moprl first: importing it pins the numerics (moprl.numerics) before matplotlib below
+# loads numpy, as the command line does
+import moprl  # noqa: F401  isort: skip
+
 import atexit
 import os
 import shutil

@@ -27,6 +27,19 @@ def test_a_run_is_resumed_and_refused_elsewhere(tmp_path: Path) -> None:
     assert again.statistics == run.statistics
     with pytest.raises(RunError, match="other settings"):
         train_domain(d, out, 301, 0, episodes=20)
+    from moprl import numerics
+
+    assert before["numerics"]["mode"] == numerics.mode()              # recorded
+    assert load_domain_run(d, out).numerics == before["numerics"]
+    partial = dict(before, statistics={k: v for k, v in list(before["statistics"].items())[1:]})
+    (out / "manifest.json").write_text(json.dumps(partial))            # as if interrupted
+    mode = numerics.mode()
+    try:
+        numerics.pin("native" if mode == "pinned" else "pinned")
+        with pytest.raises(RunError, match="other numerics"):
+            train_domain(d, out, 300, 0, episodes=20)
+    finally:
+        numerics.pin(mode)
 
     class Other(corridor.Corridor):  # type: ignore[name-defined,misc]
         def fingerprint(self) -> str:

@@ -29,6 +29,10 @@ def test_ray_backend_equals_local(tmp_path: Path) -> None:
         ray.shutdown()
     assert remote.statistics == local.statistics
     assert sorted(remote.trained) == sorted(s.name for s in subs)
+    # the Ray workers got the pinned numerics through their runtime_env
+    from moprl.learning.store import load_manifest
+
+    assert load_manifest(tmp_path / "ray").numerics == load_manifest(tmp_path / "local").numerics
 
 
 def test_a_shipped_job_writes_what_a_local_job_writes(tmp_path: Path) -> None:
