@@ -124,6 +124,40 @@ def test_page_is_self_contained_and_small(doc: dict[str, Any], tmp_path: Path) -
     assert _embedded(report_html(evil))["command"] == evil["command"]
 
 
+#: Strings a user may choose that once broke the page: a comment-script opener (the
+#: rest of the file, report.js too, became text), a placeholder (report.js pasted into
+#: the title), an entity, a closing tag.
+EVIL = ['<!--<script>', '{{SCRIPT}}', '&amp;{{DATA}}', '</script><b>x</b>']
+
+
+def _evil(doc: dict[str, Any]) -> dict[str, Any]:
+    """``doc`` with the evil strings in every place a user names: a task (as a quoted
+    atom), the world's name, a subtask's name, the command."""
+    evil = copy.deepcopy(doc)
+    for task in evil["tasks"]:
+        task["task"] = task["task"] + ' | "' + "".join(EVIL) + '"'
+    evil["world"]["name"] = "".join(EVIL)
+    evil["subtasks"][0]["name"] = "".join(EVIL)
+    evil["command"] = "moprl report -o " + "".join(EVIL)
+    return evil
+
+
+def test_no_user_string_breaks_the_page(doc: dict[str, Any]) -> None:
+    evil = _evil(doc)
+    page = report_html(evil)
+    data = page.split('id="moprl-data">', 1)[1].split("</script>", 1)[0]
+    assert "<" not in data and ">" not in data and "&" not in data
+    assert _embedded(page) == json.loads(json.dumps(evil))       # the strings intact
+    assert page.count(_asset_text("report.js")) == 1               # the script once
+    title = page.split("<title>", 1)[1].split("</title>", 1)[0]
+    assert "{{SCRIPT}}" in title and "&lt;!--&lt;script&gt;" in title and "<" not in title
+    assert "function" not in title
+
+
+def _asset_text(name: str) -> str:
+    return (ROOT / "src" / "moprl" / "experiments" / "report_assets" / name).read_text()
+
+
 def test_simulated_ranks() -> None:
     def front(n: int, best: int) -> list[ParetoPath]:
         return [ParetoPath(0.99 if i + 1 == best else 0.5, float(i), ("a",), (), ())
@@ -224,6 +258,22 @@ def test_page_in_chromium(browser: Any, doc: dict[str, Any], tmp_path: Path) -> 
     assert errors == []
     narrow, errors = _open(browser, out, 560, 900)          # a narrow window: no overflow
     assert narrow.evaluate("document.documentElement.scrollWidth") <= 560
+    assert errors == []
+
+
+@pytest.mark.browser
+def test_user_strings_leave_the_page_working(browser: Any, doc: dict[str, Any],
+                                            tmp_path: Path) -> None:
+    evil = _evil(doc)
+    out = tmp_path / "evil.html"
+    write_report(evil, out)
+    page, errors = _open(browser, out)
+    task = evil["tasks"][0]
+    assert page.locator("#front .point").count() == len(task["front"])   # the app ran
+    assert page.title() == "moprl report: " + ", ".join(t["task"] for t in evil["tasks"])
+    assert page.locator("b").count() == 0                    # no markup from the data
+    page.locator("#tasks button").nth(1).click()
+    assert page.locator("#front .point").count() == len(evil["tasks"][1]["front"])
     assert errors == []
 
 

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import json
 import platform
+import re
 from collections.abc import Sequence
 from importlib import resources
 from pathlib import Path
@@ -218,17 +219,25 @@ def _asset(name: str) -> str:
         encoding="utf-8")
 
 
+#: The template's placeholders, each replaced once, in one pass.
+_PLACEHOLDER = re.compile(r"\{\{(TITLE|STYLE|SCRIPT|DATA)\}\}")
+
+
 def report_html(doc: dict[str, Any]) -> str:
     """The page of a report document: the template with the style, the script and
-    the document (as ``application/json``, ``</`` escaped) inlined."""
+    the document (as ``application/json``) inlined.
+
+    Inside the data ``<``, ``>`` and ``&`` are written as JSON's ``\\u003c``,
+    ``\\u003e`` and ``\\u0026``, so no string a user chose (a task's quoted atom, a
+    world or subtask name, a path) can end the script element or switch the HTML
+    parser into a mode that swallows the page (``<!--<script``); the placeholders
+    are replaced in one pass, so a string that looks like one stays text."""
     data = json.dumps(finite_json(doc), separators=(",", ":"), allow_nan=False)
-    data = data.replace("</", "<\\/")
+    data = data.replace("<", "\\u003c").replace(">", "\\u003e").replace("&", "\\u0026")
     title = "moprl report: " + ", ".join(t["task"] for t in doc["tasks"])
-    page = _asset("template.html")
-    for key, value in (("{{TITLE}}", _escape(title)), ("{{STYLE}}", _asset("report.css")),
-                       ("{{SCRIPT}}", _asset("report.js")), ("{{DATA}}", data)):
-        page = page.replace(key, value)
-    return page
+    parts = {"TITLE": _escape(title), "STYLE": _asset("report.css"),
+             "SCRIPT": _asset("report.js"), "DATA": data}
+    return _PLACEHOLDER.sub(lambda m: parts[m.group(1)], _asset("template.html"))
 
 
 def _escape(text: str) -> str:
