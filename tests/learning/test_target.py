@@ -168,3 +168,29 @@ def test_staged_estimate() -> None:
     assert out[1].episodes == 736                            # clearly below: a quarter only
     assert out[0].episodes >= 2944 and out[2].episodes >= 2944
     assert all(st.episodes <= 2944 * 4 for st in out)
+
+
+def test_a_target_near_one_is_refused_before_anything_is_written(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """A target implies its estimation episodes (0.9999999: 147 million per subtask,
+    which once filled 22 GB): beyond the limit it is refused at once, naming it."""
+    from moprl.cli import main
+    from moprl.errors import MoprlError
+    from moprl.learning.config import MAX_TARGET_EPISODES, max_target, target_episodes
+
+    top = max_target()
+    assert target_episodes(top, 0) <= MAX_TARGET_EPISODES < target_episodes(top + 1e-4, 0)
+    assert PpoConfig.resolve(overrides={"target": top}).target == top
+    out = tmp_path / "t"
+    for target in ("0.9999999", "0.999999999", str(round(top + 1e-4, 4))):
+        code = main(["train", "four-rooms", "--subtasks", "small", "--steps", "256",
+                     "--episodes", "50", "--workers", "1", "--out", str(out),
+                     "--target", target])
+        err = capsys.readouterr().err
+        assert code == 2 and f"the limit is {MAX_TARGET_EPISODES:,} episodes" in err, err
+        assert f"targets up to {top}" in err
+        assert not out.exists()
+    settings = tmp_path / "ppo.toml"
+    settings.write_text("target = 0.99999\n")
+    with pytest.raises(MoprlError, match=r"ppo.toml: target 0.99999 would need 1,475,548"):
+        PpoConfig.resolve(file=settings)

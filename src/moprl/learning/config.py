@@ -167,6 +167,27 @@ class PpoConfig:
 TARGET_CAP = 10
 #: With a target: how far below a known exact optimum counts as reaching it.
 TARGET_SLACK = 0.005
+#: With a target: the most estimation episodes one subtask's estimate may take (a
+#: group's episodes are simulated at once: 40,000 episodes of 20 subtasks take about
+#: 0.6 GB). Targets above 0.9996 would need more (0.9999: 147,548).
+MAX_TARGET_EPISODES = 40_000
+
+
+def target_episodes(target: float, episodes: int) -> int:
+    """Estimation episodes with a target: at least ``episodes``, and four times the
+    number at which a policy that never fails has a 95% Clopper-Pearson lower end of
+    ``target`` (2,944 for 0.995, 1,468 for 0.99), so that a policy a little below
+    perfect can still show the target."""
+    needed = math.ceil(math.log(0.025) / math.log(target))
+    return max(episodes, 4 * needed)
+
+
+def max_target() -> float:
+    """The highest target (to four decimals) within :data:`MAX_TARGET_EPISODES`."""
+    best = math.floor(math.exp(4 * math.log(0.025) / MAX_TARGET_EPISODES) * 1e4) / 1e4
+    while target_episodes(best, 0) > MAX_TARGET_EPISODES:
+        best = round(best - 1e-4, 4)
+    return best
 
 
 #: What a run written before a setting existed used (:meth:`PpoConfig.from_json`).
@@ -249,6 +270,12 @@ def _checked(name: str, value: Any, kind: str, where: str) -> Any:
                 or not 0.0 < value < 1.0:
             raise MoprlError(f"{where}: target must be a success probability between 0 and 1 "
                              f"(exclusive), not {value!r}")
+        needed = target_episodes(float(value), 0)
+        if needed > MAX_TARGET_EPISODES:
+            raise MoprlError(
+                f"{where}: target {value} would need {needed:,} estimation episodes per "
+                f"subtask; the limit is {MAX_TARGET_EPISODES:,} episodes (targets up to "
+                f"{max_target()})")
         return float(value)
     kind = kind.removesuffix(" | None")
     if kind == "bool":

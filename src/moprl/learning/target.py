@@ -32,7 +32,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import Any
 
-from moprl.learning.config import TARGET_SLACK
+from moprl.learning.config import TARGET_SLACK, target_episodes
 from moprl.learning.store import SubtaskStats
 
 __all__ = ["EXTEND", "STOP_REASONS", "TrainingRecord", "borderline", "decide",
@@ -47,15 +47,6 @@ STALL_ROUNDS = 2
 
 #: How many times a borderline estimate is extended by as many episodes again.
 EXTEND = 3
-
-
-def target_episodes(target: float, episodes: int) -> int:
-    """Estimation episodes with a target: at least ``episodes``, and four times the
-    number at which a policy that never fails has a 95% Clopper-Pearson lower end of
-    ``target`` (2,944 for 0.995, 1,468 for 0.99), so that a policy a little below
-    perfect can still show the target."""
-    needed = math.ceil(math.log(0.025) / math.log(target))
-    return max(episodes, 4 * needed)
 
 
 def lower_bound(stats: SubtaskStats) -> float:
