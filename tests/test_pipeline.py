@@ -77,3 +77,30 @@ def test_evaluate_is_the_chain(run: object) -> None:
     assert again[0].report.choice is None and "choice" not in again[0].report.to_json()
     with pytest.raises(Unsatisfiable):
         evaluate(run, "F g", "safest", episodes=10)  # no subtask reaches g
+
+
+def test_a_run_with_nothing_trained_is_not_unsatisfiable(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """Planning over a run whose training has not finished a subtask (still running,
+    or failed on a full disk) is bad input (exit 2) naming the count and, while a
+    training holds the run, who: never the false "no subtask sequence satisfies"."""
+    from moprl.cli import main
+    from moprl.learning.store import Manifest, run_lock, write_manifest
+    from moprl.subtasks import load_subtasks
+    from moprl.world import load_world
+
+    world = load_world("four-rooms")
+    out = tmp_path / "run"
+    out.mkdir()
+    write_manifest(out, Manifest.new(world, load_subtasks("small", world)))
+    for argv in (["plan", str(out), "F g"], ["plan", str(out), "F g", "--independent"],
+                 ["run", str(out), "F g", "--episodes", "10"]):
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert "0 of 20 subtasks are trained; train them first" in err, err
+        assert "satisfies" not in err
+    with run_lock(out):
+        assert main(["plan", str(out), "F g"]) == 2
+        err = capsys.readouterr().err
+        assert "0 of 20 subtasks are trained; moprl train (pid " in err, err
+        assert "is training it: plan when it has finished" in err

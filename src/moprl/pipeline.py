@@ -32,7 +32,7 @@ from moprl.control.report import PathReport, path_report
 from moprl.defaults import CONTROLLER_STEPS, EPISODES
 from moprl.errors import MoprlError, Unsatisfiable
 from moprl.learning.domain_run import DomainRun
-from moprl.learning.store import Run
+from moprl.learning.store import Run, RunError, lock_holder
 from moprl.planning import Hlm, ParetoPath, Plan, hlm_from_domain, hlm_from_world, plan
 from moprl.planning import conditioned as hlm_conditioned
 from moprl.progress import OnProgress
@@ -67,6 +67,12 @@ def run_model(run: Run | DomainRun, conditioned: bool = True,
         core; the counts do not depend on it).
     """
     stats = run.stats_pairs()
+    if not run.statistics:  # nothing to plan with: not "unsatisfiable"
+        total = len(run.domain.subtasks) if isinstance(run, DomainRun) else len(run.subtasks)
+        holder = lock_holder(run.path)
+        raise RunError(f"{run.path}: 0 of {total} subtasks are trained"
+                       + (f"; {holder} is training it: plan when it has finished" if holder
+                          else "; train them first (moprl train)"))
     if isinstance(run, DomainRun):
         domain = run.domain
         counts = (domain_pair_counts(run, pair_episodes, fresh=fresh, on_steps=on_pair_steps,

@@ -379,6 +379,28 @@ def run_lock(run: str | Path) -> Iterator[None]:
         os.close(fd)
 
 
+def lock_holder(run: str | Path) -> str | None:
+    """Who holds the run directory's lock (``moprl train (pid ... on ..., started
+    ...)``), or ``None`` when nobody does (or there is no lock file moprl could read)."""
+    path = Path(run) / LOCK
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK)
+    except OSError:
+        return None
+    try:
+        if not stat.S_ISREG(os.fstat(fd).st_mode):
+            return None
+        try:
+            fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+        except BlockingIOError:
+            return os.pread(fd, 4096, 0).decode("utf-8", "replace").strip() or "another process"
+        except OSError:
+            return None
+        return None
+    finally:
+        os.close(fd)
+
+
 def _backup_hint(run: str | Path) -> str:
     backup = Path(run) / BACKUP
     if not backup.is_file():
