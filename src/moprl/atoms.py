@@ -27,3 +27,22 @@ def atom_problem(name: object) -> str | None:
     if name in KEYWORDS:
         return "is a reserved word of the task language"
     return None
+
+
+def control_character(text: str) -> int | None:
+    """The index of the first control character of ``text`` (C0, DEL, C1: what a
+    terminal may act on, such as ``ESC``), or ``None``. Names moprl prints back (a
+    world's, a quoted atom) may not hold one."""
+    for i, ch in enumerate(text):
+        code = ord(ch)
+        if code < 0x20 or 0x7F <= code < 0xA0:
+            return i
+    return None
+
+
+def shown(text: str) -> str:
+    """``text`` with its control characters written as escapes (``\\x1b``), for
+    messages that quote what the user gave."""
+    return "".join(ch if control_character(ch) is None else f"\\x{ord(ch):02x}"
+                   if ord(ch) < 0x100 else ch for ch in text)
+

@@ -128,3 +128,11 @@ def test_holds_definitions() -> None:
     assert parse("b R a").holds([{"a"}, {"a"}])
     with pytest.raises(ValueError):
         parse("a").holds([])
+
+
+def test_a_quoted_atom_may_not_hold_control_characters() -> None:
+    from moprl.tasks.syntax import ParseError, parse
+
+    with pytest.raises(ParseError, match="control characters"):
+        parse('F g | "a\x1b[2J"')
+    assert parse('F "a b"') is not None                    # spaces and the like stay fine

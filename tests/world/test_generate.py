@@ -99,3 +99,18 @@ def test_cli_bad_input_exit_2(argv: list[str], capsys: pytest.CaptureFixture[str
     assert code == 2
     err = capsys.readouterr().err
     assert "Traceback" not in err and err.strip()
+
+
+@pytest.mark.parametrize("name", ['x" # hi', "back\\slash\\n", "plain"])
+def test_generated_names_are_taken_as_given(name: str, tmp_path: Path) -> None:
+    out = tmp_path / "g.toml"
+    assert main(["worlds", "generate", "--rooms", "2x2", "--name", name, "-o", str(out)]) == 0
+    assert load_world(str(out)).name == name
+
+
+@pytest.mark.parametrize("name", ["", "  ", "two\nlines"])
+def test_generated_names_that_cannot_be_are_refused(name: str, tmp_path: Path,
+                                                    capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "g.toml"
+    assert main(["worlds", "generate", "--rooms", "2x2", "--name", name, "-o", str(out)]) == 2
+    assert "name may not" in capsys.readouterr().err and not out.exists()

@@ -145,3 +145,28 @@ def test_letter_table_equals_the_per_cell_letters(name: str) -> None:
         assert w.cells_with_label(label) == [
             (x, y) for y in range(w.height) for x in range(w.width)
             if not w.wall[y, x] and label in w.letter((x, y))]
+
+
+@pytest.mark.parametrize("name", ['two"\\lines', "x\" # hi", "tab and 'quote'", "ünï ☃"])
+def test_any_printable_name_is_written_as_valid_toml(name: str) -> None:
+    """A world's TOML (a run keeps it) reads back with the same name and description,
+    whatever quotes, backslashes or comment signs they hold."""
+    w = loads_world(GOOD.replace('name = "t"', "name = 'x'"))
+    from dataclasses import replace
+
+    odd = replace(w, name=name, description=name + " described")
+    again = loads_world(odd.to_toml())
+    assert (again.name, again.description) == (name, name + " described")
+
+
+@pytest.mark.parametrize("bad", ["two\\nlines", "evil\\u001b]0;X\\u0007\\u001b[2J", "del\\u007f",
+                                 "c1\\u009b2J"])
+def test_names_with_control_characters_are_refused(bad: str) -> None:
+    """A name with a newline once broke its run directory for good (its TOML could
+    not be written back); one with terminal escapes set the terminal's title and
+    cleared the screen when shown."""
+    for key in ("name", "description"):
+        text = GOOD.replace('name = "t"', f'name = "t"\n{key} = "{bad}"' if key != "name"
+                            else f'name = "{bad}"')
+        with pytest.raises(WorldError, match=f"{key} may not hold control characters"):
+            loads_world(text)

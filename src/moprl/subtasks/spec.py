@@ -44,7 +44,7 @@ from typing import Any
 
 import numpy as np
 
-from moprl.atoms import MAX_POSSIBLE_ATOMS, atom_problem
+from moprl.atoms import MAX_POSSIBLE_ATOMS, atom_problem, control_character, shown
 from moprl.errors import MoprlError
 from moprl.io import read_input_text
 from moprl.world.paths import grid_distances
@@ -337,6 +337,9 @@ def subtasks_from_records(records: Sequence[Any], world: World, source: str) -> 
         name = rec.get("name", default_name(world, start, goal))
         if not isinstance(name, str) or not name:
             raise SubtaskError(f"{where}: name must be a non-empty string")
+        if control_character(name) is not None:  # printed back: no terminal control codes
+            raise SubtaskError(f"{where}: name {shown(name)!r} may not hold control "
+                               "characters")
         exclude = rec.get("exclude", [])
         if not isinstance(exclude, list):
             raise SubtaskError(f"{where}: exclude must be a list of [x, y] cells")

@@ -36,7 +36,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field
 from functools import cached_property
 
-from moprl.atoms import KEYWORDS
+from moprl.atoms import KEYWORDS, control_character
 from moprl.errors import MoprlError
 
 #: Binary operators by precedence level, loosest first; with associativity.
@@ -322,6 +322,10 @@ def _tokenize(text: str) -> list[_Token]:
                 raise ParseError("unterminated quoted atom (expected a closing '\"')", text, i)
             if not buf:
                 raise ParseError("empty quoted atom", text, i)
+            bad = control_character("".join(buf))
+            if bad is not None:  # printed back: no terminal control codes
+                raise ParseError(f"a quoted atom may not hold control characters "
+                                 f"(U+{ord(buf[bad]):04X})", text, i)
             tokens.append(_Token("ap", "".join(buf), i))
             i = j + 1
             continue

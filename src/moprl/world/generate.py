@@ -7,7 +7,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from moprl.world.spec import World, loads_world
+from moprl.world.spec import World, loads_world, toml_string
 
 _DOOR_CHARS = [chr(c) for c in range(0x100, 0x2000)]  # one character per door
 _GOAL_CHARS = [chr(c) for c in range(0x2100, 0x2180)]  # one character per goal
@@ -86,15 +86,15 @@ def rooms_grid(rows: int, cols: int, room: int | tuple[int, int] = 6,
     rows_text = "\n".join("".join(row) for row in grid)
     obstacles = "\n".join(f"R{i + 1} = {obstacles_per_room}" for i in range(rows * cols)
                           if obstacles_per_room)
-    desc = f"description = {_quoted(description)}\n" if description else ""
-    text = (f'name = "{name or f"rooms-{rows}x{cols}"}"\n{desc}room_prefix = "R"\n'
+    if name is not None and not name.strip():
+        raise ValueError("the world's name may not be empty (leave it out for "
+                         f"rooms-{rows}x{cols})")
+    desc = f"description = {toml_string(description)}\n" if description else ""
+    title = toml_string(name if name is not None else f"rooms-{rows}x{cols}")
+    text = (f'name = {title}\n{desc}room_prefix = "R"\n'
             f'grid = """\n{rows_text}\n"""\n[symbols]\n' + "\n".join(symbols)
             + f"\n[obstacles]\n{obstacles}\n")
     return loads_world(text, "<generated>")
-
-
-def _quoted(text: str) -> str:
-    return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
 
 
 def generated_world(rows: int, cols: int, room: tuple[int, int] = (5, 5), *,

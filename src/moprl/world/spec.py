@@ -47,7 +47,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from moprl.atoms import KEYWORDS
+from moprl.atoms import KEYWORDS, control_character, shown
 from moprl.errors import MoprlError, WorldError
 from moprl.io import env_limit, read_input_text
 from moprl.world.paths import distances_from
@@ -296,22 +296,22 @@ class World:
 
     def to_toml(self) -> str:
         """The world as a TOML document that :func:`loads_world` reads back."""
-        lines = [f"name = {_toml_str(self.name)}"]
+        lines = [f"name = {toml_string(self.name)}"]
         if self.description:
-            lines.append(f"description = {_toml_str(self.description)}")
-        lines.append(f"room_prefix = {_toml_str(self.room_prefix)}")
+            lines.append(f"description = {toml_string(self.description)}")
+        lines.append(f"room_prefix = {toml_string(self.room_prefix)}")
         lines.append('grid = """')
         lines.extend(self.rows)
         lines.append('"""')
         lines.append("")
         lines.append("[symbols]")
         for ch, sym in self.symbols.items():
-            parts = [f"labels = [{', '.join(_toml_str(lab) for lab in sym.labels)}]"]
+            parts = [f"labels = [{', '.join(toml_string(lab) for lab in sym.labels)}]"]
             if sym.door:
                 parts.append("door = true")
             if sym.color:
-                parts.append(f"color = {_toml_str(sym.color)}")
-            lines.append(f"{_toml_str(ch)} = {{ {', '.join(parts)} }}")
+                parts.append(f"color = {toml_string(sym.color)}")
+            lines.append(f"{toml_string(ch)} = {{ {', '.join(parts)} }}")
         lines.append("")
         lines.append("[obstacles]")
         for lab, n in self.obstacle_counts.items():
@@ -328,8 +328,23 @@ def _offsets(row: str, ch: str) -> list[int]:
     return out
 
 
-def _toml_str(s: str) -> str:
-    return '"' + s.replace("\\", "\\\\").replace('"', '\\"') + '"'
+#: TOML's short escapes of a basic string.
+_TOML_ESCAPES = {"\\": "\\\\", '"': '\\"', "\b": "\\b", "\t": "\\t", "\n": "\\n",
+                 "\f": "\\f", "\r": "\\r"}
+
+
+def toml_string(s: str) -> str:
+    """``s`` as a TOML basic string: backslash, quote and every control character
+    escaped (``\\n``, ``\\u001b``, ...), so any name reads back as it was."""
+    out = []
+    for ch in s:
+        if ch in _TOML_ESCAPES:
+            out.append(_TOML_ESCAPES[ch])
+        elif ord(ch) < 0x20 or ord(ch) == 0x7F:
+            out.append(f"\\u{ord(ch):04x}")
+        else:
+            out.append(ch)
+    return '"' + "".join(out) + '"'
 
 
 def _label_rooms(open_cells: NDArray[np.bool_]) -> NDArray[np.int64]:
@@ -389,9 +404,16 @@ class _Locator:
         return WorldError(message, self.source)
 
 
-def _as_str(value: Any, what: str, loc: _Locator, table: str | None, key: str) -> str:
+def _as_str(value: Any, what: str, loc: _Locator, table: str | None, key: str,
+            printable: bool = True) -> str:
+    """``value`` as a string (a name: with no control characters unless not
+    ``printable``)."""
     if not isinstance(value, str):
         raise loc.key(f"{what} must be a string, got {type(value).__name__}", table, key)
+    bad = control_character(value) if printable else None
+    if bad is not None:  # printed back by every command: no terminal control codes
+        raise loc.key(f"{what} may not hold control characters (U+{ord(value[bad]):04X} at "
+                      f"character {bad + 1}: {shown(value)!r})", table, key)
     return value
 
 
@@ -438,7 +460,7 @@ def loads_world(text: str, source: str = "<string>") -> World:
     prefix = _as_str(doc.get("room_prefix", "r"), "room_prefix", loc, None, "room_prefix")
     if not _PREFIX_RE.match(prefix):
         raise loc.key(f"room_prefix {prefix!r} must be letters or '_' only", None, "room_prefix")
-    grid = _as_str(doc["grid"], "grid", loc, None, "grid")
+    grid = _as_str(doc["grid"], "grid", loc, None, "grid", printable=False)
 
     # ---- symbols
     raw_symbols = doc.get("symbols", {})
