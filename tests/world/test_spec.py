@@ -170,3 +170,26 @@ def test_names_with_control_characters_are_refused(bad: str) -> None:
                             else f'name = "{bad}"')
         with pytest.raises(WorldError, match=f"{key} may not hold control characters"):
             loads_world(text)
+
+
+@pytest.mark.parametrize("color", ["notacolor", "#12345", "gren", "tab:nope"])
+def test_an_invalid_colour_is_refused_where_it_is_written(color: str, tmp_path) -> None:
+    """An invalid colour once loaded and crashed every picture (matplotlib's
+    ValueError, exit 1); now the loader names the symbol and the line (exit 2)."""
+    from moprl.cli import main
+
+    text = GOOD.replace('a = { labels = ["a"] }', f'a = {{ labels = ["a"], color = "{color}" }}')
+    with pytest.raises(WorldError, match=r"<string>:\d+:\d+: symbol 'a': color .* is not a "
+                                         "colour"):
+        loads_world(text)
+    path = tmp_path / "w.toml"
+    path.write_text(text)
+    assert main(["show", str(path), "--out", str(tmp_path / "m.png")]) == 2
+    assert not (tmp_path / "m.png").exists()
+
+
+@pytest.mark.parametrize("color", ["green", "#a0b0c0", "tab:blue", "C3", "xkcd:sky blue",
+                                   "0.5", "Purple"])
+def test_valid_colours_load(color: str) -> None:
+    text = GOOD.replace('a = { labels = ["a"] }', f'a = {{ labels = ["a"], color = "{color}" }}')
+    assert loads_world(text).label_color("a") == color

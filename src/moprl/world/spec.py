@@ -328,6 +328,27 @@ def _offsets(row: str, ch: str) -> list[int]:
     return out
 
 
+#: Colour names the loader accepts without asking matplotlib (whose import costs a
+#: quarter of a second): hex codes and these common names, all matplotlib colours.
+_HEX_COLOR = re.compile(r"#(?:[0-9a-fA-F]{3,4}|[0-9a-fA-F]{6}|[0-9a-fA-F]{8})\Z")
+_COMMON_COLORS = frozenset(
+    "red green blue purple orange yellow gold cyan magenta black white gray grey brown "
+    "pink olive navy teal lime maroon silver violet indigo".split()
+    + [f"tab:{c}" for c in "blue orange green red purple brown pink gray olive cyan".split()])
+
+
+def is_color(text: str) -> bool:
+    """Whether matplotlib can draw with colour ``text`` (asked only for names outside
+    the common ones)."""
+    if _HEX_COLOR.match(text) or text.lower() in _COMMON_COLORS:
+        return True
+    if control_character(text) is not None or len(text) > 64:
+        return False
+    from matplotlib.colors import is_color_like
+
+    return bool(is_color_like(text))
+
+
 #: TOML's short escapes of a basic string.
 _TOML_ESCAPES = {"\\": "\\\\", '"': '\\"', "\b": "\\b", "\t": "\\t", "\n": "\\n",
                  "\f": "\\f", "\r": "\\r"}
@@ -487,6 +508,9 @@ def loads_world(text: str, source: str = "<string>") -> World:
         color = spec.get("color")
         if color is not None and not isinstance(color, str):
             raise loc.key(f"symbol {ch!r}: color must be a string", "symbols", ch)
+        if color is not None and not is_color(color):
+            raise loc.key(f"symbol {ch!r}: color {shown(color)!r} is not a colour "
+                          "(a name such as 'green' or 'tab:blue', or '#rrggbb')", "symbols", ch)
         checked = tuple(_check_label(lab, loc, "symbols", ch) for lab in labels)
         if len(set(checked)) != len(checked):
             raise loc.key(f"symbol {ch!r}: duplicate label", "symbols", ch)
