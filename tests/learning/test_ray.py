@@ -64,3 +64,36 @@ def test_a_shipped_job_writes_what_a_local_job_writes(tmp_path: Path) -> None:
     with pytest.raises(Exception, match="outside the run directory"):
         write_shipped(shipped, {"../escape.txt": b"x"})
     assert not (tmp_path / "escape.txt").exists()
+
+
+@pytest.mark.parametrize("address", ["garbage", "", "http://x", "host:99999", "a b:1"])
+def test_a_malformed_ray_address_is_refused_before_anything_is_written(
+        address: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from moprl.cli import main
+
+    out = tmp_path / "run"
+    assert main(["train", "four-rooms", "--subtasks", "small", "--backend", "ray",
+                 "--ray-address", address, "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "ray_address must be HOST:PORT" in err and repr(address) in err
+    assert "Traceback" not in err and not out.exists()
+
+
+def test_an_unreachable_ray_address_is_named_within_seconds(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    import socket
+    import time
+
+    from moprl.cli import main
+
+    with socket.socket() as s:  # a port nobody listens on
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    out = tmp_path / "run"
+    t0 = time.monotonic()
+    assert main(["train", "four-rooms", "--subtasks", "small", "--backend", "ray",
+                 "--ray-address", f"127.0.0.1:{port}", "--out", str(out)]) == 2
+    assert time.monotonic() - t0 < 10
+    err = capsys.readouterr().err
+    assert f"cannot reach the Ray cluster at 127.0.0.1:{port}" in err
+    assert not out.exists()

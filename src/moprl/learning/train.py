@@ -18,11 +18,12 @@ import math
 import multiprocessing as mp
 import os
 import queue
+import re
 import select
 import threading
 import time
 import zlib
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import asdict, dataclass, replace
 from functools import partial
@@ -422,11 +423,18 @@ def train_run(world: World, subtasks: Sequence[Subtask], out: str | Path, steps:
     if log == "tensorboard":
         require("tensorboard", "log='tensorboard'")
     require_learning("training")
+    if backend not in ("local", "ray"):
+        raise MoprlError(f"unknown backend {backend!r} (local or ray)")
+    if backend == "ray":
+        require("ray", "backend='ray'")
+        check_ray_address(ray_address)  # before anything is written
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise MoprlError(f"{out} is a file, not a run directory; use another one", hint="out")
-    out.mkdir(parents=True, exist_ok=True)
     with contextlib.ExitStack() as stack:
+        if backend == "ray":  # connected before the run directory is made
+            stack.enter_context(_ray_session(ray_address))
+        out.mkdir(parents=True, exist_ok=True)
         # a finished run can still be used where it cannot be written (or locked)
         read_only = not os.access(out, os.W_OK)
         if not read_only:
@@ -742,30 +750,82 @@ def _run_ray(jobs: list[Job], record: Callable[[list[dict[str, Any]]], None],
         import ray
     except ImportError:
         raise MoprlError("the ray backend needs Ray: pip install 'moprl[ray]'") from None
-    started = False
-    if not ray.is_initialized():
+    with _ray_session(address):
+        _ship_to_ray(ray, jobs, record, on_progress)
+
+
+@contextlib.contextmanager
+def _ray_session(address: str | None) -> Iterator[None]:
+    """Ray connected (``ray.init(address)``, unless it already is) for the block, and
+    shut down after it when this started it."""
+    import ray
+
+    if ray.is_initialized():
+        yield
+        return
+    try:
         ray.init(address=address, include_dashboard=False, log_to_driver=False,
                  ignore_reinit_error=True)
-        started = True
-    out = Path(jobs[0].out) if jobs else Path()
+    except (ConnectionError, RuntimeError, ValueError) as exc:
+        raise MoprlError(f"cannot connect to the Ray cluster at {address or 'a local instance'}"
+                         f" ({str(exc).splitlines()[0] if str(exc) else type(exc).__name__})"
+                         ) from None
     try:
-        # the numerics travel with each task (a node's workers have their own environment)
-        remote = ray.remote(num_cpus=1, runtime_env={
-            "env_vars": numerics.worker_environment()})(run_shipped)
-        pending = {remote.remote(j, shipped_inputs(j)): j for j in jobs}
-        while pending:
-            done, _ = ray.wait(list(pending), num_returns=1, timeout=1.0)
-            for ref in done:
-                job = pending.pop(ref)
-                results, files = ray.get(ref)
-                write_shipped(out, files)
-                if on_progress is not None:
-                    for result in results:
-                        on_progress(result["name"], job.steps, -1, -1)
-                record(results)
+        yield
     finally:
-        if started:
-            ray.shutdown()
+        ray.shutdown()
+
+
+def _ship_to_ray(ray: Any, jobs: list[Job], record: Callable[[list[dict[str, Any]]], None],
+                 on_progress: Callable[[str, int, int, int], None] | None) -> None:
+    out = Path(jobs[0].out) if jobs else Path()
+    # the numerics travel with each task (a node's workers have their own environment)
+    remote = ray.remote(num_cpus=1, runtime_env={
+        "env_vars": numerics.worker_environment()})(run_shipped)
+    pending = {remote.remote(j, shipped_inputs(j)): j for j in jobs}
+    while pending:
+        done, _ = ray.wait(list(pending), num_returns=1, timeout=1.0)
+        for ref in done:
+            job = pending.pop(ref)
+            results, files = ray.get(ref)
+            write_shipped(out, files)
+            if on_progress is not None:
+                for result in results:
+                    on_progress(result["name"], job.steps, -1, -1)
+            record(results)
+
+
+#: Seconds to wait for a Ray cluster's address to answer before giving up.
+RAY_CONNECT_SECONDS = 5.0
+_HOST_PORT = re.compile(r"(?:ray://)?(\[[0-9a-fA-F:.]+\]|[A-Za-z0-9](?:[A-Za-z0-9.-]*"
+                        r"[A-Za-z0-9])?):([0-9]{1,5})\Z")
+
+
+def check_ray_address(address: str | None) -> None:
+    """Refuse a Ray address that is malformed or does not answer within
+    :data:`RAY_CONNECT_SECONDS` (``None`` and ``"auto"``: a local instance or the one
+    ``RAY_ADDRESS`` names, left to Ray).
+
+    :raises MoprlError: naming the address and what is wrong with it.
+    """
+    if address is None or address == "auto":
+        return
+    match = _HOST_PORT.match(address)
+    port = int(match.group(2)) if match else 0
+    if match is None or not 0 < port < 65536:
+        raise MoprlError(f"ray_address must be HOST:PORT (the head node's GCS address, as "
+                         f"`ray start --head` prints it), ray://HOST:PORT or auto, not "
+                         f"{address!r}")
+    host = match.group(1).strip("[]")
+    import socket
+
+    try:
+        socket.create_connection((host, port), timeout=RAY_CONNECT_SECONDS).close()
+    except OSError as exc:
+        why = (f"no answer within {RAY_CONNECT_SECONDS:g} s" if isinstance(exc, TimeoutError)
+               else (exc.strerror or str(exc)))
+        raise MoprlError(f"cannot reach the Ray cluster at {address} ({why}); start it "
+                         "with `ray start --head` there, or check the address") from None
 
 
 def shipped_inputs(job: Job) -> dict[str, bytes]:

@@ -331,10 +331,11 @@ def _offsets(row: str, ch: str) -> list[int]:
 #: Colour names the loader accepts without asking matplotlib (whose import costs a
 #: quarter of a second): hex codes and these common names, all matplotlib colours.
 _HEX_COLOR = re.compile(r"#(?:[0-9a-fA-F]{3,4}|[0-9a-fA-F]{6}|[0-9a-fA-F]{8})\Z")
-_COMMON_COLORS = frozenset(
-    "red green blue purple orange yellow gold cyan magenta black white gray grey brown "
-    "pink olive navy teal lime maroon silver violet indigo".split()
-    + [f"tab:{c}" for c in "blue orange green red purple brown pink gray olive cyan".split()])
+_COMMON_COLORS = frozenset((
+    "red", "green", "blue", "purple", "orange", "yellow", "gold", "cyan", "magenta", "black",
+    "white", "gray", "grey", "brown", "pink", "olive", "navy", "teal", "lime", "maroon",
+    "silver", "violet", "indigo", "tab:blue", "tab:orange", "tab:green", "tab:red",
+    "tab:purple", "tab:brown", "tab:pink", "tab:gray", "tab:olive", "tab:cyan"))
 
 
 def is_color(text: str) -> bool:
