@@ -114,3 +114,35 @@ def test_generated_names_that_cannot_be_are_refused(name: str, tmp_path: Path,
     out = tmp_path / "g.toml"
     assert main(["worlds", "generate", "--rooms", "2x2", "--name", name, "-o", str(out)]) == 2
     assert "name may not" in capsys.readouterr().err and not out.exists()
+
+
+def test_door_symbols_are_safe_and_enough() -> None:
+    """Door symbols once ran out at 7,936 doors and included combining marks and a
+    space (U+1680) from 17 x 17 rooms on: every size up to MAX_ROOMS must work."""
+    import unicodedata
+
+    from moprl.world.generate import MAX_ROOMS, door_chars
+
+    chars = door_chars()
+    side = int(MAX_ROOMS ** 0.5)
+    assert len(chars) >= 2 * side * (side - 1)                  # 100 x 100: 19,800
+    assert len(set(chars)) == len(chars)
+    assert all(unicodedata.category(c).startswith("L") and not c.isspace()
+               and len(f"a{c}b".splitlines()) == 1 for c in chars)
+    assert chars[:450] == tuple(chr(c) for c in range(0x100, 0x100 + 450))  # 0.1's worlds
+
+
+def test_a_world_past_the_old_symbols_loads(tmp_path: Path) -> None:
+    out = tmp_path / "w.toml"
+    assert main(["worlds", "generate", "--rooms", "20x20", "--room-size", "3x3",
+                 "--obstacles", "0", "-o", str(out)]) == 0
+    world = load_world(str(out))
+    assert len(world.doors) == 2 * 20 * 19
+
+
+@pytest.mark.slow
+def test_the_largest_generated_world_loads(tmp_path: Path) -> None:
+    out = tmp_path / "w.toml"
+    assert main(["worlds", "generate", "--rooms", "100x100", "--room-size", "3x3",
+                 "--obstacles", "0", "-o", str(out)]) == 0
+    assert len(load_world(str(out)).doors) == 19_800

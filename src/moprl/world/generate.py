@@ -4,13 +4,31 @@ generate``; scale tests and benchmarks)."""
 from __future__ import annotations
 
 from collections.abc import Mapping
+from functools import cache
 
 import numpy as np
 
 from moprl.world.spec import World, loads_world, toml_string
 
-_DOOR_CHARS = [chr(c) for c in range(0x100, 0x2000)]  # one character per door
 _GOAL_CHARS = [chr(c) for c in range(0x2100, 0x2180)]  # one character per goal
+
+
+@cache
+def door_chars() -> tuple[str, ...]:
+    """One character per door: the letters of the Basic Multilingual Plane from U+0100
+    on (no space, combining mark, control or line break: each is one cell of the
+    grid and reads back as one), 48,802 of them; the first 450 are those of moprl
+    0.1, so its generated worlds are unchanged."""
+    import unicodedata
+
+    goals = set(_GOAL_CHARS)
+    out = []
+    for code in range(0x100, 0x10000):
+        ch = chr(code)
+        if unicodedata.category(ch).startswith("L") and not ch.isspace() \
+                and len(f"a{ch}b".splitlines()) == 1 and ch not in goals:
+            out.append(ch)
+    return tuple(out)
 
 #: The goals a generated world gets, in order: label and plot colour (the nine-room
 #: world's four, then more).
@@ -63,7 +81,7 @@ def rooms_grid(rows: int, cols: int, room: int | tuple[int, int] = 6,
             for dy, dx, cell in ((0, 1, (y0 + rh // 2, x0 + rw)),
                                  (1, 0, (y0 + rh, x0 + rw // 2))):
                 if r + dy < rows and c + dx < cols:
-                    ch = _DOOR_CHARS[doors]
+                    ch = door_chars()[doors]
                     doors += 1
                     grid[cell] = ch
                     symbols.append(f'"{ch}" = {{ labels = ["d{doors}"], door = true }}')
