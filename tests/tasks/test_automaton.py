@@ -242,3 +242,49 @@ def test_task_kind() -> None:
     assert compile("F a").kind == "guarantee"
     assert compile("a").kind == "safety and guarantee"
     assert compile("F a & G !b").kind == "mixed"
+
+
+def test_chains_of_one_operator_compile_in_linear_time(monkeypatch: pytest.MonkeyPatch
+                                                        ) -> None:
+    """F F ... F g (1,000 F once took 51 s), G F ... G F g (30,000 once ran out of
+    memory): the same automaton as F g and G F g, built at once."""
+    import time
+
+    from moprl.tasks.automaton import compile
+
+    monkeypatch.setenv("MOPRL_MAX_FORMULA_SIZE", "100000")
+    t0 = time.monotonic()
+    many_f = compile("F " * 4000 + "g")
+    many_gf = compile("G F " * 20000 + "g")
+    assert time.monotonic() - t0 < 20
+    for big, small in ((many_f, compile("F g")), (many_gf, compile("G F g"))):
+        assert big.num_states == small.num_states
+        assert (big.table == small.table).all() and (big.accepting == small.accepting).all()
+
+
+def test_state_descriptions_are_cut() -> None:
+    from moprl.tasks.automaton import DESCRIBE_CHARS, compile
+
+    dfa = compile("X " * 1500 + "g")
+    assert dfa.num_states == 1503
+    assert max(len(d) for d in dfa.state_formulas) <= DESCRIBE_CHARS
+    assert any(d.endswith("...") for d in dfa.state_formulas)
+
+
+def test_task_size_and_work_are_bounded(monkeypatch: pytest.MonkeyPatch) -> None:
+    """X 20,000 times, and a0 U a1 U ... a17 over ten atoms (which once ran past 60 s),
+    are refused naming the limit and how to raise it."""
+    from moprl.cli import main
+    from moprl.tasks.automaton import MAX_FORMULA_SIZE, DfaTooLargeError, compile
+
+    with pytest.raises(DfaTooLargeError, match=r"20,001 operators and atoms; the limit is "
+                                               r"2,000.*MOPRL_MAX_FORMULA_SIZE"):
+        compile("X " * 20000 + "g")
+    compile("X " * (MAX_FORMULA_SIZE - 1) + "g")                 # at the limit: fine
+    monkeypatch.setenv("MOPRL_MAX_DFA_WORK", "200000")
+    chain = " U ".join(f"a{i % 10}" for i in range(18))
+    with pytest.raises(DfaTooLargeError, match=r"more than 200,000 steps of work.*"
+                                               r"MOPRL_MAX_DFA_WORK"):
+        compile(chain)
+    assert main(["task", chain]) == 2
+    compile("F (a & F (b & F (c & F d)))")                       # ordinary tasks: far below

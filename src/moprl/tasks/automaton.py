@@ -48,6 +48,13 @@ MAX_FULL_ALPHABET_ATOMS = 16
 MAX_DFA_STATES = 100_000
 #: Bound on the transition table's entries (states x letters) during construction.
 MAX_TABLE_CELLS = 20_000_000
+#: Default bound on a task's size: operators and atoms, counted in its syntax tree
+#: (:func:`max_formula_size`; ``X`` 2,000 times compiles in about 2 s).
+MAX_FORMULA_SIZE = 2_000
+#: Default bound on the construction's work: clauses stepped and combined while the
+#: states are explored (:func:`max_dfa_work`; about 600,000 a second: 3 million is
+#: about 5 s; the thesis's tasks take under 200).
+MAX_DFA_WORK = 3_000_000
 
 Clause = frozenset[int]
 Dnf = frozenset[Clause]
@@ -89,6 +96,14 @@ def _or(a: Dnf, b: Dnf) -> Dnf:
     return _absorb(a | b)
 
 
+#: Longest description of an automaton state (longer ones end in ``...``).
+DESCRIBE_CHARS = 200
+
+
+def _cut(text: str) -> str:
+    return text if len(text) <= DESCRIBE_CHARS else text[:DESCRIBE_CHARS - 3] + "..."
+
+
 class _Nnf:
     """Hash-consed NNF nodes: ``kind[i]``, ``kids[i]``, ``atom_mask[i]``."""
 
@@ -99,8 +114,20 @@ class _Nnf:
         self.bit: list[int] = []  # the atom's bit for "ap"/"nap"
         self.atom_mask: list[int] = []
         self.ids: dict[tuple[str, tuple[int, ...], int], int] = {}
+        self.described: dict[int, str] = {}
 
     def node(self, kind: str, kids: tuple[int, ...] = (), bit: int = 0) -> int:
+        # LTLf identities that keep chains of one operator from growing the states:
+        # F F x = F x, G G x = G x, F G F x = G F x, G F G x = F G x; x & x = x | x = x
+        if kind in ("F", "G"):
+            other = "G" if kind == "F" else "F"
+            kid = kids[0]
+            if self.kind[kid] == kind:
+                return kid
+            if self.kind[kid] == other and self.kind[self.kids[kid][0]] == kind:
+                return kid
+        if kind in ("and", "or") and kids[0] == kids[1]:
+            return kids[0]
         key = (kind, kids, bit)
         found = self.ids.get(key)
         if found is not None:
@@ -154,7 +181,14 @@ class _Nnf:
         return self.node(kind, (x, y))
 
     def describe(self, i: int, atoms: Sequence[str]) -> str:
-        """A readable formula for node ``i``."""
+        """A readable formula for node ``i``, cut after :data:`DESCRIBE_CHARS`
+        characters (``...``; so describing every state stays linear in the states)."""
+        hit = self.described.get(i)
+        if hit is None:
+            hit = self.described[i] = _cut(self._describe(i, atoms))
+        return hit
+
+    def _describe(self, i: int, atoms: Sequence[str]) -> str:
         k, kids = self.kind[i], self.kids[i]
         if k in ("tt", "ff"):
             return "true" if k == "tt" else "false"
@@ -178,6 +212,8 @@ class _Progression:
     def __init__(self, nnf: _Nnf) -> None:
         self.nnf = nnf
         self.memo: dict[tuple[int, int], Dnf] = {}
+        self.clause_memo: dict[tuple[Clause, int], Dnf] = {}
+        self.work = 0
 
     def prog(self, i: int, letter: int) -> Dnf:
         nnf = self.nnf
@@ -225,14 +261,29 @@ class _Progression:
         return out
 
     def step(self, state: Dnf, letter: int) -> Dnf:
-        """The state after reading ``letter`` (every obligation's next step is now)."""
+        """The state after reading ``letter`` (every obligation's next step is now).
+
+        Each clause's step is memoised on (clause, the letter's atoms it mentions):
+        the states of one automaton share most of their clauses. ``work`` counts the
+        clauses stepped afresh and the clauses of their results (what the construction
+        costs; :data:`MAX_DFA_WORK` bounds it)."""
         result = FALSE_DNF
+        nnf = self.nnf
         for clause in state:
-            acc = TRUE_DNF
+            mask = 0
             for o in clause:
-                acc = _and(acc, self.prog(o >> 1, letter))
-                if not acc:
-                    break
+                mask |= nnf.atom_mask[o >> 1]
+            key = (clause, letter & mask)
+            acc = self.clause_memo.get(key)
+            if acc is None:
+                acc = TRUE_DNF
+                for o in clause:
+                    acc = _and(acc, self.prog(o >> 1, letter))
+                    if not acc:
+                        break
+                self.clause_memo[key] = acc
+                self.work += len(clause) + len(acc)
+            self.work += len(result) + len(acc)
             result = _or(result, acc)
             if result == TRUE_DNF:
                 break
@@ -512,17 +563,34 @@ def _row_classes(sig: NDArray[np.int64], weights: NDArray[np.int64]) -> NDArray[
     return exact.reshape(-1).astype(np.int64)
 
 
+def _limit(variable: str, default: int) -> int:
+    """A positive whole number from the environment variable, else ``default``."""
+    text = os.environ.get(variable, "")
+    try:
+        value = int(text) if text else default
+    except ValueError:
+        raise MoprlError(f"{variable}={text!r} is not a whole number") from None
+    if value < 1:
+        raise MoprlError(f"{variable}={text!r} must be at least 1")
+    return value
+
+
 def max_dfa_states() -> int:
     """The bound on automaton states during construction: ``MOPRL_MAX_DFA_STATES``
     from the environment, else :data:`MAX_DFA_STATES`."""
-    text = os.environ.get("MOPRL_MAX_DFA_STATES", "")
-    try:
-        value = int(text) if text else MAX_DFA_STATES
-    except ValueError:
-        raise MoprlError(f"MOPRL_MAX_DFA_STATES={text!r} is not a whole number") from None
-    if value < 1:
-        raise MoprlError(f"MOPRL_MAX_DFA_STATES={text!r} must be at least 1")
-    return value
+    return _limit("MOPRL_MAX_DFA_STATES", MAX_DFA_STATES)
+
+
+def max_formula_size() -> int:
+    """The bound on a task's size: ``MOPRL_MAX_FORMULA_SIZE``, else
+    :data:`MAX_FORMULA_SIZE`."""
+    return _limit("MOPRL_MAX_FORMULA_SIZE", MAX_FORMULA_SIZE)
+
+
+def max_dfa_work() -> int:
+    """The bound on the construction's work: ``MOPRL_MAX_DFA_WORK``, else
+    :data:`MAX_DFA_WORK`."""
+    return _limit("MOPRL_MAX_DFA_WORK", MAX_DFA_WORK)
 
 
 class DfaTooLargeError(MoprlError):
@@ -547,6 +615,13 @@ def compile(formula: str | Formula, letters: Iterable[Iterable[str]] | None = No
     if max_states is None:
         max_states = max_dfa_states()
     f = parse(formula) if isinstance(formula, str) else formula
+    size, most = sum(1 for _ in f.subformulas()), max_formula_size()
+    if size > most:
+        raise DfaTooLargeError(
+            f"the task has {size:,} operators and atoms; the limit is {most:,} (it keeps "
+            "the automaton's construction within seconds): simplify the task, or raise the "
+            f"limit with the environment variable MOPRL_MAX_FORMULA_SIZE (e.g. "
+            f"MOPRL_MAX_FORMULA_SIZE={size})")
     with recursion_room(4 * f.depth):
         groups = _independent_conjuncts(f)
         if len(groups) > 1:
@@ -673,6 +748,7 @@ def _compile(f: Formula, letters: Iterable[Iterable[str]] | None, max_states: in
     rows: list[NDArray[np.int64]] = []
     q = 0
     cells = 0
+    work = max_dfa_work()
     started = time.monotonic()
     status: Any = None
     try:
@@ -688,6 +764,8 @@ def _compile(f: Formula, letters: Iterable[Iterable[str]] | None, max_states: in
                 status.update(f"compiling the task: {q:,} automaton states explored, "
                               f"{len(states) - q:,} to go")
             _explore(states, index, rows, prog, alphabet, q)
+            if prog.work > work:
+                raise _too_much_work(f, work, q + 1, len(states))
             q += 1
     finally:
         if status is not None:
@@ -701,6 +779,15 @@ def _too_many_states(f: Formula, max_states: int) -> DfaTooLargeError:
         f"it from {str(f)[:80]!r}); the limit keeps it from exhausting memory: simplify "
         "the task, or raise the limit with the environment variable MOPRL_MAX_DFA_STATES "
         f"(e.g. MOPRL_MAX_DFA_STATES={max_states * 10})")
+
+
+def _too_much_work(f: Formula, work: int, done: int, found: int) -> DfaTooLargeError:
+    return DfaTooLargeError(
+        f"building the task's automaton takes more than {work:,} steps of work (the "
+        f"limit; {done:,} of {found:,} states explored so far, from {str(f)[:80]!r}): "
+        "its states grow large over this alphabet. Give the letters that can occur (a "
+        "world or run), simplify the task, or raise the limit with the environment "
+        f"variable MOPRL_MAX_DFA_WORK (e.g. MOPRL_MAX_DFA_WORK={work * 10})")
 
 
 def _too_many_cells(states: int, letters: int) -> DfaTooLargeError:
@@ -800,5 +887,7 @@ def _describe(state: Dnf, nnf: _Nnf, atoms: Sequence[str]) -> str:
     for clause in sorted(state, key=lambda c: sorted(c)):
         obligations = [("X[!] " if o & 1 else "X ") + nnf._wrap(o >> 1, atoms)
                        for o in sorted(clause)]
-        parts.append(" & ".join(obligations) if obligations else "true")
-    return " | ".join(f"({p})" if len(state) > 1 and " & " in p else p for p in parts)
+        parts.append(_cut(" & ".join(obligations)) if obligations else "true")
+        if sum(map(len, parts)) > DESCRIBE_CHARS:
+            break
+    return _cut(" | ".join(f"({p})" if len(state) > 1 and " & " in p else p for p in parts))
