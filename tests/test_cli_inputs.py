@@ -271,3 +271,44 @@ def test_a_model_file_with_a_huge_integer_exits_2(
     hlm.write_text('{"start": "s0", "subtasks": [{"name": "a", "from": "s0", "to": "s1", '
                    '"labels": ["g"], "success": NaN, "cost": 1}]}')
     _fails_cleanly(["plan", "--hlm", str(hlm), "F g"], capsys, "NaN is not standard JSON")
+
+
+def test_smaller_inputs_of_the_third_probe(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                           capsys: pytest.CaptureFixture[str]) -> None:
+    """Each once passed silently or did the unexpected: a world with no subtasks trained
+    nothing with exit 0, --only '' ran every section, --max-steps-per-subtask below one
+    round trained a full round, --hoa - wrote a file named '-'."""
+    from moprl.cli import main
+
+    one = tmp_path / "one.toml"
+    assert main(["worlds", "generate", "--rooms", "1x1", "-o", str(one)]) == 0
+    out = tmp_path / "run"
+    assert main(["train", str(one), "--out", str(out)]) == 2
+    assert "no subtasks to train" in capsys.readouterr().err and not out.exists()
+    assert main(["train", "four-rooms", "--subtasks", "small", "--steps", "256",
+                 "--target", "0.99", "--max-steps-per-subtask", "1", "--out", str(out)]) == 2
+    assert "less than one round of the budget" in capsys.readouterr().err
+    assert not out.exists()
+    for only in ("", " ", ","):
+        assert main(["reproduce", "--only", only, "--out", str(tmp_path / "rep")]) == 2
+        assert "--only: no section named" in capsys.readouterr().err
+    monkeypatch.chdir(tmp_path)
+    assert main(["task", "F g", "--hoa", "-"]) == 0
+    assert capsys.readouterr().out.startswith("HOA: v1\n")
+    assert not (tmp_path / "-").exists()
+    assert main(["task", "F g", "--dot", "-"]) == 0
+    assert capsys.readouterr().out.startswith("digraph")
+    assert main(["task", "F g", "--dot", "-", "--hoa", "-"]) == 2
+
+
+def test_report_says_when_no_task_is_satisfiable(tiny_run_dir: Path, tmp_path: Path,
+                                                 capsys: pytest.CaptureFixture[str]) -> None:
+    pytest.importorskip("torch")
+    from moprl.cli import main
+
+    page = tmp_path / "r.html"
+    assert main(["report", str(tiny_run_dir), "G !start", "-o", str(page),
+                 "--episodes", "10"]) == 1                       # as plan says: 1
+    assert page.is_file() and "no subtask sequence satisfies" in capsys.readouterr().err
+    assert main(["report", str(tiny_run_dir), "G !start", "F p", "-o", str(page),
+                 "--episodes", "10"]) == 0

@@ -12,6 +12,7 @@ from typing import Any
 
 from moprl.cli.common import (
     EXIT_OK,
+    EXIT_UNSAT,
     default_workers,
     episodes_option,
     force_option,
@@ -297,8 +298,11 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
         from dataclasses import replace
 
         budget = replace(budget, seeds=args.seeds)
+    if args.only is not None and not args.only.strip(" ,"):
+        raise MoprlError(f"--only: no section named (choose from {', '.join(ALL_SECTIONS)}; "
+                         "leave --only out for all of them)")
     sections = tuple("rooms" if s == "rooms16" else s  # the issue's name for it
-                     for s in args.only.split(",")) if args.only else SECTIONS
+                     for s in args.only.split(",") if s.strip()) if args.only else SECTIONS
     bad = [s for s in sections if s not in ALL_SECTIONS]
     if bad:
         raise MoprlError(f"--only: unknown section(s) {', '.join(bad)} "
@@ -352,10 +356,16 @@ def parser_report(sub: Any) -> None:
 
 
 def cmd_report(args: argparse.Namespace) -> int:
+    """The page is written either way; the status is 1 (as ``plan``'s) when no task has
+    a subtask sequence that satisfies it."""
     doc, size = _write_html(args, args.run, args.tasks, args.output, args.simulate)
+    status = EXIT_OK if any(t["satisfiable"] for t in doc["tasks"]) else EXIT_UNSAT
     if args.json:
         print_json(doc)
-        return EXIT_OK
+        return status
     print(f"wrote {args.output} ({size / 1024:.0f} KiB, {len(doc['tasks'])} task(s)); open it "
           "in a browser")
-    return EXIT_OK
+    if status == EXIT_UNSAT:
+        print("moprl: no subtask sequence satisfies any of the tasks (the page explains why)",
+              file=sys.stderr)
+    return status

@@ -39,11 +39,13 @@ def parser_task(sub: Any) -> None:
     p.add_argument("--world", metavar="WORLD",
                    help="build the automaton over the letters this world produces (and warn "
                         "about atoms it never produces)")
-    p.add_argument("--dot", metavar="FILE", help="write the automaton in Graphviz dot")
+    p.add_argument("--dot", metavar="FILE",
+                   help="write the automaton in Graphviz dot (- for stdout: only it)")
     p.add_argument("--hoa", metavar="FILE",
                    help="write the automaton in the HOA format (a Buchi automaton with "
                         "Spot's finite-word encoding: the extra atom 'alive'), for Spot's "
-                        "autfilt and other omega-automata tools")
+                        "autfilt and other omega-automata tools (- for stdout: only it, "
+                        "e.g. moprl task 'F g' --hoa - | autfilt)")
     p.set_defaults(func=cmd_task)
 
 
@@ -51,6 +53,10 @@ def cmd_task(args: argparse.Namespace) -> int:
     from moprl.io import write_output_text
     from moprl.tasks import compile, parse
 
+    to_stdout = [flag for flag, value in (("--dot", args.dot), ("--hoa", args.hoa))
+                 if value == "-"]
+    if len(to_stdout) > 1 or (to_stdout and args.json):
+        raise MoprlError("only one of --dot -, --hoa - and --json can write to stdout")
     formula = parse(args.formula)
     letters = None
     unknown: list[str] = []
@@ -61,14 +67,20 @@ def cmd_task(args: argparse.Namespace) -> int:
         letters = world.letters
         unknown = sorted(formula.atoms - world.atoms)
     dfa = compile(formula, letters=letters)
+    texts = {}
     if args.dot:
-        write_output_text(args.dot, dfa.to_dot(), args.force)
+        texts["--dot"] = dfa.to_dot()
     if args.hoa:
         try:
-            hoa = dfa.to_hoa(name=args.formula)
+            texts["--hoa"] = dfa.to_hoa(name=args.formula)
         except ValueError as exc:
             raise MoprlError(str(exc)) from None
-        write_output_text(args.hoa, hoa, args.force)
+    for flag, path in (("--dot", args.dot), ("--hoa", args.hoa)):
+        if path and path != "-":
+            write_output_text(path, texts[flag], args.force)
+    if to_stdout:  # the automaton is the output: nothing else on stdout
+        sys.stdout.write(texts[to_stdout[0]])
+        return EXIT_OK
     kind = dfa.kind
     doc = {"formula": str(formula), "atoms": sorted(formula.atoms), "states": dfa.num_states,
            "letters": len(dfa.alphabet), "safety": dfa.is_safety,

@@ -134,7 +134,15 @@ def cmd_train(args: argparse.Namespace) -> int:
         raise MoprlError("moprl train needs a WORLD (a built-in world name or a TOML file)")
     world = load_world(args.world)
     subtasks = load_subtasks(args.subtasks, world)
+    if not subtasks:
+        raise MoprlError(f"no subtasks to train: {args.subtasks or 'the generated set of'} "
+                         f"{world.name!r} is empty (a world of one room without doors or "
+                         "labelled cells has none); give a subtask file with --subtasks")
     steps = args.steps if args.steps is not None else default_steps(world)
+    if config.target_steps is not None and config.target_steps < steps:
+        raise MoprlError(f"--max-steps-per-subtask {config.target_steps:,} is less than one "
+                         f"round of the budget (--steps {steps:,}): a round always trains "
+                         "the whole budget; give at least that many")
     out = args.out or default_run_dir(world, args.subtasks, args.seed)
     progress, on_progress = _train_progress([s.name for s in subtasks], steps, args.json)
     with progress:
