@@ -498,3 +498,25 @@ def test_outputs_never_replace_devices_or_links(
         os.mknod(fake, 0o666 | stat.S_IFCHR, os.makedev(1, 3))
         assert main(["show", "four-rooms", "--out", str(fake)]) == 0
         assert stat.S_ISCHR(os.lstat(fake).st_mode)  # still the device, not a PNG
+
+
+def test_an_interrupt_ends_quietly(monkeypatch: pytest.MonkeyPatch,
+                                   capsys: pytest.CaptureFixture[str]) -> None:
+    """Ctrl-C: status 130, one line, and further interrupts ignored while the
+    interpreter shuts down (they once printed 'Exception ignored in WeakSet')."""
+    import signal
+
+    import moprl.cli.tasks as tasks_cli
+    from moprl.cli import main
+
+    def interrupted(args: object) -> int:
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(tasks_cli, "cmd_task", interrupted)
+    before = signal.getsignal(signal.SIGINT)
+    try:
+        assert main(["task", "F g"]) == 130
+        assert capsys.readouterr().err == "moprl: interrupted\n"
+        assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+    finally:
+        signal.signal(signal.SIGINT, before)

@@ -108,6 +108,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         print("moprl: interrupted", file=sys.stderr)
+        # a second Ctrl-C (or the one the terminal sent the workers too) must not break
+        # the interpreter's shutdown with "Exception ignored in ..." tracebacks
+        import signal
+
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
         return 130
     return status
 
