@@ -161,13 +161,13 @@ def _has_level() -> bool:
 
 def pinned_environment() -> dict[str, str]:
     """The environment variables of the pinned mode on this machine (none on a
-    machine that is not x86-64; no OpenBLAS core type where the CPU lacks AVX2,
-    which that core would need)."""
+    machine that is not x86-64; the OpenBLAS core type only where the CPU is known to
+    have AVX2 and FMA, which that core needs)."""
     if not _is_x86():
         return {}
     env = {"ATEN_CPU_CAPABILITY": "avx2", "MKL_CBWR": "COMPATIBLE,STRICT",
            "ONEDNN_MAX_CPU_ISA": "AVX2", "NPY_DISABLE_CPU_FEATURES": _NUMPY_ABOVE_V3}
-    if _has_level():
+    if {"avx2", "fma"} <= _cpu_flags():  # known to run it (OpenBLAS would not check)
         env["OPENBLAS_CORETYPE"] = "Haswell"
     return env
 
