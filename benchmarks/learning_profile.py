@@ -12,6 +12,9 @@ Run: ``python benchmarks/learning_profile.py [--subtask d1->p] [--steps 5120]``.
 
 from __future__ import annotations
 
+# moprl first: importing it pins the numerics (moprl.numerics) before numpy and torch load
+import moprl  # noqa: F401  isort: skip
+
 import argparse
 import cProfile
 import pstats

@@ -22,6 +22,9 @@ each task's safest Pareto path (600 controller episodes, the conditioned model).
 
 from __future__ import annotations
 
+# moprl first: importing it pins the numerics (moprl.numerics) before numpy and torch load
+import moprl  # noqa: F401  isort: skip
+
 import argparse
 import json
 import time
