@@ -288,7 +288,7 @@ def state() -> dict[str, Any]:
     (its highest dispatch target running); ``notes``: what does not hold and why.
     """
     chosen = mode()
-    out: dict[str, Any] = {"mode": chosen, "cpu": cpu()}
+    out: dict[str, Any] = {"mode": chosen, "cpu": dict(cpu())}
     notes: list[str] = []
     torch = sys.modules.get("torch")
     if torch is not None:
