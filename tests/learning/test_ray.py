@@ -77,6 +77,9 @@ def test_a_malformed_ray_address_is_refused_before_anything_is_written(
     err = capsys.readouterr().err
     assert "ray_address must be HOST:PORT" in err and repr(address) in err
     assert "Traceback" not in err and not out.exists()
+    import threading  # refused before the exact optima start in the background
+
+    assert not any(t.name == "moprl-background" for t in threading.enumerate())
 
 
 def test_an_unreachable_ray_address_is_named_within_seconds(

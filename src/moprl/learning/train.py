@@ -423,11 +423,7 @@ def train_run(world: World, subtasks: Sequence[Subtask], out: str | Path, steps:
     if log == "tensorboard":
         require("tensorboard", "log='tensorboard'")
     require_learning("training")
-    if backend not in ("local", "ray"):
-        raise MoprlError(f"unknown backend {backend!r} (local or ray)")
-    if backend == "ray":
-        require("ray", "backend='ray'")
-        check_ray_address(ray_address)  # before anything is written
+    check_backend(backend, ray_address)  # before anything is written
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise MoprlError(f"{out} is a file, not a run directory; use another one", hint="out")
@@ -801,6 +797,16 @@ _HOST_PORT = re.compile(r"(?:ray://)?(\[[0-9a-fA-F:.]+\]|[A-Za-z0-9](?:[A-Za-z0-
                         r"[A-Za-z0-9])?):([0-9]{1,5})\Z")
 
 
+def check_backend(backend: str, ray_address: str | None) -> None:
+    """Refuse an unknown backend, a missing Ray, or a Ray address that is malformed or
+    does not answer (:func:`check_ray_address`): before any work starts."""
+    if backend not in ("local", "ray"):
+        raise MoprlError(f"unknown backend {backend!r} (local or ray)")
+    if backend == "ray":
+        require("ray", "backend='ray'")
+        check_ray_address(ray_address)
+
+
 def check_ray_address(address: str | None) -> None:
     """Refuse a Ray address that is malformed or does not answer within
     :data:`RAY_CONNECT_SECONDS` (``None`` and ``"auto"``: a local instance or the one
@@ -930,6 +936,7 @@ def train(world: World, subtasks: Sequence[Subtask], out: str | Path, *, steps: 
     """
     cfg = config if config is not None else PpoConfig()
     require_learning("training")
+    check_backend(backend, ray_address)  # before the optima start in the background
     job = None
     if optimum and not _keeps_optima(out, subtasks, cfg.max_steps):
         job = Background(partial(compute_optima, threads=min(2, os.cpu_count() or 1),
