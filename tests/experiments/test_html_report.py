@@ -146,7 +146,7 @@ def test_no_user_string_breaks_the_page(doc: dict[str, Any]) -> None:
     evil = _evil(doc)
     page = report_html(evil)
     data = page.split('id="moprl-data">', 1)[1].split("</script>", 1)[0]
-    assert "<" not in data and ">" not in data and "&" not in data
+    assert "<" not in data and ">" not in data
     assert _embedded(page) == json.loads(json.dumps(evil))       # the strings intact
     assert page.count(_asset_text("report.js")) == 1               # the script once
     title = page.split("<title>", 1)[1].split("</title>", 1)[0]

@@ -227,13 +227,14 @@ def report_html(doc: dict[str, Any]) -> str:
     """The page of a report document: the template with the style, the script and
     the document (as ``application/json``) inlined.
 
-    Inside the data ``<``, ``>`` and ``&`` are written as JSON's ``\\u003c``,
-    ``\\u003e`` and ``\\u0026``, so no string a user chose (a task's quoted atom, a
-    world or subtask name, a path) can end the script element or switch the HTML
-    parser into a mode that swallows the page (``<!--<script``); the placeholders
-    are replaced in one pass, so a string that looks like one stays text."""
+    Inside the data ``<`` and ``>`` are written as JSON's ``\\u003c`` and
+    ``\\u003e``, so no string a user chose (a task's quoted atom, a world or subtask
+    name, a path) can end the script element or switch the HTML parser into a mode
+    that swallows the page (``<!--<script``: every such sequence starts with ``<``;
+    ``&`` is plain text in a script element and stays); the placeholders are replaced
+    in one pass, so a string that looks like one stays text."""
     data = json.dumps(finite_json(doc), separators=(",", ":"), allow_nan=False)
-    data = data.replace("<", "\\u003c").replace(">", "\\u003e").replace("&", "\\u0026")
+    data = data.replace("<", "\\u003c").replace(">", "\\u003e")
     title = "moprl report: " + ", ".join(t["task"] for t in doc["tasks"])
     parts = {"TITLE": _escape(title), "STYLE": _asset("report.css"),
              "SCRIPT": _asset("report.js"), "DATA": data}
