@@ -44,5 +44,5 @@ def shown(text: str) -> str:
     """``text`` with its control characters written as escapes (``\\x1b``), for
     messages that quote what the user gave."""
     return "".join(ch if control_character(ch) is None else f"\\x{ord(ch):02x}"
-                   if ord(ch) < 0x100 else ch for ch in text)
+                   for ch in text)
 

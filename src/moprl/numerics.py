@@ -58,8 +58,8 @@ from typing import Any
 from moprl.errors import MoprlError
 
 __all__ = ["LEVEL", "MODES", "MODE_VARIABLE", "NumericsError", "configure_torch", "cpu",
-           "describe", "fingerprint", "merge", "mode", "pin", "pinned_environment", "state",
-           "worker_environment"]
+           "describe", "fingerprint", "merge", "mode", "pin", "pinned_environment",
+           "resume_conflict", "state", "worker_environment"]
 
 #: The environment variable that chooses the mode (``pinned`` or ``native``).
 MODE_VARIABLE = "MOPRL_NUMERICS"
@@ -365,3 +365,14 @@ def merge(records: Sequence[Mapping[str, Any] | None]) -> dict[str, Any] | None:
         return newest
     return {**newest, "level": "mixed", "holds": False,
             "processes": [dict(r) for r in distinct.values()]}
+
+
+def resume_conflict(recorded: Mapping[str, Any] | None, here: Mapping[str, Any]) -> str | None:
+    """Why a run computed with ``recorded`` cannot be resumed by a process computing
+    with ``here`` (``"other numerics (... there, ... here); resume it with
+    MOPRL_NUMERICS=..."``), or ``None`` when their :func:`fingerprint` agree."""
+    if fingerprint(recorded) == fingerprint(here):
+        return None
+    return (f"other numerics ({describe(recorded)} there, {describe(here)} here); resume it "
+            f"with {MODE_VARIABLE}={(recorded or {}).get('mode', 'native')}")
+

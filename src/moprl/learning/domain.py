@@ -272,12 +272,10 @@ def train_domain(domain: Domain, out: str | Path, steps: int, seed: int = 0, *,
     todo = [i for i, sub in enumerate(domain.subtasks) if sub.name in wanted
             and not (sub.name in run.statistics and sub.name in run.weights)]
     here = numerics.state()
-    if todo and run.statistics \
-            and numerics.fingerprint(run.numerics) != numerics.fingerprint(here):
-        raise RunError(f"{path}: trained with other numerics ({numerics.describe(run.numerics)} "
-                       f"there, {numerics.describe(here)} here); resume it with "
-                       f"{numerics.MODE_VARIABLE}={(run.numerics or {}).get('mode', 'native')},"
-                       " or choose another directory", hint="out")
+    conflict = numerics.resume_conflict(run.numerics, here)
+    if todo and run.statistics and conflict:
+        raise RunError(f"{path}: trained with {conflict}, or choose another directory",
+                       hint="out")
     if todo:
         run.numerics = numerics.merge([run.numerics if run.statistics else None, here])
     path.mkdir(parents=True, exist_ok=True)

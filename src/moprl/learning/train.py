@@ -497,13 +497,10 @@ def _train_locked(world: World, subtasks: Sequence[Subtask], out: Path, steps: i
             records.pop(s.name, None)
         pending.append(s)
     here = numerics.state()  # raises for an unknown MOPRL_NUMERICS (exit 2)
-    if (pending or going_on) and manifest.statistics \
-            and numerics.fingerprint(manifest.numerics) != numerics.fingerprint(here):
-        raise MoprlError(
-            f"{out} was trained with other numerics ({numerics.describe(manifest.numerics)} "
-            f"there, {numerics.describe(here)} here); resume it with "
-            f"{numerics.MODE_VARIABLE}={(manifest.numerics or {}).get('mode', 'native')}, or "
-            "use another run directory", hint="out")
+    conflict = numerics.resume_conflict(manifest.numerics, here)
+    if (pending or going_on) and manifest.statistics and conflict:
+        raise MoprlError(f"{out} was trained with {conflict}, or use another run directory",
+                         hint="out")
     seen = [manifest.numerics] if manifest.numerics and manifest.statistics else []
     if read_only:
         if pending or going_on or restored:
