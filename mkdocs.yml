@@ -56,6 +56,12 @@ plugins:
             separate_signature: true
             merge_init_into_class: true
             show_if_no_docstring: false
+            # inline Sphinx roles (:class:`Domain`) become links (docs/design.md)
+            extensions:
+              - docs/_ext/sphinx_roles.py:SphinxRoles
+
+exclude_docs: |
+  /_ext/
 
 not_in_nav: |
   /examples/*
@@ -94,5 +100,5 @@ nav:
       - Methods: api/methods.md
       - Baselines: api/baselines.md
       - Experiments: api/experiments.md
-      - Errors, extras and files: api/support.md
+      - Errors, extras, files and numerics: api/support.md
   - Changelog: changelog.md

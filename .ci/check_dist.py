@@ -33,10 +33,12 @@ def main(dist: Path) -> int:
                  "Requires-Python: >=3.11", "Provides-Extra: learn", "Project-URL: Thesis"):
         if line not in metadata:
             problems.append(f"wheel METADATA lacks {line!r}")
-    members = [m.split("/", 1)[1] for m in tarfile.open(sdist).getnames() if "/" in m]
+    with tarfile.open(sdist) as archive:
+        members = [m.split("/", 1)[1] for m in archive.getnames() if "/" in m]
     for needed in ("LICENSE", "README.md", "CHANGELOG.md", "CITATION.cff", "mkdocs.yml",
                    "pyproject.toml", "tests/conftest.py", "tests/test_package.py",
                    "docs/design.md", "docs/tutorial.md", "docs/examples/corridor.py",
+                   "docs/_ext/sphinx_roles.py",
                    "docs/report-schema.json",
                    "benchmarks/README.md", "src/moprl/world/maps/four-rooms.toml"):
         if needed not in members:

@@ -51,6 +51,7 @@ if TYPE_CHECKING:
 
     from moprl.planning.planner import ParetoPath, Plan
 
+#: Why an episode of a path failed, in the order a report lists them.
 CAUSES = ("collision", "task violated", "left area", "step cap", "path ended")
 Policy = Callable[[NDArray[np.uint8], bool], NDArray[np.int64]]
 

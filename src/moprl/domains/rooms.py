@@ -117,6 +117,7 @@ ROOMS9 = Layout("rooms9", 3, 3, frozenset(frozenset(p) for p in [
     ((0, 0), (0, 1)), ((0, 0), (1, 0)), ((0, 1), (0, 2)), ((1, 0), (1, 1)),
     ((1, 0), (2, 0)), ((1, 1), (1, 2)), ((2, 0), (2, 1)), ((2, 1), (2, 2)),
     ((2, 2), (1, 2))]))
+#: The built-in layouts by name.
 LAYOUTS = {x.name: x for x in (ROOMS16, ROOMS16_BLOCKED, ROOMS9)}
 
 

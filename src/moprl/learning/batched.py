@@ -83,7 +83,8 @@ def batched_features(obs: torch.Tensor, dist: torch.Tensor, radius: int,
 
 
 def padded_distances(world: World, subtask: Subtask) -> torch.Tensor:
-    """The ``(h + 2, w + 2)`` distance map :class:`OneHotCrop` keeps as its buffer."""
+    """The ``(h + 2, w + 2)`` distance map :class:`~moprl.learning.ppo.OneHotCrop`
+    keeps as its buffer."""
     _, _, w, h = subtask.area
     d = torch.as_tensor(np.asarray(crop_distances(world, subtask), dtype=np.float32)
                         .reshape(h, w))

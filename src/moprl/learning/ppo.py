@@ -7,7 +7,7 @@ an obstacle, progress in obstacle-free distance to the goal, blocked by a wall,
 leaving the area). The action head adds to the MLP's logits one score per action
 from that action's features with weights shared by the four actions. Training
 runs on :class:`~moprl.learning.vecenv.SubtaskVecEnv` with the reward
-:data:`DEFAULT_REWARDS` (goal +1, collision -1, leaving -1, step -0.01, plus
+:data:`~moprl.subtasks.env.DEFAULT_REWARDS` (goal +1, collision -1, leaving -1, step -0.01, plus
 potential-based shaping 0.3 x (gamma phi(s') - phi(s)), phi = -distance to the
 goal, zero after reaching the goal: Ng, Harada & Russell, ICML 1999; failure
 transitions get no shaping term, so a failure earns exactly its penalty and
@@ -320,10 +320,8 @@ class _ActionScorer(nn.Module):
 class ActionScorerPolicy(ActorCriticPolicy):
     """SB3's actor-critic policy with :class:`_ActionScorer` as the action head: the
     per-action features at the end of :class:`OneHotCrop`'s output score each
-    action directly, next to the MLP (same PPO, same value network).
-
-    :param args: as :class:`~stable_baselines3.common.policies.ActorCriticPolicy`.
-    :param kwargs: as :class:`~stable_baselines3.common.policies.ActorCriticPolicy`.
+    action directly, next to the MLP (same PPO, same value network). It takes the
+    arguments of :class:`~stable_baselines3.common.policies.ActorCriticPolicy`.
     """
 
     def _build_mlp_extractor(self) -> None:

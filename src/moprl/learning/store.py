@@ -60,6 +60,7 @@ _LOG = logging.getLogger("moprl")
 
 MANIFEST = "manifest.json"
 BACKUP = "manifest.backup.json"
+#: The lock file a training run holds in its run directory (other writers are refused).
 LOCK = ".moprl.lock"
 FORMAT = "moprl-run"
 VERSION = 1

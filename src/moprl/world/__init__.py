@@ -2,7 +2,7 @@
 
 :func:`load_world` reads a built-in world (``four-rooms``, ``nine-rooms``,
 ``l-shape``) or any TOML file; :class:`WorldBatch` steps N copies at once;
-:class:`GridWorldEnv` is the single-world Gymnasium view, registered as
+:class:`~moprl.world.env.GridWorldEnv` is the single-world Gymnasium view, registered as
 ``moprl/FourRooms-v0``, ``moprl/NineRooms-v0`` and ``moprl/LShape-v0``.
 """
 

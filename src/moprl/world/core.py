@@ -40,6 +40,7 @@ if TYPE_CHECKING:
 
 #: Action names by index; the moves are (dx, dy) in :data:`MOVES`.
 ACTIONS: tuple[str, ...] = ("up", "right", "down", "left")
+#: The (dx, dy) of each action in :data:`ACTIONS`; y grows downwards.
 MOVES: tuple[tuple[int, int], ...] = ((0, -1), (1, 0), (0, 1), (-1, 0))
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
