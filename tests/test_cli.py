@@ -394,14 +394,17 @@ def test_print_config_round_trips(tmp_path: Path, capsys: pytest.CaptureFixture[
 
 
 def test_train_shield_flag(capsys: pytest.CaptureFixture[str]) -> None:
-    """--shield/--no-shield; on by default with --target; refused without the risk."""
+    """--shield/--no-shield; on by default (0.2), off in the thesis preset; refused
+    without the risk it masks by."""
     def shield(*extra: str) -> bool | None:
         assert main(["train", "--print-config", "--json", *extra]) == 0
         value: bool | None = json.loads(capsys.readouterr().out).get("shield")
         return value
 
-    assert shield() is None and shield("--target", "0.99") is True
-    assert shield("--target", "0.99", "--no-shield") is None and shield("--shield") is True
+    assert shield() is True and shield("--target", "0.99") is True
+    assert shield("--no-shield") is False and shield("--shield") is True
+    assert shield("--target", "0.99", "--no-shield") is False
+    assert shield("--preset", "thesis") is False
     assert main(["train", "--preset", "thesis", "--shield", "--print-config"]) == 2
     assert "shield needs action_features" in capsys.readouterr().err
 

@@ -26,7 +26,7 @@ needs_avx2 = pytest.mark.skipif(not X86_AVX2, reason="the pinned level needs an 
 FORCED = {"ATEN_CPU_CAPABILITY": "default", "MKL_ENABLE_INSTRUCTIONS": "SSE4_2",
           "MKL_CBWR": "AUTO", "ONEDNN_MAX_CPU_ISA": "SSE41",
           "NPY_DISABLE_CPU_FEATURES": "X86_V3", "OPENBLAS_CORETYPE": "Nehalem",
-          "OMP_NUM_THREADS": "2"}
+          "OMP_NUM_THREADS": "2", "OPENBLAS_NUM_THREADS": "2"}
 
 
 @pytest.fixture
@@ -62,6 +62,7 @@ def test_pin_overrides_what_the_user_forced_and_native_puts_it_back(
     assert os.environ["MKL_CBWR"] == "COMPATIBLE,STRICT"
     assert os.environ["ONEDNN_MAX_CPU_ISA"] == "AVX2"
     assert os.environ["OPENBLAS_CORETYPE"] == "Haswell"
+    assert os.environ["OPENBLAS_NUM_THREADS"] == "1"
     assert "X86_V4" in os.environ["NPY_DISABLE_CPU_FEATURES"].split()
     assert "MKL_ENABLE_INSTRUCTIONS" not in os.environ
     assert os.environ[numerics.MODE_VARIABLE] == "pinned"

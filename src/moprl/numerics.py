@@ -23,10 +23,12 @@ oneDNN                        not used (``torch.backends.mkldnn`` off) and cappe
                               at ``ONEDNN_MAX_CPU_ISA=AVX2``
 numpy's SIMD loops            nothing above ``X86_V3`` (AVX2 + FMA): the AVX-512
                               targets disabled (``NPY_DISABLE_CPU_FEATURES``)
-OpenBLAS (numpy)              ``OPENBLAS_CORETYPE=Haswell`` (its AVX2 kernels)
-threads                       one intra-op torch thread per process (parallelism
-                              comes from worker processes, whose count never
-                              changes a result)
+OpenBLAS (numpy)              ``OPENBLAS_CORETYPE=Haswell`` (its AVX2 kernels;
+                              the batched learner's matrix products run here)
+threads                       one intra-op torch thread and one OpenBLAS thread
+                              (``OPENBLAS_NUM_THREADS=1``) per process
+                              (parallelism comes from worker processes, whose
+                              count never changes a result)
 ============================  ====================================================
 
 The settings are environment variables these libraries read when they load, so
@@ -166,7 +168,8 @@ def pinned_environment() -> dict[str, str]:
     if not _is_x86():
         return {}
     env = {"ATEN_CPU_CAPABILITY": "avx2", "MKL_CBWR": "COMPATIBLE,STRICT",
-           "ONEDNN_MAX_CPU_ISA": "AVX2", "NPY_DISABLE_CPU_FEATURES": _NUMPY_ABOVE_V3}
+           "ONEDNN_MAX_CPU_ISA": "AVX2", "NPY_DISABLE_CPU_FEATURES": _NUMPY_ABOVE_V3,
+           "OPENBLAS_NUM_THREADS": "1"}
     if {"avx2", "fma"} <= _cpu_flags():  # known to run it (OpenBLAS would not check)
         env["OPENBLAS_CORETYPE"] = "Haswell"
     return env
@@ -181,9 +184,10 @@ def pin(which: str | None = None) -> str:
     """Set this process's environment for the numerics mode ``which`` (default:
     :func:`mode`) and return the mode. Pinned: the variables of
     :func:`pinned_environment` set (whatever the user exported) and the variables
-    that would override them removed; native: what moprl changed put back. Takes
-    effect for every library that has not loaded yet and for every process started
-    afterwards.
+    that would override them removed; native: what moprl changed put back, and one
+    OpenBLAS thread unless the user chose a number (workers are the parallelism;
+    threads in every worker would oversubscribe the cores). Takes effect for every
+    library that has not loaded yet and for every process started afterwards.
 
     :raises NumericsError: for an unknown mode.
     """
@@ -207,6 +211,8 @@ def pin(which: str | None = None) -> str:
                 os.environ.pop(key, None)
             else:
                 os.environ[key] = value
+    if chosen == "native":  # a performance default only: the user's value wins
+        os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     os.environ[MODE_VARIABLE] = chosen
     return chosen
 

@@ -156,13 +156,15 @@ def test_edited_counts_are_measured_again_never_planned_over(
     counts = pair_counts(run, 200)
     calls = _count_measurements(monkeypatch)
     good = json.loads(file.read_text())
-    edits = [lambda r: r.update(completed=r["started"]),
+    edits = [lambda r: r.update(completed=r["started"] if r["completed"] < r["started"]
+                                else r["started"] - 1),
              lambda r: r.update(started=True),
              lambda r: r.update(started=201, completed=201),
              lambda r: r.update(completed=-1)]
     for k, edit in enumerate(edits, start=1):
         doc = json.loads(json.dumps(good))
         edit(doc["pairs"][0])
+        assert doc != good
         file.write_text(json.dumps(doc))
         with caplog.at_level("WARNING", logger="moprl"):
             assert pair_counts(run, 200) == counts

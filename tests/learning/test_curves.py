@@ -36,7 +36,9 @@ def test_batched_curves_change_nothing() -> None:
     from moprl.learning.batched import train_stacked
     from moprl.learning.config import PpoConfig
 
-    config = PpoConfig()
+    # without the shield: with it these two succeed in every episode from the second
+    # rollout on, and the test would no longer see learning in the success column
+    config = PpoConfig(shield=False)
     plain = train_stacked(WORLD, SUBS, 2048, [3, 4], config)
     curves: list[list[dict[str, float]]] = [[], []]
     recorded = train_stacked(WORLD, SUBS, 2048, [3, 4], config, curves=curves)

@@ -184,10 +184,11 @@ def test_default_and_thesis_presets() -> None:
     # manifests written before these settings existed read back as the thesis setup
     old = {k: v for k, v in default.to_json().items()
            if k not in ("action_features", "crop_features", "pick_mode", "learner", "codes",
-                        "lr_schedule")}
+                        "lr_schedule", "shield")}
     old["rewards"] = {"goal": 1.0, "collision": -1.0, "leave": -1.0, "step": -0.03}
     back = PpoConfig.from_json(old)
     assert not back.action_features and back.crop_features and not back.pick_mode
+    assert not back.shield
     assert back.learner == "sb3" and back.codes == 7 and back.lr_schedule == "constant"
     assert default.lr_schedule == "linear" and thesis.lr_schedule == "constant"
     with pytest.raises(MoprlError, match="lr_schedule"):
@@ -266,10 +267,15 @@ def test_settings_resolve_preset_file_overrides(tmp_path: Path) -> None:
         PpoConfig.resolve("default", None, {"learner": "nope"}, "--learner")
 
 
-def test_the_shield_comes_with_a_target_unless_the_settings_say_otherwise(
+def test_the_shield_is_on_by_default_unless_the_settings_say_otherwise(
         tmp_path: Path) -> None:
-    assert not PpoConfig.resolve().shield  # the default learner: unchanged
+    assert PpoConfig().shield and PpoConfig.resolve().shield  # on since 0.2
+    assert not PpoConfig.resolve(overrides={"shield": False}).shield
     assert PpoConfig.resolve(overrides={"target": 0.99}).shield
+    # turning the action features off takes the shield with it (nothing to mask by)
+    off = PpoConfig.resolve(overrides={"action_features": False, "crop_features": True,
+                                       "learner": "sb3"})
+    assert not off.action_features and not off.shield
     assert not PpoConfig.resolve(overrides={"target": 0.99, "shield": False}).shield
     assert PpoConfig.resolve(overrides={"shield": True}).shield
     f = tmp_path / "ppo.toml"
@@ -282,8 +288,10 @@ def test_the_shield_comes_with_a_target_unless_the_settings_say_otherwise(
     assert not PpoConfig.resolve("thesis", overrides={"target": 0.99}).shield
     with pytest.raises(MoprlError, match="shield needs action_features"):
         PpoConfig.resolve("thesis", overrides={"shield": True}, where="--shield")
-    # the manifest: written only when on; a run written before it existed has it off
-    assert "shield" not in PpoConfig().to_json()
+    assert not PpoConfig.preset("thesis").shield
+    # the manifest: always written; a run written before 0.2 (no setting) has it off
+    assert PpoConfig().to_json()["shield"] is True
+    assert PpoConfig(shield=False).to_json()["shield"] is False
     on = PpoConfig.resolve(overrides={"target": 0.99})
     assert on.to_json()["shield"] is True and PpoConfig.from_json(on.to_json()) == on
     legacy = {k: v for k, v in on.to_json().items() if k != "shield"}

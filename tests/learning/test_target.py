@@ -92,7 +92,8 @@ def test_train_run_in_rounds(tmp_path: Path) -> None:
 
     world = load_world("four-rooms")
     subs = [s for s in builtin_set("four-rooms/small", world) if s.name == "d1->p"]
-    hard = PpoConfig(target=0.99, target_steps=3 * 512)  # out of reach at 512 steps
+    # out of reach at 512 steps (without the shield: with it d1->p gets there at once)
+    hard = PpoConfig(target=0.99, target_steps=3 * 512, shield=False)
     out = tmp_path / "hard"
     summary = train_run(world, subs, out, 512, 100, workers=1, seed=0, config=hard)
     rec = load_manifest(out).training["d1->p"]

@@ -98,8 +98,8 @@ def parser_train(sub: Any) -> None:
                    help="the risk shield: a policy never takes a move riskier than its "
                         "least risky one (leaving the area counts as certain failure), and "
                         "the risk counts an obstacle that leaves the cell for another to "
-                        "enter (default: on with --target, off otherwise; also a 'shield' "
-                        "setting of --config)")
+                        "enter (default: on, since 0.2; --no-shield trains as 0.1 did; off in the "
+                        "thesis preset; also a 'shield' setting of --config)")
     p.set_defaults(func=cmd_train)
 
 

@@ -51,7 +51,8 @@ DIRL_HORIZON = 181
 
 #: The learner of the rooms' subtasks (continuous actions: SB3's Gaussian PPO).
 ROOMS_CONFIG = PpoConfig(n_envs=16, n_steps=32, batch_size=256, n_epochs=5,
-                         learning_rate=1e-3, net_arch=(64, 64), ent_coef=0.0)
+                         learning_rate=1e-3, net_arch=(64, 64), ent_coef=0.0,
+                         shield=False)
 #: Training steps per subtask (one door each; 15k left some subtasks at 0.97, 30k
 #: every one of eight at 0.997 or more, greedy or sampled).
 ROOMS_STEPS = 30_000

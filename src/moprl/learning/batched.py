@@ -94,6 +94,46 @@ def padded_distances(world: World, subtask: Subtask) -> torch.Tensor:
     return nn.functional.pad(d, (1, 1, 1, 1), value=far + 1)
 
 
+class _Bmm(torch.autograd.Function):
+    """``x @ w`` over a stack, ``(K, B, F) @ (K, F, H) -> (K, B, H)``, by numpy's
+    OpenBLAS, forward and backward.
+
+    In the pinned numerics (:mod:`moprl.numerics`) torch's BLAS, Intel's MKL, runs its
+    ``COMPATIBLE`` branch (SSE2 without FMA: the one branch MKL computes alike on Intel
+    and AMD), six times slower than OpenBLAS's Haswell kernel, which the pinned numerics
+    select on every AVX2 CPU and which gives the same bits on all of them (one thread,
+    the reduction order of the kernel fixed). The gradient with respect to ``x`` is
+    only computed when ``x`` needs it (the first layer's features do not).
+    """
+
+    @staticmethod
+    def forward(ctx: Any, x: torch.Tensor, w: torch.Tensor) -> torch.Tensor:
+        ctx.save_for_backward(x, w)
+        return torch.from_numpy(np.matmul(_np(x), _np(w)))
+
+    @staticmethod
+    def backward(ctx: Any, grad: torch.Tensor  # type: ignore[override]
+                 ) -> tuple[torch.Tensor | None, torch.Tensor]:
+        x, w = ctx.saved_tensors
+        g = _np(grad)
+        wn, xn = w.detach().numpy(), x.detach().numpy()
+        dx = torch.from_numpy(np.matmul(g, wn.transpose(0, 2, 1))) \
+            if ctx.needs_input_grad[0] else None
+        dw = torch.from_numpy(np.matmul(xn.transpose(0, 2, 1), g))
+        return dx, dw
+
+
+def _np(t: torch.Tensor) -> NDArray[np.float32]:
+    """A contiguous float32 numpy view (or copy) of ``t``, detached."""
+    return np.ascontiguousarray(t.detach().numpy())
+
+
+def _affine(b: torch.Tensor, x: torch.Tensor, w: torch.Tensor) -> torch.Tensor:
+    """``b + x @ w`` per stack slice (as ``torch.baddbmm``, by :class:`_Bmm`)."""
+    out: torch.Tensor = _Bmm.apply(x, w) + b
+    return out
+
+
 class _Stacked(nn.Module):
     """``K`` copies of the default policy's networks, one slice per subtask.
 
@@ -134,9 +174,9 @@ class _Stacked(nn.Module):
         """``x``: ``(K, B, F)`` -> action logits ``(K, B, 4)`` (the actor only)."""
         h = x
         for w, b in zip(self.pi_w, self.pi_b, strict=True):
-            h = torch.tanh(torch.baddbmm(b, h, w))
+            h = torch.tanh(_affine(b, h, w))
         feats = x[:, :, -4 * ACTION_FEATURES:].reshape(self.k, x.shape[1], 4, ACTION_FEATURES)
-        out: torch.Tensor = torch.baddbmm(self.act_b, h, self.act_w) + torch.einsum(
+        out: torch.Tensor = _affine(self.act_b, h, self.act_w) + torch.einsum(
             "kbaf,kf->kba", feats, SCORE_GAIN * self.score)
         if self.shield:
             out = out + shield_logits(feats)
@@ -147,18 +187,19 @@ class _Stacked(nn.Module):
         logits = self.logits(x)
         v = x
         for w, b in zip(self.vf_w, self.vf_b, strict=True):
-            v = torch.tanh(torch.baddbmm(b, v, w))
-        values = torch.baddbmm(self.val_b, v, self.val_w).squeeze(-1)
+            v = torch.tanh(_affine(b, v, w))
+        values = _affine(self.val_b, v, self.val_w).squeeze(-1)
         return logits, values
 
 
 class _Adam:
-    """Adam (Kingma & Ba, ICLR 2015) exactly as ``torch.optim.Adam`` computes it
-    without weight decay or AMSGrad (its single-tensor path): ``m <- lerp(m, g,
-    1 - b1)``, ``v <- b2 v + (1 - b2) g^2``, ``p <- p - lr / (1 - b1^t) * m /
-    (sqrt(v) / sqrt(1 - b2^t) + eps)``. Written out because constructing any
-    ``torch.optim`` optimizer imports ``torch._dynamo`` (about 1 s in every worker
-    process, a tenth of a four-room training run).
+    """Adam (Kingma & Ba, ICLR 2015) without weight decay or AMSGrad, one fused pass
+    over each parameter: ``m <- b1 m + (1 - b1) g``, ``v <- b2 v + (1 - b2) g^2``,
+    ``p <- p - lr / (1 - b1^t) * m / (sqrt(v) / sqrt(1 - b2^t) + eps)``, by the CPU
+    kernel of ``torch.optim.Adam(fused=True)`` (``torch._fused_adam_``: ten times
+    faster than the five elementwise passes of the single-tensor path on the batched
+    learner's parameters). Called directly because constructing any ``torch.optim``
+    optimizer imports ``torch._dynamo`` (about 1 s in every worker process).
 
     :param params: the parameters.
     :param lr: step size.
@@ -173,6 +214,7 @@ class _Adam:
         self.m = [torch.zeros_like(p) for p in self.params]
         self.v = [torch.zeros_like(p) for p in self.params]
         self.t = 0
+        self.steps = [torch.zeros((), dtype=torch.float32) for _ in self.params]
 
     def zero_grad(self) -> None:
         for p in self.params:
@@ -181,16 +223,15 @@ class _Adam:
     @torch.no_grad()
     def step(self) -> None:
         self.t += 1
+        live = [i for i, p in enumerate(self.params) if p.grad is not None]
+        for i in live:
+            self.steps[i].fill_(float(self.t))
         b1, b2 = self.betas
-        size = self.lr / (1 - b1 ** self.t)
-        root = math.sqrt(1 - b2 ** self.t)
-        for p, m, v in zip(self.params, self.m, self.v, strict=True):
-            if p.grad is None:
-                continue
-            g = p.grad
-            m.lerp_(g, 1 - b1)
-            v.mul_(b2).addcmul_(g, g, value=1 - b2)
-            p.addcdiv_(m, (v.sqrt() / root).add_(self.eps), value=-size)
+        torch._fused_adam_(
+            [self.params[i] for i in live], [self.params[i].grad for i in live],
+            [self.m[i] for i in live], [self.v[i] for i in live], [],
+            [self.steps[i] for i in live], lr=self.lr, beta1=b1, beta2=b2,
+            weight_decay=0.0, eps=self.eps, amsgrad=False, maximize=False)
 
 
 def _orthogonal(rows: int, cols: int, gain: float, gen: torch.Generator) -> torch.Tensor:
@@ -506,10 +547,9 @@ def import_state(model: _Stacked, i: int, state: dict[str, torch.Tensor]) -> Non
 def _clip_per_policy(model: _Stacked, max_norm: float) -> None:
     """Clip each policy's gradient to ``max_norm`` (its own total norm, as SB3)."""
     grads = [p.grad for p in model.parameters() if p.grad is not None]
-    sq = torch.zeros(model.k)
-    for g in grads:
-        sq += g.pow(2).reshape(model.k, -1).sum(dim=1)
-    coef = (max_norm / (sq.sqrt() + 1e-6)).clamp(max=1.0)
+    norms = torch.stack([torch.linalg.vector_norm(g.reshape(model.k, -1), dim=1)
+                         for g in grads])
+    coef = (max_norm / (torch.linalg.vector_norm(norms, dim=0) + 1e-6)).clamp(max=1.0)
     for g in grads:
         g.mul_(coef.reshape(-1, *([1] * (g.dim() - 1))))
 

@@ -78,9 +78,9 @@ class PpoConfig:
         obstacle now on its target cell leaves it and a neighbouring one enters, and a
         move riskier than the least risky of the four (leaving the area counts as
         certain failure) is never taken (masked in training and in execution;
-        :func:`~moprl.learning.ppo.shield_logits`). Off by default, so the default
-        learner's numbers stay as published; :meth:`resolve` turns it on for training
-        to a target unless the settings say otherwise (docs/learning.md, "The risk
+        :func:`~moprl.learning.ppo.shield_logits`). On by default since 0.2 (the
+        thesis preset and runs written by 0.1: off); it reads the grid world's
+        obstacle rules, so a domain's learner ignores it (docs/learning.md, "The risk
         shield").
     """
 
@@ -106,18 +106,17 @@ class PpoConfig:
     lr_schedule: str = "linear"
     target: float | None = None
     target_steps: int | None = None
-    shield: bool = False
+    shield: bool = True
 
     def to_json(self) -> dict[str, Any]:
-        """JSON-ready dict (the target settings and the shield only when set, so a run
-        trained without them keeps the manifest it always had)."""
+        """JSON-ready dict (the target settings only when set, so a run trained without
+        them keeps the manifest it always had; the shield always, since its default
+        changed in 0.2: a manifest without it was written by 0.1, shield off)."""
         d = asdict(self)
         d["net_arch"] = list(self.net_arch)
         for name in ("target", "target_steps"):
             if d[name] is None:
                 del d[name]
-        if not self.shield:
-            del d["shield"]
         return d
 
     @staticmethod
@@ -135,8 +134,9 @@ class PpoConfig:
                 where: str = "overrides") -> PpoConfig:
         """The effective learner settings: the named :meth:`preset`, then a settings
         file (:func:`load_config`), then ``overrides`` (checked like the file;
-        ``where`` names them in messages). With a ``target`` and the per-action
-        features, the ``shield`` is on unless the file or the overrides set it."""
+        ``where`` names them in messages). Unless the file or the overrides set the
+        ``shield``, it is on wherever the per-action features it needs are (the
+        default preset, or a ``target``) and off where they are turned off."""
         config = PpoConfig.preset(preset)
         given: set[str] = set()
         if file is not None:
@@ -146,7 +146,8 @@ class PpoConfig:
         if overrides:
             given |= set(overrides)
             config = config_from_mapping(config, overrides, where)
-        if "shield" not in given and config.target is not None and config.action_features:
+        if "shield" not in given and config.action_features and not config.shield \
+                and (config.target is not None or preset == "default"):
             config = replace(config, shield=True)
         return config
 
@@ -159,7 +160,8 @@ class PpoConfig:
             return PpoConfig()
         if name == "thesis":
             return PpoConfig(action_features=False, crop_features=True, rewards=THESIS_REWARDS,
-                             pick_mode=False, learner="sb3", lr_schedule="constant")
+                             pick_mode=False, learner="sb3", lr_schedule="constant",
+                             shield=False)
         raise MoprlError(f"unknown learner preset {name!r} (default or thesis)")
 
 
@@ -192,7 +194,8 @@ def max_target() -> float:
 
 #: What a run written before a setting existed used (:meth:`PpoConfig.from_json`).
 _LEGACY = PpoConfig(rewards=Rewards(), action_features=False, crop_features=True,
-                    pick_mode=False, codes=7, learner="sb3", group=10, lr_schedule="constant")
+                    pick_mode=False, codes=7, learner="sb3", group=10, lr_schedule="constant",
+                    shield=False)
 
 #: Allowed ranges of the numeric settings: (low, high, low included). Beyond them a
 #: setting is refused before anything is trained or written (outside them PyTorch
@@ -338,6 +341,8 @@ def config_from_mapping(base: PpoConfig, settings: Mapping[str, Any],
         if name in values and values[name] not in allowed:
             raise MoprlError(f"{where}: {name} must be {' or '.join(allowed)}, "
                              f"not {values[name]!r}")
+    if values.get("action_features") is False and "shield" not in values:
+        values["shield"] = False  # the shield masks by one of the action features
     out = replace(base, **values)
     _check_ranges(out, where)
     if out.shield and not out.action_features:

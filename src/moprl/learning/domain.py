@@ -254,7 +254,8 @@ def train_domain(domain: Domain, out: str | Path, steps: int, seed: int = 0, *,
     :param on_subtask: called after each subtask with (name, statistics, seconds).
     """
     global _WORKER_DOMAIN
-    config = config if config is not None else PpoConfig()
+    # the risk shield reads a grid world's obstacles: no domain learner uses it
+    config = replace(config if config is not None else PpoConfig(), shield=False)
     path = Path(out)
     run = DomainRun(path, domain, seed, steps, episodes, config)
     if (path / "manifest.json").exists():
