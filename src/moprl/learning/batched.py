@@ -130,7 +130,7 @@ def _np(t: torch.Tensor) -> NDArray[np.float32]:
 
 def _affine(b: torch.Tensor, x: torch.Tensor, w: torch.Tensor) -> torch.Tensor:
     """``b + x @ w`` per stack slice (as ``torch.baddbmm``, by :class:`_Bmm`)."""
-    out: torch.Tensor = _Bmm.apply(x, w) + b
+    out: torch.Tensor = _Bmm.apply(x, w) + b  # type: ignore[no-untyped-call]
     return out
 
 
@@ -224,11 +224,12 @@ class _Adam:
     def step(self) -> None:
         self.t += 1
         live = [i for i, p in enumerate(self.params) if p.grad is not None]
+        grads = [g for g in (self.params[i].grad for i in live) if g is not None]
         for i in live:
             self.steps[i].fill_(float(self.t))
         b1, b2 = self.betas
         torch._fused_adam_(
-            [self.params[i] for i in live], [self.params[i].grad for i in live],
+            [self.params[i] for i in live], grads,
             [self.m[i] for i in live], [self.v[i] for i in live], [],
             [self.steps[i] for i in live], lr=self.lr, beta1=b1, beta2=b2,
             weight_decay=0.0, eps=self.eps, amsgrad=False, maximize=False)
