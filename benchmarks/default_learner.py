@@ -5,7 +5,8 @@ For each seed, ``moprl train`` of a world's built-in subtask set at the thesis's
 fresh run directory) with this checkout and with an earlier commit (``--before``, run
 from a git worktree with ``PYTHONPATH``), alternating, then every task of the world
 (four rooms: the thesis's five; nine rooms: its three) planned with the conditioned
-model and its safest Pareto path measured over 600 controller episodes. Each side
+model and its safest Pareto path measured over 600 controller episodes. Both sides run
+from git worktrees of their commits (``--after``, default ``HEAD``). Each side
 uses its own defaults (the previous one: shield off, its own numerics), so the table
 is what a user gets from ``moprl train`` before and after.
 
@@ -15,8 +16,8 @@ subtask estimate (600 episodes), the worst subtask's name, and each task's measu
 success; then per version the mean and worst over the seeds and the ratio of the
 training times. ``--json FILE`` keeps the rows.
 
-Run: ``python benchmarks/default_learner.py --before 2e88285 [--world nine-rooms]
-[--seeds 0-9]``. The machine should be otherwise quiet (two cores: one run at a time).
+Run: ``python benchmarks/default_learner.py --before ef819da [--after HEAD]
+[--world nine-rooms] [--seeds 0-9]``. The machine should be otherwise quiet (two cores: one run at a time).
 """
 
 from __future__ import annotations
@@ -95,6 +96,9 @@ def one(src: Path, world: str, seed: int, cache: Path) -> dict[str, Any]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--before", required=True, help="the commit of the previous default")
+    ap.add_argument("--after", default="HEAD",
+                    help="the commit of the new default (default: HEAD; both sides run from "
+                         "worktrees, so editing the checkout meanwhile changes nothing)")
     ap.add_argument("--world", choices=sorted(SETS), default="four-rooms")
     ap.add_argument("--seeds", default="0-9")
     ap.add_argument("--json", metavar="FILE")
@@ -102,11 +106,12 @@ def main() -> None:
     seeds = parse_seeds(args.seeds)
     rows: list[dict[str, Any]] = []
     with tempfile.TemporaryDirectory() as tmp:
-        tree = Path(tmp) / "before"
-        subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(tree),
-                        args.before], check=True, capture_output=True)
+        trees = {"previous": Path(tmp) / "before", "new": Path(tmp) / "after"}
+        for name, commit in (("previous", args.before), ("new", args.after)):
+            subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach",
+                            str(trees[name]), commit], check=True, capture_output=True)
         try:
-            sides = {"previous": tree / "src", "new": ROOT / "src"}
+            sides = {name: tree / "src" for name, tree in trees.items()}
             caches = {name: Path(tmp) / f"cache-{name}" for name in sides}
             for seed in seeds:
                 for name, src in sides.items():
@@ -114,8 +119,9 @@ def main() -> None:
                     rows.append(row)
                     print(json.dumps(row), flush=True)
         finally:
-            subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force",
-                            str(tree)], check=False, capture_output=True)
+            for tree in trees.values():
+                subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force",
+                                str(tree)], check=False, capture_output=True)
     if args.json:
         Path(args.json).write_text(json.dumps(rows, indent=1) + "\n")
     report(rows, args.world)

@@ -17,7 +17,6 @@ import torch
 
 from moprl.learning.batched import (
     _Adam,
-    _Bmm,
     _Stacked,
     batched_features,
     estimate_stacked,
@@ -103,32 +102,6 @@ def test_exported_policy_acts_as_the_stacked_model(shield: bool) -> None:
         assert bool((ref_logits < -1000).any()) == shield  # some moves masked
         assert torch.allclose(values[i], ref_values, atol=1e-5)
         assert float(sd["action_net.score"].abs().sum()) > 0  # it was trained
-
-
-@pytest.mark.parametrize("needs_x", [True, False])
-def test_numpy_matrix_product_and_its_gradients_are_torch_s(needs_x: bool) -> None:
-    """``_Bmm`` (OpenBLAS) computes ``torch.bmm``'s product and gradients (to float32
-    rounding), and no gradient for an input that needs none."""
-    gen = torch.Generator().manual_seed(1)
-    x0, w0 = torch.randn(3, 7, 5, generator=gen), torch.randn(3, 5, 4, generator=gen)
-    g = torch.randn(3, 7, 4, generator=gen)
-    x, w = x0.clone().requires_grad_(needs_x), w0.clone().requires_grad_(True)
-    xr, wr = x0.clone().requires_grad_(needs_x), w0.clone().requires_grad_(True)
-    out = _Bmm.apply(x, w)
-    ref = torch.bmm(xr, wr)
-    assert torch.allclose(out, ref, atol=1e-5)
-    (out * g).sum().backward()
-    (ref * g).sum().backward()
-    assert w.grad is not None and wr.grad is not None
-    assert torch.allclose(w.grad, wr.grad, atol=1e-5)
-    if needs_x:
-        assert x.grad is not None and xr.grad is not None
-        assert torch.allclose(x.grad, xr.grad, atol=1e-5)
-    else:
-        assert x.grad is None
-    # strided inputs (a transposed view) give the same product
-    xt = x0.transpose(1, 2).contiguous().transpose(1, 2)
-    assert torch.allclose(_Bmm.apply(xt, w0), torch.bmm(x0, w0), atol=1e-5)
 
 
 def test_adam_is_torch_adam() -> None:

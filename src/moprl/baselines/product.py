@@ -55,6 +55,7 @@ from torch import nn
 from moprl import numerics
 from moprl.control.controller import CAUSES, Simulation
 from moprl.defaults import CONTROLLER_STEPS, EPISODES
+from moprl.learning.blas import use_openblas
 from moprl.learning.config import PpoConfig
 from moprl.learning.ppo import OneHotCrop, learn, sb3_learning_rate
 from moprl.learning.vecenv import BatchVecEnv
@@ -289,6 +290,7 @@ def train_product_policy(world: World, dfa: Dfa, steps: int, seed: int, mode: st
                                "features_extractor_kwargs": {
                                    "height": world.height, "width": world.width,
                                    "num_states": dfa.num_states}})
+    use_openblas(model.policy)
     if steps > 0:
         learn(model, steps)
     policy: ActorCriticPolicy = model.policy

@@ -40,6 +40,7 @@ from numpy.typing import NDArray
 from torch import nn
 
 from moprl.errors import MoprlError
+from moprl.learning.blas import stacked_affine
 from moprl.learning.config import PpoConfig, lr_fraction
 from moprl.learning.curves import curve_row
 from moprl.learning.ppo import (
@@ -94,46 +95,6 @@ def padded_distances(world: World, subtask: Subtask) -> torch.Tensor:
     return nn.functional.pad(d, (1, 1, 1, 1), value=far + 1)
 
 
-class _Bmm(torch.autograd.Function):
-    """``x @ w`` over a stack, ``(K, B, F) @ (K, F, H) -> (K, B, H)``, by numpy's
-    OpenBLAS, forward and backward.
-
-    In the pinned numerics (:mod:`moprl.numerics`) torch's BLAS, Intel's MKL, runs its
-    ``COMPATIBLE`` branch (SSE2 without FMA: the one branch MKL computes alike on Intel
-    and AMD), six times slower than OpenBLAS's Haswell kernel, which the pinned numerics
-    select on every AVX2 CPU and which gives the same bits on all of them (one thread,
-    the reduction order of the kernel fixed). The gradient with respect to ``x`` is
-    only computed when ``x`` needs it (the first layer's features do not).
-    """
-
-    @staticmethod
-    def forward(ctx: Any, x: torch.Tensor, w: torch.Tensor) -> torch.Tensor:
-        ctx.save_for_backward(x, w)
-        return torch.from_numpy(np.matmul(_np(x), _np(w)))
-
-    @staticmethod
-    def backward(ctx: Any, grad: torch.Tensor  # type: ignore[override]
-                 ) -> tuple[torch.Tensor | None, torch.Tensor]:
-        x, w = ctx.saved_tensors
-        g = _np(grad)
-        wn, xn = w.detach().numpy(), x.detach().numpy()
-        dx = torch.from_numpy(np.matmul(g, wn.transpose(0, 2, 1))) \
-            if ctx.needs_input_grad[0] else None
-        dw = torch.from_numpy(np.matmul(xn.transpose(0, 2, 1), g))
-        return dx, dw
-
-
-def _np(t: torch.Tensor) -> NDArray[np.float32]:
-    """A contiguous float32 numpy view (or copy) of ``t``, detached."""
-    return np.ascontiguousarray(t.detach().numpy())
-
-
-def _affine(b: torch.Tensor, x: torch.Tensor, w: torch.Tensor) -> torch.Tensor:
-    """``b + x @ w`` per stack slice (as ``torch.baddbmm``, by :class:`_Bmm`)."""
-    out: torch.Tensor = _Bmm.apply(x, w) + b  # type: ignore[no-untyped-call]
-    return out
-
-
 class _Stacked(nn.Module):
     """``K`` copies of the default policy's networks, one slice per subtask.
 
@@ -174,9 +135,9 @@ class _Stacked(nn.Module):
         """``x``: ``(K, B, F)`` -> action logits ``(K, B, 4)`` (the actor only)."""
         h = x
         for w, b in zip(self.pi_w, self.pi_b, strict=True):
-            h = torch.tanh(_affine(b, h, w))
+            h = torch.tanh(stacked_affine(b, h, w))
         feats = x[:, :, -4 * ACTION_FEATURES:].reshape(self.k, x.shape[1], 4, ACTION_FEATURES)
-        out: torch.Tensor = _affine(self.act_b, h, self.act_w) + torch.einsum(
+        out: torch.Tensor = stacked_affine(self.act_b, h, self.act_w) + torch.einsum(
             "kbaf,kf->kba", feats, SCORE_GAIN * self.score)
         if self.shield:
             out = out + shield_logits(feats)
@@ -187,8 +148,8 @@ class _Stacked(nn.Module):
         logits = self.logits(x)
         v = x
         for w, b in zip(self.vf_w, self.vf_b, strict=True):
-            v = torch.tanh(_affine(b, v, w))
-        values = _affine(self.val_b, v, self.val_w).squeeze(-1)
+            v = torch.tanh(stacked_affine(b, v, w))
+        values = stacked_affine(self.val_b, v, self.val_w).squeeze(-1)
         return logits, values
 
 

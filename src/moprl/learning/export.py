@@ -121,6 +121,7 @@ def ppo_model(run: Run, name: str, seed: int = 0, n_envs: int | None = None) -> 
     """
     from dataclasses import replace
 
+    from moprl.learning.blas import use_openblas
     from moprl.learning.ppo import ActionScorerPolicy, OneHotCrop, extractor_kwargs
     from moprl.learning.vecenv import SubtaskVecEnv
 
@@ -139,6 +140,7 @@ def ppo_model(run: Run, name: str, seed: int = 0, n_envs: int | None = None) -> 
                                "features_extractor_class": OneHotCrop,
                                "features_extractor_kwargs": extractor_kwargs(run.world, sub,
                                                                              cfg)})
+    use_openblas(model.policy)
     model.policy.load_state_dict(trained.state_dict())
     model.policy.set_training_mode(False)
     return model

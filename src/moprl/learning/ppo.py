@@ -50,8 +50,8 @@ What each lever gave (four-room small set, 5,000 steps, 600 estimation episodes;
 - the step size falling linearly to 1/20 over the rollouts (the default, both
   learners): seeds 0-4 0.979-0.983, worst 0.918; seeds 5-9 0.972-0.982, worst
   0.908 (batched learner); that run 0.993 greedy.
-- the risk shield (``PpoConfig.shield``; off by default so these numbers stay, on
-  when training to a target). Found by training to 0.995 without it (seed 1: 620,000
+- the risk shield (``PpoConfig.shield``; on by default since 0.2, the figures above
+  are without it). Found by training to 0.995 without it (seed 1: 620,000
   steps, 7 subtasks at their 50,000-step cap, worst 0.988) and replaying the capped
   subtasks' greedy policies for 20,000 episodes each: every failure a collision,
   40-70% of them into a cell an obstacle held (risk 0: the one-step risk ignored a
@@ -93,6 +93,7 @@ from torch import nn
 
 from moprl import numerics
 from moprl.defaults import SUBTASK_STEPS
+from moprl.learning.blas import use_openblas
 from moprl.learning.config import PpoConfig, lr_fraction
 from moprl.learning.curves import curve_row
 from moprl.learning.store import SubtaskStats
@@ -374,13 +375,15 @@ def extractor_kwargs(world: World, subtask: Subtask, config: PpoConfig,
 
 
 def make_policy(world: World, subtask: Subtask, config: PpoConfig) -> ActorCriticPolicy:
-    """A fresh policy network of the architecture PPO trains (for loading weights)."""
+    """A fresh policy network of the architecture PPO trains (for loading weights),
+    its products by OpenBLAS (:func:`~moprl.learning.blas.use_openblas`)."""
     cls = ActionScorerPolicy if config.action_features else ActorCriticPolicy
-    return cls(observation_space(subtask), spaces.Discrete(4),
-                             lr_schedule=lambda _: config.learning_rate,
-                             net_arch=list(config.net_arch),
-                             features_extractor_class=OneHotCrop,
-                             features_extractor_kwargs=extractor_kwargs(world, subtask, config))
+    policy = cls(observation_space(subtask), spaces.Discrete(4),
+                 lr_schedule=lambda _: config.learning_rate, net_arch=list(config.net_arch),
+                 features_extractor_class=OneHotCrop,
+                 features_extractor_kwargs=extractor_kwargs(world, subtask, config))
+    use_openblas(policy)
+    return policy
 
 
 class _Progress(BaseCallback):
@@ -491,6 +494,7 @@ def train_policy(world: World, subtask: Subtask, steps: int, seed: int,
                                "features_extractor_class": OneHotCrop,
                                "features_extractor_kwargs": extractor_kwargs(
                                    world, subtask, config, avoid)})
+    use_openblas(model.policy)
     if init is not None:
         model.policy.load_state_dict(init)
     if steps > 0:
