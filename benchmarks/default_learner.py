@@ -17,7 +17,8 @@ success; then per version the mean and worst over the seeds and the ratio of the
 training times. ``--json FILE`` keeps the rows.
 
 Run: ``python benchmarks/default_learner.py --before ef819da [--after HEAD]
-[--world nine-rooms] [--seeds 0-9]``. The machine should be otherwise quiet (two cores: one run at a time).
+[--world nine-rooms] [--seeds 0-9]``. The machine should be otherwise quiet (two
+cores: one run at a time).
 """
 
 from __future__ import annotations
