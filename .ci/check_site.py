@@ -13,7 +13,10 @@ import re
 import sys
 from pathlib import Path
 
-RAW = re.compile(r":(?:py:)?(?:class|func|mod|meth|attr|data|exc|obj|const):(?:<code>|`)")
+#: A role that reached a page: its target became code, the role's name stayed text. (A
+#: role quoted on purpose, inside a code span as in docs/design.md, keeps its backticks
+#: inside the code element and is not matched.)
+RAW = re.compile(r":(?:py:)?(?:class|func|mod|meth|attr|data|exc|obj|const):<code>")
 
 
 def main(site: Path) -> int:
