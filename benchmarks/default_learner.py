@@ -133,8 +133,9 @@ def report(rows: list[dict[str, Any]], world: str) -> None:
     tasks = list(rows[0]["tasks"])
     print(f"\n### {world}: previous default against the new one, seeds "
           f"{rows[0]['seed']}-{rows[-1]['seed']}\n")
+    heads = [f"`{t}`".replace("|", "\\|") for t in tasks]  # a pipe in a cell: escaped
     print("| seed | version | shield | train s | peak MB | mean subtask | worst subtask | "
-          + " | ".join(f"`{t}`" for t in tasks) + " |")
+          + " | ".join(heads) + " |")
     print("|---:|---|---|---:|---:|---:|---|" + "---:|" * len(tasks))
     for r in rows:
         print(f"| {r['seed']} | {r['version']} | {'on' if r['shield'] else 'off'} | "
@@ -142,7 +143,7 @@ def report(rows: list[dict[str, Any]], world: str) -> None:
               f"{r['worst']:.3f} ({r['worst_subtask']}) | "
               + " | ".join(f"{r['tasks'][t]:.3f}" for t in tasks) + " |")
     print("\n| version | train s (mean) | mean subtask | worst subtask (any seed) | "
-          + " | ".join(f"`{t}` mean / worst" for t in tasks) + " |")
+          + " | ".join(f"{h} mean / worst" for h in heads) + " |")
     print("|---|---:|---:|---:|" + "---:|" * len(tasks))
     means = {}
     for name in ("previous", "new"):

@@ -24,7 +24,8 @@ oneDNN                        not used (``torch.backends.mkldnn`` off) and cappe
 numpy's SIMD loops            nothing above ``X86_V3`` (AVX2 + FMA): the AVX-512
                               targets disabled (``NPY_DISABLE_CPU_FEATURES``)
 OpenBLAS (numpy)              ``OPENBLAS_CORETYPE=Haswell`` (its AVX2 kernels;
-                              the batched learner's matrix products run here)
+                              the grid learners' matrix products run here,
+                              :mod:`moprl.learning.blas`)
 threads                       one intra-op torch thread and one OpenBLAS thread
                               (``OPENBLAS_NUM_THREADS=1``) per process
                               (parallelism comes from worker processes, whose
