@@ -176,8 +176,10 @@ def evaluate_paths(run: Run | DomainRun, result: Plan, paths: Sequence[ParetoPat
             world = run.world
         estimates = (list(path.edge_success) if path.edge_success
                      else [run.statistics[n].success for n in path.subtasks])
+        greedy = [deterministic or bool(getattr(run.statistics.get(n), "deterministic",
+                                                False)) for n in path.subtasks]
         rep = path_report(result.task, path.subtasks, (path.success, path.cost), world,
-                          dfa, sim, choice=choice, subtask_success=estimates)
+                          dfa, sim, choice=choice, subtask_success=estimates, greedy=greedy)
         out.append(Evaluation(path, sim, rep))
     return out
 

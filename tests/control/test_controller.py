@@ -242,3 +242,23 @@ def test_a_world_with_more_atoms_than_a_mask_holds() -> None:
     late = compile("F R100", letters=world.letters)  # an atom past bit 64 (room 100)
     assert simulate(world, path, [greedy_to_goal] * 2, late, episodes=20, seed=1
                     ).successes == 0
+
+
+def test_the_report_says_how_the_subtasks_acted() -> None:
+    """``actions`` follows each subtask's own mode: a path whose subtasks all ran
+    greedily is ``deterministic`` even when the controller did not force it."""
+    from moprl.control.controller import Simulation
+    from moprl.control.report import path_report
+
+    dfa = compile("F a")
+    sim = Simulation(4, np.array([True, True, False, True]), np.array([5, 6, 30, 7]),
+                     ["", "", "step cap", ""], False, 30)
+
+    def actions(greedy: list[bool] | None) -> str:
+        rep = path_report("F a", ["x", "y"], (0.9, 6.0), None, dfa, sim, greedy=greedy)
+        return rep.measured.actions
+
+    assert actions([True, True]) == "deterministic"
+    assert actions([False, False]) == "stochastic"
+    assert actions([True, False]) == "mixed"
+    assert actions(None) == "stochastic"  # no modes given: the simulation's flag

@@ -115,10 +115,106 @@ def test_the_controller_runs_a_gym_domain_with_its_monitor() -> None:
     ({"actions": [5]}, "not actions of the environment"),
     ({"regions": {"start": at(1)}}, "names the start vertex"),
     ({"atoms": ["a", "a"]}, "distinct"),
+    # the newcomer's mistakes, each named at construction
+    ({"atoms": "end"}, "not the string 'end'"),
+    ({"label": lambda s: "end" if s.info["pos"] == 7 else ""}, r"label\(state\) is the string"),
+    ({"label": 3}, "label must be a function"),
+    ({"observe": "flat"}, "observe must be a function"),
+    ({"regions": {}}, "regions is empty"),
+    ({"regions": {"a": at(3), "end": "cell 7"}}, "region 'end' must be a function"),
+    ({"regions": {"a": lambda s: np.array([True, False]), "end": at(7)}},
+     "region 'a' answered ndarray"),
+    ({"subtasks": []}, "non-empty list of GymSubtask"),
+    ({"subtasks": GymSubtask("start", "a")}, "non-empty list of GymSubtask"),
+    ({"subtasks": [GymSubtask("start", "a"), GymSubtask("start", "a")]},
+     r"two subtasks are named 'start->a'.*GymSubtask\(name=\.\.\.\)"),
+    ({"subtasks": [GymSubtask("start", "a", labels="a")]}, "labels is the string 'a'"),
+    ({"observe": lambda s: np.array([np.nan])}, "NaN or infinite"),
+    ({"actions": "01"}, "list of environment actions"),
+    ({"areas": ["nowhere"]}, "are not regions"),
 ])
 def test_bad_domains_are_refused_with_a_message(kw: dict[str, Any], message: str) -> None:
     with pytest.raises(DomainError, match=message):
         line(**kw)
+
+
+def test_make_env_must_make_an_environment() -> None:
+    with pytest.raises(DomainError, match="make_env must be a function"):
+        GymDomain(Line(), label=lambda s: set(), atoms=["a"], regions={"a": at(3)})  # type: ignore[arg-type]
+    with pytest.raises(DomainError, match=r"make_env\(\) returned NoneType"):
+        GymDomain(lambda: None, label=lambda s: set(), atoms=["a"],  # type: ignore[arg-type, return-value]
+                  regions={"a": at(3)})
+
+
+def test_an_observation_that_changes_shape_is_named() -> None:
+    d = line(observe=lambda s: np.zeros(1 if s.info["pos"] == 1 else 2, dtype=np.float32))
+    eps = d.episodes(1, 0)
+    eps.reset()
+    eps.step(np.array([1]), np.array([True]))  # pos 2: a two-element observation
+    with pytest.raises(DomainError, match=r"shape \(2,\), at the first reset \(1,\)"):
+        eps.observe(d.subtasks[0], np.array([0]))
+
+
+def test_area_only_regions_are_left_out_of_generated_subtasks() -> None:
+    d = line(subtasks=None, areas=["pit"])
+    names = {s.name for s in d.subtasks}
+    assert names == {"start->a", "start->end", "a->end", "end->a"}
+    assert not any("pit" in n for n in names)
+    # still usable as an operation area of a listed subtask
+    d2 = line(subtasks=[GymSubtask("start", "a", area="pit")], areas=["pit"])
+    assert d2.subtasks[0].area == "pit"
+
+
+class Shifted(Line):
+    """``Line`` with ``Discrete(3, start=1)``: actions 1 left, 2 right, 3 stay."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.action_space = spaces.Discrete(3, start=1)
+
+    def step(self, action: int) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        assert self.action_space.contains(action), action
+        return super().step(int(action) - 1)
+
+
+def test_a_discrete_space_that_does_not_start_at_zero_is_mapped() -> None:
+    d = GymDomain(Shifted, label=lambda s: set(), atoms=["a"], regions={"a": at(3)})
+    space = d.action_space(d.subtasks[0])
+    assert isinstance(space, spaces.Discrete) and space.n == 3 and int(space.start) == 0
+    assert d.env_actions(np.array([0, 1, 2])).tolist() == [1, 2, 3]
+    eps = d.episodes(1, 0)
+    eps.reset()
+    eps.step(np.array([1]), np.array([True]))  # policy action 1 = env action 2 = right
+    assert eps.states[0] is not None and eps.states[0].info["pos"] == 2
+
+
+class Keyed(gym.Env[dict[str, Any], int]):
+    """``Line`` with a Dict observation: the cell and whether cell 3 was visited."""
+
+    def __init__(self) -> None:
+        self.observation_space = spaces.Dict({"pos": spaces.Discrete(8),
+                                              "seen": spaces.MultiBinary(1)})
+        self.action_space = spaces.Discrete(3)
+        self.line = Line()
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None,
+              ) -> tuple[dict[str, Any], dict[str, Any]]:
+        obs, info = self.line.reset(seed=seed)
+        return {"pos": int(obs[0]), "seen": np.array([0], dtype=np.int8)}, info
+
+    def step(self, action: int) -> tuple[dict[str, Any], float, bool, bool, dict[str, Any]]:
+        obs, r, term, trunc, info = self.line.step(action)
+        return ({"pos": int(obs[0]), "seen": np.array([int(obs[0] >= 3)], dtype=np.int8)},
+                r, term, trunc, info)
+
+
+def test_a_dict_observation_is_flattened_by_default() -> None:
+    d = GymDomain(Keyed, label=lambda s: set(), atoms=["a"], regions={"a": at(3)})
+    eps = d.episodes(1, 0)
+    eps.reset()
+    obs = eps.observe(d.subtasks[0], np.array([0]))
+    # Discrete(8) one-hot (cell 1), then the MultiBinary bit
+    assert obs.shape == (1, 9) and obs[0].tolist() == [0, 1, 0, 0, 0, 0, 0, 0, 0]
 
 
 def test_fingerprint_is_the_same_in_every_process_and_changes_with_the_domain() -> None:

@@ -169,3 +169,31 @@ def test_every_generated_subtask_is_completed_by_following_its_path(layout: obje
             reached |= res.reached
             done |= res.done
         assert reached.all(), (sub.name, b.eps.pos[~reached][:2])
+
+
+def test_atoms_are_unique_for_any_layout_size() -> None:
+    """``c{r}{c}`` would name (1, 11) and (11, 1) alike: rows or columns from 10 on
+    are written with a separator, the small layouts keep DiRL's names."""
+    from moprl.domains.rooms import atom
+
+    assert atom((1, 2)) == "c12" and atom((1, 11)) == "c1_11" and atom((11, 1)) == "c11_1"
+    rooms = [(r, c) for r in range(12) for c in range(12)]
+    assert len({atom(x) for x in rooms}) == len(rooms)
+
+
+@pytest.mark.parametrize(("kw", "message"), [
+    ({"chains": [[(0, 0), (0, 2)]]}, r"no door joins \(0, 0\) and \(0, 2\)"),
+    ({"chains": [[(0, 0), (0, 4)]]}, r"room \(0, 4\) is outside"),
+    ({"chains": [[(0, 0)]]}, "at least two rooms"),
+    ({"chains": [[(0, 0), (0, 1), (0, 0)]]}, "none twice"),
+    ({"chains": [[(0, 0), (0, 1)], [(0, 0), (0, 1)]]}, r"c00->c01 given more than once"),
+    ({"chains": ["c00c01"]}, "sequence of \\(row, column\\) rooms"),
+    ({"only": "c00->c01"}, "not the string 'c00->c01'"),
+    ({"only": ["c00->c99"]}, "no subtask named 'c00->c99'"),
+])
+def test_bad_rooms_arguments_are_refused(kw: dict[str, object], message: str) -> None:
+    from moprl.domains.base import DomainError
+
+    with pytest.raises(DomainError, match=message):
+        RoomsDomain(ROOMS16, **kw)  # type: ignore[arg-type]
+    assert RoomsDomain(ROOMS16, only=["c00->c01"]).subtasks[0].name == "c00->c01"

@@ -64,6 +64,12 @@ def test_reach_avoid_unsat_explains() -> None:
     result = plan(four_rooms_hlm(), "F g & G !r2 & G !r3")
     assert not result.satisfiable
     assert "{r2}" in result.explain() or "{r3}" in result.explain()
+    # picking from an empty front says why, instead of an IndexError
+    from moprl.errors import Unsatisfiable
+
+    for pick in (result.safest, result.cheapest):
+        with pytest.raises(Unsatisfiable, match="no path to pick"):
+            pick()
 
 
 def test_task_sizes_on_four_rooms() -> None:

@@ -53,7 +53,8 @@ class Measured:
     :param successes: successful episodes.
     :param failures: episodes per failure cause (every cause of
         :data:`~moprl.control.controller.CAUSES`).
-    :param actions: ``"deterministic"`` or ``"stochastic"``.
+    :param actions: how the path's subtasks acted: ``"deterministic"`` (every one
+        greedily), ``"stochastic"`` (every one by sampling) or ``"mixed"``.
     :param step_cap: the episode's step cap.
     """
 
@@ -283,13 +284,16 @@ def range_cost_bound(sim: Simulation, eps_share: float = HOEFFDING_EPS) -> CostB
 def path_report(task: str, names: Sequence[str], estimated: tuple[float, float],
                 world: World | None, dfa: Dfa, sim: Simulation, *, eps: float = HOEFFDING_EPS,
                 confidence: float = 0.95, choice: str | None = None,
-                subtask_success: Sequence[float] | None = None) -> PathReport:
+                subtask_success: Sequence[float] | None = None,
+                greedy: Sequence[bool] | None = None) -> PathReport:
     """The report of one simulated path (see :class:`PathReport`).
 
     :param world: the grid world (its shortest cost is the cost bound's lower end);
         ``None`` for another domain (:func:`range_cost_bound`).
     :param subtask_success: the estimated success of each subtask of the path; with
         it (and a simulation that recorded stages) the report has per-subtask stages.
+    :param greedy: whether each subtask acted greedily (its estimated mode, or all
+        forced greedy); default: the simulation's own flag for every one.
     """
     n, k = sim.episodes, sim.successes
     p = sim.success_rate
@@ -300,8 +304,11 @@ def path_report(task: str, names: Sequence[str], estimated: tuple[float, float],
         stages = tuple(StageReport(name, est, started, done) for name, est, (started, done)
                        in zip(names, subtask_success, sim.stage_rates(len(names)),
                               strict=True))
-    measured = Measured(p, sim.cost, sim.cost_std, n, k, sim.failures(),
-                        "deterministic" if sim.deterministic else "stochastic", sim.max_steps)
+    modes = set(greedy) if greedy else {sim.deterministic}
+    actions = ("mixed" if len(modes) == 2 else
+               "deterministic" if modes == {True} else "stochastic")
+    measured = Measured(p, sim.cost, sim.cost_std, n, k, sim.failures(), actions,
+                        sim.max_steps)
     return PathReport(task, tuple(names), Estimated(*estimated), measured,
                       HoeffdingBound(eps, delta, 1 - delta, max(0.0, p - eps),
                                      min(1.0, p + eps)),

@@ -217,7 +217,11 @@ def capabilities(domain: Domain) -> Capabilities:
 
 
 def check_atoms(atoms: Sequence[str]) -> tuple[str, ...]:
-    """``atoms`` as a tuple, checked: distinct non-empty names, at most :data:`MAX_ATOMS`."""
+    """``atoms`` as a tuple, checked: distinct non-empty names, at most :data:`MAX_ATOMS`
+    (a single string is refused: ``"goal"`` would be four atoms)."""
+    if isinstance(atoms, str | bytes):
+        raise DomainError(f"atoms must be a sequence of names, not the string {atoms!r} "
+                          f"(for one atom: [{atoms!r}])")
     out = tuple(atoms)
     if len(out) > MAX_ATOMS:
         raise DomainError(f"a domain has at most {MAX_ATOMS} atoms, this one {len(out)}")

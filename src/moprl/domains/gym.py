@@ -90,8 +90,39 @@ class GymSubtask:
     max_steps: int = 100
 
 
-def _flatten(state: GymState) -> NDArray[np.float32]:
-    return np.asarray(state.obs, dtype=np.float32).ravel()
+def _flattener(space: spaces.Space[Any]) -> Callable[[GymState], NDArray[np.float32]]:
+    """The default ``observe``: the observation as a flat float array; a ``Dict`` or
+    ``Tuple`` observation through ``gymnasium.spaces.flatten`` (one-hot for its
+    discrete parts), in the space's own order."""
+    if isinstance(space, spaces.Dict | spaces.Tuple):
+        def flat(state: GymState) -> NDArray[np.float32]:
+            return np.asarray(spaces.flatten(space, state.obs), dtype=np.float32)
+    else:
+        def flat(state: GymState) -> NDArray[np.float32]:
+            return np.asarray(state.obs, dtype=np.float32).ravel()
+    return flat
+
+
+def _callable(value: Any, what: str, optional: bool = True) -> None:
+    if (value is not None or not optional) and not callable(value):
+        raise DomainError(f"{what} must be a function, not {type(value).__name__}")
+
+
+def _is_bool(value: Any) -> bool:
+    return isinstance(value, bool | np.bool_)
+
+
+def _names(value: Any, what: str) -> frozenset[str]:
+    """A collection of atom names (a single string is refused: it is not a set of
+    atoms but their characters)."""
+    if isinstance(value, str | bytes):
+        raise DomainError(f"{what} is the string {value!r}; give a collection of atoms "
+                          f"such as {{{value!r}}}")
+    try:
+        return frozenset(value)
+    except TypeError:
+        raise DomainError(f"{what} must be a collection of atoms, not "
+                          f"{type(value).__name__}") from None
 
 
 class GymDomain:
@@ -102,9 +133,11 @@ class GymDomain:
     :param atoms: every atom ``label`` can return.
     :param regions: region name -> membership predicate.
     :param subtasks: the subtasks (default: one per ordered pair of distinct regions,
-        from the start and from every region when ``place`` is given).
+        from the start and from every region when ``place`` is given; regions named in
+        ``areas`` are never a generated subtask's start or goal).
     :param observe: a policy's observation of a state (a float array; default: the
-        environment's observation, flattened).
+        environment's observation, flattened; a ``Dict`` or ``Tuple`` observation by
+        ``gymnasium.spaces.flatten``).
     :param actions: the actions a policy may use, for a ``Discrete`` action space
         (policy action ``i`` is environment action ``actions[i]``); default all.
     :param place: puts a freshly reset environment in a region (returns its
@@ -119,6 +152,14 @@ class GymDomain:
         (for potential-based reward shaping during training; default none).
     :param version: a string you change when the environment changes in a way the
         fingerprint cannot see (it covers the names, settings and the functions' code).
+    :param areas: regions that are only operation areas (a room a subtask must stay
+        in, not a place to go to): left out of the generated subtasks.
+
+    Everything is checked here, with a message naming the argument: the functions are
+    callable, ``atoms`` and ``label``'s result are collections of atom names (not a
+    string), ``make_env()`` returns an environment, at the first reset every region
+    answers a bool and ``observe`` a finite array, and ``regions``/``subtasks`` are
+    not empty.
     """
 
     capabilities = Capabilities()
@@ -133,14 +174,37 @@ class GymDomain:
                  start: str = "start", name: str = "gym",
                  snapshot: Callable[[GymState], Any] | None = None,
                  distance: Callable[[GymState, SubtaskSpec], float] | None = None,
-                 version: str = "") -> None:
+                 version: str = "", areas: Iterable[str] = ()) -> None:
+        _callable(make_env, "make_env", optional=False)
+        _callable(label, "label", optional=False)
+        for what, fn in (("observe", observe), ("place", place), ("failure", failure),
+                         ("snapshot", snapshot), ("distance", distance)):
+            _callable(fn, what)
+        if not isinstance(regions, Mapping):
+            raise DomainError("regions must map region names to predicates, not "
+                              f"{type(regions).__name__}")
+        if not regions:
+            raise DomainError("regions is empty: subtasks go from region to region, so a "
+                              "domain needs at least one (a goal)")
+        for key, pred in regions.items():
+            if not isinstance(key, str) or not key:
+                raise DomainError(f"region names must be non-empty strings, not {key!r}")
+            _callable(pred, f"region {key!r}", optional=False)
+        if subtasks is not None and (isinstance(subtasks, str | GymSubtask)
+                                     or len(subtasks) == 0):
+            raise DomainError("subtasks must be a non-empty list of GymSubtask (or None: "
+                              "one per ordered pair of regions)")
         self.make_env = make_env
         self.label = label
         self.atoms = check_atoms(atoms)
         self.regions = dict(regions)
+        self.areas = _names(areas, "areas")
+        unknown = sorted(self.areas - set(self.regions))
+        if unknown:
+            raise DomainError(f"areas {unknown} are not regions (regions: "
+                              f"{', '.join(self.regions)})")
         if start in self.regions:
             raise DomainError(f"{start!r} names the start vertex; no region may have it")
-        self.observe_fn = observe or _flatten
         self.place = place
         self.failure = failure
         self.reset_seed = reset_seed
@@ -151,16 +215,37 @@ class GymDomain:
         self.version = version
         self.letters: tuple[Letter, ...] | None = None
         probe = make_env()
+        if not isinstance(probe, gym.Env):
+            raise DomainError(f"make_env() returned {type(probe).__name__}, not a "
+                              "gymnasium.Env")
         try:
+            self.observe_fn = observe or _flattener(probe.observation_space)
             obs, info = probe.reset(seed=reset_seed if reset_seed is not None else 0)
             state = GymState(probe, obs, dict(info))
             self.start_letter: Letter = self._letter(state)
-            example = np.asarray(self.observe_fn(state), dtype=np.float32)
+            for key, pred in self.regions.items():
+                answer = pred(state)
+                if not _is_bool(answer):
+                    raise DomainError(f"region {key!r} answered {type(answer).__name__} at "
+                                      "the first reset; a region is a predicate: return a "
+                                      "bool")
+            try:
+                example = np.asarray(self.observe_fn(state), dtype=np.float32)
+            except (TypeError, ValueError) as e:
+                raise DomainError(f"observe could not make a float array of the first "
+                                  f"observation ({type(obs).__name__}: {e}); pass "
+                                  "observe= to say what a policy sees") from None
+            if not np.isfinite(example).all():
+                raise DomainError("observe gave NaN or infinite values at the first reset; "
+                                  "a policy's observation must be finite")
             space = probe.action_space
         finally:
             probe.close()
         self._obs_space = spaces.Box(-np.inf, np.inf, example.shape, dtype=np.float32)
         if actions is not None:
+            if isinstance(actions, str | bytes) or not isinstance(actions, Sequence):
+                raise DomainError(f"actions must be a list of environment actions, not "
+                                  f"{actions!r}")
             if not isinstance(space, spaces.Discrete):
                 raise DomainError("actions= restricts a Discrete action space; this "
                                   f"environment's is {type(space).__name__}")
@@ -169,22 +254,38 @@ class GymDomain:
                 raise DomainError(f"actions {bad or '[]'} are not actions of the environment")
             self._actions: NDArray[np.int64] | None = np.asarray(actions, dtype=np.int64)
             self._action_space: spaces.Space[Any] = spaces.Discrete(len(actions))
-        elif isinstance(space, spaces.Discrete | spaces.Box):
+        elif isinstance(space, spaces.Discrete):
+            # a policy's actions are 0..n-1; a space that starts elsewhere is mapped
+            start_at = int(space.start)
+            self._actions = (None if start_at == 0 else
+                             np.arange(start_at, start_at + int(space.n), dtype=np.int64))
+            self._action_space = spaces.Discrete(int(space.n))
+        elif isinstance(space, spaces.Box):
             self._actions = None
             self._action_space = space
         else:
             raise DomainError(f"a {type(space).__name__} action space is not supported "
                               "(Discrete or Box)")
         listed = subtasks if subtasks is not None else self._generated()
+        for given in listed:
+            if not isinstance(given, GymSubtask):
+                raise DomainError(f"subtasks must be GymSubtask objects, not "
+                                  f"{type(given).__name__}")
         self.subtasks = tuple(self._spec(s) for s in listed)
-        names = [s.name for s in self.subtasks]
-        if len(set(names)) != len(names):
-            raise DomainError("two subtasks have the same name")
+        seen: set[str] = set()
+        for spec in self.subtasks:
+            if spec.name in seen:
+                raise DomainError(f"two subtasks are named {spec.name!r}; give one of them "
+                                  "another name with GymSubtask(name=...)")
+            seen.add(spec.name)
+        if not self.subtasks:
+            raise DomainError("no subtask: every region is only an area (areas=)")
 
     # ------------------------------------------------------------- subtasks
     def _generated(self) -> list[GymSubtask]:
-        starts = [self.start] + (list(self.regions) if self.place is not None else [])
-        return [GymSubtask(a, b) for a in starts for b in self.regions if a != b]
+        places = [r for r in self.regions if r not in self.areas]
+        starts = [self.start] + (places if self.place is not None else [])
+        return [GymSubtask(a, b) for a in starts for b in places if a != b]
 
     def _spec(self, s: GymSubtask) -> SubtaskSpec:
         name = s.name or f"{s.start}->{s.goal}"
@@ -198,9 +299,10 @@ class GymDomain:
         if s.start != self.start and self.place is None:
             raise DomainError(f"subtask {name!r} starts in region {s.start!r}: the domain "
                               "needs a place= function to put an episode there")
-        labels = (frozenset(s.labels) if s.labels is not None
+        labels = (_names(s.labels, f"subtask {name!r}: labels") if s.labels is not None
                   else frozenset({s.goal}) & frozenset(self.atoms))
-        possible = frozenset(s.possible) if s.possible is not None else frozenset(self.atoms)
+        possible = (_names(s.possible, f"subtask {name!r}: possible") if s.possible is not None
+                    else frozenset(self.atoms))
         for atom in labels | possible:
             letter_mask(self.atoms, {atom})  # an unknown atom is refused
         return SubtaskSpec(name, s.start, s.goal, labels, possible, None, int(s.max_steps),
@@ -208,7 +310,7 @@ class GymDomain:
 
     # ------------------------------------------------------------ interface
     def _letter(self, state: GymState) -> Letter:
-        return frozenset(self.label(state))
+        return _names(self.label(state), "label(state)")
 
     def episodes(self, n: int, seed: int | np.random.Generator | None) -> GymEpisodes:
         """``n`` environments, reset with seeds from ``seed``'s Generator."""
@@ -284,7 +386,7 @@ class GymEpisodes:
 
     def _set(self, i: int, state: GymState) -> None:
         self.states[i] = state
-        self._masks[i] = letter_mask(self.domain.atoms, self.domain.label(state))
+        self._masks[i] = letter_mask(self.domain.atoms, self.domain._letter(state))
         for _, known in self._cache.values():
             known[i] = False
 
@@ -341,7 +443,12 @@ class GymEpisodes:
         shape = self.domain._obs_space.shape
         out = np.empty((len(idx), *shape), dtype=np.float32)
         for j, i in enumerate(np.asarray(idx).tolist()):
-            out[j] = fn(self._state(i))
+            value = np.asarray(fn(self._state(i)), dtype=np.float32)
+            if value.shape != shape:
+                raise DomainError(f"observe gave an array of shape {value.shape}, at the "
+                                  f"first reset {shape}: a policy's observation keeps one "
+                                  "shape")
+            out[j] = value
         return out
 
     def _region(self, name: str) -> NDArray[np.bool_]:

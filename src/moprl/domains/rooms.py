@@ -29,6 +29,7 @@ phi1-phi5 of DiRL's 16-rooms experiment are :data:`PHI` (LTLf over the centre at
 from __future__ import annotations
 
 import hashlib
+import itertools
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -50,8 +51,11 @@ SIDE = 2.5
 
 
 def atom(room: Room) -> str:
-    """The atom of a room's centre."""
-    return f"c{room[0]}{room[1]}"
+    """The atom of a room's centre: ``c12`` for row 1, column 2 (DiRL's names); with a
+    row or column of 10 or more ``c1_12``, so that no two rooms of any layout share
+    one ((1, 11) and (11, 1) would both be ``c111``)."""
+    r, c = room
+    return f"c{r}{c}" if r < 10 and c < 10 else f"c{r}_{c}"
 
 
 @dataclass(frozen=True)
@@ -242,6 +246,29 @@ def chain_subtask(chain: Sequence[Room], max_steps: int = 30,
                         " ".join(atom(r) for r in ch)), geo)
 
 
+def _checked_chain(layout: Layout, chain: Sequence[Room]) -> tuple[Room, ...]:
+    """``chain`` as a tuple of rooms, refused unless it is at least two distinct rooms
+    of ``layout``, each joined to the next by a door."""
+    if isinstance(chain, str):
+        raise DomainError(f"a chain is a sequence of (row, column) rooms, not {chain!r}")
+    try:
+        rooms = tuple((int(r), int(c)) for r, c in chain)
+    except (TypeError, ValueError):
+        raise DomainError(f"a chain is a sequence of (row, column) rooms, not "
+                          f"{chain!r}") from None
+    if len(rooms) < 2 or len(set(rooms)) != len(rooms):
+        raise DomainError(f"chain {rooms}: at least two rooms, none twice")
+    for room in rooms:
+        if not layout.has(room):
+            raise DomainError(f"chain {rooms}: room {room} is outside layout {layout.name!r} "
+                              f"({layout.rows} x {layout.cols})")
+    for a, b in itertools.pairwise(rooms):
+        if not layout.door(a, b):
+            raise DomainError(f"chain {rooms}: no door joins {a} and {b} in layout "
+                              f"{layout.name!r}")
+    return rooms
+
+
 def shortest_chain(layout: Layout, a: Room, b: Room) -> tuple[Room, ...] | None:
     """A shortest chain of rooms joined by doors from ``a`` to ``b`` (breadth first,
     neighbours in the order up, left, down, right), or ``None``."""
@@ -319,10 +346,25 @@ class RoomsDomain:
         self.layout = layout
         self.longest = longest
         self.max_steps = max_steps
+        if isinstance(only, str):
+            raise DomainError(f"only must be a collection of subtask names, not the string "
+                              f"{only!r} (for one subtask: [{only!r}])")
         self.only = None if only is None else frozenset(only)
         made = (room_subtasks(layout, longest, max_steps) if chains is None
-                else [chain_subtask(ch, max_steps) for ch in chains])
+                else [chain_subtask(_checked_chain(layout, ch), max_steps) for ch in chains])
+        names = [s.name for s, _ in made]
+        twice = sorted({n for n in names if names.count(n) > 1})
+        if twice:
+            raise DomainError(f"chains: {', '.join(twice)} given more than once")
+        if self.only is not None:
+            unknown = sorted(self.only - set(names))
+            if unknown:
+                raise DomainError(f"only: no subtask named {', '.join(map(repr, unknown))} "
+                                  f"in layout {layout.name!r}")
         pairs = [(s, g) for s, g in made if self.only is None or s.name in self.only]
+        if not pairs:
+            raise DomainError(f"layout {layout.name!r}: no subtask to train (chains or only "
+                              "select none)")
         self._geo = {s.name: g for s, g in pairs}
         self.subtasks: tuple[SubtaskSpec, ...] = tuple(s for s, _ in pairs)
         tab = np.zeros((layout.rows, layout.cols, 2), dtype=bool)

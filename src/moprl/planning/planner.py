@@ -12,7 +12,7 @@ import time
 from dataclasses import dataclass
 from typing import Any
 
-from moprl.errors import MoprlError
+from moprl.errors import MoprlError, Unsatisfiable
 from moprl.planning.hlm import Hlm
 from moprl.planning.pareto import ALGORITHMS, Solution
 from moprl.planning.product import Product, build_product, task_automaton
@@ -80,12 +80,25 @@ class Plan:
         return {"task": self.task, "pareto": [p.to_json() for p in self.paths]}
 
     def safest(self) -> ParetoPath:
-        """The path with the highest success probability (the most expensive)."""
-        return self.paths[-1]
+        """The path with the highest success probability (the most expensive).
+
+        :raises Unsatisfiable: when no path satisfies the task (:meth:`explain` says
+            why; check :attr:`satisfiable` first to avoid it).
+        """
+        return self._end(-1)
 
     def cheapest(self) -> ParetoPath:
-        """The path with the lowest cost."""
-        return self.paths[0]
+        """The path with the lowest cost.
+
+        :raises Unsatisfiable: when no path satisfies the task.
+        """
+        return self._end(0)
+
+    def _end(self, i: int) -> ParetoPath:
+        if not self.paths:
+            raise Unsatisfiable(f"{self.task!r}: no subtask sequence satisfies the task, so "
+                                f"there is no path to pick ({self.explain()})")
+        return self.paths[i]
 
     def explain(self) -> str:
         """Why no subtask sequence satisfies the task (for unsatisfiable plans)."""
