@@ -109,14 +109,21 @@ def cmd_worlds_generate(args: argparse.Namespace) -> int:
 
 
 def cmd_worlds(args: argparse.Namespace) -> int:
+    from moprl.domains.rooms import LAYOUT_DESCRIPTIONS, LAYOUTS, RoomsDomain
     from moprl.world import BUILTIN_WORLDS, load_world
 
     worlds = [load_world(n) for n in BUILTIN_WORLDS]
+    domains = [(layout, RoomsDomain(layout)) for layout in LAYOUTS.values()]
     if args.json:
         print_json({"worlds": [{
             "name": w.name, "width": w.width, "height": w.height, "rooms": list(w.room_labels),
             "doors": len(w.doors), "obstacles": w.num_obstacles, "atoms": sorted(w.atoms),
-            "description": w.description} for w in worlds]})
+            "description": w.description} for w in worlds],
+            "domains": [{
+                "name": layout.name, "kind": "rooms", "rooms": layout.rows * layout.cols,
+                "doors": len(layout.doors), "subtasks": len(d.subtasks),
+                "atoms": list(d.atoms), "python": f"moprl.domains.rooms.LAYOUTS[{layout.name!r}]",
+                "description": LAYOUT_DESCRIPTIONS[layout.name]} for layout, d in domains]})
         return EXIT_OK
     from rich.table import Table
 
@@ -126,7 +133,15 @@ def cmd_worlds(args: argparse.Namespace) -> int:
     for w in worlds:
         table.add_row(w.name, f"{w.width}x{w.height}", str(w.num_rooms), str(len(w.doors)),
                       str(w.num_obstacles), w.description)
-    table_console().print(table)
+    console = table_console()
+    console.print(table)
+    rooms = Table(title="built-in domains (Python: moprl.domains.rooms; docs/rooms.md)")
+    for col in ("name", "rooms", "doors", "subtasks", "description"):
+        rooms.add_column(col)
+    for layout, d in domains:
+        rooms.add_row(layout.name, f"{layout.rows}x{layout.cols}", str(len(layout.doors)),
+                      str(len(d.subtasks)), LAYOUT_DESCRIPTIONS[layout.name])
+    console.print(rooms)
     return EXIT_OK
 
 

@@ -123,6 +123,12 @@ ROOMS9 = Layout("rooms9", 3, 3, frozenset(frozenset(p) for p in [
     ((2, 2), (1, 2))]))
 #: The built-in layouts by name.
 LAYOUTS = {x.name: x for x in (ROOMS16, ROOMS16_BLOCKED, ROOMS9)}
+#: One line about each built-in layout (``moprl worlds``).
+LAYOUT_DESCRIPTIONS = {
+    "rooms16": "DiRL's 16 rooms, every door open; a point robot, continuous moves",
+    "rooms16-blocked": "DiRL's 16 rooms with four doors closed",
+    "rooms9": "DiRL's 9 rooms, nine doors",
+}
 
 
 # ----------------------------------------------------------------- geometry
