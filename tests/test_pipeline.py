@@ -58,9 +58,13 @@ def test_evaluate_is_the_chain(run: object) -> None:
     sim, dfa = simulate_path(run, result, path, 80, 5)
     est = list(path.edge_success)  # the conditioned model's, edge by edge
     assert len(est) == 2 and path.success == pytest.approx(est[0] * est[1])
+    greedy = [run.statistics[n].deterministic for n in path.subtasks]
     ref = path_report("F p", path.subtasks, (path.success, path.cost), run.world, dfa, sim,
-                      choice="safest", subtask_success=est)
+                      choice="safest", subtask_success=est, greedy=greedy)
     assert ev.report == ref and ev.report.path == ("start->d1", "d1->p")
+    # the report says how the subtasks acted: each in its estimated mode
+    assert ev.report.measured.actions == ("deterministic" if all(greedy) else
+                                          "stochastic" if not any(greedy) else "mixed")
     first, second = ev.report.stages  # where the episodes were lost, subtask by subtask
     assert (first.subtask, first.estimated, first.started) == ("start->d1", est[0], 80)
     assert first.completed == second.started and second.estimated == est[1]
