@@ -184,16 +184,18 @@ class _Adam:
     @torch.no_grad()
     def step(self) -> None:
         self.t += 1
-        live = [i for i, p in enumerate(self.params) if p.grad is not None]
-        grads = [g for g in (self.params[i].grad for i in live) if g is not None]
-        for i in live:
-            self.steps[i].fill_(float(self.t))
+        live = [(p, g, m, v, t) for p, m, v, t in
+                zip(self.params, self.m, self.v, self.steps, strict=True)
+                if (g := p.grad) is not None]
+        if not live:
+            return
+        for *_, t in live:
+            t.fill_(float(self.t))
+        params, grads, ms, vs, steps = (list(x) for x in zip(*live, strict=True))
         b1, b2 = self.betas
-        torch._fused_adam_(
-            [self.params[i] for i in live], grads,
-            [self.m[i] for i in live], [self.v[i] for i in live], [],
-            [self.steps[i] for i in live], lr=self.lr, beta1=b1, beta2=b2,
-            weight_decay=0.0, eps=self.eps, amsgrad=False, maximize=False)
+        torch._fused_adam_(params, grads, ms, vs, [], steps, lr=self.lr, beta1=b1,
+                           beta2=b2, weight_decay=0.0, eps=self.eps, amsgrad=False,
+                           maximize=False)
 
 
 def _orthogonal(rows: int, cols: int, gain: float, gen: torch.Generator) -> torch.Tensor:
