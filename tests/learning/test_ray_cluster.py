@@ -65,10 +65,14 @@ def cluster(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
 def _nodes(address: str) -> int:
     """The number of live nodes of the cluster (asked from a child process)."""
     code = (f"import ray; ray.init(address={address!r}, log_to_driver=False); "
-            "print(sum(n['Alive'] for n in ray.nodes()))")
+            "print('moprl-nodes', sum(n['Alive'] for n in ray.nodes()))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          timeout=120, check=True)
-    return int(out.stdout.strip().splitlines()[-1])
+    # Ray may print its own warnings (lagging heartbeats, ...) to stdout: read our line only
+    counts = [line.split()[1] for line in out.stdout.splitlines()
+              if line.startswith("moprl-nodes ")]
+    assert counts, f"no node count in the child's output: {out.stdout!r}"
+    return int(counts[-1])
 
 
 def _train_cmd(out: Path, address: str, config: Path) -> list[str]:
