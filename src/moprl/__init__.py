@@ -27,7 +27,7 @@ with _contextlib.suppress(_numerics.NumericsError):  # reported where it matters
 
 # Lazy imports: gymnasium is imported where the environments are registered.
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 __all__ = ["__version__"]
 

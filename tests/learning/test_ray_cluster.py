@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import os
+import secrets
 import signal
 import socket
 import subprocess
@@ -46,8 +47,16 @@ def _ray(*args: str, timeout: float = 120) -> None:
 
 
 @pytest.fixture
-def cluster(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
-    """A head node and a worker node (one CPU each); stopped afterwards."""
+def cluster(tmp_path_factory: pytest.TempPathFactory,
+            monkeypatch: pytest.MonkeyPatch) -> Iterator[str]:
+    """A head node and a worker node (one CPU each); stopped afterwards.
+
+    The cluster runs with Ray's token authentication, as a user's cluster does (the
+    default for every cluster since Ray 2.61; older Rays ignore the two variables):
+    the nodes, the drivers and every child process of the test share one token
+    through the environment."""
+    monkeypatch.setenv("RAY_AUTH_MODE", "token")
+    monkeypatch.setenv("RAY_AUTH_TOKEN", secrets.token_hex(32))
     port = _free_port()
     address = f"127.0.0.1:{port}"
     temp = tmp_path_factory.mktemp("ray")
