@@ -18,6 +18,7 @@ from moprl.io import (
     atomic_write_text,
     check_output,
     dumps_json,
+    package_versions,
     read_input_bytes,
     read_input_text,
     write_output_text,
@@ -190,3 +191,23 @@ def test_a_byte_order_mark_is_dropped_and_bad_utf8_named(tmp_path: Path) -> None
 def test_json_is_always_standard() -> None:
     text = dumps_json({"a": math.nan, "b": [math.inf, -math.inf, 1.5]})
     assert text == '{"a": null, "b": [null, null, 1.5]}'
+
+
+def test_package_versions_take_moprls_own_from_the_running_code(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    import importlib.metadata
+
+    import moprl
+
+    # an editable install's metadata keeps the version it was installed with
+    monkeypatch.setattr(importlib.metadata, "version", lambda name: "0.0.1")
+    versions = package_versions(("moprl", "numpy"))
+    assert versions == {"moprl": moprl.__version__, "numpy": "0.0.1"}
+
+    def absent(name: str) -> str:
+        raise importlib.metadata.PackageNotFoundError(name)
+
+    monkeypatch.setattr(importlib.metadata, "version", absent)
+    assert package_versions(("numpy",)) == {}
+    assert package_versions(("moprl", "numpy"), missing="not installed") == \
+        {"moprl": moprl.__version__, "numpy": "not installed"}

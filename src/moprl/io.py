@@ -425,3 +425,28 @@ def _remember(path: Path, size: int, digest: str) -> None:
             files.pop(next(iter(files)))
         atomic_write_text(folder / _OUTPUTS, dumps_json(
             {"format": _OUTPUTS_FORMAT, "version": 1, "files": files}) + "\n")
+
+
+def package_versions(packages: tuple[str, ...], missing: str | None = None) -> dict[str, str]:
+    """The installed versions of ``packages`` (distribution names), for manifests and
+    reports; moprl's own is the running code's ``moprl.__version__`` (an editable
+    install's metadata keeps the version it was installed with).
+
+    :param missing: the value recorded for a package that is not installed; ``None``
+        leaves it out.
+    """
+    from importlib.metadata import PackageNotFoundError, version
+
+    from moprl import __version__
+
+    out: dict[str, str] = {}
+    for pkg in packages:
+        if pkg == "moprl":
+            out[pkg] = __version__
+            continue
+        try:
+            out[pkg] = version(pkg)
+        except PackageNotFoundError:
+            if missing is not None:
+                out[pkg] = missing
+    return out

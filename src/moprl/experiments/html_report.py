@@ -29,7 +29,7 @@ import numpy as np
 
 from moprl.defaults import EPISODES
 from moprl.errors import MoprlError
-from moprl.io import finite_json, write_output_text
+from moprl.io import finite_json, package_versions, write_output_text
 from moprl.learning.store import Run
 from moprl.pipeline import evaluate_paths, plan_task, run_model
 from moprl.planning import ParetoPath, Plan
@@ -109,15 +109,8 @@ def _world_json(world: World) -> dict[str, Any]:
 
 
 def _versions() -> dict[str, str]:
-    from importlib.metadata import PackageNotFoundError, version
-
-    out = {"python": platform.python_version()}
-    for pkg in ("moprl", "numpy", "gymnasium", "stable-baselines3", "torch"):
-        try:
-            out[pkg] = version(pkg)
-        except PackageNotFoundError:
-            continue
-    return out
+    return {"python": platform.python_version(),
+            **package_versions(("moprl", "numpy", "gymnasium", "stable-baselines3", "torch"))}
 
 
 def _stage_failures(sim: Any, n: int) -> list[dict[str, int]]:

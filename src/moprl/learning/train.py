@@ -27,7 +27,6 @@ from collections.abc import Callable, Iterator, Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import asdict, dataclass, replace
 from functools import partial
-from importlib.metadata import PackageNotFoundError, version
 from multiprocessing import forkserver
 from pathlib import Path
 from typing import Any, Protocol
@@ -38,7 +37,7 @@ from moprl import numerics
 from moprl.defaults import DEFAULT_STEPS, EPISODES, PICK_EPISODES, THESIS_STEPS
 from moprl.errors import MoprlError
 from moprl.extras import require
-from moprl.io import atomic_write_bytes
+from moprl.io import atomic_write_bytes, package_versions
 from moprl.learning.config import TARGET_CAP, PpoConfig, require_learning
 from moprl.learning.curves import write_curves, write_tensorboard
 from moprl.learning.store import (
@@ -309,13 +308,8 @@ def balanced_parts(sizes: Sequence[int], most: int, workers: int) -> list[int]:
 
 
 def _versions() -> dict[str, str]:
-    out = {}
-    for pkg in ("moprl", "numpy", "gymnasium", "stable-baselines3", "torch", "safetensors"):
-        try:
-            out[pkg] = version(pkg)
-        except PackageNotFoundError:
-            out[pkg] = "not installed"
-    return out
+    return package_versions(("moprl", "numpy", "gymnasium", "stable-baselines3", "torch",
+                             "safetensors"), missing="not installed")
 
 
 @dataclass
