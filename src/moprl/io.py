@@ -435,14 +435,13 @@ def package_versions(packages: tuple[str, ...], missing: str | None = None) -> d
     :param missing: the value recorded for a package that is not installed; ``None``
         leaves it out.
     """
+    import sys
     from importlib.metadata import PackageNotFoundError, version
-
-    from moprl import __version__
 
     out: dict[str, str] = {}
     for pkg in packages:
-        if pkg == "moprl":
-            out[pkg] = __version__
+        if pkg == "moprl":  # the package this module is part of: already imported
+            out[pkg] = str(sys.modules["moprl"].__version__)
             continue
         try:
             out[pkg] = version(pkg)

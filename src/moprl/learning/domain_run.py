@@ -7,10 +7,15 @@ function), which a manifest cannot and must not carry: a domain run is loaded
 fingerprint (:meth:`~moprl.domains.base.Domain.fingerprint`) differs from the one it
 was trained on.
 
+A run trained from the command line (or with ``source=``) also records where its
+domain comes from (:class:`~moprl.domains.registry.DomainSource`), so :func:`open_run`
+opens it from the directory alone: a built-in domain at once, a user's entry point
+when the caller names it again (moprl imports no code because a file names it).
+
 Layout: ``manifest.json`` (format ``moprl-domain-run``, version 1: the domain's
-name and fingerprint, the subtasks, the seed, the budget per subtask, the estimation
-episodes, the learner settings, per-subtask statistics and weights files with
-SHA-256), ``policies/<n>.safetensors`` (never pickle), ``.moprl.lock``.
+name and fingerprint, its source if known, the subtasks, the seed, the budget per
+subtask, the estimation episodes, the learner settings, per-subtask statistics and
+weights files with SHA-256), ``policies/<n>.safetensors`` (never pickle), ``.moprl.lock``.
 """
 
 from __future__ import annotations
@@ -20,10 +25,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from moprl.domains.base import Domain, SubtaskSpec, subtask_map
+from moprl.domains.base import Domain, DomainError, SubtaskSpec, subtask_map
+from moprl.domains.registry import DomainSource, make_domain
+from moprl.errors import MoprlError
 from moprl.io import atomic_write_text, dumps_json, parse_json, read_input_bytes
 from moprl.learning.config import PpoConfig
-from moprl.learning.store import RunError, SubtaskStats, WeightsRecord, parse_stats
+from moprl.learning.store import Run, RunError, SubtaskStats, WeightsRecord, load_run, parse_stats
 
 FORMAT = "moprl-domain-run"
 VERSION = 1
@@ -48,6 +55,9 @@ class DomainRun:
     :param numerics: what the training processes computed with
         (:func:`moprl.numerics.state`); ``None`` for a run written before moprl
         recorded it.
+    :param source: where the domain comes from (a built-in name or an entry point and
+        its arguments), when it was trained so; ``None`` for a domain built in Python
+        and handed over.
     """
 
     path: Path
@@ -61,6 +71,7 @@ class DomainRun:
     samples: dict[str, int] = field(default_factory=dict)
     seconds: dict[str, float] = field(default_factory=dict)
     numerics: dict[str, Any] | None = None
+    source: DomainSource | None = None
 
     @property
     def subtasks(self) -> Mapping[str, SubtaskSpec]:
@@ -82,12 +93,32 @@ class DomainRun:
                 "statistics": {k: v.to_json() for k, v in self.statistics.items()},
                 "weights": {k: v.to_json() for k, v in self.weights.items()},
                 "samples": dict(self.samples), "seconds": dict(self.seconds),
-                **({"numerics": self.numerics} if self.numerics is not None else {})}
+                **({"numerics": self.numerics} if self.numerics is not None else {}),
+                **({"source": self.source.to_json()} if self.source is not None else {})}
 
     def save(self) -> None:
         """Write the manifest atomically."""
         self.path.mkdir(parents=True, exist_ok=True)
         atomic_write_text(self.path / MANIFEST, dumps_json(self.to_json(), indent=1) + "\n")
+
+
+def _read(p: Path) -> Any:
+    where = str(p / MANIFEST)
+    try:
+        return parse_json(read_input_bytes(p / MANIFEST, "run manifest"), where)
+    except FileNotFoundError:
+        raise RunError(f"{p}: no run here (no {MANIFEST})") from None
+    except OSError as exc:
+        raise RunError(f"{where}: cannot be read ({exc.strerror or exc})") from None
+
+
+def _source(doc: Mapping[str, Any], where: str) -> DomainSource | None:
+    if "source" not in doc:
+        return None
+    try:
+        return DomainSource.from_json(doc["source"], where)
+    except DomainError as e:
+        raise RunError(str(e)) from None
 
 
 def load_domain_run(domain: Domain, path: str | Path) -> DomainRun:
@@ -98,12 +129,7 @@ def load_domain_run(domain: Domain, path: str | Path) -> DomainRun:
     """
     p = Path(path)
     where = str(p / MANIFEST)
-    try:
-        doc = parse_json(read_input_bytes(p / MANIFEST, "run manifest"), where)
-    except FileNotFoundError:
-        raise RunError(f"{p}: no domain run here (no {MANIFEST})") from None
-    except OSError as exc:
-        raise RunError(f"{where}: cannot be read ({exc.strerror or exc})") from None
+    doc = _read(p)
     if not isinstance(doc, dict) or doc.get("format") != FORMAT or doc.get("version") != VERSION:
         raise RunError(f"{where}: not a {FORMAT} manifest of version {VERSION}")
     if doc.get("domain") != domain.name or doc.get("fingerprint") != domain.fingerprint():
@@ -140,5 +166,51 @@ def load_domain_run(domain: Domain, path: str | Path) -> DomainRun:
         raise RunError(f"{where}: numerics must be an object")
     return DomainRun(p, domain, doc["seed"], doc["steps"], doc["episodes"], config,
                      stats, weights, {k: v for k, v in samples.items() if k in names},
-                     {k: float(v) for k, v in seconds.items() if k in names}, numerics)
+                     {k: float(v) for k, v in seconds.items() if k in names}, numerics,
+                     _source(doc, where))
+
+
+def is_domain_run(path: str | Path) -> bool:
+    """Whether ``path`` holds a domain run's manifest (else a grid run's, or nothing)."""
+    try:
+        doc = _read(Path(path))
+    except MoprlError:
+        return False
+    return isinstance(doc, dict) and doc.get("format") == FORMAT
+
+
+def open_run(path: str | Path, domain: str | None = None) -> Run | DomainRun:
+    """Any run directory: a grid run (:func:`~moprl.learning.store.load_run`) or a
+    domain run whose domain is rebuilt from the source it records.
+
+    :param domain: the entry point ``package.module:factory`` of a run trained on a
+        user's domain: such a run is opened only when it is named here (the
+        arguments are the run's); a built-in domain needs nothing.
+    :raises RunError: when the run records no source (trained from Python: open it
+        with :func:`load_domain_run`), names an entry point other than ``domain``, or
+        its domain cannot be built or differs from the one it was trained on.
+    """
+    p = Path(path)
+    if not is_domain_run(p):
+        if domain is not None:
+            raise RunError(f"{p}: a grid run; a domain entry point opens only a domain's run")
+        return load_run(p)
+    where = str(p / MANIFEST)
+    doc = _read(p)
+    source = _source(doc, where)
+    if source is None:
+        raise RunError(f"{where}: the run of a domain built in Python ({doc.get('domain')!r}); "
+                       "it records no source to rebuild it from: open it with "
+                       "moprl.learning.domain_run.load_domain_run(domain, path)")
+    if not source.builtin and domain != source.spec:
+        raise RunError(f"{where}: trained on the domain {source.spec}; moprl imports no code "
+                       f"because a file names it: name the entry point {source.spec} "
+                       "(--domain on the command line) to open the run")
+    if source.builtin and domain is not None and domain != source.spec:
+        raise RunError(f"{where}: trained on the built-in domain {source.spec}, not {domain}")
+    try:
+        built = make_domain(source)
+    except DomainError as e:
+        raise RunError(f"{where}: {e}") from None
+    return load_domain_run(built, p)
 
