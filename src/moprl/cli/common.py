@@ -99,6 +99,17 @@ def model_option() -> argparse.ArgumentParser:
     return p
 
 
+def domain_option() -> argparse.ArgumentParser:
+    """Parent parser: ``--domain`` (a run trained on a user's domain names its entry
+    point again: moprl imports no code because a run names it)."""
+    p = argparse.ArgumentParser(add_help=False)
+    p.add_argument("--domain", metavar="ENTRY_POINT",
+                   help="the entry point package.module:factory of a RUN trained on your own "
+                        "domain (its arguments come from the run); a built-in domain's or a "
+                        "grid's run needs none")
+    return p
+
+
 def workers_option(help: str, metavar: str | None = None) -> argparse.ArgumentParser:
     """Parent parser: ``--workers`` (default: the command's)."""
     p = argparse.ArgumentParser(add_help=False)

@@ -14,6 +14,7 @@ from moprl.cli.common import (
     EXIT_OK,
     EXIT_UNSAT,
     default_workers,
+    domain_option,
     episodes_option,
     force_option,
     int_in,
@@ -43,7 +44,7 @@ def parser_run(sub: Any) -> None:
     """The ``moprl run`` command line."""
     parents = [seed_option("simulation seed (default 0)"),
                episodes_option(f"episodes (default {EPISODES})"),
-               json_flag(), model_option(), force_option()]
+               json_flag(), model_option(), force_option(), domain_option()]
     p = sub.add_parser(
         "run", parents=parents,
         help="simulate a planned path as a controller and report PAC guarantees",
@@ -72,13 +73,16 @@ def parser_run(sub: Any) -> None:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from moprl.learning.store import load_run
+    from moprl.learning.domain_run import DomainRun, open_run
     from moprl.pipeline import evaluate_paths, pick_path, plan_task, run_model
 
     if args.all and args.pick is not None:
         raise MoprlError("--all simulates every Pareto path and --pick chooses one: give "
                          "one of them")
-    run = load_run(args.run)
+    run = open_run(args.run, args.domain)
+    if args.gif and isinstance(run, DomainRun):
+        raise MoprlError("--gif draws a grid world's map; this is a domain's run "
+                         f"({run.domain.name})")
     with progress_bars() as (on_progress, _):
         model = run_model(run, conditioned=not args.independent, on_progress=on_progress)
     result = plan_task(run, args.task, model)
@@ -97,7 +101,7 @@ def cmd_run(args: argparse.Namespace) -> int:
                            deterministic=args.deterministic, max_steps=args.max_steps,
                            record=bool(args.gif))
     reports = [ev.report for ev in evals]
-    if args.gif and len(chosen) == 1:
+    if args.gif and len(chosen) == 1 and not isinstance(run, DomainRun):
         from moprl.world.render import write_gif
 
         write_gif(run.world, evals[0].simulation.trajectories, args.gif, args.force)

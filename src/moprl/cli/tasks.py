@@ -9,6 +9,7 @@ from typing import Any
 
 from moprl.cli.common import (
     EXIT_OK,
+    domain_option,
     force_option,
     json_flag,
     model_option,
@@ -121,11 +122,11 @@ def _load_hlm_source(args: argparse.Namespace) -> tuple[Any, str]:
         return load_hlm(args.hlm), args.args[0]
     if len(args.args) != 2:
         raise MoprlError("give RUN TASK (a run directory and a task), or --hlm FILE TASK")
-    from moprl.learning.store import load_run
+    from moprl.learning.domain_run import open_run
     from moprl.pipeline import run_model
 
     with progress_bars() as (on_progress, _):
-        model = run_model(load_run(args.args[0]), conditioned=not args.independent,
+        model = run_model(open_run(args.args[0], args.domain), conditioned=not args.independent,
                           on_progress=on_progress)
     return model, args.args[1]
 
@@ -133,7 +134,7 @@ def _load_hlm_source(args: argparse.Namespace) -> tuple[Any, str]:
 def parser_plan(sub: Any) -> None:
     """The ``moprl plan`` command line."""
     parents = [json_flag('print {"task": ..., "pareto": [{"success", "cost", "subtasks"}]}'),
-               model_option(), force_option()]
+               model_option(), force_option(), domain_option()]
     p = sub.add_parser(
         "plan", parents=parents,
         help="every Pareto-optimal (success, cost) subtask sequence for a task",
@@ -184,7 +185,8 @@ def cmd_plan(args: argparse.Namespace) -> int:
         plot_plan_front(result, args.plot, args.force)
     if args.draw:
         if hlm.world is None:
-            raise MoprlError("--draw needs a world: plan from a RUN, not --hlm")
+            raise MoprlError("--draw needs a grid world's map: plan from a grid RUN (not --hlm "
+                             "or a domain's run)")
         from moprl.planning.plots import draw_path
 
         draw_path(result, picked, args.draw, args.force)

@@ -50,7 +50,8 @@ def parser_train(sub: Any) -> None:
                     "in the run directory. Rerunning the same command resumes: finished "
                     "subtasks are not retrained.")
     p.add_argument("world", metavar="WORLD", nargs="?",
-                   help="a built-in world name or a TOML file")
+                   help="a built-in world or domain (moprl worlds), a grid TOML file, or a "
+                        "domain's entry point package.module:factory")
     p.add_argument("--subtasks", metavar="SET|FILE",
                    help="a built-in set (four-rooms/small, four-rooms/big, nine-rooms/all, or "
                         "small/big for short), a TOML subtask file; default: generated")
@@ -100,10 +101,33 @@ def parser_train(sub: Any) -> None:
                         "the risk counts an obstacle that leaves the cell for another to "
                         "enter (default: on, since 0.2; --no-shield trains as 0.1 did; off in the "
                         "thesis preset; also a 'shield' setting of --config)")
+    domain = p.add_argument_group(
+        "domains other than the grid (WORLD a built-in domain such as rooms16, or an entry "
+        "point package.module:factory)")
+    domain.add_argument("--domain-arg", action="append", default=[], metavar="KEY=VALUE",
+                        help="a keyword argument of the domain's factory (VALUE read as TOML: "
+                             "longest=1, only=[\"c00->c01\"], a bare word is text); "
+                             "repeatable; recorded in the run")
+    domain.add_argument("--domain-args", metavar="TOML",
+                        help="the factory's keyword arguments from a TOML file (--domain-arg "
+                             "items override its keys)")
+    domain.add_argument("--for", dest="for_task", metavar="TASK",
+                        help="train only the subtasks on a cheapest way to satisfy TASK "
+                             "(every subtask assumed to succeed, each costing its step cap)")
     p.set_defaults(func=cmd_train)
 
 
+def _grid_world_named(text: str) -> bool:
+    """Whether ``text`` is a grid world: a built-in world's name or an existing file."""
+    from pathlib import Path
+
+    from moprl.world import BUILTIN_WORLDS
+
+    return text in BUILTIN_WORLDS or Path(text).exists()
+
+
 def cmd_train(args: argparse.Namespace) -> int:
+    from moprl.domains.registry import is_domain_name
     from moprl.learning.config import PpoConfig, dumps_config
     from moprl.learning.store import default_run_dir, load_manifest, optima_json
     from moprl.learning.target import lower_bound
@@ -111,6 +135,14 @@ def cmd_train(args: argparse.Namespace) -> int:
     from moprl.subtasks import load_subtasks
     from moprl.world import load_world
 
+    if args.world is not None and not _grid_world_named(args.world) \
+            and is_domain_name(args.world):
+        return cmd_train_domain(args)
+    for flag, value in (("--domain-arg", args.domain_arg), ("--domain-args", args.domain_args),
+                        ("--for", args.for_task)):
+        if value:
+            raise MoprlError(f"{flag} is for a domain other than the grid (rooms16, or "
+                             "package.module:factory); a grid world takes --subtasks")
     overrides: dict[str, object] = {}
     if args.learner is not None:
         overrides["learner"] = args.learner
@@ -322,3 +354,109 @@ def cmd_optimal(args: argparse.Namespace) -> int:
         if r["success"] is None:
             print(f"moprl: {r['error']}", file=sys.stderr)
     return EXIT_OK
+
+
+def cmd_train_domain(args: argparse.Namespace) -> int:
+    """``moprl train`` over a domain that is not the grid (:mod:`moprl.domains.registry`)."""
+    import time
+    from pathlib import Path
+
+    from moprl.cli.common import default_workers
+    from moprl.defaults import DEFAULT_STEPS
+    from moprl.domains.registry import DomainSource, make_domain, parse_domain_args
+    from moprl.learning.config import PpoConfig, dumps_config, load_config
+
+    grid_only = [("--subtasks", args.subtasks is not None),
+                 ("--backend ray", args.backend != "local"),
+                 ("--ray-address", args.ray_address is not None),
+                 ("--target", args.target is not None),
+                 ("--max-steps-per-subtask", args.max_steps_per_subtask is not None),
+                 ("--learner", args.learner is not None),
+                 ("--shield", bool(args.shield)),
+                 ("--preset thesis", args.preset != "default"),
+                 ("--log tensorboard", args.log != "csv"),
+                 ("--force", args.force)]
+    refused = [flag for flag, given in grid_only if given]
+    if refused:
+        raise MoprlError(f"{', '.join(refused)}: the grid's only for now; a domain's subtasks "
+                         "come from its factory (--domain-arg), train with stable-baselines3's "
+                         "PPO in local processes, to a fixed budget and without the shield "
+                         "(it reads the grid's obstacles)")
+    source = DomainSource(args.world, parse_domain_args(args.domain_arg, args.domain_args))
+    domain = make_domain(source)
+    if source.builtin:
+        from moprl.experiments.rooms import ROOMS_CONFIG, ROOMS_STEPS
+
+        base, default_budget = ROOMS_CONFIG, ROOMS_STEPS
+    else:
+        base, default_budget = PpoConfig(shield=False), DEFAULT_STEPS
+    config = load_config(args.config, base) if args.config else base
+    if args.print_config:
+        if args.json:
+            print_json(config.to_json())
+        else:
+            print(dumps_config(config), end="")
+        return EXIT_OK
+    only = None
+    if args.for_task is not None:
+        only = _useful(domain, args.for_task)
+    steps = args.steps if args.steps is not None else default_budget
+    out = Path(args.out) if args.out else Path("runs") / f"{domain.name}-seed{args.seed}"
+    names = [s.name for s in domain.subtasks if only is None or s.name in only]
+    from moprl.learning.domain import train_domain
+
+    progress, on_progress = _train_progress(names, steps, args.json)
+    t0 = time.perf_counter()
+    with progress:
+        def done(name: str, stats: Any, seconds: float) -> None:
+            on_progress(name, steps, -1, 0)
+
+        run = train_domain(domain, out, steps, args.seed, episodes=args.episodes,
+                           config=config, only=only, workers=args.workers or default_workers(),
+                           on_subtask=done, source=source)
+    seconds = time.perf_counter() - t0
+    stats = {n: run.statistics[n] for n in names if n in run.statistics}
+    if args.json:
+        print_json({"run": str(out), "domain": domain.name, "source": source.to_json(),
+                    "steps": steps, "subtasks": names, "seconds": round(seconds, 1),
+                    "samples": {n: run.samples.get(n, 0) for n in stats},
+                    "statistics": {k: v.to_json() for k, v in stats.items()}})
+        return EXIT_OK
+    from rich.table import Table
+
+    table = Table(title=f"{len(stats)} subtasks of {domain.name} in {out} ({steps:,} steps "
+                        f"each, {args.episodes} evaluation episodes)")
+    for col in ("subtask", "success", "mode", "cost", "cost std", "samples"):
+        table.add_column(col, justify="left" if col == "subtask" else "right")
+    for n, st in stats.items():
+        table.add_row(n, f"{st.success:.3f}", "greedy" if st.deterministic else "sampled",
+                      "-" if st.cost is None else f"{st.cost:.1f}",
+                      "-" if st.cost_std is None else f"{st.cost_std:.1f}",
+                      f"{run.samples.get(n, 0):,}")
+    table_console().print(table)
+    mean = sum(v.success for v in stats.values()) / max(1, len(stats))
+    worst = min((v.success for v in stats.values()), default=0.0)
+    print(f"{len(stats)} subtasks in {seconds:.1f} s; mean success {mean:.3f}, worst "
+          f"{worst:.3f}; plan with: moprl plan {out} TASK")
+    return EXIT_OK
+
+
+def _useful(domain: Any, task: str) -> list[str]:
+    """The subtasks of ``domain`` on a cheapest way to satisfy ``task`` (each assumed to
+    succeed at the cost of its step cap)."""
+    from moprl.planning import hlm_from_domain
+    from moprl.planning.select import useful_subtasks
+    from moprl.tasks import parse
+
+    formula = parse(task)
+    unknown = sorted(formula.atoms - set(domain.atoms))
+    if unknown:
+        raise MoprlError(f"--for {task!r}: atom(s) {', '.join(unknown)} are not atoms of "
+                         f"{domain.name} ({', '.join(domain.atoms)})")
+    prior = hlm_from_domain(domain, {s.name: (1.0, float(s.max_steps))
+                                     for s in domain.subtasks})
+    names = useful_subtasks(prior, task)
+    if not names:
+        raise MoprlError(f"--for {task!r}: no sequence of {domain.name}'s subtasks can "
+                         "satisfy it")
+    return names

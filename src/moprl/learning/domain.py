@@ -42,6 +42,7 @@ from stable_baselines3.common.policies import ActorCriticPolicy
 from moprl import numerics
 from moprl.defaults import PICK_EPISODES
 from moprl.domains.base import Domain, SubtaskSpec
+from moprl.domains.registry import DomainSource
 from moprl.domains.subtask import SubtaskEpisodes
 from moprl.learning.config import PpoConfig
 from moprl.learning.domain_run import DomainRun, load_domain_run
@@ -233,7 +234,7 @@ def train_domain(domain: Domain, out: str | Path, steps: int, seed: int = 0, *,
                  episodes: int = 600, config: PpoConfig | None = None,
                  only: Iterable[str] | None = None, workers: int = 1,
                  on_subtask: Callable[[str, SubtaskStats, float], None] | None = None,
-                 ) -> DomainRun:
+                 source: DomainSource | None = None) -> DomainRun:
     """Train and estimate the subtasks of ``domain`` into the run directory ``out``.
 
     A run already there, trained on this domain with the same seed, budget, episodes
@@ -252,18 +253,23 @@ def train_domain(domain: Domain, out: str | Path, steps: int, seed: int = 0, *,
     :param only: train only these subtasks (default: all); the others stay untrained.
     :param workers: processes training subtasks side by side (forked; 1: this one).
     :param on_subtask: called after each subtask with (name, statistics, seconds).
+    :param source: where ``domain`` comes from (a built-in name or an entry point and
+        its arguments, :mod:`moprl.domains.registry`), recorded so that
+        :func:`~moprl.learning.domain_run.open_run` opens the run from its directory.
     """
     global _WORKER_DOMAIN
     # the risk shield reads a grid world's obstacles: no domain learner uses it
     config = replace(config if config is not None else PpoConfig(), shield=False)
     path = Path(out)
-    run = DomainRun(path, domain, seed, steps, episodes, config)
+    run = DomainRun(path, domain, seed, steps, episodes, config, source=source)
     if (path / "manifest.json").exists():
         old = load_domain_run(domain, path)
         if (old.seed, old.steps, old.episodes, old.config) != (seed, steps, episodes, config):
             raise RunError(f"{path}: trained with other settings (seed, steps, episodes or "
                            "learner); choose another directory", hint="out")
         run = old
+        if run.source is None:
+            run.source = source
     names = {s.name for s in domain.subtasks}
     wanted = names if only is None else set(only)
     unknown = sorted(wanted - names)
