@@ -102,12 +102,12 @@ class DomainRun:
         atomic_write_text(self.path / MANIFEST, dumps_json(self.to_json(), indent=1) + "\n")
 
 
-def _read(p: Path) -> Any:
+def _read(p: Path, what: str = "run") -> Any:
     where = str(p / MANIFEST)
     try:
         return parse_json(read_input_bytes(p / MANIFEST, "run manifest"), where)
     except FileNotFoundError:
-        raise RunError(f"{p}: no run here (no {MANIFEST})") from None
+        raise RunError(f"{p}: no {what} here (no {MANIFEST})") from None
     except OSError as exc:
         raise RunError(f"{where}: cannot be read ({exc.strerror or exc})") from None
 
@@ -129,7 +129,7 @@ def load_domain_run(domain: Domain, path: str | Path) -> DomainRun:
     """
     p = Path(path)
     where = str(p / MANIFEST)
-    doc = _read(p)
+    doc = _read(p, "domain run")
     if not isinstance(doc, dict) or doc.get("format") != FORMAT or doc.get("version") != VERSION:
         raise RunError(f"{where}: not a {FORMAT} manifest of version {VERSION}")
     if doc.get("domain") != domain.name or doc.get("fingerprint") != domain.fingerprint():
