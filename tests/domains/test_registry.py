@@ -15,6 +15,7 @@ from moprl.domains.registry import (
     DomainSource,
     is_domain_name,
     make_domain,
+    named_tasks,
     parse_domain_args,
 )
 from moprl.domains.rooms import RoomsDomain
@@ -92,10 +93,13 @@ def test_source_round_trip_and_only_data() -> None:
 
 
 def test_builtin_domains_take_the_rooms_arguments() -> None:
-    one = make_domain(DomainSource("rooms9", {"longest": 1}))
+    one = make_domain(DomainSource("rooms9"))  # adjacent rooms, as docs/rooms.md trains
     assert isinstance(one, RoomsDomain) and one.layout.name == "rooms9"
     assert len(one.subtasks) == 18  # nine doors, both ways
-    assert len(make_domain(DomainSource("rooms9")).subtasks) > 18  # default longest 2
+    two = make_domain(DomainSource("rooms9", {"longest": 2}))
+    assert len(two.subtasks) > 18 and {s.name for s in one.subtasks} < \
+        {s.name for s in two.subtasks}
+    assert named_tasks("rooms16")["phi1"] and named_tasks("a.b:c") == {}
     chained = make_domain(DomainSource("rooms9", {"chains": [[[0, 0], [0, 1], [0, 2]]]}))
     assert [s.name for s in chained.subtasks] == ["c00->c02@c01"]
     with pytest.raises(DomainError, match=r"rooms9: .*longst.*takes longest, max_steps"):
@@ -237,3 +241,21 @@ def test_cli_prints_a_domains_learner(capsys: pytest.CaptureFixture[str]) -> Non
     assert main(["train", "rooms16", "--print-config", "--json"]) == 0
     doc = json.loads(capsys.readouterr().out)
     assert doc["shield"] is False and doc["n_steps"] == 32 and doc["ent_coef"] == 0.0
+
+
+def test_for_a_task_trains_what_the_rooms_benchmark_trains() -> None:
+    """``--for`` (each subtask costing its step cap) keeps the subtasks the benchmark of
+    docs/rooms.md trains for each of DiRL's tasks (10 per door)."""
+    from moprl.cli.training import _useful
+    from moprl.domains.rooms import PHI
+    from moprl.planning import hlm_from_domain
+    from moprl.planning.select import useful_subtasks
+
+    domain = make_domain(DomainSource("rooms16"))
+    assert isinstance(domain, RoomsDomain)
+    prior = hlm_from_domain(domain, {s.name: (1.0, 10.0 * (len(domain.geometry(s).chain) - 1))
+                                     for s in domain.subtasks})
+    for name, formula in PHI.items():
+        got = _useful(domain, formula)
+        assert got == useful_subtasks(prior, formula), name
+        assert 0 < len(got) < len(domain.subtasks)

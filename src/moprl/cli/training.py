@@ -113,7 +113,8 @@ def parser_train(sub: Any) -> None:
                              "items override its keys)")
     domain.add_argument("--for", dest="for_task", metavar="TASK",
                         help="train only the subtasks on a cheapest way to satisfy TASK "
-                             "(every subtask assumed to succeed, each costing its step cap)")
+                             "(every subtask assumed to succeed, each costing its step cap); "
+                             "the rooms also take DiRL's task names phi1..phi5")
     p.set_defaults(func=cmd_train)
 
 
@@ -399,7 +400,10 @@ def cmd_train_domain(args: argparse.Namespace) -> int:
         return EXIT_OK
     only = None
     if args.for_task is not None:
-        only = _useful(domain, args.for_task)
+        from moprl.domains.registry import named_tasks
+
+        task = named_tasks(source.spec).get(args.for_task, args.for_task)
+        only = _useful(domain, task)
     steps = args.steps if args.steps is not None else default_budget
     out = Path(args.out) if args.out else Path("runs") / f"{domain.name}-seed{args.seed}"
     names = [s.name for s in domain.subtasks if only is None or s.name in only]

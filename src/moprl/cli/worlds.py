@@ -109,11 +109,16 @@ def cmd_worlds_generate(args: argparse.Namespace) -> int:
 
 
 def cmd_worlds(args: argparse.Namespace) -> int:
+    from moprl.domains.registry import DomainSource, make_domain, named_tasks
     from moprl.domains.rooms import LAYOUT_DESCRIPTIONS, LAYOUTS, RoomsDomain
     from moprl.world import BUILTIN_WORLDS, load_world
 
     worlds = [load_world(n) for n in BUILTIN_WORLDS]
-    domains = [(layout, RoomsDomain(layout)) for layout in LAYOUTS.values()]
+    domains: list[tuple[Any, RoomsDomain]] = []
+    for layout in LAYOUTS.values():
+        built = make_domain(DomainSource(layout.name))  # what 'moprl train NAME' trains
+        assert isinstance(built, RoomsDomain)
+        domains.append((layout, built))
     if args.json:
         print_json({"worlds": [{
             "name": w.name, "width": w.width, "height": w.height, "rooms": list(w.room_labels),
@@ -123,6 +128,7 @@ def cmd_worlds(args: argparse.Namespace) -> int:
                 "name": layout.name, "kind": "rooms", "rooms": layout.rows * layout.cols,
                 "doors": len(layout.doors), "subtasks": len(d.subtasks),
                 "atoms": list(d.atoms), "python": f"moprl.domains.rooms.LAYOUTS[{layout.name!r}]",
+                "tasks": named_tasks(layout.name),
                 "description": LAYOUT_DESCRIPTIONS[layout.name]} for layout, d in domains]})
         return EXIT_OK
     from rich.table import Table
@@ -135,7 +141,8 @@ def cmd_worlds(args: argparse.Namespace) -> int:
                       str(w.num_obstacles), w.description)
     console = table_console()
     console.print(table)
-    rooms = Table(title="built-in domains (Python: moprl.domains.rooms; docs/rooms.md)")
+    rooms = Table(title="built-in domains (moprl train NAME; Python: moprl.domains.rooms; "
+                        "docs/rooms.md)")
     for col in ("name", "rooms", "doors", "subtasks", "description"):
         rooms.add_column(col)
     for layout, d in domains:

@@ -2,7 +2,9 @@
 
 The command line names a domain the way Gymnasium's ``entry_point`` names an
 environment: a built-in name (``rooms16``, ``rooms16-blocked``, ``rooms9``: the rooms
-layouts of :mod:`moprl.domains.rooms`) or ``package.module:factory``, a function (or
+layouts of :mod:`moprl.domains.rooms`, with adjacent-room subtasks unless
+``longest`` says otherwise, as docs/rooms.md's benchmark trains them) or
+``package.module:factory``, a function (or
 class) that returns a :class:`~moprl.domains.base.Domain`. The factory's keyword
 arguments come from ``--domain-arg KEY=VALUE`` (each value read as a TOML value:
 ``longest=2`` is a number, ``only=["c00->c01"]`` a list, a bare word a string) or a
@@ -39,6 +41,16 @@ def builtin_domains() -> dict[str, str]:
     from moprl.domains.rooms import LAYOUT_DESCRIPTIONS
 
     return dict(LAYOUT_DESCRIPTIONS)
+
+
+def named_tasks(spec: str) -> dict[str, str]:
+    """The tasks a built-in domain names (the rooms: DiRL's ``phi1`` .. ``phi5``, as
+    finite-trace LTL); none for an entry point."""
+    if spec not in builtin_domains():
+        return {}
+    from moprl.domains.rooms import PHI
+
+    return dict(PHI)
 
 
 def is_domain_name(text: str) -> bool:
@@ -159,7 +171,7 @@ def _builtin_factory(name: str) -> Callable[..., Domain]:
 
     layout = LAYOUTS[name]
 
-    def make(longest: int = 2, max_steps: int = 30, only: list[str] | None = None,
+    def make(longest: int = 1, max_steps: int = 30, only: list[str] | None = None,
              chains: list[list[list[int]]] | None = None) -> Domain:
         rooms = None if chains is None else [[_room(r) for r in ch] for ch in chains]
         return RoomsDomain(layout, longest=longest, max_steps=max_steps, only=only,
