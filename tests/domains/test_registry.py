@@ -99,7 +99,8 @@ def test_builtin_domains_take_the_rooms_arguments() -> None:
     two = make_domain(DomainSource("rooms9", {"longest": 2}))
     assert len(two.subtasks) > 18 and {s.name for s in one.subtasks} < \
         {s.name for s in two.subtasks}
-    assert named_tasks("rooms16")["phi1"] and named_tasks("a.b:c") == {}
+    assert named_tasks("rooms16")["phi1"] == named_tasks("rooms16-blocked")["phi1"]
+    assert named_tasks("rooms9") == {} and named_tasks("a.b:c") == {}
     chained = make_domain(DomainSource("rooms9", {"chains": [[[0, 0], [0, 1], [0, 2]]]}))
     assert [s.name for s in chained.subtasks] == ["c00->c02@c01"]
     with pytest.raises(DomainError, match=r"rooms9: .*longst.*takes longest, max_steps"):
@@ -190,6 +191,22 @@ def test_a_recorded_source_that_was_edited_is_refused(tmp_path: Path) -> None:
         open_run(tmp_path / "r")
 
 
+def run_cli_named(out: Path) -> str:
+    from moprl.cli.common import named_task
+
+    return named_task(open_run(out), "F c01")
+
+
+def test_named_tasks_of_a_16_room_run(tmp_path: Path) -> None:
+    from moprl.cli.common import named_task
+    from moprl.domains.rooms import PHI
+
+    _saved_run(tmp_path / "r", DomainSource("rooms16"))
+    run = open_run(tmp_path / "r")
+    assert named_task(run, "phi3") == PHI["phi3"]
+    assert named_task(run, "F c33") == "F c33"
+
+
 def test_cli_trains_plans_and_runs_a_builtin_domain(tmp_path: Path,
                                                     capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "run"
@@ -214,6 +231,8 @@ def test_cli_trains_plans_and_runs_a_builtin_domain(tmp_path: Path,
     assert report["path"] == ["c00->c01"] and report["task"] == "F c01"
     assert report["measured"]["episodes"] == 50
     assert report["measured"]["failures"]["collision"] == 0  # the rooms have none
+    named = run_cli_named(out)
+    assert named == "F c01"  # rooms9 names no task: the text is the formula
     assert main(["run", str(out), "F c01", "--independent", "--gif",
                  str(tmp_path / "a.gif")]) == 2
     assert "grid world's map" in capsys.readouterr().err

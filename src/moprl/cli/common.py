@@ -110,6 +110,16 @@ def domain_option() -> argparse.ArgumentParser:
     return p
 
 
+def named_task(run: Any, task: str) -> str:
+    """``task``, or the formula a built-in domain's run names so (the rooms' ``phi3``)."""
+    source = getattr(run, "source", None)
+    if source is None:
+        return task
+    from moprl.domains.registry import named_tasks
+
+    return named_tasks(source.spec).get(task, task)
+
+
 def workers_option(help: str, metavar: str | None = None) -> argparse.ArgumentParser:
     """Parent parser: ``--workers`` (default: the command's)."""
     p = argparse.ArgumentParser(add_help=False)

@@ -20,6 +20,7 @@ from moprl.cli.common import (
     int_in,
     json_flag,
     model_option,
+    named_task,
     out_option,
     print_json,
     probability,
@@ -83,6 +84,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.gif and isinstance(run, DomainRun):
         raise MoprlError("--gif draws a grid world's map; this is a domain's run "
                          f"({run.domain.name})")
+    args.task = named_task(run, args.task)
     with progress_bars() as (on_progress, _):
         model = run_model(run, conditioned=not args.independent, on_progress=on_progress)
     result = plan_task(run, args.task, model)

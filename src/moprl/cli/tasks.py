@@ -13,6 +13,7 @@ from moprl.cli.common import (
     force_option,
     json_flag,
     model_option,
+    named_task,
     print_json,
     probability,
     progress_bars,
@@ -125,10 +126,10 @@ def _load_hlm_source(args: argparse.Namespace) -> tuple[Any, str]:
     from moprl.learning.domain_run import open_run
     from moprl.pipeline import run_model
 
+    run = open_run(args.args[0], args.domain)
     with progress_bars() as (on_progress, _):
-        model = run_model(open_run(args.args[0], args.domain), conditioned=not args.independent,
-                          on_progress=on_progress)
-    return model, args.args[1]
+        model = run_model(run, conditioned=not args.independent, on_progress=on_progress)
+    return model, named_task(run, args.args[1])
 
 
 def parser_plan(sub: Any) -> None:

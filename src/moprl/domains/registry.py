@@ -44,9 +44,10 @@ def builtin_domains() -> dict[str, str]:
 
 
 def named_tasks(spec: str) -> dict[str, str]:
-    """The tasks a built-in domain names (the rooms: DiRL's ``phi1`` .. ``phi5``, as
-    finite-trace LTL); none for an entry point."""
-    if spec not in builtin_domains():
+    """The tasks a built-in domain names, as finite-trace LTL: DiRL's ``phi1`` ..
+    ``phi5`` on both 16-room layouts (they name rooms the 9 rooms do not have); none
+    for an entry point."""
+    if spec not in ("rooms16", "rooms16-blocked"):
         return {}
     from moprl.domains.rooms import PHI
 
