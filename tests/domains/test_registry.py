@@ -239,7 +239,10 @@ def test_cli_trains_plans_and_runs_a_builtin_domain(tmp_path: Path,
 
 
 @pytest.mark.parametrize(("argv", "message"), [
-    (["train", "rooms9", "--target", "0.9"], "--target: the grid's only"),
+    (["train", "rooms9", "--max-steps-per-subtask", "9"], "bounds training to a target"),
+    (["train", "rooms9", "--target", "0.9", "--max-steps-per-subtask", "9"],
+     "less than one round of the budget"),
+    (["train", "rooms9", "--shield"], "--shield: the grid's only"),
     (["train", "rooms9", "--subtasks", "small", "--backend", "ray"],
      "--subtasks, --backend ray: the grid's only"),
     (["train", "rooms9", "--domain-arg", "longest"], "KEY=VALUE"),

@@ -370,8 +370,6 @@ def cmd_train_domain(args: argparse.Namespace) -> int:
     grid_only = [("--subtasks", args.subtasks is not None),
                  ("--backend ray", args.backend != "local"),
                  ("--ray-address", args.ray_address is not None),
-                 ("--target", args.target is not None),
-                 ("--max-steps-per-subtask", args.max_steps_per_subtask is not None),
                  ("--learner", args.learner is not None),
                  ("--shield", bool(args.shield)),
                  ("--preset thesis", args.preset != "default"),
@@ -380,9 +378,9 @@ def cmd_train_domain(args: argparse.Namespace) -> int:
     refused = [flag for flag, given in grid_only if given]
     if refused:
         raise MoprlError(f"{', '.join(refused)}: the grid's only for now; a domain's subtasks "
-                         "come from its factory (--domain-arg), train with stable-baselines3's "
-                         "PPO in local processes, to a fixed budget and without the shield "
-                         "(it reads the grid's obstacles)")
+                         "come from its factory (--domain-arg) and train with "
+                         "stable-baselines3's PPO in local processes, without the shield (it "
+                         "reads the grid's obstacles)")
     source = DomainSource(args.world, parse_domain_args(args.domain_arg, args.domain_args))
     domain = make_domain(source)
     if source.builtin:
@@ -392,6 +390,15 @@ def cmd_train_domain(args: argparse.Namespace) -> int:
     else:
         base, default_budget = PpoConfig(shield=False), DEFAULT_STEPS
     config = load_config(args.config, base) if args.config else base
+    if args.target is not None or args.max_steps_per_subtask is not None:
+        doc = config.to_json()
+        if args.target is not None:
+            doc["target"] = args.target
+        if args.max_steps_per_subtask is not None:
+            doc["target_steps"] = args.max_steps_per_subtask
+        config = PpoConfig.from_json(doc, "--target, --max-steps-per-subtask")
+    if config.target_steps is not None and config.target is None:
+        raise MoprlError("--max-steps-per-subtask bounds training to a target: give --target")
     if args.print_config:
         if args.json:
             print_json(config.to_json())
@@ -405,6 +412,10 @@ def cmd_train_domain(args: argparse.Namespace) -> int:
         task = named_tasks(source.spec).get(args.for_task, args.for_task)
         only = _useful(domain, task)
     steps = args.steps if args.steps is not None else default_budget
+    if config.target_steps is not None and config.target_steps < steps:
+        raise MoprlError(f"--max-steps-per-subtask {config.target_steps:,} is less than one "
+                         f"round of the budget (--steps {steps:,}): a round always trains "
+                         "the whole budget; give at least that many")
     out = Path(args.out) if args.out else Path("runs") / f"{domain.name}-seed{args.seed}"
     names = [s.name for s in domain.subtasks if only is None or s.name in only]
     from moprl.learning.domain import train_domain
@@ -424,19 +435,32 @@ def cmd_train_domain(args: argparse.Namespace) -> int:
         print_json({"run": str(out), "domain": domain.name, "source": source.to_json(),
                     "steps": steps, "subtasks": names, "seconds": round(seconds, 1),
                     "samples": {n: run.samples.get(n, 0) for n in stats},
-                    "statistics": {k: v.to_json() for k, v in stats.items()}})
+                    "statistics": {k: v.to_json() for k, v in stats.items()},
+                    **({"target": config.target,
+                        "training": {n: run.training[n] for n in stats if n in run.training}}
+                       if config.target is not None else {})})
         return EXIT_OK
     from rich.table import Table
 
     table = Table(title=f"{len(stats)} subtasks of {domain.name} in {out} ({steps:,} steps "
                         f"each, {args.episodes} evaluation episodes)")
-    for col in ("subtask", "success", "mode", "cost", "cost std", "samples"):
+    columns = ["subtask", "success", "mode", "cost", "cost std", "samples"]
+    if config.target is not None:
+        columns += ["CP low", "rounds", "steps", "stopped"]
+    for col in columns:
         table.add_column(col, justify="left" if col == "subtask" else "right")
+    from moprl.learning.target import lower_bound
+
     for n, st in stats.items():
-        table.add_row(n, f"{st.success:.3f}", "greedy" if st.deterministic else "sampled",
-                      "-" if st.cost is None else f"{st.cost:.1f}",
-                      "-" if st.cost_std is None else f"{st.cost_std:.1f}",
-                      f"{run.samples.get(n, 0):,}")
+        cells = [n, f"{st.success:.3f}", "greedy" if st.deterministic else "sampled",
+                 "-" if st.cost is None else f"{st.cost:.1f}",
+                 "-" if st.cost_std is None else f"{st.cost_std:.1f}",
+                 f"{run.samples.get(n, 0):,}"]
+        if config.target is not None:
+            rec = run.training.get(n) or {}
+            cells += [f"{lower_bound(st):.4f}", str(rec.get("rounds", "-")),
+                      f"{rec.get('steps', 0):,}", str(rec.get("stopped") or "-")]
+        table.add_row(*cells)
     table_console().print(table)
     mean = sum(v.success for v in stats.values()) / max(1, len(stats))
     worst = min((v.success for v in stats.values()), default=0.0)

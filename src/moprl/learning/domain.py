@@ -44,12 +44,19 @@ from moprl.defaults import PICK_EPISODES
 from moprl.domains.base import Domain, SubtaskSpec
 from moprl.domains.registry import DomainSource
 from moprl.domains.subtask import SubtaskEpisodes
-from moprl.learning.config import PpoConfig
+from moprl.learning.config import TARGET_CAP, PpoConfig
 from moprl.learning.domain_run import DomainRun, load_domain_run
 from moprl.learning.ppo import _Progress, learn, sb3_learning_rate
 from moprl.learning.store import RunError, SubtaskStats, WeightsRecord, run_lock, sha256_file
 from moprl.learning.store import verify_weights as _verify
-from moprl.learning.train import subtask_seed
+from moprl.learning.target import (
+    TrainingRecord,
+    decide,
+    staged_estimate,
+    target_episodes,
+    target_goal,
+)
+from moprl.learning.train import EXTEND_SEED, subtask_seed
 from moprl.learning.vecenv import BatchVecEnv
 
 numerics.configure_torch()  # pinned numerics: one torch thread, no oneDNN
@@ -114,8 +121,11 @@ def train_policy(domain: Domain, subtask: SubtaskSpec, steps: int, seed: int,
 
 def _train(domain: Domain, subtask: SubtaskSpec, steps: int, seed: int, config: PpoConfig,
            report: Callable[[int, int, int], None] | None = None,
+           init: dict[str, torch.Tensor] | None = None,
            ) -> tuple[ActorCriticPolicy, int]:
-    """:func:`train_policy`, and the environment steps it took (whole rollouts)."""
+    """:func:`train_policy`, and the environment steps it took (whole rollouts).
+
+    :param init: weights to continue from (a later round of training to a target)."""
     torch.set_num_threads(1)
     # the shaping term is the plain potential difference (its discount 1): with the
     # learner's 0.99 a state d steps from the goal pays 0.01 d per step for standing
@@ -131,6 +141,8 @@ def _train(domain: Domain, subtask: SubtaskSpec, steps: int, seed: int, config: 
                 gamma=config.gamma, gae_lambda=config.gae_lambda, ent_coef=config.ent_coef,
                 clip_range=config.clip_range, seed=seed, device="cpu", verbose=0,
                 policy_kwargs={"net_arch": list(config.net_arch)})
+    if init is not None:
+        model.policy.load_state_dict(init)
     if steps > 0:
         learn(model, steps, _Progress(report))
     policy: ActorCriticPolicy = model.policy
@@ -205,6 +217,7 @@ class _Trained:
     stats: SubtaskStats
     samples: int
     seconds: float
+    training: dict[str, Any] | None = None
 
 
 #: The domain a forked worker trains on (set before the pool forks).
@@ -218,16 +231,71 @@ def _train_one(index: int, steps: int, seed: int, episodes: int,
     assert domain is not None
     sub = domain.subtasks[index]
     t0 = time.perf_counter()
+    if config.target is not None:
+        return _train_to_target(domain, sub, steps, seed, episodes, config, t0)
     s = subtask_seed(seed, sub.name)
     policy, samples = _train(domain, sub, steps, s, config)
-    greedy = False
-    if config.pick_mode:
-        g, n1 = _estimate(policy, domain, sub, PICK_EPISODES, s + 2, True)
-        r, n2 = _estimate(policy, domain, sub, PICK_EPISODES, s + 2, False)
-        greedy, samples = greedy_unless_worse(g, r), samples + n1 + n2
+    greedy, picked = _pick(policy, domain, sub, s, config)
     stats, n3 = _estimate(policy, domain, sub, episodes, s + 1, greedy)
-    state = {k: v.detach().clone().contiguous() for k, v in policy.state_dict().items()}
-    return _Trained(sub.name, state, stats, samples + n3, time.perf_counter() - t0)
+    return _Trained(sub.name, _state(policy), stats, samples + picked + n3,
+                    time.perf_counter() - t0)
+
+
+def _state(policy: ActorCriticPolicy) -> dict[str, torch.Tensor]:
+    return {k: v.detach().clone().contiguous() for k, v in policy.state_dict().items()}
+
+
+def _pick(policy: ActorCriticPolicy, domain: Domain, sub: SubtaskSpec, seed: int,
+          config: PpoConfig) -> tuple[bool, int]:
+    """The execution mode (greedy?) and the environment steps its choice took."""
+    if not config.pick_mode:
+        return False, 0
+    g, n1 = _estimate(policy, domain, sub, PICK_EPISODES, seed + 2, True)
+    r, n2 = _estimate(policy, domain, sub, PICK_EPISODES, seed + 2, False)
+    return greedy_unless_worse(g, r), n1 + n2
+
+
+def _train_to_target(domain: Domain, sub: SubtaskSpec, steps: int, seed: int, episodes: int,
+                     config: PpoConfig, t0: float) -> _Trained:
+    """Train ``sub`` in rounds of ``steps`` until the lower end of the 95%
+    Clopper-Pearson interval of its estimate reaches ``config.target`` or the next round
+    would pass its cap of steps: the grid's rule (:mod:`moprl.learning.target`; a
+    domain has no exact optimum), every round of one subtask in this process. Round 1
+    is the fixed-budget training with the same seed; each later round continues from
+    the best round's weights (or afresh after two rounds without a better estimate)
+    with its own seed; the best round's weights and estimate are kept."""
+    target = config.target
+    assert target is not None
+    goal, reason = target_goal(target, None)
+    cap = config.target_steps or TARGET_CAP * steps
+    n_est = target_episodes(target, episodes)
+    record = TrainingRecord()
+    best: tuple[dict[str, torch.Tensor], SubtaskStats] | None = None
+    samples = 0
+    while record.stopped is None:
+        r = record.rounds + 1
+        s = subtask_seed(seed, sub.name if r == 1 else f"{sub.name}/round{r}")
+        init = None if record.fresh or best is None else best[0]
+        policy, n = _train(domain, sub, steps, s, config, init=init)
+        greedy, picked = _pick(policy, domain, sub, s, config)
+        samples += n + picked
+        spent: list[int] = []
+
+        def run(k: int, stage: int, _: list[int], policy: ActorCriticPolicy = policy,
+                s: int = s, greedy: bool = greedy, spent: list[int] = spent,
+                ) -> list[SubtaskStats]:
+            got, used = _estimate(policy, domain, sub, k, s + 1 + EXTEND_SEED * stage, greedy)
+            spent.append(used)
+            return [got]
+
+        (stats,) = staged_estimate(run, 1, n_est, target)
+        samples += sum(spent)
+        record, is_best = decide(record, stats, steps, goal, reason, cap)
+        if is_best:
+            best = (_state(policy), stats)
+    assert best is not None
+    return _Trained(sub.name, best[0], best[1], samples, time.perf_counter() - t0,
+                    record.to_json())
 
 
 def train_domain(domain: Domain, out: str | Path, steps: int, seed: int = 0, *,
@@ -298,6 +366,8 @@ def train_domain(domain: Domain, out: str | Path, steps: int, seed: int = 0, *,
             run.weights[got.name] = WeightsRecord(file, sha256_file(path / file))
             run.samples[got.name] = got.samples
             run.seconds[got.name] = got.seconds
+            if got.training is not None:
+                run.training[got.name] = got.training
             run.save()
             if on_subtask is not None:
                 on_subtask(got.name, got.stats, got.seconds)

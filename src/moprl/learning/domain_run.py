@@ -55,6 +55,8 @@ class DomainRun:
     :param numerics: what the training processes computed with
         (:func:`moprl.numerics.state`); ``None`` for a run written before moprl
         recorded it.
+    :param training: per subtask trained to a target (``config.target``), its record:
+        rounds, steps, why it stopped (:class:`~moprl.learning.target.TrainingRecord`).
     :param source: where the domain comes from (a built-in name or an entry point and
         its arguments), when it was trained so; ``None`` for a domain built in Python
         and handed over.
@@ -72,6 +74,7 @@ class DomainRun:
     seconds: dict[str, float] = field(default_factory=dict)
     numerics: dict[str, Any] | None = None
     source: DomainSource | None = None
+    training: dict[str, dict[str, Any]] = field(default_factory=dict)
 
     @property
     def subtasks(self) -> Mapping[str, SubtaskSpec]:
@@ -94,7 +97,8 @@ class DomainRun:
                 "weights": {k: v.to_json() for k, v in self.weights.items()},
                 "samples": dict(self.samples), "seconds": dict(self.seconds),
                 **({"numerics": self.numerics} if self.numerics is not None else {}),
-                **({"source": self.source.to_json()} if self.source is not None else {})}
+                **({"source": self.source.to_json()} if self.source is not None else {}),
+                **({"training": dict(self.training)} if self.training else {})}
 
     def save(self) -> None:
         """Write the manifest atomically."""
@@ -164,10 +168,13 @@ def load_domain_run(domain: Domain, path: str | Path) -> DomainRun:
     numerics = doc.get("numerics")
     if numerics is not None and not isinstance(numerics, dict):
         raise RunError(f"{where}: numerics must be an object")
+    training = doc.get("training", {})
+    if not isinstance(training, dict) or not all(isinstance(v, dict) for v in training.values()):
+        raise RunError(f"{where}: training must map subtasks to their records")
     return DomainRun(p, domain, doc["seed"], doc["steps"], doc["episodes"], config,
                      stats, weights, {k: v for k, v in samples.items() if k in names},
                      {k: float(v) for k, v in seconds.items() if k in names}, numerics,
-                     _source(doc, where))
+                     _source(doc, where), {k: v for k, v in training.items() if k in names})
 
 
 def is_domain_run(path: str | Path) -> bool:
