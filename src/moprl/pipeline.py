@@ -24,7 +24,9 @@ from moprl.control.controller import Simulation, simulate_domain, simulate_path
 from moprl.control.pairs import (
     PAIR_EPISODES,
     domain_pair_counts,
+    fresh_cost,
     fresh_success,
+    pair_cost,
     pair_counts,
     pair_success,
 )
@@ -90,6 +92,10 @@ def run_model(run: Run | DomainRun, conditioned: bool = True,
     if not counts:  # the thesis's model (asked for, or no policies to measure with)
         return build(stats)
     alone = fresh_success(counts)
+    if isinstance(run, DomainRun):  # a domain's costs are conditioned like success
+        alone_cost = fresh_cost(counts)
+        base = build({n: (alone.get(n, p), alone_cost.get(n, c)) for n, (p, c) in stats.items()})
+        return hlm_conditioned(base, pair_success(counts), pair_cost(counts))
     base = build({n: (alone.get(n, p), c) for n, (p, c) in stats.items()})
     return hlm_conditioned(base, pair_success(counts))
 

@@ -71,6 +71,10 @@ class Simulation:
         the obstacles' cells).
     :param stage: per episode, the index of the path's subtask it ended in (the
         path's length when it completed every subtask); empty when not recorded.
+    :param stage_cost: per episode, the steps its last completed subtask took (0 when
+        it completed none); empty when not recorded. With :attr:`stage`, the cost of
+        the path's last subtask in the episodes that completed it (the pair
+        measurement's conditioned cost, :meth:`last_stage_steps`).
     """
 
     episodes: int
@@ -81,6 +85,8 @@ class Simulation:
     max_steps: int
     trajectories: list[Any] = field(default_factory=list)
     stage: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    stage_cost: NDArray[np.int64] = field(
+        default_factory=lambda: np.zeros(0, dtype=np.int64))
 
     def to_json(self) -> dict[str, Any]:
         """JSON-ready summary (the per-episode arrays are left out)."""
@@ -101,6 +107,14 @@ class Simulation:
             done = int(np.count_nonzero((self.stage > i) | ((self.stage == i) & self.success)))
             out.append((started, done))
         return out
+
+    def last_stage_steps(self, n_stages: int) -> int:
+        """The steps the path's last subtask (index ``n_stages - 1``) took, summed over
+        the episodes that completed it by reaching its goal (a task accepted inside it
+        is left out: it ended the subtask early)."""
+        if self.stage_cost.size != self.episodes:
+            raise ValueError("this simulation did not record stage costs")
+        return int(self.stage_cost[self.stage >= n_stages].sum())
 
     @property
     def successes(self) -> int:
@@ -161,7 +175,8 @@ def _chunked(one: Callable[[int, int, bool], Simulation], episodes: int, seed: i
                       np.concatenate([p.steps for p in parts]),
                       [c for p in parts for c in p.cause], parts[0].deterministic,
                       parts[0].max_steps, parts[0].trajectories,
-                      np.concatenate([p.stage for p in parts]))
+                      np.concatenate([p.stage for p in parts]),
+                      np.concatenate([p.stage_cost for p in parts]))
 
 
 def simulate(world: World, path: Sequence[Subtask], policies: Sequence[Policy], dfa: Dfa,
@@ -268,6 +283,7 @@ def control(eps: Episodes, path: Sequence[SubtaskSpec], policies: Sequence[Polic
     if caps.size != max(len(path), 1):
         raise ValueError(f"{caps.size} subtask caps for a path of {len(path)} subtasks")
     stage_steps = np.zeros(episodes, dtype=np.int64)
+    stage_cost = np.zeros(episodes, dtype=np.int64)
     if record:
         traj.append(eps.snapshot(0))
     t = 0
@@ -307,6 +323,7 @@ def control(eps: Episodes, path: Sequence[SubtaskSpec], policies: Sequence[Polic
         live &= ~rejecting[q]
         reached &= live
         stage = np.where(reached, stage + 1, stage)
+        stage_cost[reached] = stage_steps[reached]
         stage_steps[reached] = 0
         newly["path ended"] = live & (stage >= len(path))
         live &= stage < len(path)
@@ -320,7 +337,7 @@ def control(eps: Episodes, path: Sequence[SubtaskSpec], policies: Sequence[Polic
         if on_step is not None:
             on_step(t, int(active.sum()))
     return Simulation(episodes, success, steps, cause, deterministic, max_steps, traj,
-                      stage)
+                      stage, stage_cost)
 
 
 def torch_policy(policy: ActorCriticPolicy, greedy: bool = False) -> Policy:

@@ -28,8 +28,16 @@ the SHA-256 of the weights they were measured with and a SHA-256 over the counts
 and those hashes together; they are measured again when a policy, the episode count
 or the set of pairs changes, or when the file was edited or damaged (strict types,
 ``0 <= completed <= started <= episodes``, the digest). A run directory that cannot
-be written keeps them in the user's cache. Costs stay the subtasks' own
-estimates (they already match the controller's to within 3%).
+be written keeps them in the user's cache.
+
+The counts also hold the steps the second subtask took in the episodes it completed
+(:attr:`PairCount.steps`). Over a domain's run, a subtask's cost is conditioned like
+its success (:func:`pair_cost`, :func:`fresh_cost`): a domain's ``place`` starts can
+be spread wider than the states the previous subtask hands over (measured on a
+Minigrid key-and-door domain: planned 23.9 steps, measured 19.0), so the cost right
+after the predecessor replaces the estimate's. On the grid a subtask starts on one
+cell whatever came before, and its costs stay the subtasks' own estimates (they
+match the controller's to within 3%).
 """
 
 from __future__ import annotations
@@ -89,22 +97,34 @@ class PairCount:
     :param second: the second subtask's name (it starts at the first's goal).
     :param started: episodes in which the first completed (the second started).
     :param completed: episodes in which the second then completed too.
+    :param steps: the steps the second took, summed over the episodes in which it
+        completed; ``None`` in counts kept by a version that did not record them.
     """
 
     first: str
     second: str
     started: int
     completed: int
+    steps: int | None = None
 
     @property
     def success(self) -> float:
         """The second's success right after the first (``nan`` when never started)."""
         return self.completed / self.started if self.started else float("nan")
 
+    @property
+    def cost(self) -> float | None:
+        """The second's mean steps when it completes right after the first (``None``
+        when it never completed or the steps were not recorded)."""
+        if self.steps is None or not self.completed:
+            return None
+        return self.steps / self.completed
+
     def to_json(self) -> dict[str, Any]:
         """JSON-ready dict."""
         return {"first": self.first, "second": self.second, "started": self.started,
-                "completed": self.completed}
+                "completed": self.completed,
+                **({"steps": self.steps} if self.steps is not None else {})}
 
 
 def dependent_pairs(world: World, subtasks: Sequence[Subtask],
@@ -213,7 +233,8 @@ def _measure(run: Run, pairs: Sequence[tuple[str, str]], episodes: int, seed: in
         sim = simulate(run.world, path, policies, dfa, episodes, s, max_steps=max_steps,
                        subtask_caps=caps, start=path[0].start)
         started, completed = sim.stage_rates(len(path))[-1]
-        out.append(PairCount(first, second, started, completed))
+        out.append(PairCount(first, second, started, completed,
+                             sim.last_stage_steps(len(path))))
     return out
 
 
@@ -243,11 +264,13 @@ def _is_count(value: Any, high: int) -> bool:
 
 
 def _read(path: Path, episodes: int, seed: int, wanted: list[tuple[str, str]],
-          weights: Mapping[str, str]) -> list[PairCount] | None:
+          weights: Mapping[str, str], max_steps: int = 10**9,
+          need_steps: bool = False) -> list[PairCount] | None:
     """The kept counts, when they were measured for exactly this request and are
-    intact (strict types and ranges, ``0 <= completed <= started <= episodes``, the
-    digest over counts and weights); ``None`` otherwise (a damaged or edited file is
-    noted on the ``moprl`` logger)."""
+    intact (strict types and ranges, ``0 <= completed <= started <= episodes``,
+    ``0 <= steps <= completed x max_steps``, the digest over counts and weights);
+    ``None`` otherwise (a damaged or edited file is noted on the ``moprl`` logger), and
+    with ``need_steps`` also when they lack the steps (kept by moprl 0.2.0 or before)."""
     if not path.is_file():
         return None
     try:
@@ -264,16 +287,19 @@ def _read(path: Path, episodes: int, seed: int, wanted: list[tuple[str, str]],
     out = []
     ok = isinstance(raw, list)
     for rec in records:
-        if not isinstance(rec, dict) or set(rec) != {"first", "second", "started", "completed"}:
+        keys = set(rec) if isinstance(rec, dict) else set()
+        if keys - {"steps"} != {"first", "second", "started", "completed"}:
             ok = False
             break
         first, second = rec["first"], rec["second"]
         started, completed = rec["started"], rec["completed"]
+        steps = rec.get("steps")
         if not (isinstance(first, str) and isinstance(second, str)
-                and _is_count(started, episodes) and _is_count(completed, started)):
+                and _is_count(started, episodes) and _is_count(completed, started)
+                and (steps is None or _is_count(steps, completed * max_steps))):
             ok = False
             break
-        out.append(PairCount(first, second, started, completed))
+        out.append(PairCount(first, second, started, completed, steps))
     if ok and doc.get("digest") != _digest(episodes, seed, weights, records):
         ok = False
     if not ok:
@@ -282,6 +308,8 @@ def _read(path: Path, episodes: int, seed: int, wanted: list[tuple[str, str]],
         return None
     if [(c.first, c.second) for c in out] != wanted:
         return None
+    if need_steps and any(c.steps is None for c in out):
+        return None  # kept before the steps were recorded: measured again
     return out
 
 
@@ -332,12 +360,14 @@ def pair_counts(run: Run, episodes: int = PAIR_EPISODES, *,
 
 def _kept(path: Path, cached: Path | None, episodes: int, seed: int,
           wanted: list[tuple[str, str]], weights: Mapping[str, str],
-          measure: Callable[[], list[PairCount]]) -> list[PairCount]:
+          measure: Callable[[], list[PairCount]], *, max_steps: int = 10**9,
+          need_steps: bool = False) -> list[PairCount]:
     """The counts kept in ``path`` (or ``cached``) when intact and measured for this
-    request; otherwise ``measure()``, kept in ``path`` (``cached`` when ``path``
-    cannot be written)."""
+    request (with the steps, when ``need_steps``); otherwise ``measure()``, kept in
+    ``path`` (``cached`` when ``path`` cannot be written)."""
     for source in (path, cached):
-        kept = None if source is None else _read(source, episodes, seed, wanted, weights)
+        kept = None if source is None else _read(source, episodes, seed, wanted, weights,
+                                                 max_steps, need_steps)
         if kept is not None:
             return kept
     counts = measure()
@@ -407,12 +437,14 @@ def domain_pair_counts(run: DomainRun, episodes: int = PAIR_EPISODES, *, fresh: 
             sim = simulate_domain(run.domain, path, policies, dfa, episodes, s,
                                   subtask_caps=[p.max_steps for p in path], from_first=True)
             started, completed = sim.stage_rates(len(path))[-1]
-            out.append(PairCount(first, second, started, completed))
+            out.append(PairCount(first, second, started, completed,
+                                 sim.last_stage_steps(len(path))))
             if on_steps is not None:
                 on_steps(int(sim.steps.sum()))
         return out
 
-    return _kept(run.path / PAIRS_FILE, None, episodes, run.seed, wanted, weights, measure)
+    return _kept(run.path / PAIRS_FILE, None, episodes, run.seed, wanted, weights, measure,
+                 max_steps=max(subs[n].max_steps for n in usable), need_steps=True)
 
 
 def pair_success(counts: Sequence[PairCount]) -> dict[tuple[str, str], float]:
@@ -425,3 +457,24 @@ def pair_success(counts: Sequence[PairCount]) -> dict[tuple[str, str], float]:
 def fresh_success(counts: Sequence[PairCount]) -> dict[str, float]:
     """subtask -> its success from a fresh start, as measured with the pairs."""
     return {c.second: c.success for c in counts if c.first == FRESH and c.started > 0}
+
+
+def pair_cost(counts: Sequence[PairCount]) -> dict[tuple[str, str], float]:
+    """(first, second) -> the second's mean steps when it completes right after the
+    first (pairs in which it never completed, or kept without steps, are left out)."""
+    out = {}
+    for c in counts:
+        cost = c.cost
+        if c.first != FRESH and cost is not None:
+            out[(c.first, c.second)] = cost
+    return out
+
+
+def fresh_cost(counts: Sequence[PairCount]) -> dict[str, float]:
+    """subtask -> its mean steps from a fresh start, as measured with the pairs."""
+    out = {}
+    for c in counts:
+        cost = c.cost
+        if c.first == FRESH and cost is not None:
+            out[c.second] = cost
+    return out

@@ -222,7 +222,8 @@ def hlm_from_domain(domain: Domain, statistics: Mapping[str, tuple[float, float]
     return Hlm(domain.start, domain.start_letter, tuple(edges))
 
 
-def conditioned(hlm: Hlm, pairs: Mapping[tuple[str, str], float]) -> Hlm:
+def conditioned(hlm: Hlm, pairs: Mapping[tuple[str, str], float],
+                costs: Mapping[tuple[str, str], float] | None = None) -> Hlm:
     """The model in which a subtask's success may depend on the subtask before it.
 
     Each vertex becomes one vertex per way of arriving there: the start, and
@@ -230,22 +231,30 @@ def conditioned(hlm: Hlm, pairs: Mapping[tuple[str, str], float]) -> Hlm:
     edge per arrival: from the start it keeps ``e2.success`` (a fresh start, as its
     own estimate); after ``e1`` it has ``pairs[(e1, e2)]`` when given (the success
     of ``e2`` right after ``e1``; ``0`` removes that edge) and ``e2.success``
-    otherwise. Costs, letters and the product rule are unchanged, so the subtask
-    sequences are exactly the original model's, and with no pairs the Pareto front
-    is the same. Paths still name their subtasks (:attr:`HlmEdge.runs`) and places
-    (:meth:`Hlm.place`).
+    otherwise; its cost likewise ``costs[(e1, e2)]`` when given, else ``e2.cost``.
+    Letters and the product rule are unchanged, so the subtask sequences are exactly
+    the original model's, and with no pairs the Pareto front is the same. Paths still
+    name their subtasks (:attr:`HlmEdge.runs`) and places (:meth:`Hlm.place`).
 
     :param hlm: the model (edge names as in ``pairs``).
     :param pairs: ``(first edge, second edge)`` -> the second's success right after
         the first, in [0, 1].
+    :param costs: ``(first edge, second edge)`` -> the second's cost right after the
+        first (finite, >= 0); ``None``: every edge keeps its own cost.
     :raises HlmError: on a pair whose edges do not follow each other in ``hlm``.
     """
     by_name = {e.name: e for e in hlm.edges}
+    given = dict(costs or {})
     for (a, b), p in pairs.items():
         if a not in by_name or b not in by_name or by_name[a].target != by_name[b].source:
             raise HlmError(f"pair ({a!r}, {b!r}): no subtask {b!r} right after {a!r}")
         if not 0.0 <= p <= 1.0:
             raise HlmError(f"pair ({a!r}, {b!r}): success {p} is outside [0, 1]")
+    for (a, b), c in given.items():
+        if a not in by_name or b not in by_name or by_name[a].target != by_name[b].source:
+            raise HlmError(f"pair ({a!r}, {b!r}): no subtask {b!r} right after {a!r}")
+        if not (math.isfinite(c) and c >= 0.0):
+            raise HlmError(f"pair ({a!r}, {b!r}): cost {c} is not a finite number >= 0")
     taken = set(hlm.vertices)
 
     def arrival(e: HlmEdge) -> str:
@@ -269,7 +278,8 @@ def conditioned(hlm: Hlm, pairs: Mapping[tuple[str, str], float]) -> Hlm:
             if p > 0:
                 edges.append(replace(e2, name=f"{e2.name} after {e1.name}",
                                      source=arrival(e1), target=arrival(e2),
-                                     success=p, subtask=e2.runs))
+                                     success=p, cost=given.get((e1.name, e2.name), e2.cost),
+                                     subtask=e2.runs))
     cells = {v: hlm.cells[place] for v, place in places.items() if place in hlm.cells}
     return Hlm(hlm.start, hlm.start_letter, tuple(edges), hlm.world, cells, hlm.subtasks,
                places)
