@@ -75,3 +75,7 @@ def test_minigrid_four_rooms_end_to_end(tmp_path: Path) -> None:
     assert rep["measured"]["failures"]["task violated"] == 0
     assert rep["estimate_inside_clopper_pearson"] or \
         abs(rep["measured"]["success"] - rep["estimated"]["success"]) < 0.05
+    # the costs conditioned on the hand-over (each doorway's place starts face any way):
+    # planned 45.8 against 40.2 measured with the estimates' own costs, 41.0 now
+    est, meas = rep["estimated"]["cost"], rep["measured"]["cost"]
+    assert abs(est - meas) <= 0.06 * meas, (est, meas)
