@@ -314,3 +314,119 @@ def test_demo_html(run_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture[
 
     assert [t["task"] for t in doc["tasks"]] == list(FOUR_ROOM_TASKS)
     assert doc["settings"]["episodes"] == 60
+
+
+# ------------------------------------------------------------------ other domains
+@pytest.fixture(scope="module")
+def rooms_doc(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
+    """The report of a rooms run trained from the command line's path: two doors of the
+    9 rooms (a picture: rooms, doors, centres, the trajectory)."""
+    from moprl.domains.registry import DomainSource, make_domain
+    from moprl.learning.domain import train_domain
+    from moprl.learning.domain_run import open_run
+
+    source = DomainSource("rooms9", {"only": ["c00->c01", "c01->c02"]})
+    out = tmp_path_factory.mktemp("rooms") / "run"
+    train_domain(make_domain(source), out, 6000, 0, episodes=60, source=source)
+    return report_document(open_run(out), ["F (c01 & F c02)", "G !c00"], episodes=40)
+
+
+@pytest.fixture(scope="module")
+def corridor_doc(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
+    """The report of the from-scratch corridor (no picture: the trace of letters)."""
+    from moprl.learning.domain import train_domain
+    from tests.domains.test_examples import example
+
+    run = train_domain(example("corridor").Corridor(),
+                       tmp_path_factory.mktemp("corridor") / "run", 300, 0, episodes=40)
+    return report_document(run, ["F (a & F b)"], episodes=40)
+
+
+def test_domain_documents_match_the_schema(rooms_doc: dict[str, Any],
+                                           corridor_doc: dict[str, Any]) -> None:
+    jsonschema = pytest.importorskip("jsonschema")
+    validator = jsonschema.Draft202012Validator(SCHEMA)
+    for d in (rooms_doc, corridor_doc):
+        validator.validate(_embedded(report_html(d)))
+        assert d["world"] is None and d["domain"]["atoms"]
+    assert rooms_doc["domain"]["source"] == {"spec": "rooms9",
+                                             "args": {"only": ["c00->c01", "c01->c02"]}}
+    kinds = [sh["kind"] for sh in rooms_doc["scene"]["shapes"]]
+    assert kinds.count("room") == 9 and kinds.count("door") == 9 and kinds.count("region") == 9
+    assert corridor_doc["scene"] is None and corridor_doc["domain"]["source"] is None
+    task = rooms_doc["tasks"][0]
+    assert task["front"][0]["subtasks"] == ["c00->c01", "c01->c02"]
+    sim = task["simulated"]["1"]
+    ep = sim["episode"]
+    assert len(ep["frames"]) == ep["steps"] + 1
+    assert ep["frames"][0]["letters"] == ["c00"]        # every episode starts in c00
+    first = ep["frames"][0]["point"]
+    assert 3 <= first[0] <= 5 and 3 <= first[1] <= 5     # inside room (0, 0)'s centre
+    if ep["success"]:
+        assert ep["frames"][-1]["letters"] == ["c02"]
+    route = {s["name"]: s["route"] for s in rooms_doc["subtasks"]}
+    assert route["c00->c01"] == [[4.0, 4.0], [14.0, 4.0]]
+    assert not rooms_doc["tasks"][1]["satisfiable"]     # G !c00: the start is c00
+    cor = corridor_doc["tasks"][0]["simulated"]["1"]["episode"]
+    assert all("point" not in f for f in cor["frames"])
+    letters = [tuple(f["letters"]) for f in cor["frames"]]
+    assert letters[0] == () and (("a",) in letters) and (not cor["success"]
+                                                         or letters[-1] == ("b",))
+
+
+@pytest.mark.browser
+def test_domain_pages_in_chromium(browser: Any, rooms_doc: dict[str, Any],
+                                  corridor_doc: dict[str, Any], tmp_path: Path) -> None:
+    for name, d in (("rooms", rooms_doc), ("corridor", corridor_doc)):
+        out = tmp_path / f"{name}.html"
+        write_report(d, out)
+        page, errors = _open(browser, out)
+        task = d["tasks"][0]
+        assert page.locator("#front .point").count() == len(task["front"])
+        drawn = page.locator("#map-path polyline").evaluate_all(
+            "els => els.map(e => e.getAttribute('data-subtask'))")
+        assert drawn == task["front"][0]["subtasks"]
+        info = page.locator("#info").inner_text()
+        assert "domain" in info and d["domain"]["name"] in info
+        if name == "rooms":
+            assert page.locator("#map-base .room").count() == 9
+            assert page.locator("#map-agents .agent").count() == 1
+        assert "Letters read: {" in page.locator("#episode-note").inner_text()
+        page.locator("#play").click()
+        page.wait_for_timeout(500)
+        label = page.locator("#frame-label").inner_text()
+        assert int(label.split()[1]) >= 2 and ": {" in label
+        if len(d["tasks"]) > 1:
+            page.locator("#tasks button").nth(1).click()
+            assert "No subtask sequence" in (page.locator("#front").text_content() or "")
+        page.screenshot(path=str(tmp_path / f"{name}.png"))
+        assert errors == [], name
+
+
+def test_cli_report_of_a_domain_run(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """``moprl report`` opens a domain's run like plan and run (a user's entry point named
+    again with --domain)."""
+    import sys
+
+    (tmp_path / "moprl_test_report_domain.py").write_text(
+        "from moprl.domains.rooms import LAYOUTS, RoomsDomain\n"
+        "def make(only=None):\n"
+        "    return RoomsDomain(LAYOUTS['rooms9'], longest=1, only=only)\n")
+    sys.path.insert(0, str(tmp_path))
+    try:
+        run = tmp_path / "run"
+        spec = "moprl_test_report_domain:make"
+        assert main(["train", spec, "--domain-arg", 'only=["c00->c01"]', "--steps", "3000",
+                     "--episodes", "40", "--workers", "1", "--out", str(run), "--json"]) == 0
+        capsys.readouterr()
+        out = tmp_path / "r.html"
+        assert main(["report", str(run), "F c01", "-o", str(out), "--episodes", "20"]) == 2
+        assert "name the entry point" in capsys.readouterr().err
+        status = main(["report", str(run), "F c01", "-o", str(out), "--episodes", "20",
+                       "--domain", spec, "--json"])
+        doc = json.loads(capsys.readouterr().out)
+        assert doc["domain"]["source"]["spec"] == spec and out.is_file()
+        assert status == (0 if doc["tasks"][0]["satisfiable"] else 1)
+    finally:
+        sys.path.remove(str(tmp_path))
+        sys.modules.pop("moprl_test_report_domain", None)

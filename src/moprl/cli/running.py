@@ -255,9 +255,10 @@ def _write_html(args: argparse.Namespace, run_dir: str | Path, tasks: Sequence[s
     import shlex
 
     from moprl.experiments.html_report import SIMULATE, report_document, write_report
-    from moprl.learning.store import load_run
+    from moprl.learning.domain_run import open_run
 
-    run = load_run(run_dir)
+    run = open_run(run_dir, getattr(args, "domain", None))
+    tasks = [named_task(run, t) for t in tasks]
     with progress_bars() as (on_progress, _):
         doc = report_document(run, tasks, episodes=args.episodes, seed=args.seed,
                               conditioned=not args.independent,
@@ -341,7 +342,7 @@ def parser_report(sub: Any) -> None:
     parents = [seed_option("simulation seed (default 0)"),
                episodes_option(f"episodes per simulated path (default {EPISODES})"),
                json_flag("print the report's JSON document on stdout (the data the page "
-                         "embeds)"), model_option(), force_option()]
+                         "embeds)"), model_option(), force_option(), domain_option()]
     p = sub.add_parser(
         "report", parents=parents,
         help="an HTML page to explore the Pareto paths of tasks (offline, one file)",

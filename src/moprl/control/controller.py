@@ -71,6 +71,8 @@ class Simulation:
         the obstacles' cells).
     :param stage: per episode, the index of the path's subtask it ended in (the
         path's length when it completed every subtask); empty when not recorded.
+    :param letters: with ``trajectories``, the letter of episode 0 at each snapshot
+        (its atoms, sorted): the trace the task's automaton read.
     :param stage_cost: per episode, the steps its last completed subtask took (0 when
         it completed none); empty when not recorded. With :attr:`stage`, the cost of
         the path's last subtask in the episodes that completed it (the pair
@@ -87,6 +89,7 @@ class Simulation:
     stage: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     stage_cost: NDArray[np.int64] = field(
         default_factory=lambda: np.zeros(0, dtype=np.int64))
+    letters: list[list[str]] = field(default_factory=list)
 
     def to_json(self) -> dict[str, Any]:
         """JSON-ready summary (the per-episode arrays are left out)."""
@@ -176,7 +179,7 @@ def _chunked(one: Callable[[int, int, bool], Simulation], episodes: int, seed: i
                       [c for p in parts for c in p.cause], parts[0].deterministic,
                       parts[0].max_steps, parts[0].trajectories,
                       np.concatenate([p.stage for p in parts]),
-                      np.concatenate([p.stage_cost for p in parts]))
+                      np.concatenate([p.stage_cost for p in parts]), parts[0].letters)
 
 
 def simulate(world: World, path: Sequence[Subtask], policies: Sequence[Policy], dfa: Dfa,
@@ -284,8 +287,18 @@ def control(eps: Episodes, path: Sequence[SubtaskSpec], policies: Sequence[Polic
         raise ValueError(f"{caps.size} subtask caps for a path of {len(path)} subtasks")
     stage_steps = np.zeros(episodes, dtype=np.int64)
     stage_cost = np.zeros(episodes, dtype=np.int64)
+    trace: list[list[str]] = []
+    decode = getattr(eps, "letter_of", None)  # episodes whose letters are codes
+
+    def letter_of_first(masks: NDArray[np.uint64]) -> list[str]:
+        code = int(masks[0])
+        if decode is not None:
+            return sorted(decode(code))
+        return sorted(a for i, a in enumerate(atoms) if code >> i & 1)
+
     if record:
         traj.append(eps.snapshot(0))
+        trace.append(letter_of_first(eps.letters()))
     t = 0
     while active.any():
         chosen = []
@@ -303,6 +316,7 @@ def control(eps: Episodes, path: Sequence[SubtaskSpec], policies: Sequence[Polic
         stage_steps[active] += 1
         if record:
             traj.append(eps.snapshot(0))
+            trace.append(letter_of_first(eps.letters()))
         newly: dict[str, NDArray[np.bool_]] = {}
         newly["collision"] = collided & active
         live = active & ~collided
@@ -337,7 +351,7 @@ def control(eps: Episodes, path: Sequence[SubtaskSpec], policies: Sequence[Polic
         if on_step is not None:
             on_step(t, int(active.sum()))
     return Simulation(episodes, success, steps, cause, deterministic, max_steps, traj,
-                      stage, stage_cost)
+                      stage, stage_cost, trace)
 
 
 def torch_policy(policy: ActorCriticPolicy, greedy: bool = False) -> Policy:

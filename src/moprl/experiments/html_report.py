@@ -30,6 +30,7 @@ import numpy as np
 from moprl.defaults import EPISODES
 from moprl.errors import MoprlError
 from moprl.io import finite_json, package_versions, write_output_text
+from moprl.learning.domain_run import DomainRun
 from moprl.learning.store import Run
 from moprl.pipeline import evaluate_paths, plan_task, run_model
 from moprl.planning import ParetoPath, Plan
@@ -122,15 +123,89 @@ def _stage_failures(sim: Any, n: int) -> list[dict[str, int]]:
     return out
 
 
-def _episode(sim: Any) -> dict[str, Any]:
-    frames = [{"agent": list(agent), "obstacles": [list(o) for o in obstacles]}
-              for agent, obstacles in sim.trajectories]
+def _episode(sim: Any, grid: bool = True, scene: dict[str, Any] | None = None,
+             ) -> dict[str, Any]:
+    """Episode 0 of a recorded simulation: per step the grid's agent and obstacles, or
+    over a domain the letter (and, where the domain draws, the point in its scene)."""
+    letters = list(sim.letters)
+    # the simulation snapshots episode 0 until every episode has ended: keep its own
+    # steps (the start and one frame per step it took)
+    shots = list(sim.trajectories)[:int(sim.steps[0]) + 1]
+    if grid:
+        frames = [{"agent": list(agent), "obstacles": [list(o) for o in obstacles],
+                   "letters": letters[i] if i < len(letters) else []}
+                  for i, (agent, obstacles) in enumerate(shots)]
+    else:
+        to_point = _scene_point(scene)
+        frames = []
+        for i, snap in enumerate(shots):
+            frame: dict[str, Any] = {"letters": letters[i] if i < len(letters) else []}
+            point = None if to_point is None else to_point(snap)
+            if point is not None:
+                frame["point"] = point
+            frames.append(frame)
     return {"success": bool(sim.success[0]), "cause": sim.cause[0] or None,
             "steps": int(sim.steps[0]), "frames": frames}
 
 
-def _task_json(run: Run, result: Plan, episodes: int, seed: int, limit: int,
-               ) -> dict[str, Any]:
+# ----------------------------------------------------------- domains that are not a grid
+def _rooms_scene(domain: Any) -> dict[str, Any]:
+    """The rooms drawn in their own units (x along columns, y along rows): each room,
+    each door's passage, each centre with its atom."""
+    from moprl.domains.rooms import CELL, CENTRE, DOOR, ROOM, atom
+
+    layout = domain.layout
+    shapes: list[dict[str, Any]] = []
+    for r, c in layout.rooms:
+        shapes.append({"kind": "room", "x": CELL * c, "y": CELL * r, "w": ROOM, "h": ROOM})
+    for r, c in layout.rooms:
+        if layout.door((r, c), (r + 1, c)):
+            shapes.append({"kind": "door", "x": CELL * c + DOOR[0], "y": CELL * r + ROOM,
+                           "w": DOOR[1] - DOOR[0], "h": CELL - ROOM})
+        if layout.door((r, c), (r, c + 1)):
+            shapes.append({"kind": "door", "x": CELL * c + ROOM, "y": CELL * r + DOOR[0],
+                           "w": CELL - ROOM, "h": DOOR[1] - DOOR[0]})
+    for r, c in layout.rooms:
+        shapes.append({"kind": "region", "x": CELL * c + CENTRE[0], "y": CELL * r + CENTRE[0],
+                       "w": CENTRE[1] - CENTRE[0], "h": CENTRE[1] - CENTRE[0],
+                       "label": atom((r, c))})
+    return {"kind": "rooms", "width": CELL * layout.cols - (CELL - ROOM),
+            "height": CELL * layout.rows - (CELL - ROOM), "shapes": shapes}
+
+
+def _scene(domain: Any) -> dict[str, Any] | None:
+    """What the report can draw of a domain: the rooms; ``None`` for any other (the
+    report then shows the episode's trace of letters)."""
+    from moprl.domains.rooms import RoomsDomain
+
+    return _rooms_scene(domain) if isinstance(domain, RoomsDomain) else None
+
+
+def _scene_point(scene: dict[str, Any] | None) -> Any:
+    """A snapshot -> scene point function (the rooms' ``[s0, s1]`` -> ``[s1, s0]``)."""
+    if scene is None or scene.get("kind") != "rooms":
+        return None
+
+    def point(snap: Any) -> list[float] | None:
+        if not isinstance(snap, list | tuple) or len(snap) != 2:
+            return None
+        return [round(float(snap[1]), 3), round(float(snap[0]), 3)]
+
+    return point
+
+
+def _domain_route(domain: Any, sub: Any) -> list[list[float]]:
+    """A subtask drawn in the scene: the rooms' chain, centre to centre."""
+    from moprl.domains.rooms import CELL, CENTRE, RoomsDomain
+
+    if not isinstance(domain, RoomsDomain):
+        return []
+    half = (CENTRE[0] + CENTRE[1]) / 2
+    return [[CELL * c + half, CELL * r + half] for r, c in domain.geometry(sub).chain]
+
+
+def _task_json(run: Run | DomainRun, result: Plan, episodes: int, seed: int, limit: int,
+               scene: dict[str, Any] | None = None) -> dict[str, Any]:
     dfa = result.dfa
     doc: dict[str, Any] = {
         "task": result.task, "satisfiable": result.satisfiable,
@@ -154,18 +229,21 @@ def _task_json(run: Run, result: Plan, episodes: int, seed: int, limit: int,
         doc["simulated"][str(r)] = {
             "report": ev.report.to_json(),
             "stage_failures": _stage_failures(ev.simulation, len(ev.path.subtasks)),
-            "episode": _episode(ev.simulation)}
+            "episode": _episode(ev.simulation, isinstance(run, Run), scene)}
     return doc
 
 
-def report_document(run: Run, tasks: Sequence[str], *, episodes: int = EPISODES,
+def report_document(run: Run | DomainRun, tasks: Sequence[str], *, episodes: int = EPISODES,
                     seed: int = 0, conditioned: bool = True, simulate: int = SIMULATE,
                     command: str = "", on_progress: OnProgress | None = None,
                     ) -> dict[str, Any]:
     """The report's data: the world, the run's subtasks, and per task its front, the
     simulated paths' reports and one recorded episode each.
 
-    :param run: a trained grid run (:func:`moprl.learning.load_run`).
+    :param run: a trained run: a grid's (:func:`moprl.learning.load_run`) or any
+        domain's (:func:`moprl.learning.domain_run.open_run`; ``world`` is then
+        ``None``, ``domain`` names it and ``scene`` draws it where the report can: the
+        rooms; any other domain's episode is shown as its trace of letters).
     :param tasks: the tasks (LTLf text).
     :param episodes: controller episodes per simulated path.
     :param seed: the simulations' seed (the same for every path).
@@ -174,15 +252,16 @@ def report_document(run: Run, tasks: Sequence[str], *, episodes: int = EPISODES,
         the others show their estimates only).
     :param command: the command line that made it (shown in the page).
     :param on_progress: ``(what, done, total)`` per task (:mod:`moprl.progress`).
-    :raises MoprlError: for no task, or a run of another domain than a grid world.
+    :raises MoprlError: for no task.
     """
-    if not isinstance(run, Run):
-        raise MoprlError("the HTML report draws a grid world: give a run of a grid world")
     if not tasks:
         raise MoprlError("give at least one task")
     if simulate < 1:
         raise MoprlError("simulate must be >= 1")
     model = run_model(run, conditioned=conditioned, on_progress=on_progress)
+    if isinstance(run, DomainRun):
+        return _domain_document(run, model, tasks, episodes, seed, conditioned, simulate,
+                                command, on_progress)
     world = run.world
     subtasks = []
     for sub in run.subtasks:
@@ -205,6 +284,38 @@ def report_document(run: Run, tasks: Sequence[str], *, episodes: int = EPISODES,
             "settings": {"episodes": episodes, "seed": seed, "conditioned": conditioned,
                          "simulated_per_task": simulate},
             "world": _world_json(world), "subtasks": subtasks, "tasks": docs}
+
+
+def _domain_document(run: DomainRun, model: Any, tasks: Sequence[str], episodes: int,
+                     seed: int, conditioned: bool, simulate: int, command: str,
+                     on_progress: OnProgress | None) -> dict[str, Any]:
+    """:func:`report_document` for a domain's run."""
+    domain = run.domain
+    scene = _scene(domain)
+    subtasks = []
+    for sub in domain.subtasks:
+        st = run.statistics.get(sub.name)
+        subtasks.append({"name": sub.name, "start": sub.start, "goal": sub.goal,
+                         "area": sub.area, "exclude": [],
+                         "success": None if st is None else st.success,
+                         "cost": None if st is None else st.cost,
+                         "mode": None if st is None else
+                         ("greedy" if st.deterministic else "sampled"),
+                         "route": _domain_route(domain, sub)})
+    docs = [_task_json(run, plan_task(run, task, model), episodes, seed, simulate, scene)
+            for task in counted(tasks, "report: tasks", len(tasks), on_progress)]
+    source = run.source.to_json() if run.source is not None else None
+    return {"format": FORMAT, "version": VERSION, "command": command,
+            "versions": _versions(),
+            "run": {"path": str(run.path),
+                    "settings": {"steps": run.steps, "episodes": run.episodes,
+                                 "seed": run.seed},
+                    "learner": run.config.to_json(), "subtasks": len(domain.subtasks)},
+            "settings": {"episodes": episodes, "seed": seed, "conditioned": conditioned,
+                         "simulated_per_task": simulate},
+            "world": None,
+            "domain": {"name": domain.name, "atoms": list(domain.atoms), "source": source},
+            "scene": scene, "subtasks": subtasks, "tasks": docs}
 
 
 def _asset(name: str) -> str:

@@ -5,7 +5,9 @@
   var doc = JSON.parse(document.getElementById("moprl-data").textContent);
   var NS = "http://www.w3.org/2000/svg";
   var CELL = 24;
-  var world = doc.world;
+  var world = doc.world;          // a grid world, or null for another domain
+  var scene = doc.scene || null;  // what such a domain draws (the rooms), or null
+  var S = 12;                     // pixels per scene unit
   var subtasks = {};
   doc.subtasks.forEach(function (s) { subtasks[s.name] = s; });
   var state = { task: 0, rank: null, frame: 0, timer: null };
@@ -127,10 +129,45 @@
 
   // ---------------------------------------------------------------- map
   var map = document.getElementById("map");
-  map.setAttribute("viewBox", "0 0 " + world.width * CELL + " " + world.height * CELL);
+  if (world) {
+    map.setAttribute("viewBox", "0 0 " + world.width * CELL + " " + world.height * CELL);
+  } else if (scene) {
+    map.setAttribute("viewBox", "0 0 " + scene.width * S + " " + scene.height * S);
+  } else {
+    map.setAttribute("viewBox", "0 0 440 300");
+  }
   var pathLayer, agentLayer;
 
+  function layers() {
+    var defs = el("defs", {}, map);
+    var marker = el("marker", { id: "arrow", viewBox: "0 0 10 10", refX: 8, refY: 5,
+      markerWidth: 5, markerHeight: 5, orient: "auto-start-reverse" }, defs);
+    el("path", { d: "M0,0 L10,5 L0,10 z", fill: "#009E73" }, marker);
+    pathLayer = el("g", { id: "map-path" }, map);
+    agentLayer = el("g", { id: "map-agents" }, map);
+  }
+
+  function drawScene() {
+    var base = el("g", { id: "map-base" }, map);
+    el("rect", { x: 0, y: 0, width: scene.width * S, height: scene.height * S,
+      fill: "#4a4a4a" }, base);
+    scene.shapes.forEach(function (sh) {
+      var fill = sh.kind === "region" ? "#F0E442" : "#fbfaf5";
+      el("rect", { "class": sh.kind, x: sh.x * S, y: sh.y * S, width: sh.w * S,
+        height: sh.h * S, fill: fill, opacity: sh.kind === "region" ? 0.6 : 1 }, base);
+      if (sh.label) {
+        el("text", { x: (sh.x + sh.w / 2) * S, y: (sh.y + sh.h / 2) * S + 4,
+          "text-anchor": "middle", "font-size": 11, fill: "#1b1b1b" }, base, sh.label);
+      }
+    });
+    layers();
+  }
+
   function drawWorld() {
+    if (!world) {
+      if (scene) { drawScene(); } else { layers(); }
+      return;
+    }
     var base = el("g", { id: "map-base" }, map);
     for (var y = 0; y < world.height; y++) {
       for (var x = 0; x < world.width; x++) {
@@ -155,12 +192,43 @@
         "text-anchor": "middle", "font-size": c.labels.join(",").length > 3 ? 7 : 9,
         fill: "#1b1b1b" }, base, c.labels.join(","));
     });
-    var defs = el("defs", {}, map);
-    var marker = el("marker", { id: "arrow", viewBox: "0 0 10 10", refX: 8, refY: 5,
-      markerWidth: 5, markerHeight: 5, orient: "auto-start-reverse" }, defs);
-    el("path", { d: "M0,0 L10,5 L0,10 z", fill: "#009E73" }, marker);
-    pathLayer = el("g", { id: "map-path" }, map);
-    agentLayer = el("g", { id: "map-agents" }, map);
+    layers();
+  }
+
+  function point(q) { return (q[0] * S) + "," + (q[1] * S); }
+
+  function drawDomainPath(p) {
+    if (scene) {
+      p.subtasks.forEach(function (name, i) {
+        var s = subtasks[name];
+        if (!s || s.route.length < 2) { return; }
+        el("polyline", { points: s.route.map(point).join(" "), fill: "none",
+          stroke: "#009E73", "stroke-width": 3, "stroke-linejoin": "round",
+          "marker-end": "url(#arrow)", "data-subtask": name }, pathLayer);
+        el("circle", { cx: s.route[0][0] * S, cy: s.route[0][1] * S, r: 8, fill: "#ffffff",
+          stroke: "#009E73", "stroke-width": 1.5 }, pathLayer);
+        el("text", { x: s.route[0][0] * S, y: s.route[0][1] * S + 3.5, "text-anchor": "middle",
+          "font-size": 9, fill: "#1b1b1b" }, pathLayer, String(i + 1));
+      });
+      return;
+    }
+    // no picture of the domain: the path as a chain of its regions
+    var n = p.subtasks.length, gap = Math.min(60, 280 / Math.max(n, 1));
+    p.subtasks.forEach(function (name, i) {
+      var s = subtasks[name] || { start: "?", goal: "?" };
+      var y = 14 + i * gap;
+      el("polyline", { points: "60," + (y + 6) + " 60," + (y + gap - 8), fill: "none",
+        stroke: "#009E73", "stroke-width": 3, "marker-end": "url(#arrow)",
+        "data-subtask": name }, pathLayer);
+      el("text", { x: 74, y: y + gap / 2 + 2, "font-size": 11, fill: "#1b1b1b" }, pathLayer,
+        (i + 1) + ". " + name);
+      el("text", { x: 52, y: y + 2, "text-anchor": "end", "font-size": 10, fill: "#555" },
+        pathLayer, s.start);
+      if (i === n - 1) {
+        el("text", { x: 52, y: y + gap - 2, "text-anchor": "end", "font-size": 10,
+          fill: "#555" }, pathLayer, s.goal);
+      }
+    });
   }
 
   function centre(c) { return (c[0] * CELL + CELL / 2) + "," + (c[1] * CELL + CELL / 2); }
@@ -170,6 +238,7 @@
     pathLayer.setAttribute("data-rank", rank === null ? "" : String(rank));
     if (rank === null) { return; }
     var p = pathOf(rank);
+    if (!world) { drawDomainPath(p); return; }
     p.subtasks.forEach(function (name, i) {
       var s = subtasks[name];
       if (!s) { return; }
@@ -212,6 +281,19 @@
     state.frame = Math.max(0, Math.min(i, ep.frames.length - 1));
     slider.value = String(state.frame);
     var f = ep.frames[state.frame];
+    var letter = "{" + (f.letters || []).join(", ") + "}";
+    if (!world) {
+      if (f.point) {
+        el("circle", { "class": "agent", cx: f.point[0] * S, cy: f.point[1] * S, r: 6,
+          fill: "#0072B2", stroke: "#ffffff", "stroke-width": 1.5 }, agentLayer);
+      } else if (!scene) {
+        el("text", { "class": "agent", x: 420, y: 292, "text-anchor": "end",
+          "font-size": 12, fill: "#0072B2" }, agentLayer, letter);
+      }
+      label.textContent = "step " + state.frame + " / " + (ep.frames.length - 1) + ": " +
+        letter;
+      return;
+    }
     f.obstacles.forEach(function (o) {
       el("rect", { "class": "obstacle", x: o[0] * CELL + 4, y: o[1] * CELL + 4,
         width: CELL - 8, height: CELL - 8, fill: "#D55E00" }, agentLayer);
@@ -220,6 +302,17 @@
       cy: f.agent[1] * CELL + CELL / 2, r: CELL / 2 - 4, fill: "#0072B2", stroke: "#ffffff",
       "stroke-width": 1.5 }, agentLayer);
     label.textContent = "step " + state.frame + " / " + (ep.frames.length - 1);
+  }
+  function trace(frames) {  // the letters as runs: {a} x3, {} x2, ...
+    var runs = [];
+    frames.forEach(function (f) {
+      var key = "{" + (f.letters || []).join(", ") + "}";
+      if (runs.length && runs[runs.length - 1][0] === key) { runs[runs.length - 1][1] += 1; }
+      else { runs.push([key, 1]); }
+    });
+    var text = runs.slice(0, 24).map(function (r) {
+      return r[1] > 1 ? r[0] + " \u00D7" + r[1] : r[0]; }).join(" \u2192 ");
+    return runs.length > 24 ? text + " \u2026" : text;
   }
   function resetPlayer() {
     stop();
@@ -234,7 +327,8 @@
     } else {
       note.textContent = "Episode 0 of the simulation: " + (ep.success ? "completed the task" :
         "failed (" + (ep.cause || "unknown") + ")") + " in " + ep.steps + " steps. " +
-        "Blue: the agent; vermillion: moving obstacles.";
+        (world ? "Blue: the agent; vermillion: moving obstacles." :
+          (scene ? "Blue: the agent. " : "") + "Letters read: " + trace(ep.frames) + ".");
     }
     showFrame(0);
   }
@@ -320,8 +414,13 @@
       Object.keys(t.simulated).length + " simulated");
     item("simulation", s.episodes + " episodes per path, seed " + s.seed + ", " +
       (s.conditioned ? "conditioned model" : "independent estimates"));
-    item("world", world.name + " (" + world.width + " x " + world.height + ", " +
-      world.obstacles + " moving obstacles)");
+    if (world) {
+      item("world", world.name + " (" + world.width + " x " + world.height + ", " +
+        world.obstacles + " moving obstacles)");
+    } else {
+      item("domain", doc.domain.name + " (" + doc.domain.atoms.length + " atoms" +
+        (doc.domain.source ? "; " + doc.domain.source.spec : "") + ")");
+    }
     item("run", run.path + ": " + run.subtasks + " subtasks" +
       (run.settings.steps !== undefined ? ", " + run.settings.steps + " steps each" : "") +
       (run.settings.seed !== undefined ? ", seed " + run.settings.seed : "") +
