@@ -16,6 +16,7 @@ iterations per edge; ``docs/rooms.md``) are :data:`DIRL`.
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -167,6 +168,13 @@ def _one(domain: RoomsDomain, run_dir: Path, formula: str, names: Sequence[str],
     ev100, = evaluate_paths(view, plan, [best], 100, seed, max_steps=DIRL_HORIZON)
     ev600, = evaluate_paths(view, plan, [best], 600, seed + 1, max_steps=DIRL_HORIZON)
     cp = ev600.report.clopper_pearson
+    m = ev600.report.measured
+    # the plan's cost against the measured mean's normal 95% interval
+    half = (1.96 * m.cost_std / math.sqrt(m.successes)
+            if m.cost is not None and m.cost_std is not None and m.successes else None)
+    rec.update(estimated_cost=best.cost,
+               cost_inside=bool(half is not None and m.cost is not None
+                                and abs(best.cost - m.cost) <= half))
     rec.update(path=list(best.subtasks), estimated=best.success,
                success=ev100.report.measured.success,
                success600=ev600.report.measured.success, cp600=[cp.low, cp.high],
@@ -199,6 +207,7 @@ def summary(records: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
             "cpu_seconds": sum(r["cpu_seconds"] for r in rs) / n,
             "wall_seconds": sum(r.get("wall_seconds", 0.0) for r in rs) / n,
             "inside": sum(1 for r in rs if r.get("inside")),
+            "cost_inside": sum(1 for r in rs if r.get("cost_inside")),
             "dirl": None if dirl is None else {"success": dirl[0], "samples": dirl[1],
                                                 "seconds": dirl[2]}})
     return out
