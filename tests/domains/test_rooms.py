@@ -197,3 +197,23 @@ def test_bad_rooms_arguments_are_refused(kw: dict[str, object], message: str) ->
     with pytest.raises(DomainError, match=message):
         RoomsDomain(ROOMS16, **kw)  # type: ignore[arg-type]
     assert RoomsDomain(ROOMS16, only=["c00->c01"]).subtasks[0].name == "c00->c01"
+
+
+def test_map_free_sees_position_and_goal_only() -> None:
+    """The map-free variant: 4 numbers (the position from the start room's corner and
+    the goal vector, as the default's first four), shaping by the straight distance;
+    its own fingerprint, the default's unchanged."""
+    plain, free = RoomsDomain(ROOMS16), RoomsDomain(ROOMS16, map_free=True)
+    assert plain.fingerprint() == RoomsDomain(ROOMS16, map_free=False).fingerprint()
+    assert free.fingerprint() != plain.fingerprint()
+    sub = next(s for s in free.subtasks if s.name == "c00->c02@c01")  # two doors
+    assert free.observation_space(sub).shape == (4,)
+    a, b = plain.episodes(64, 3), free.episodes(64, 3)
+    a.reset(sub)
+    b.reset(sub)
+    idx = np.arange(64)
+    seen, full = b.observe(sub, idx), a.observe(sub, idx)
+    assert seen.shape == (64, 4) and np.array_equal(seen, full[:, :4])
+    goal = np.array([4.0, 24.0])  # the centre of room (0, 2)
+    assert np.allclose(b.distance(sub), np.linalg.norm(goal - b.pos, axis=1))
+    assert (a.distance(sub) > b.distance(sub) + 1.0).all()  # the way round the walls

@@ -60,3 +60,24 @@ def test_cli_accepts_the_rooms_section() -> None:
     out = subprocess.run([sys.executable, "-m", "moprl.cli", "reproduce", "--only", "nope"],
                          capture_output=True, text=True)
     assert out.returncode == 2 and "rooms" in out.stderr
+
+
+def test_the_map_free_row_trains_the_same_subtasks_elsewhere(tmp_path: Path) -> None:
+    from moprl.experiments.rooms import markdown, rooms_benchmark
+
+    recs = rooms_benchmark(tmp_path, layouts=["rooms16"], tasks=["phi1"], seeds=[0],
+                           steps=300, episodes=20, workers=1,
+                           methods=["moprl", "moprl-map-free"], log=lambda _: None)
+    plain, free = recs
+    assert (plain["method"], free["method"]) == ("moprl", "moprl-map-free")
+    assert plain["subtasks"] == free["subtasks"] == 2
+    manifest = json.loads((tmp_path / "rooms" / "mapfree-rooms16-seed0" / "manifest.json")
+                          .read_text())
+    assert set(manifest["statistics"]) == {"c00->c01", "c01->c02"}
+    from safetensors.numpy import load_file
+
+    weights = load_file(str(tmp_path / "rooms" / "mapfree-rooms16-seed0"
+                            / manifest["weights"]["c00->c01"]["file"]))
+    first = [v for k, v in weights.items() if k.endswith("0.weight")]
+    assert first and all(w.shape[1] == 4 for w in first)  # the policies see 4 numbers
+    assert "moprl-map-free" in "\n".join(markdown(recs))

@@ -173,10 +173,10 @@ def _builtin_factory(name: str) -> Callable[..., Domain]:
     layout = LAYOUTS[name]
 
     def make(longest: int = 1, max_steps: int = 30, only: list[str] | None = None,
-             chains: list[list[list[int]]] | None = None) -> Domain:
+             chains: list[list[list[int]]] | None = None, map_free: bool = False) -> Domain:
         rooms = None if chains is None else [[_room(r) for r in ch] for ch in chains]
         return RoomsDomain(layout, longest=longest, max_steps=max_steps, only=only,
-                           chains=rooms)
+                           chains=rooms, map_free=map_free)
 
     return make
 

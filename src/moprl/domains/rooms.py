@@ -342,14 +342,20 @@ class RoomsDomain:
     :param only: keep only these subtask names (``None``: all).
     :param chains: the subtasks are exactly these chains of rooms instead of the
         generated ones (DiRL-style edges, :func:`dirl_chains`).
+    :param map_free: a policy sees only its position and the vector to the goal centre,
+        and the shaping is the straight distance to the goal centre (DiRL's reward);
+        by default it also sees the unit vector to the next waypoint of a path through
+        the doors and that path's length, computed from the map.
     """
 
     capabilities = Capabilities()
 
     def __init__(self, layout: Layout = ROOMS16, longest: int = 2, max_steps: int = 30,
                  only: Iterable[str] | None = None,
-                 chains: Sequence[Sequence[Room]] | None = None) -> None:
+                 chains: Sequence[Sequence[Room]] | None = None,
+                 map_free: bool = False) -> None:
         self.layout = layout
+        self.map_free = bool(map_free)
         self.longest = longest
         self.max_steps = max_steps
         if isinstance(only, str):
@@ -405,8 +411,8 @@ class RoomsDomain:
         return RoomsEpisodes(self, n, seed)
 
     def observation_space(self, subtask: SubtaskSpec) -> spaces.Box:
-        """See :meth:`RoomsEpisodes.observe` (7 numbers)."""
-        return spaces.Box(-np.inf, np.inf, (7,), dtype=np.float32)
+        """See :meth:`RoomsEpisodes.observe` (7 numbers; 4 map-free)."""
+        return spaces.Box(-np.inf, np.inf, (4 if self.map_free else 7,), dtype=np.float32)
 
     def action_space(self, subtask: SubtaskSpec) -> spaces.Box:
         """Speed and heading, each in ``[-1, 1]``."""
@@ -414,8 +420,11 @@ class RoomsDomain:
 
     def fingerprint(self) -> str:
         doors = sorted(tuple(sorted(d)) for d in self.layout.doors)
-        text = repr((self.layout.name, self.layout.rows, self.layout.cols, doors, ROOM, WALL,
-                     DOOR, CENTRE, [s.to_json() for s in self.subtasks]))
+        parts: tuple[Any, ...] = (self.layout.name, self.layout.rows, self.layout.cols, doors,
+                                  ROOM, WALL, DOOR, CENTRE, [s.to_json() for s in self.subtasks])
+        if self.map_free:  # another observation and shaping (the default's text unchanged)
+            parts += ("map-free",)
+        text = repr(parts)
         return hashlib.sha256(text.encode()).hexdigest()
 
 
@@ -516,6 +525,9 @@ class RoomsEpisodes:
         ways, rest, corner, goal = geo[1], geo[2], geo[6], geo[7]
         i = np.asarray(idx)
         p = self.pos[i]
+        if self.domain.map_free:  # position and goal vector only (DiRL's observation)
+            return np.concatenate([(p - corner) / CELL, (goal - p) / CELL],
+                                  axis=1).astype(np.float32)
         k = self._ahead(subtask)[i]
         to = ways[k] - p
         norm = np.linalg.norm(to, axis=1, keepdims=True)
@@ -589,8 +601,13 @@ class RoomsEpisodes:
 
     def distance(self, subtask: SubtaskSpec) -> NDArray[np.float64]:
         """Steps at full speed to the goal centre along the shaping path (:meth:`_geo`);
-        outside the area, the path from the start room."""
+        outside the area, the path from the start room. Map-free: the straight
+        distance to the goal centre."""
         ways, rest = self._geo(subtask)[1:3]
+        if self.domain.map_free:  # the straight distance to the goal centre
+            straight: NDArray[np.float64] = np.linalg.norm(self._geo(subtask)[7] - self.pos,
+                                                           axis=1)
+            return straight
         k = self._ahead(subtask)
         out: NDArray[np.float64] = np.linalg.norm(ways[k] - self.pos, axis=1) + rest[k]
         return out

@@ -74,7 +74,7 @@ def rooms_benchmark(out: str | Path, *, layouts: Sequence[str] = ("rooms16", "ro
                     steps: int = ROOMS_STEPS, episodes: int = 600, slack: float = 0.0,
                     longest: int = 1, workers: int = 2, conditioned: bool = True,
                     pair_episodes: int = PAIR_EPISODES_ROOMS, config: PpoConfig | None = None,
-                    methods: Sequence[str] = ("moprl", "dirl-style"),
+                    methods: Sequence[str] = ("moprl", "moprl-map-free", "dirl-style"),
                     log: Callable[[str], None] = print) -> list[dict[str, Any]]:
     """Run the benchmark; one record per (layout, task, seed).
 
@@ -92,8 +92,11 @@ def rooms_benchmark(out: str | Path, *, layouts: Sequence[str] = ("rooms16", "ro
     :param pair_episodes: controller episodes per chained pair.
     :param config: the learner's settings (default :data:`ROOMS_CONFIG`; a settings
         file's, as ``moprl reproduce --config`` gives, replaces it whole).
-    :param methods: ``"moprl"`` and/or ``"dirl-style"``: DiRL's decomposition with our
-        learner: one edge per step of the task's automaton between the regions it names
+    :param methods: ``"moprl"``, ``"moprl-map-free"`` (the same, its policies seeing
+        only their position and the goal vector, shaped by the straight distance to the
+        goal centre as DiRL's reward: what the map is worth) and/or ``"dirl-style"``:
+        DiRL's decomposition with our learner: one edge per step of the task's
+        automaton between the regions it names
         (:func:`~moprl.domains.rooms.dirl_chains`), each along a shortest chain of
         rooms, trained with :data:`DIRL_EDGE_DOORS` times the steps, planned on the
         independent estimates (DiRL's planner), its safest path run.
@@ -110,6 +113,7 @@ def rooms_benchmark(out: str | Path, *, layouts: Sequence[str] = ("rooms16", "ro
         edges = {t: dirl_chains(layout, PHI[t]) for t in tasks}
         union = list(dict.fromkeys(ch for t in tasks for ch in edges[t]))
         dirl_domain = RoomsDomain(layout, chains=union)
+        free_domain = RoomsDomain(layout, longest=longest, map_free=True)
         for method in methods:
             for seed in seeds:
                 for task in tasks:
@@ -118,13 +122,18 @@ def rooms_benchmark(out: str | Path, *, layouts: Sequence[str] = ("rooms16", "ro
                         dom, names = domain, useful_subtasks(prior, formula, slack)
                         run_dir = Path(out) / "rooms" / f"{name}-seed{seed}"
                         budget, cond = steps, conditioned
+                    elif method == "moprl-map-free":
+                        dom, names = free_domain, useful_subtasks(prior, formula, slack)
+                        run_dir = Path(out) / "rooms" / f"mapfree-{name}-seed{seed}"
+                        budget, cond = steps, conditioned
                     elif method == "dirl-style":
                         dom = dirl_domain
                         names = [chain_subtask(ch)[0].name for ch in edges[task]]
                         run_dir = Path(out) / "rooms" / f"dirl-{name}-seed{seed}"
                         budget, cond = DIRL_EDGE_DOORS * steps, False
                     else:
-                        raise ValueError(f"unknown method {method!r} (moprl, dirl-style)")
+                        raise ValueError(f"unknown method {method!r} (moprl, "
+                                         "moprl-map-free, dirl-style)")
                     rec = _one(dom, run_dir, formula, names, budget, seed, episodes, cfg,
                                workers, cond, pair_episodes)
                     rec = {"method": method, "layout": name, "task": task, "seed": seed,
