@@ -80,8 +80,10 @@ def run_model(run: Run | DomainRun, conditioned: bool = True,
         counts = (domain_pair_counts(run, pair_episodes, fresh=fresh, on_steps=on_pair_steps,
                                      on_progress=on_progress) if conditioned else [])
 
+        measured = run.completion_letters()
+
         def build(st: Mapping[str, tuple[float, float]]) -> Hlm:
-            return hlm_from_domain(domain, st)
+            return hlm_from_domain(domain, st, measured)
     else:
         grid = run
         counts = (pair_counts(run, pair_episodes, on_progress=on_progress, workers=workers)

@@ -75,7 +75,10 @@ class GymSubtask:
     :param goal: the region that completes it.
     :param area: the region it must stay in (``None``: anywhere).
     :param name: its name (default ``"<start>-><goal>"``).
-    :param labels: the completion letter (default: the goal's name, if an atom).
+    :param labels: the completion letter. Default: measured, the letter the labelling
+        function gives most often where the estimate's episodes complete the subtask
+        (a run records the counts; the planner uses it); before the subtask is
+        trained, the goal's name if it is an atom.
     :param possible: the atoms that may hold before completion (default: every atom,
         the safe choice; name fewer to let the planner use it under avoid parts).
     :param max_steps: its step cap.
@@ -272,6 +275,10 @@ class GymDomain:
                 raise DomainError(f"subtasks must be GymSubtask objects, not "
                                   f"{type(given).__name__}")
         self.subtasks = tuple(self._spec(s) for s in listed)
+        #: The subtasks whose completion letter is measured (``labels`` not given).
+        self.measured_labels = frozenset(spec.name for spec, given in
+                                         zip(self.subtasks, listed, strict=True)
+                                         if given.labels is None)
         seen: set[str] = set()
         for spec in self.subtasks:
             if spec.name in seen:

@@ -169,8 +169,12 @@ def estimate(policy: ActorCriticPolicy, domain: Domain, subtask: SubtaskSpec, ep
 
 
 def _estimate(policy: ActorCriticPolicy, domain: Domain, subtask: SubtaskSpec, episodes: int,
-              seed: int, deterministic: bool) -> tuple[SubtaskStats, int]:
-    """:func:`estimate`, and the environment steps it took."""
+              seed: int, deterministic: bool,
+              completion: dict[str, int] | None = None) -> tuple[SubtaskStats, int]:
+    """:func:`estimate`, and the environment steps it took.
+
+    :param completion: if given, counts the letter that held at each completion (key:
+        its atoms joined by ``,`` in the domain's order; ``""`` for none)."""
     torch.manual_seed(seed)
     batch = SubtaskEpisodes(domain, subtask, episodes, seed)
     batch.reset()
@@ -187,10 +191,24 @@ def _estimate(policy: ActorCriticPolicy, domain: Domain, subtask: SubtaskSpec, e
         res = batch.step(actions, active)
         done = res.done & active
         success |= res.reached & active
+        if completion is not None and (res.reached & active).any():
+            _count_letters(domain, batch, res.reached & active, completion)
         steps[done] = batch.steps[done]
         active &= ~done
     return (SubtaskStats.from_episodes(success, steps, deterministic, subtask.max_steps),
             int(steps.sum()))
+
+
+def _count_letters(domain: Domain, batch: SubtaskEpisodes, which: NDArray[np.bool_],
+                   counts: dict[str, int]) -> None:
+    """Add the letters of the episodes ``which`` to ``counts`` (see :func:`_estimate`)."""
+    codes = np.asarray(batch.eps.letters())[which]
+    decode = getattr(batch.eps, "letter_of", None)
+    for code, n in zip(*np.unique(codes, return_counts=True), strict=True):
+        atoms = (sorted(decode(int(code)), key=domain.atoms.index) if decode is not None
+                 else [a for i, a in enumerate(domain.atoms) if int(code) >> i & 1])
+        key = ",".join(atoms)
+        counts[key] = counts.get(key, 0) + int(n)
 
 
 def greedy_unless_worse(greedy: SubtaskStats, sampled: SubtaskStats) -> bool:
@@ -218,6 +236,7 @@ class _Trained:
     samples: int
     seconds: float
     training: dict[str, Any] | None = None
+    completion: dict[str, int] | None = None
 
 
 #: The domain a forked worker trains on (set before the pool forks).
@@ -236,9 +255,10 @@ def _train_one(index: int, steps: int, seed: int, episodes: int,
     s = subtask_seed(seed, sub.name)
     policy, samples = _train(domain, sub, steps, s, config)
     greedy, picked = _pick(policy, domain, sub, s, config)
-    stats, n3 = _estimate(policy, domain, sub, episodes, s + 1, greedy)
+    letters: dict[str, int] = {}
+    stats, n3 = _estimate(policy, domain, sub, episodes, s + 1, greedy, letters)
     return _Trained(sub.name, _state(policy), stats, samples + picked + n3,
-                    time.perf_counter() - t0)
+                    time.perf_counter() - t0, completion=letters)
 
 
 def _state(policy: ActorCriticPolicy) -> dict[str, torch.Tensor]:
@@ -270,7 +290,7 @@ def _train_to_target(domain: Domain, sub: SubtaskSpec, steps: int, seed: int, ep
     cap = config.target_steps or TARGET_CAP * steps
     n_est = target_episodes(target, episodes)
     record = TrainingRecord()
-    best: tuple[dict[str, torch.Tensor], SubtaskStats] | None = None
+    best: tuple[dict[str, torch.Tensor], SubtaskStats, dict[str, int]] | None = None
     samples = 0
     while record.stopped is None:
         r = record.rounds + 1
@@ -280,11 +300,13 @@ def _train_to_target(domain: Domain, sub: SubtaskSpec, steps: int, seed: int, ep
         greedy, picked = _pick(policy, domain, sub, s, config)
         samples += n + picked
         spent: list[int] = []
+        letters: dict[str, int] = {}
 
         def run(k: int, stage: int, _: list[int], policy: ActorCriticPolicy = policy,
                 s: int = s, greedy: bool = greedy, spent: list[int] = spent,
-                ) -> list[SubtaskStats]:
-            got, used = _estimate(policy, domain, sub, k, s + 1 + EXTEND_SEED * stage, greedy)
+                letters: dict[str, int] = letters) -> list[SubtaskStats]:
+            got, used = _estimate(policy, domain, sub, k, s + 1 + EXTEND_SEED * stage, greedy,
+                                  letters)
             spent.append(used)
             return [got]
 
@@ -292,10 +314,10 @@ def _train_to_target(domain: Domain, sub: SubtaskSpec, steps: int, seed: int, ep
         samples += sum(spent)
         record, is_best = decide(record, stats, steps, goal, reason, cap)
         if is_best:
-            best = (_state(policy), stats)
+            best = (_state(policy), stats, letters)
     assert best is not None
     return _Trained(sub.name, best[0], best[1], samples, time.perf_counter() - t0,
-                    record.to_json())
+                    record.to_json(), best[2])
 
 
 def train_domain(domain: Domain, out: str | Path, steps: int, seed: int = 0, *,
@@ -368,6 +390,8 @@ def train_domain(domain: Domain, out: str | Path, steps: int, seed: int = 0, *,
             run.seconds[got.name] = got.seconds
             if got.training is not None:
                 run.training[got.name] = got.training
+            if got.completion is not None:
+                run.completion[got.name] = got.completion
             run.save()
             if on_subtask is not None:
                 on_subtask(got.name, got.stats, got.seconds)

@@ -57,6 +57,9 @@ class DomainRun:
         recorded it.
     :param training: per subtask trained to a target (``config.target``), its record:
         rounds, steps, why it stopped (:class:`~moprl.learning.target.TrainingRecord`).
+    :param completion: per subtask, how often each letter held when the estimate's
+        episodes completed it (atoms joined by ``,``): what the planner takes as the
+        completion letter of a subtask whose domain leaves it to measurement.
     :param source: where the domain comes from (a built-in name or an entry point and
         its arguments), when it was trained so; ``None`` for a domain built in Python
         and handed over.
@@ -75,6 +78,19 @@ class DomainRun:
     numerics: dict[str, Any] | None = None
     source: DomainSource | None = None
     training: dict[str, dict[str, Any]] = field(default_factory=dict)
+    completion: dict[str, dict[str, int]] = field(default_factory=dict)
+
+    def completion_letters(self) -> dict[str, frozenset[str]]:
+        """Per subtask whose completion letter the domain leaves to measurement
+        (its ``measured_labels``), the letter that held most often when the
+        estimate's episodes completed it (ties: the first in sorted order)."""
+        wanted = set(getattr(self.domain, "measured_labels", ()) or ())
+        out = {}
+        for name, counts in self.completion.items():
+            if name in wanted and counts:
+                top = max(sorted(counts), key=lambda k: counts[k])
+                out[name] = frozenset(a for a in top.split(",") if a)
+        return out
 
     @property
     def subtasks(self) -> Mapping[str, SubtaskSpec]:
@@ -98,7 +114,8 @@ class DomainRun:
                 "samples": dict(self.samples), "seconds": dict(self.seconds),
                 **({"numerics": self.numerics} if self.numerics is not None else {}),
                 **({"source": self.source.to_json()} if self.source is not None else {}),
-                **({"training": dict(self.training)} if self.training else {})}
+                **({"training": dict(self.training)} if self.training else {}),
+                **({"completion": dict(self.completion)} if self.completion else {})}
 
     def save(self) -> None:
         """Write the manifest atomically."""
@@ -171,10 +188,23 @@ def load_domain_run(domain: Domain, path: str | Path) -> DomainRun:
     training = doc.get("training", {})
     if not isinstance(training, dict) or not all(isinstance(v, dict) for v in training.values()):
         raise RunError(f"{where}: training must map subtasks to their records")
+    completion = doc.get("completion", {})
+    if not isinstance(completion, dict) or not all(
+            isinstance(v, dict) and all(isinstance(k, str) and isinstance(n, int)
+                                        and not isinstance(n, bool) and n >= 0
+                                        for k, n in v.items())
+            for v in completion.values()):
+        raise RunError(f"{where}: completion must map subtasks to letter counts")
+    atoms = set(domain.atoms)
+    for counts in completion.values():
+        for key in counts:
+            if not {a for a in key.split(",") if a} <= atoms:
+                raise RunError(f"{where}: completion letter {key!r} names unknown atoms")
     return DomainRun(p, domain, doc["seed"], doc["steps"], doc["episodes"], config,
                      stats, weights, {k: v for k, v in samples.items() if k in names},
                      {k: float(v) for k, v in seconds.items() if k in names}, numerics,
-                     _source(doc, where), {k: v for k, v in training.items() if k in names})
+                     _source(doc, where), {k: v for k, v in training.items() if k in names},
+                     {k: dict(v) for k, v in completion.items() if k in names})
 
 
 def is_domain_run(path: str | Path) -> bool:

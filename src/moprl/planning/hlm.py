@@ -205,20 +205,25 @@ def hlm_from_world(world: World, subtasks: Sequence[Subtask],
                {v: c for c, v in names.items()}, {s.name: s for s in subtasks})
 
 
-def hlm_from_domain(domain: Domain, statistics: Mapping[str, tuple[float, float]]) -> Hlm:
+def hlm_from_domain(domain: Domain, statistics: Mapping[str, tuple[float, float]],
+                    completion: Mapping[str, frozenset[str]] | None = None) -> Hlm:
     """The HLM of a domain's subtasks with their statistics: vertices are the
     subtasks' start and goal vertices (region names), the start is the domain's.
 
     :param domain: the domain (:class:`~moprl.domains.base.Domain`).
     :param statistics: subtask name -> (success probability, cost). Subtasks
         without statistics or with success 0 are left out.
+    :param completion: subtask name -> the completion letter to plan with instead of
+        its spec's (a measured one, as a domain run's ``completion_letters()``).
     :raises HlmError: on statistics outside their ranges.
     """
     edges = []
+    letters = dict(completion or {})
     for s in domain.subtasks:
         got = _planned_stats(s.name, statistics)
         if got is not None:
-            edges.append(HlmEdge(s.name, s.start, s.goal, s.labels, s.before, s.possible, *got))
+            edges.append(HlmEdge(s.name, s.start, s.goal, letters.get(s.name, s.labels),
+                                 s.before, s.possible, *got))
     return Hlm(domain.start, domain.start_letter, tuple(edges))
 
 
