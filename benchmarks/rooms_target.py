@@ -50,20 +50,27 @@ def main() -> None:
     ap.add_argument("--out", default="rooms-target", help="folder of the runs and records")
     ap.add_argument("--only-target", action="store_true",
                     help="skip the fixed-budget side")
+    ap.add_argument("--map-free", action="store_true",
+                    help="also the map-free learner at the fixed budget (moprl-map-free)")
     args = ap.parse_args()
     seeds = tuple(int(s) for s in args.seeds.split(","))
     out = Path(args.out)
-    sides = [] if args.only_target else [("fixed budget", ROOMS_CONFIG, out / "fixed")]
+    sides: list[tuple[str, Any, Path, str]] = []
+    if not args.only_target:
+        sides.append(("fixed budget", ROOMS_CONFIG, out / "fixed", "moprl"))
+        if args.map_free:
+            sides.append(("map-free, fixed budget", ROOMS_CONFIG, out / "fixed",
+                          "moprl-map-free"))
     sides.append((f"target {args.target}", replace(ROOMS_CONFIG, target=args.target),
-                  out / "target"))
+                  out / "target", "moprl"))
     table = ["| learner | task | success 600 (mean) | worst seed | samples | "
              "success estimate inside CP 95% | cost estimate inside 95% | CPU s |",
              "|---|---|---|---|---|---|---|---|"]
     every: dict[str, Any] = {}
-    for label, config, folder in sides:
+    for label, config, folder, method in sides:
         t0 = time.perf_counter()
         records = rooms_benchmark(folder, layouts=(args.layout,), seeds=seeds,
-                                  workers=args.workers, config=config, methods=("moprl",))
+                                  workers=args.workers, config=config, methods=(method,))
         every[label] = {"seconds": round(time.perf_counter() - t0, 1), "records": records}
         table += _summary(records, label)
         print(f"{label}: {every[label]['seconds']:.0f} s", flush=True)
