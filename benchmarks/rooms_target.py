@@ -55,14 +55,14 @@ def main() -> None:
     args = ap.parse_args()
     seeds = tuple(int(s) for s in args.seeds.split(","))
     out = Path(args.out)
-    sides: list[tuple[str, Any, Path, str]] = []
+    sides: list[tuple[str, Any, Path, str]] = [
+        (f"target {args.target}", replace(ROOMS_CONFIG, target=args.target), out / "target",
+         "moprl")]
     if not args.only_target:
         sides.append(("fixed budget", ROOMS_CONFIG, out / "fixed", "moprl"))
         if args.map_free:
             sides.append(("map-free, fixed budget", ROOMS_CONFIG, out / "fixed",
                           "moprl-map-free"))
-    sides.append((f"target {args.target}", replace(ROOMS_CONFIG, target=args.target),
-                  out / "target", "moprl"))
     table = ["| learner | task | success 600 (mean) | worst seed | samples | "
              "success estimate inside CP 95% | cost estimate inside 95% | CPU s |",
              "|---|---|---|---|---|---|---|---|"]
@@ -73,11 +73,11 @@ def main() -> None:
                                   workers=args.workers, config=config, methods=(method,))
         every[label] = {"seconds": round(time.perf_counter() - t0, 1), "records": records}
         table += _summary(records, label)
-        print(f"{label}: {every[label]['seconds']:.0f} s", flush=True)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "records.json").write_text(json.dumps(every, indent=1, default=str) + "\n")
-    print(f"{args.layout}, seeds {', '.join(map(str, seeds))}")
-    print("\n".join(table))
+        out.mkdir(parents=True, exist_ok=True)  # after every side: a stopped run keeps it
+        (out / "records.json").write_text(json.dumps(every, indent=1, default=str) + "\n")
+        print(f"{label}: {every[label]['seconds']:.0f} s; {args.layout}, seeds "
+              f"{', '.join(map(str, seeds))}", flush=True)
+        print("\n".join(table), flush=True)
 
 
 if __name__ == "__main__":
