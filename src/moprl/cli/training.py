@@ -118,6 +118,30 @@ def parser_train(sub: Any) -> None:
     p.set_defaults(func=cmd_train)
 
 
+def _printed_config(config: Any, args: argparse.Namespace) -> bool:
+    """Check the target settings; with ``--print-config`` print the effective learner
+    settings (TOML, or JSON with ``--json``) and say so."""
+    from moprl.learning.config import dumps_config
+
+    if config.target_steps is not None and config.target is None:
+        raise MoprlError("--max-steps-per-subtask bounds training to a target: give --target")
+    if not args.print_config:
+        return False
+    if args.json:
+        print_json(config.to_json())
+    else:
+        print(dumps_config(config), end="")
+    return True
+
+
+def _check_rounds(config: Any, steps: int) -> None:
+    """A cap of steps below one round of the budget is refused (a round trains it all)."""
+    if config.target_steps is not None and config.target_steps < steps:
+        raise MoprlError(f"--max-steps-per-subtask {config.target_steps:,} is less than one "
+                         f"round of the budget (--steps {steps:,}): a round always trains "
+                         "the whole budget; give at least that many")
+
+
 def _grid_world_named(text: str) -> bool:
     """Whether ``text`` is a grid world: a built-in world's name or an existing file."""
     from pathlib import Path
@@ -129,7 +153,7 @@ def _grid_world_named(text: str) -> bool:
 
 def cmd_train(args: argparse.Namespace) -> int:
     from moprl.domains.registry import is_domain_name
-    from moprl.learning.config import PpoConfig, dumps_config
+    from moprl.learning.config import PpoConfig
     from moprl.learning.store import default_run_dir, load_manifest, optima_json
     from moprl.learning.target import lower_bound
     from moprl.learning.train import default_steps, train
@@ -155,13 +179,7 @@ def cmd_train(args: argparse.Namespace) -> int:
         overrides["shield"] = args.shield
     config = PpoConfig.resolve(args.preset, args.config, overrides or None,
                                "--learner, --target, --max-steps-per-subtask, --shield")
-    if config.target_steps is not None and config.target is None:
-        raise MoprlError("--max-steps-per-subtask bounds training to a target: give --target")
-    if args.print_config:
-        if args.json:
-            print_json(config.to_json())
-        else:
-            print(dumps_config(config), end="")
+    if _printed_config(config, args):
         return EXIT_OK
     if args.world is None:
         raise MoprlError("moprl train needs a WORLD (a built-in world name or a TOML file)")
@@ -172,10 +190,7 @@ def cmd_train(args: argparse.Namespace) -> int:
                          f"{world.name!r} is empty (a world of one room without doors or "
                          "labelled cells has none); give a subtask file with --subtasks")
     steps = args.steps if args.steps is not None else default_steps(world)
-    if config.target_steps is not None and config.target_steps < steps:
-        raise MoprlError(f"--max-steps-per-subtask {config.target_steps:,} is less than one "
-                         f"round of the budget (--steps {steps:,}): a round always trains "
-                         "the whole budget; give at least that many")
+    _check_rounds(config, steps)
     out = args.out or default_run_dir(world, args.subtasks, args.seed)
     progress, on_progress = _train_progress([s.name for s in subtasks], steps, args.json)
     with progress:
@@ -365,7 +380,7 @@ def cmd_train_domain(args: argparse.Namespace) -> int:
     from moprl.cli.common import default_workers
     from moprl.defaults import DEFAULT_STEPS
     from moprl.domains.registry import DomainSource, make_domain, parse_domain_args
-    from moprl.learning.config import PpoConfig, dumps_config, load_config
+    from moprl.learning.config import PpoConfig, load_config
 
     grid_only = [("--subtasks", args.subtasks is not None),
                  ("--backend ray", args.backend != "local"),
@@ -397,13 +412,7 @@ def cmd_train_domain(args: argparse.Namespace) -> int:
         if args.max_steps_per_subtask is not None:
             doc["target_steps"] = args.max_steps_per_subtask
         config = PpoConfig.from_json(doc, "--target, --max-steps-per-subtask")
-    if config.target_steps is not None and config.target is None:
-        raise MoprlError("--max-steps-per-subtask bounds training to a target: give --target")
-    if args.print_config:
-        if args.json:
-            print_json(config.to_json())
-        else:
-            print(dumps_config(config), end="")
+    if _printed_config(config, args):
         return EXIT_OK
     only = None
     if args.for_task is not None:
@@ -412,10 +421,7 @@ def cmd_train_domain(args: argparse.Namespace) -> int:
         task = named_tasks(source.spec).get(args.for_task, args.for_task)
         only = _useful(domain, task)
     steps = args.steps if args.steps is not None else default_budget
-    if config.target_steps is not None and config.target_steps < steps:
-        raise MoprlError(f"--max-steps-per-subtask {config.target_steps:,} is less than one "
-                         f"round of the budget (--steps {steps:,}): a round always trains "
-                         "the whole budget; give at least that many")
+    _check_rounds(config, steps)
     out = Path(args.out) if args.out else Path("runs") / f"{domain.name}-seed{args.seed}"
     names = [s.name for s in domain.subtasks if only is None or s.name in only]
     from moprl.learning.domain import train_domain
