@@ -142,6 +142,21 @@ def _check_rounds(config: Any, steps: int) -> None:
                          "the whole budget; give at least that many")
 
 
+def _target_cells(stats: Any, record: Any) -> list[str]:
+    """The summary's training-to-a-target columns of one subtask."""
+    from moprl.learning.target import lower_bound
+
+    rec = record or {}
+    return [f"{lower_bound(stats):.4f}", str(rec.get("rounds", "-")),
+            f"{rec.get('steps', 0):,}", str(rec.get("stopped") or "-")]
+
+
+def _mean_worst(stats: Any) -> tuple[float, float]:
+    """The mean and the lowest success of a summary's subtasks."""
+    mean = sum(v.success for v in stats.values()) / max(1, len(stats))
+    return mean, min((v.success for v in stats.values()), default=0.0)
+
+
 def _grid_world_named(text: str) -> bool:
     """Whether ``text`` is a grid world: a built-in world's name or an existing file."""
     from pathlib import Path
@@ -155,7 +170,6 @@ def cmd_train(args: argparse.Namespace) -> int:
     from moprl.domains.registry import is_domain_name
     from moprl.learning.config import PpoConfig
     from moprl.learning.store import default_run_dir, load_manifest, optima_json
-    from moprl.learning.target import lower_bound
     from moprl.learning.train import default_steps, train
     from moprl.subtasks import load_subtasks
     from moprl.world import load_world
@@ -237,13 +251,10 @@ def cmd_train(args: argparse.Namespace) -> int:
                  "-" if opt is None or opt.cost is None else f"{opt.cost:.1f}",
                  "-" if st.cost_std is None else f"{st.cost_std:.1f}"]
         if config.target is not None:
-            rec = training.get(s.name) or {}
-            cells += [f"{lower_bound(st):.4f}", str(rec.get("rounds", "-")),
-                      f"{rec.get('steps', 0):,}", str(rec.get("stopped") or "-")]
+            cells += _target_cells(st, training.get(s.name))
         table.add_row(*cells)
     table_console().print(table)
-    mean = sum(v.success for v in stats.values()) / max(1, len(stats))
-    worst = min((v.success for v in stats.values()), default=0.0)
+    mean, worst = _mean_worst(stats)
     print(f"trained {len(summary.trained)}, reused {len(summary.skipped)} in "
           f"{summary.seconds:.1f} s; mean success {mean:.3f}, worst {worst:.3f}")
     if config.target is not None and training:
@@ -455,21 +466,16 @@ def cmd_train_domain(args: argparse.Namespace) -> int:
         columns += ["CP low", "rounds", "steps", "stopped"]
     for col in columns:
         table.add_column(col, justify="left" if col == "subtask" else "right")
-    from moprl.learning.target import lower_bound
-
     for n, st in stats.items():
         cells = [n, f"{st.success:.3f}", "greedy" if st.deterministic else "sampled",
                  "-" if st.cost is None else f"{st.cost:.1f}",
                  "-" if st.cost_std is None else f"{st.cost_std:.1f}",
                  f"{run.samples.get(n, 0):,}"]
         if config.target is not None:
-            rec = run.training.get(n) or {}
-            cells += [f"{lower_bound(st):.4f}", str(rec.get("rounds", "-")),
-                      f"{rec.get('steps', 0):,}", str(rec.get("stopped") or "-")]
+            cells += _target_cells(st, run.training.get(n))
         table.add_row(*cells)
     table_console().print(table)
-    mean = sum(v.success for v in stats.values()) / max(1, len(stats))
-    worst = min((v.success for v in stats.values()), default=0.0)
+    mean, worst = _mean_worst(stats)
     print(f"{len(stats)} subtasks in {seconds:.1f} s; mean success {mean:.3f}, worst "
           f"{worst:.3f}; plan with: moprl plan {out} TASK")
     return EXIT_OK
