@@ -35,7 +35,8 @@ def test_every_subpackage_exports_its_api() -> None:
     pipeline = importlib.import_module("moprl.pipeline")
     assert {"plan_task", "evaluate", "run_model"} <= set(pipeline.__all__)
     learning = importlib.import_module("moprl.learning")
-    assert learning.load_run is importlib.import_module("moprl.learning.store").load_run
+    assert learning.load_run is importlib.import_module("moprl.learning.runs").load_run
+    assert learning.load_grid_run is importlib.import_module("moprl.learning.store").load_grid_run
 
 
 def test_public_api_imports_no_torch() -> None:

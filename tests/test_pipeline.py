@@ -33,7 +33,7 @@ def test_pick_path() -> None:
 @pytest.fixture(scope="module")
 def run(tmp_path_factory: pytest.TempPathFactory) -> object:
     pytest.importorskip("stable_baselines3")
-    from moprl.learning.store import load_run
+    from moprl.learning.store import load_grid_run
     from moprl.learning.train import train_run
     from moprl.subtasks import generate
     from moprl.world import load_world
@@ -42,7 +42,7 @@ def run(tmp_path_factory: pytest.TempPathFactory) -> object:
     subs = [s for s in generate(world) if s.name in ("start->d1", "d1->p", "start->d2")]
     out = Path(tmp_path_factory.mktemp("run")) / "run"
     train_run(world, subs, out, 1024, 60, workers=1, seed=3)
-    return load_run(out)
+    return load_grid_run(out)
 
 
 def test_evaluate_is_the_chain(run: object) -> None:

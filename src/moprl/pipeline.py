@@ -17,48 +17,41 @@ Torch is imported only when policies are loaded.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
-from moprl.control.controller import Simulation, simulate_domain, simulate_path
-from moprl.control.pairs import (
-    PAIR_EPISODES,
-    domain_pair_counts,
-    fresh_cost,
-    fresh_success,
-    pair_cost,
-    pair_counts,
-    pair_success,
-)
+from moprl.control.controller import Simulation
+from moprl.control.pairs import PAIR_EPISODES, fresh_cost, fresh_success, pair_cost, pair_success
 from moprl.control.report import PathReport, path_report
+from moprl.control.runs import base_model, measure_pairs, simulate_run_path
 from moprl.defaults import CONTROLLER_STEPS, EPISODES
 from moprl.errors import MoprlError, Unsatisfiable
-from moprl.learning.domain_run import DomainRun
-from moprl.learning.store import Run, RunError, lock_holder
-from moprl.planning import Hlm, ParetoPath, Plan, hlm_from_domain, hlm_from_world, plan
+from moprl.learning.runs import TrainedRun
+from moprl.learning.store import RunError, lock_holder
+from moprl.planning import Hlm, ParetoPath, Plan, plan
 from moprl.planning import conditioned as hlm_conditioned
 from moprl.progress import OnProgress
-from moprl.tasks import compile
 from moprl.tasks.automaton import Dfa
 
 __all__ = ["Evaluation", "evaluate", "evaluate_paths", "pick_path", "plan_task", "run_model"]
 
-def run_model(run: Run | DomainRun, conditioned: bool = True,
+def run_model(run: TrainedRun, conditioned: bool = True,
               pair_episodes: int = PAIR_EPISODES, *, fresh: bool = True,
               on_pair_steps: Callable[[int], None] | None = None,
               on_progress: OnProgress | None = None, workers: int | None = None) -> Hlm:
     """The high-level model of a trained run: its subtasks with their estimated
     success and cost (subtasks never completed are left out by the planner).
 
-    :param run: a grid run, or a run of any domain (:class:`DomainRun`: its chained
-        pairs are measured the same way, :func:`moprl.control.pairs.domain_pair_counts`).
-
+    :param run: any trained run (:func:`moprl.learning.load_run`): a grid's measures
+        its pairs in the batched world, any other domain's through the domain.
     :param conditioned: let a subtask's success depend on the one before it where
-        both work in a room with obstacles, and take each subtask's success from a
-        fresh start with as many episodes (:mod:`moprl.control.pairs`: measured once
-        per run with its policies and kept in the run directory; the first call
-        loads torch and takes a fraction of a second per pair). ``False``: the
-        thesis's model, a product of the training's independent estimates.
+        both work in a room with obstacles (any domain: chained subtasks), and take
+        each subtask's success from a fresh start with as many episodes
+        (:mod:`moprl.control.pairs`: measured once per run with its policies and kept
+        in the run directory; the first call loads torch and takes a fraction of a
+        second per pair); a run whose ``conditioned_costs`` is true also takes the
+        costs so. ``False``: the thesis's model, a product of the training's
+        independent estimates.
     :param pair_episodes: controller episodes per dependent pair.
     :param fresh: (a domain run) also measure each subtask from a fresh start.
     :param on_pair_steps: (a domain run) called with the environment steps of each
@@ -70,39 +63,26 @@ def run_model(run: Run | DomainRun, conditioned: bool = True,
     """
     stats = run.stats_pairs()
     if not run.statistics:  # nothing to plan with: not "unsatisfiable"
-        total = len(run.domain.subtasks) if isinstance(run, DomainRun) else len(run.subtasks)
         holder = lock_holder(run.path)
-        raise RunError(f"{run.path}: 0 of {total} subtasks are trained"
+        raise RunError(f"{run.path}: 0 of {len(run.subtasks)} subtasks are trained"
                        + (f"; {holder} is training it: plan when it has finished" if holder
                           else "; train them first (moprl train)"))
-    if isinstance(run, DomainRun):
-        domain = run.domain
-        counts = (domain_pair_counts(run, pair_episodes, fresh=fresh, on_steps=on_pair_steps,
-                                     on_progress=on_progress) if conditioned else [])
-
-        measured = run.completion_letters()
-
-        def build(st: Mapping[str, tuple[float, float]]) -> Hlm:
-            return hlm_from_domain(domain, st, measured)
-    else:
-        grid = run
-        counts = (pair_counts(run, pair_episodes, on_progress=on_progress, workers=workers)
-                  if conditioned else [])
-
-        def build(st: Mapping[str, tuple[float, float]]) -> Hlm:
-            return hlm_from_world(grid.world, grid.subtasks, st)
+    counts = (measure_pairs(run, pair_episodes, fresh=fresh, on_steps=on_pair_steps,
+                            on_progress=on_progress, workers=workers)
+              if conditioned else [])
     if not counts:  # the thesis's model (asked for, or no policies to measure with)
-        return build(stats)
+        return base_model(run, stats)
     alone = fresh_success(counts)
-    if isinstance(run, DomainRun):  # a domain's costs are conditioned like success
+    if run.conditioned_costs:
         alone_cost = fresh_cost(counts)
-        base = build({n: (alone.get(n, p), alone_cost.get(n, c)) for n, (p, c) in stats.items()})
+        base = base_model(run, {n: (alone.get(n, p), alone_cost.get(n, c))
+                                for n, (p, c) in stats.items()})
         return hlm_conditioned(base, pair_success(counts), pair_cost(counts))
-    base = build({n: (alone.get(n, p), c) for n, (p, c) in stats.items()})
+    base = base_model(run, {n: (alone.get(n, p), c) for n, (p, c) in stats.items()})
     return hlm_conditioned(base, pair_success(counts))
 
 
-def plan_task(run: Run | DomainRun, task: str, model: Hlm | None = None) -> Plan:
+def plan_task(run: TrainedRun, task: str, model: Hlm | None = None) -> Plan:
     """Every Pareto-optimal subtask sequence of ``run`` for ``task``.
 
     :param model: ``run_model(run)`` when the caller plans several tasks (built
@@ -148,7 +128,7 @@ class Evaluation:
     report: PathReport
 
 
-def evaluate_paths(run: Run | DomainRun, result: Plan, paths: Sequence[ParetoPath],
+def evaluate_paths(run: TrainedRun, result: Plan, paths: Sequence[ParetoPath],
                    episodes: int = EPISODES, seed: int = 0, *, deterministic: bool = False,
                    max_steps: int = CONTROLLER_STEPS, record: bool = False,
                    choices: Sequence[str | None] | None = None) -> list[Evaluation]:
@@ -172,47 +152,20 @@ def evaluate_paths(run: Run | DomainRun, result: Plan, paths: Sequence[ParetoPat
     out = []
     dfa: Dfa | None = None
     for path, choice in zip(paths, labels, strict=True):
-        if isinstance(run, DomainRun):
-            sim, dfa = _simulate_domain_path(run, result, path, episodes, seed,
-                                             deterministic=deterministic,
-                                             max_steps=max_steps, record=record, dfa=dfa)
-            world = None
-        else:
-            sim, dfa = simulate_path(run, result, path, episodes, seed,
+        sim, dfa = simulate_run_path(run, result, path, episodes, seed,
                                      deterministic=deterministic, max_steps=max_steps,
                                      record=record, dfa=dfa)
-            world = run.world
         estimates = (list(path.edge_success) if path.edge_success
                      else [run.statistics[n].success for n in path.subtasks])
         greedy = [deterministic or bool(getattr(run.statistics.get(n), "deterministic",
                                                 False)) for n in path.subtasks]
-        rep = path_report(result.task, path.subtasks, (path.success, path.cost), world,
+        rep = path_report(result.task, path.subtasks, (path.success, path.cost), run.world,
                           dfa, sim, choice=choice, subtask_success=estimates, greedy=greedy)
         out.append(Evaluation(path, sim, rep))
     return out
 
 
-def _simulate_domain_path(run: DomainRun, result: Plan, path: ParetoPath, episodes: int,
-                          seed: int, *, deterministic: bool, max_steps: int, record: bool,
-                          dfa: Dfa | None) -> tuple[Simulation, Dfa]:
-    """:func:`~moprl.control.controller.simulate_path` for a domain run: the path's
-    policies (each in its estimated mode, capped at its subtask's steps) over the
-    domain's episodes, the task's DFA over the domain's letters."""
-    from moprl.learning.domain import load_policies
-
-    subs = run.subtasks
-    names = list(path.subtasks)
-    specs = [subs[n] for n in names]
-    if dfa is None:
-        dfa = compile(result.formula, letters=run.domain.letters)
-    policies = load_policies(run, names, seed)
-    sim = simulate_domain(run.domain, specs, policies, dfa, episodes, seed,
-                          max_steps=max_steps, deterministic=deterministic, record=record,
-                          subtask_caps=[s.max_steps for s in specs])
-    return sim, dfa
-
-
-def evaluate(run: Run | DomainRun, task: str | Plan, pick: str | int = "safest",
+def evaluate(run: TrainedRun, task: str | Plan, pick: str | int = "safest",
              episodes: int = EPISODES, seed: int = 0, *, deterministic: bool = False,
              max_steps: int = CONTROLLER_STEPS, record: bool = False) -> Evaluation:
     """Plan ``task`` over ``run`` (unless a plan is given), pick a path and simulate

@@ -66,14 +66,14 @@ def _count_measurements(monkeypatch: pytest.MonkeyPatch) -> list[int]:
 @pytest.fixture(scope="module")
 def run(tmp_path_factory: pytest.TempPathFactory) -> Any:
     """Two subtasks of the same room, trained briefly: one dependent pair each way."""
-    from moprl.learning.store import load_run
+    from moprl.learning.store import load_grid_run
     from moprl.learning.train import train_run
 
     world = load_world("four-rooms")
     subs = [s for s in builtin_set("four-rooms/small", world) if s.name in ("d1->p", "p->d1")]
     out = Path(tmp_path_factory.mktemp("pairs")) / "run"
     train_run(world, subs, out, 2048, 40, workers=1, seed=4)
-    return load_run(out)
+    return load_grid_run(out)
 
 
 def test_counts_are_measured_once_and_kept(run: Any, monkeypatch: pytest.MonkeyPatch) -> None:

@@ -19,6 +19,7 @@ from moprl.domains.registry import (
     parse_domain_args,
 )
 from moprl.domains.rooms import RoomsDomain
+from moprl.learning import load_run
 from moprl.learning.config import PpoConfig
 from moprl.learning.domain_run import DomainRun, load_domain_run, open_run
 from moprl.learning.store import RunError, SubtaskStats
@@ -134,47 +135,86 @@ def _saved_run(path: Path, source: DomainSource | None) -> DomainRun:
     return run
 
 
-def test_open_run_rebuilds_a_builtin_domain(tmp_path: Path) -> None:
+def test_load_run_rebuilds_a_builtin_domain(tmp_path: Path) -> None:
     src = DomainSource("rooms9", {"longest": 1})
     _saved_run(tmp_path / "r", src)
-    run = open_run(tmp_path / "r")
+    run = load_run(tmp_path / "r")
     assert isinstance(run, DomainRun) and run.source == src and run.seed == 3
     assert run.domain.fingerprint() == make_domain(src).fingerprint()
     assert run.statistics[run.domain.subtasks[0].name].success == 0.9
     with pytest.raises(RunError, match="built-in domain rooms9, not rooms16"):
-        open_run(tmp_path / "r", "rooms16")
+        load_run(tmp_path / "r", "rooms16")
 
 
-def test_open_run_imports_an_entry_point_only_when_named(tmp_path: Path,
+def test_load_run_imports_an_entry_point_only_when_named(tmp_path: Path,
                                                          user_module: str) -> None:
     spec = f"{user_module}:make"
     _saved_run(tmp_path / "r", DomainSource(spec, {"only": ["c00->c01", "c01->c02"]}))
     sys.modules.pop(user_module, None)
     with pytest.raises(RunError, match=f"imports no code.*name the entry point {spec}"):
-        open_run(tmp_path / "r")
+        load_run(tmp_path / "r")
     assert user_module not in sys.modules  # refused before anything was imported
     with pytest.raises(RunError, match="imports no code"):
-        open_run(tmp_path / "r", "other.module:make")
-    run = open_run(tmp_path / "r", spec)
+        load_run(tmp_path / "r", "other.module:make")
+    run = load_run(tmp_path / "r", spec)
     assert isinstance(run, DomainRun)
     assert [s.name for s in run.domain.subtasks] == ["c00->c01", "c01->c02"]
 
 
-def test_open_run_without_a_source_says_how(tmp_path: Path) -> None:
+def test_load_run_without_a_source_says_how(tmp_path: Path) -> None:
     saved = _saved_run(tmp_path / "r", None)
     with pytest.raises(RunError, match=r"records no source.*load_domain_run"):
-        open_run(tmp_path / "r")
+        load_run(tmp_path / "r")
     assert load_domain_run(saved.domain, tmp_path / "r").statistics == saved.statistics
 
 
-def test_open_run_of_a_grid_run_and_of_nothing(tmp_path: Path, tiny_run: Path) -> None:
+def test_load_run_of_a_grid_run_and_of_nothing(tmp_path: Path, tiny_run: Path) -> None:
     from moprl.learning.store import Run
 
     with pytest.raises(RunError, match=r"no manifest\.json"):
-        open_run(tmp_path)
-    assert isinstance(open_run(tiny_run), Run)
+        load_run(tmp_path)
+    assert isinstance(load_run(tiny_run), Run)
     with pytest.raises(RunError, match="a grid run"):
-        open_run(tiny_run, "rooms9")
+        load_run(tiny_run, "rooms9")
+
+
+def test_one_run_type_for_a_grid_run_and_a_domain_run(tmp_path: Path,
+                                                    tiny_run: Path) -> None:
+    """Both kinds answer what the planner, the report and the command line ask of a
+    run; the controller's functions pick each one's implementation, and refuse what
+    is not a run; ``open_run`` (0.2.0's name) opens the same run."""
+    from moprl.control.runs import base_model, measure_pairs, simulate_run_path
+    from moprl.domains.grid import GridDomain
+    from moprl.learning.store import Run
+
+    src = DomainSource("rooms9", {"longest": 1})
+    _saved_run(tmp_path / "r", src)
+    grid, dom = load_run(tiny_run), load_run(tmp_path / "r")
+    assert isinstance(grid, Run) and isinstance(dom, DomainRun)
+    assert isinstance(grid.domain, GridDomain) and grid.world is not None
+    assert [s.name for s in grid.domain.subtasks] == [s.name for s in grid.subtasks]
+    assert dom.world is None and dom.source == src and grid.source is None
+    assert (grid.conditioned_costs, dom.conditioned_costs) == (False, True)
+    assert dom.training_settings() == {"steps": dom.steps, "episodes": dom.episodes,
+                                       "seed": 3}
+    assert grid.training_settings()["seed"] == grid.manifest.settings["seed"]
+    assert grid.learner_settings() == dict(grid.manifest.hyperparameters)
+    # the grid's model through the one function equals the world's own model
+    from moprl.planning import hlm_from_world
+
+    stats = grid.stats_pairs()
+    assert base_model(grid, stats).edges == hlm_from_world(grid.world, grid.subtasks,
+                                                           stats).edges != ()
+    edges = base_model(dom, dom.stats_pairs()).edges
+    assert [(e.name, e.success, e.cost) for e in edges] == [
+        (dom.domain.subtasks[0].name, 0.9, 12.0)]
+    assert isinstance(open_run(tmp_path / "r"), DomainRun)
+    for fn, args in ((measure_pairs, (600,)), (base_model, ({},))):
+        with pytest.raises(TypeError, match="not a moprl run: str"):
+            fn("runs/x", *args)
+    with pytest.raises(TypeError, match="not a moprl run"):
+        simulate_run_path(object(), None, None, 1, 0, deterministic=True,  # type: ignore
+                          max_steps=1, record=False)
 
 
 def test_a_recorded_source_that_was_edited_is_refused(tmp_path: Path) -> None:
@@ -184,17 +224,17 @@ def test_a_recorded_source_that_was_edited_is_refused(tmp_path: Path) -> None:
     doc["source"]["args"]["longest"] = 2  # other subtasks: another fingerprint
     manifest.write_text(json.dumps(doc))
     with pytest.raises(RunError, match="trained on another domain"):
-        open_run(tmp_path / "r")
+        load_run(tmp_path / "r")
     doc["source"] = {"spec": "os:system", "args": {"command": "true"}}
     manifest.write_text(json.dumps(doc))
     with pytest.raises(RunError, match="name the entry point os:system"):
-        open_run(tmp_path / "r")
+        load_run(tmp_path / "r")
 
 
 def run_cli_named(out: Path) -> str:
     from moprl.cli.common import named_task
 
-    return named_task(open_run(out), "F c01")
+    return named_task(load_run(out), "F c01")
 
 
 def test_named_tasks_of_a_16_room_run(tmp_path: Path) -> None:
@@ -202,7 +242,7 @@ def test_named_tasks_of_a_16_room_run(tmp_path: Path) -> None:
     from moprl.domains.rooms import PHI
 
     _saved_run(tmp_path / "r", DomainSource("rooms16"))
-    run = open_run(tmp_path / "r")
+    run = load_run(tmp_path / "r")
     assert named_task(run, "phi3") == PHI["phi3"]
     assert named_task(run, "F c33") == "F c33"
 
@@ -235,7 +275,7 @@ def test_cli_trains_plans_and_runs_a_builtin_domain(tmp_path: Path,
     assert named == "F c01"  # rooms9 names no task: the text is the formula
     assert main(["run", str(out), "F c01", "--independent", "--gif",
                  str(tmp_path / "a.gif")]) == 2
-    assert "grid world's map" in capsys.readouterr().err
+    assert "the domain rooms9 has none" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize(("argv", "message"), [

@@ -85,14 +85,14 @@ def test_malformed_parts_are_refused(key: str, value: object, message: str) -> N
 def test_a_damaged_weights_entry_fails_only_where_used(tmp_path: Path) -> None:
     """load_run still loads a run whose weights record of one subtask is damaged;
     only using that subtask's weights fails, with a message."""
-    from moprl.learning.store import load_run, verify_weights
+    from moprl.learning.store import load_grid_run, verify_weights
 
     doc = _doc()
     doc["weights"] = {SUBS[0].name: {"file": "policies/a.safetensors"}}  # no sha256
     run_dir = tmp_path / "run"
     run_dir.mkdir()
     (run_dir / "manifest.json").write_text(json.dumps(doc))
-    run = load_run(run_dir)
+    run = load_grid_run(run_dir)
     assert run.manifest is not None and run.manifest.damaged_weights == (SUBS[0].name,)
     assert run.statistics[SUBS[0].name].successes == 540
     with pytest.raises(RunError, match="no weights recorded"):

@@ -19,7 +19,7 @@ pytest.importorskip("stable_baselines3")
 from moprl.errors import MoprlError
 from moprl.learning.config import PpoConfig
 from moprl.learning.ppo import estimate, make_policy, train_policy
-from moprl.learning.store import load_run, read_manifest, verify_weights
+from moprl.learning.store import load_grid_run, read_manifest, verify_weights
 from moprl.learning.train import train_run
 from moprl.learning.vecenv import SubtaskVecEnv
 from moprl.subtasks import generate
@@ -90,7 +90,7 @@ def test_manifest_contents_and_reuse(tmp_path: Path) -> None:
         train_run(WORLD, TINY[:2], out, steps=512, episodes=20, workers=1, seed=0)
     with pytest.raises(MoprlError, match="other subtasks"):
         train_run(WORLD, TINY, out, steps=256, episodes=20, workers=1, seed=0)
-    run = load_run(out)
+    run = load_grid_run(out)
     assert set(run.statistics) == {s.name for s in TINY[:2]}
 
 
@@ -144,7 +144,7 @@ def test_weights_with_matching_hash_but_not_safetensors(tmp_path: Path,
     m["weights"][name]["sha256"] = hashlib.sha256(path.read_bytes()).hexdigest()
     m["statistics"][name].update(success=0.9, cost=10.0, cost_std=1.0, successes=9)
     atomic_write_text(out / "manifest.json", json.dumps(m))
-    run = load_run(out)
+    run = load_grid_run(out)
     with pytest.raises(MoprlError, match="not the safetensors weights of subtask"):
         load_path_policies(run, [TINY[0]])
     assert main(["run", str(out), "F d1", "--episodes", "5"]) == 2
@@ -291,7 +291,7 @@ def test_manifest_restored_from_backup(tmp_path: Path, damage: str,
     else:
         manifest.write_text('{"format": "moprl-run", "version": 1, "world": ')
     with pytest.raises(MoprlError, match=r"backup copy is in .*force restores it") as info:
-        load_run(out)
+        load_grid_run(out)
     assert info.value.hint == "restore"
     with pytest.raises(MoprlError, match=r"force restores it"):
         train_run(WORLD, TINY[:2], out, steps=64, episodes=5, workers=1, seed=0)
@@ -303,7 +303,7 @@ def test_manifest_restored_from_backup(tmp_path: Path, damage: str,
                       force=True)
     assert again.trained == [] and sorted(again.skipped) == sorted(first.trained)
     assert read_manifest(out)["statistics"] == good["statistics"]
-    assert js(load_run(out).statistics) == js(first.statistics)
+    assert js(load_grid_run(out).statistics) == js(first.statistics)
 
 
 def test_finished_run_usable_read_only(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:

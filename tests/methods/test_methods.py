@@ -27,7 +27,7 @@ def test_moprl_reports_what_the_pipeline_reports(tmp_path: Path) -> None:
     """MOPRL through the interface: the run lands in out/runs/<name><tag>-seed<s>, and
     its report is the pipeline's for the safest path; an unsatisfiable task gives
     no report and a record of success 0 with an empty path."""
-    from moprl.learning.store import load_run
+    from moprl.learning.store import load_grid_run
     from moprl.pipeline import evaluate, plan_task
 
     m = get("moprl-big", "-t")
@@ -37,7 +37,7 @@ def test_moprl_reports_what_the_pipeline_reports(tmp_path: Path) -> None:
     assert (run_dir / "manifest.json").is_file()
     rep = trained.report("F p", 50, 3)
     assert rep is not None
-    run = load_run(run_dir)
+    run = load_grid_run(run_dir)
     expected = evaluate(run, plan_task(run, "F p"), "safest", 50, 3).report
     assert rep.to_json() == expected.to_json()
     rec = record(m, "F p", 0, 600, rep)

@@ -74,16 +74,18 @@ def parser_run(sub: Any) -> None:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from moprl.learning.domain_run import DomainRun, open_run
+    from moprl.learning.runs import load_run
     from moprl.pipeline import evaluate_paths, pick_path, plan_task, run_model
 
     if args.all and args.pick is not None:
         raise MoprlError("--all simulates every Pareto path and --pick chooses one: give "
                          "one of them")
-    run = open_run(args.run, args.domain)
-    if args.gif and isinstance(run, DomainRun):
-        raise MoprlError("--gif draws a grid world's map; this is a domain's run "
-                         f"({run.domain.name})")
+    run = load_run(args.run, args.domain)
+    world = run.world
+    if args.gif and world is None:
+        raise MoprlError(f"--gif draws a map, and the domain {run.domain.name} has none "
+                         "(a grid world's runs do): leave --gif out, or see the path in "
+                         "moprl report")
     args.task = named_task(run, args.task)
     with progress_bars() as (on_progress, _):
         model = run_model(run, conditioned=not args.independent, on_progress=on_progress)
@@ -103,10 +105,10 @@ def cmd_run(args: argparse.Namespace) -> int:
                            deterministic=args.deterministic, max_steps=args.max_steps,
                            record=bool(args.gif))
     reports = [ev.report for ev in evals]
-    if args.gif and len(chosen) == 1 and not isinstance(run, DomainRun):
+    if args.gif and len(chosen) == 1 and world is not None:
         from moprl.world.render import write_gif
 
-        write_gif(run.world, evals[0].simulation.trajectories, args.gif, args.force)
+        write_gif(world, evals[0].simulation.trajectories, args.gif, args.force)
     if args.plot:
         from moprl.planning.plots import plot_front
 
@@ -255,9 +257,9 @@ def _write_html(args: argparse.Namespace, run_dir: str | Path, tasks: Sequence[s
     import shlex
 
     from moprl.experiments.html_report import SIMULATE, report_document, write_report
-    from moprl.learning.domain_run import open_run
+    from moprl.learning.runs import load_run
 
-    run = open_run(run_dir, getattr(args, "domain", None))
+    run = load_run(run_dir, getattr(args, "domain", None))
     tasks = [named_task(run, t) for t in tasks]
     with progress_bars() as (on_progress, _):
         doc = report_document(run, tasks, episodes=args.episodes, seed=args.seed,

@@ -123,10 +123,10 @@ def _load_hlm_source(args: argparse.Namespace) -> tuple[Any, str]:
         return load_hlm(args.hlm), args.args[0]
     if len(args.args) != 2:
         raise MoprlError("give RUN TASK (a run directory and a task), or --hlm FILE TASK")
-    from moprl.learning.domain_run import open_run
+    from moprl.learning.runs import load_run
     from moprl.pipeline import run_model
 
-    run = open_run(args.args[0], args.domain)
+    run = load_run(args.args[0], args.domain)
     with progress_bars() as (on_progress, _):
         model = run_model(run, conditioned=not args.independent, on_progress=on_progress)
     return model, named_task(run, args.args[1])

@@ -49,6 +49,7 @@ from moprl.world.spec import Cell, World
 if TYPE_CHECKING:
     from stable_baselines3.common.policies import ActorCriticPolicy
 
+    from moprl.learning.domain_run import DomainRun
     from moprl.planning.planner import ParetoPath, Plan
 
 #: Why an episode of a path failed, in the order a report lists them.
@@ -413,3 +414,25 @@ def simulate_path(run: Run, result: Plan, path: ParetoPath, episodes: int = EPIS
         dfa = compile(result.formula, letters=world.letters)
     return simulate(world, subs, policies, dfa, episodes, seed, max_steps=max_steps,
                     deterministic=deterministic, record=record, subtask_caps=caps), dfa
+
+
+def simulate_domain_path(run: DomainRun, result: Plan, path: ParetoPath,
+                         episodes: int = EPISODES, seed: int = 0, *,
+                         deterministic: bool = False, max_steps: int = CONTROLLER_STEPS,
+                         record: bool = False, dfa: Dfa | None = None,
+                         ) -> tuple[Simulation, Dfa]:
+    """:func:`simulate_path` for a domain's run: the path's policies (each in its
+    estimated mode, capped at its subtask's steps) over the domain's episodes, the
+    task's DFA over the domain's letters."""
+    from moprl.learning.domain import load_policies
+
+    subs = run.subtasks
+    names = list(path.subtasks)
+    specs = [subs[n] for n in names]
+    if dfa is None:
+        dfa = compile(result.formula, letters=run.domain.letters)
+    policies = load_policies(run, names, seed)
+    sim = simulate_domain(run.domain, specs, policies, dfa, episodes, seed,
+                          max_steps=max_steps, deterministic=deterministic, record=record,
+                          subtask_caps=[s.max_steps for s in specs])
+    return sim, dfa

@@ -63,7 +63,7 @@ from moprl.errors import MoprlError
 from moprl.io import atomic_write_text, cache_dir, dumps_json, parse_json, read_input_bytes
 from moprl.learning.config import require_learning
 from moprl.learning.domain_run import DomainRun
-from moprl.learning.store import Run, load_run
+from moprl.learning.store import Run, load_grid_run
 from moprl.learning.train import watch_parent, worker_context, worker_count
 from moprl.progress import OnProgress, counted
 from moprl.subtasks.spec import Subtask, obstacle_rooms
@@ -209,7 +209,7 @@ _WORKER_RUN: list[Run] = []
 
 def _init_pair_worker(parent: int, path: str) -> None:
     watch_parent(parent)  # ends with the process that started the pool, even on kill -9
-    _WORKER_RUN[:] = [load_run(path)]  # weights hash-checked again as they load
+    _WORKER_RUN[:] = [load_grid_run(path)]  # weights hash-checked again as they load
 
 
 def _measure_chunk(pairs: Sequence[tuple[str, str]], episodes: int, seed: int,

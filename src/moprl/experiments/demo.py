@@ -16,7 +16,7 @@ from typing import Any
 from moprl.control.report import PathReport
 from moprl.defaults import EPISODES, FOUR_ROOM_TASKS, THESIS_STEPS
 from moprl.io import check_output
-from moprl.learning.store import load_run
+from moprl.learning.store import load_grid_run
 from moprl.learning.train import train_run
 from moprl.pipeline import evaluate_paths, plan_task, run_model
 from moprl.planning.plots import draw_path, plot_front
@@ -91,7 +91,7 @@ def demo(out: str | Path, episodes: int = EPISODES, workers: int | None = None,
     train_run(world, subtasks, out / "run", steps, EPISODES, workers, seed=seed,
               on_progress=trained)
     report(TRAINING, len(subtasks), len(subtasks))  # reused subtasks count as done
-    run = load_run(out / "run")
+    run = load_grid_run(out / "run")
     if conditioned:
         log("measuring consecutive subtasks with the run's policies (kept in the run)...")
     model = run_model(run, conditioned=conditioned, on_progress=on_progress)

@@ -28,10 +28,10 @@ from typing import Any
 import numpy as np
 
 from moprl.defaults import EPISODES
+from moprl.domains.grid import GridDomain
 from moprl.errors import MoprlError
 from moprl.io import finite_json, package_versions, write_output_text
-from moprl.learning.domain_run import DomainRun
-from moprl.learning.store import Run
+from moprl.learning.runs import TrainedRun
 from moprl.pipeline import evaluate_paths, plan_task, run_model
 from moprl.planning import ParetoPath, Plan
 from moprl.progress import OnProgress, counted
@@ -204,7 +204,7 @@ def _domain_route(domain: Any, sub: Any) -> list[list[float]]:
     return [[CELL * c + half, CELL * r + half] for r, c in domain.geometry(sub).chain]
 
 
-def _task_json(run: Run | DomainRun, result: Plan, episodes: int, seed: int, limit: int,
+def _task_json(run: TrainedRun, result: Plan, episodes: int, seed: int, limit: int,
                scene: dict[str, Any] | None = None) -> dict[str, Any]:
     dfa = result.dfa
     doc: dict[str, Any] = {
@@ -229,11 +229,11 @@ def _task_json(run: Run | DomainRun, result: Plan, episodes: int, seed: int, lim
         doc["simulated"][str(r)] = {
             "report": ev.report.to_json(),
             "stage_failures": _stage_failures(ev.simulation, len(ev.path.subtasks)),
-            "episode": _episode(ev.simulation, isinstance(run, Run), scene)}
+            "episode": _episode(ev.simulation, run.world is not None, scene)}
     return doc
 
 
-def report_document(run: Run | DomainRun, tasks: Sequence[str], *, episodes: int = EPISODES,
+def report_document(run: TrainedRun, tasks: Sequence[str], *, episodes: int = EPISODES,
                     seed: int = 0, conditioned: bool = True, simulate: int = SIMULATE,
                     command: str = "", on_progress: OnProgress | None = None,
                     ) -> dict[str, Any]:
@@ -241,7 +241,7 @@ def report_document(run: Run | DomainRun, tasks: Sequence[str], *, episodes: int
     simulated paths' reports and one recorded episode each.
 
     :param run: a trained run: a grid's (:func:`moprl.learning.load_run`) or any
-        domain's (:func:`moprl.learning.domain_run.open_run`; ``world`` is then
+        domain's (:func:`moprl.learning.load_run` opens both; ``world`` is then
         ``None``, ``domain`` names it and ``scene`` draws it where the report can: the
         rooms; any other domain's episode is shown as its trace of letters).
     :param tasks: the tasks (LTLf text).
@@ -259,12 +259,15 @@ def report_document(run: Run | DomainRun, tasks: Sequence[str], *, episodes: int
     if simulate < 1:
         raise MoprlError("simulate must be >= 1")
     model = run_model(run, conditioned=conditioned, on_progress=on_progress)
-    if isinstance(run, DomainRun):
+    world = run.world
+    if world is None:  # no map: the domain's scene where the report draws it, else letters
         return _domain_document(run, model, tasks, episodes, seed, conditioned, simulate,
                                 command, on_progress)
-    world = run.world
+    grid = run.domain
+    if not isinstance(grid, GridDomain):
+        raise TypeError(f"a run with a map has a grid domain, not {type(grid).__name__}")
     subtasks = []
-    for sub in run.subtasks:
+    for sub in grid.grid_subtasks.values():
         st = run.statistics.get(sub.name)
         subtasks.append({"name": sub.name, "start": list(sub.start), "goal": list(sub.goal),
                          "area": list(sub.area), "exclude": sorted(list(c) for c in sub.exclude),
@@ -273,20 +276,18 @@ def report_document(run: Run | DomainRun, tasks: Sequence[str], *, episodes: int
                          "mode": None if st is None else
                          ("greedy" if st.deterministic else "sampled"),
                          "route": _route(world, sub)})
-    settings = run.manifest.settings if run.manifest is not None else None
-    hyper = run.manifest.hyperparameters if run.manifest is not None else None
     docs = [_task_json(run, plan_task(run, task, model), episodes, seed, simulate)
             for task in counted(tasks, "report: tasks", len(tasks), on_progress)]
     return {"format": FORMAT, "version": VERSION, "command": command,
             "versions": _versions(),
-            "run": {"path": str(run.path), "settings": dict(settings or {}),
-                    "learner": dict(hyper or {}), "subtasks": len(run.subtasks)},
+            "run": {"path": str(run.path), "settings": run.training_settings(),
+                    "learner": run.learner_settings(), "subtasks": len(run.subtasks)},
             "settings": {"episodes": episodes, "seed": seed, "conditioned": conditioned,
                          "simulated_per_task": simulate},
             "world": _world_json(world), "subtasks": subtasks, "tasks": docs}
 
 
-def _domain_document(run: DomainRun, model: Any, tasks: Sequence[str], episodes: int,
+def _domain_document(run: TrainedRun, model: Any, tasks: Sequence[str], episodes: int,
                      seed: int, conditioned: bool, simulate: int, command: str,
                      on_progress: OnProgress | None) -> dict[str, Any]:
     """:func:`report_document` for a domain's run."""
@@ -307,10 +308,8 @@ def _domain_document(run: DomainRun, model: Any, tasks: Sequence[str], episodes:
     source = run.source.to_json() if run.source is not None else None
     return {"format": FORMAT, "version": VERSION, "command": command,
             "versions": _versions(),
-            "run": {"path": str(run.path),
-                    "settings": {"steps": run.steps, "episodes": run.episodes,
-                                 "seed": run.seed},
-                    "learner": run.config.to_json(), "subtasks": len(domain.subtasks)},
+            "run": {"path": str(run.path), "settings": run.training_settings(),
+                    "learner": run.learner_settings(), "subtasks": len(domain.subtasks)},
             "settings": {"episodes": episodes, "seed": seed, "conditioned": conditioned,
                          "simulated_per_task": simulate},
             "world": None,

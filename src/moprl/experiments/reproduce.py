@@ -44,7 +44,7 @@ from moprl.defaults import (
 )
 from moprl.io import check_output, dumps_json, save_figure, write_output_text
 from moprl.learning.config import PpoConfig
-from moprl.learning.store import load_run
+from moprl.learning.store import load_grid_run
 from moprl.learning.train import train_run
 from moprl.methods import METHODS, get, record
 from moprl.methods.moprl import MoprlRun
@@ -234,7 +234,7 @@ def pareto(out: Path, budget: Budget, workers: int, log: Callable[[str], None],
     log("pareto: training the 68 nine-room subtasks")
     train_run(world, load_subtasks("nine-rooms/all", world), run_dir, budget.nine_steps,
               min(EPISODES, budget.episodes), workers, seed=0, config=config)
-    run = load_run(run_dir)
+    run = load_grid_run(run_dir)
     model = run_model(run, on_progress=on_progress)
     records = []
     for task in counted(NINE_ROOM_TASKS, "pareto: tasks", len(NINE_ROOM_TASKS), on_progress):
@@ -300,7 +300,7 @@ def pac(out: Path, budget: Budget, log: Callable[[str], None],
         if not (run_dir / "manifest.json").is_file():
             log(f"pac: no run {run_dir} (run the comparison/pareto sections first)")
             continue
-        run = load_run(run_dir)
+        run = load_grid_run(run_dir)
         for task in tasks:
             log(f"pac: {task}")
             report = MoprlRun(run).report(task, budget.episodes, 1)
@@ -637,7 +637,7 @@ def _html_report(out: Path, budget: Budget, command: str, force: bool,
     run_dir = out / "runs" / "moprl-small-seed0"
     if not (run_dir / "manifest.json").is_file():
         return None
-    doc = report_document(load_run(run_dir), FOUR_ROOM_TASKS, episodes=budget.episodes,
+    doc = report_document(load_grid_run(run_dir), FOUR_ROOM_TASKS, episodes=budget.episodes,
                           seed=0, command=command, on_progress=on_progress)
     write_report(doc, out / "report.html", force)
     return "report.html"

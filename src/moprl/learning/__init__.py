@@ -1,7 +1,8 @@
 """Learning: subtask policies with PPO, their estimation, and run directories.
 
 The names below import no torch: settings (:class:`PpoConfig`), run directories
-(:func:`load_run`, :class:`Run`, :class:`Manifest`, domain runs) and training, which
+(:func:`load_run` opens any run: a grid's :class:`Run` or a domain's
+:class:`DomainRun`, both a :class:`TrainedRun`; :class:`Manifest`) and training, which
 starts its torch workers in other processes (:func:`train_run`; ``moprl train``'s
 :func:`moprl.learning.train.train` adds the exact optima). The
 modules that do import torch are imported by name: :mod:`moprl.learning.ppo` (the
@@ -13,6 +14,7 @@ SB3 ``PPO`` object) and :mod:`moprl.learning.vecenv`.
 
 from moprl.learning.config import PpoConfig, load_config, require_learning
 from moprl.learning.domain_run import DomainRun, load_domain_run
+from moprl.learning.runs import TrainedRun, load_run
 from moprl.learning.store import (
     Manifest,
     Run,
@@ -20,8 +22,8 @@ from moprl.learning.store import (
     SubtaskStats,
     WeightsRecord,
     default_run_dir,
+    load_grid_run,
     load_manifest,
-    load_run,
     verify_weights,
 )
 from moprl.learning.train import TrainResult, TrainSummary, default_steps, train_run
@@ -35,11 +37,13 @@ __all__ = [
     "SubtaskStats",
     "TrainResult",
     "TrainSummary",
+    "TrainedRun",
     "WeightsRecord",
     "default_run_dir",
     "default_steps",
     "load_config",
     "load_domain_run",
+    "load_grid_run",
     "load_manifest",
     "load_run",
     "require_learning",

@@ -345,7 +345,7 @@ def train_domain(domain: Domain, out: str | Path, steps: int, seed: int = 0, *,
     :param on_subtask: called after each subtask with (name, statistics, seconds).
     :param source: where ``domain`` comes from (a built-in name or an entry point and
         its arguments, :mod:`moprl.domains.registry`), recorded so that
-        :func:`~moprl.learning.domain_run.open_run` opens the run from its directory.
+        :func:`~moprl.learning.load_run` opens the run from its directory.
     """
     global _WORKER_DOMAIN
     # the risk shield reads a grid world's obstacles: no domain learner uses it

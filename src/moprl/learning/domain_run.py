@@ -8,7 +8,8 @@ fingerprint (:meth:`~moprl.domains.base.Domain.fingerprint`) differs from the on
 was trained on.
 
 A run trained from the command line (or with ``source=``) also records where its
-domain comes from (:class:`~moprl.domains.registry.DomainSource`), so :func:`open_run`
+domain comes from (:class:`~moprl.domains.registry.DomainSource`), so
+:func:`moprl.learning.load_run`
 opens it from the directory alone: a built-in domain at once, a user's entry point
 when the caller names it again (moprl imports no code because a file names it).
 
@@ -30,7 +31,7 @@ from moprl.domains.registry import DomainSource, make_domain
 from moprl.errors import MoprlError
 from moprl.io import atomic_write_text, dumps_json, parse_json, read_input_bytes
 from moprl.learning.config import PpoConfig
-from moprl.learning.store import Run, RunError, SubtaskStats, WeightsRecord, load_run, parse_stats
+from moprl.learning.store import RunError, SubtaskStats, WeightsRecord, parse_stats
 
 FORMAT = "moprl-domain-run"
 VERSION = 1
@@ -101,6 +102,25 @@ class DomainRun:
         """Per subtask with an estimate: (success, cost); no success: (0, 0)."""
         return {n: (s.success, s.cost if s.cost is not None else 0.0)
                 for n, s in self.statistics.items()}
+
+    @property
+    def world(self) -> None:
+        """A domain's run has no grid map (:class:`~moprl.learning.runs.TrainedRun`)."""
+        return None
+
+    @property
+    def conditioned_costs(self) -> bool:
+        """A domain's subtask costs after a predecessor come from the pair measurement:
+        a ``place`` start can differ from where the previous subtask hands over."""
+        return True
+
+    def training_settings(self) -> dict[str, Any]:
+        """The training settings: steps per subtask, estimation episodes, seed."""
+        return {"steps": self.steps, "episodes": self.episodes, "seed": self.seed}
+
+    def learner_settings(self) -> dict[str, Any]:
+        """The learner settings (``PpoConfig.to_json``)."""
+        return self.config.to_json()
 
     def to_json(self) -> dict[str, Any]:
         """The manifest document."""
@@ -216,9 +236,16 @@ def is_domain_run(path: str | Path) -> bool:
     return isinstance(doc, dict) and doc.get("format") == FORMAT
 
 
-def open_run(path: str | Path, domain: str | None = None) -> Run | DomainRun:
-    """Any run directory: a grid run (:func:`~moprl.learning.store.load_run`) or a
-    domain run whose domain is rebuilt from the source it records.
+def open_run(path: str | Path, domain: str | None = None) -> Any:
+    """Any run directory (the name of 0.2.0): :func:`moprl.learning.runs.load_run`."""
+    from moprl.learning.runs import load_run
+
+    return load_run(path, domain)
+
+
+def open_domain_run(path: str | Path, domain: str | None = None) -> DomainRun:
+    """The domain run in ``path``, its domain rebuilt from the source it records
+    (:func:`moprl.learning.runs.load_run` opens any run).
 
     :param domain: the entry point ``package.module:factory`` of a run trained on a
         user's domain: such a run is opened only when it is named here (the
@@ -228,10 +255,6 @@ def open_run(path: str | Path, domain: str | None = None) -> Run | DomainRun:
         its domain cannot be built or differs from the one it was trained on.
     """
     p = Path(path)
-    if not is_domain_run(p):
-        if domain is not None:
-            raise RunError(f"{p}: a grid run; a domain entry point opens only a domain's run")
-        return load_run(p)
     where = str(p / MANIFEST)
     doc = _read(p)
     source = _source(doc, where)

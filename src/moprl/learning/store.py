@@ -35,8 +35,9 @@ from collections.abc import Iterator, Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager, suppress
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 from pathlib import Path
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -55,6 +56,9 @@ from moprl.learning.config import PpoConfig
 from moprl.subtasks.optimal import TooLargeError, optimum
 from moprl.subtasks.spec import Subtask, subtasks_from_records
 from moprl.world.spec import World, loads_world
+
+if TYPE_CHECKING:
+    from moprl.domains.grid import GridDomain
 
 _LOG = logging.getLogger("moprl")
 
@@ -136,6 +140,38 @@ class Run:
         for name, st in self.statistics.items():
             out[name] = (st.success, 0.0 if st.cost is None else st.cost)
         return out
+
+    @cached_property
+    def domain(self) -> GridDomain:
+        """The world and its subtasks as a domain (:class:`~moprl.domains.grid.GridDomain`,
+        each subtask capped at its estimate's steps)."""
+        from moprl.domains.grid import GridDomain
+
+        return GridDomain(self.world, self.subtasks,
+                          {n: st.max_steps for n, st in self.statistics.items()})
+
+    @property
+    def conditioned_costs(self) -> bool:
+        """The grid plans with each subtask's own (fresh) cost: a grid subtask starts
+        on one cell, where its predecessor hands over."""
+        return False
+
+    def completion_letters(self) -> dict[str, frozenset[str]]:
+        """None measured: the map gives every grid subtask's completion letter."""
+        return {}
+
+    @property
+    def source(self) -> None:
+        """A grid run carries its world: no domain source to rebuild it from."""
+        return None
+
+    def training_settings(self) -> dict[str, Any]:
+        """The training settings the manifest records (steps, episodes, seed, ...)."""
+        return dict(self.manifest.settings or {}) if self.manifest is not None else {}
+
+    def learner_settings(self) -> dict[str, Any]:
+        """The learner settings the manifest records (``PpoConfig.to_json``)."""
+        return dict(self.manifest.hyperparameters or {}) if self.manifest is not None else {}
 
 
 @dataclass(frozen=True)
@@ -481,8 +517,9 @@ def parse_stats(name: str, rec: Any, where: str) -> SubtaskStats:
     return SubtaskStats(success, cost, std, episodes, successes, deterministic, max_steps)
 
 
-def load_run(run: str | Path) -> Run:
-    """Load a run directory's world, subtasks and statistics."""
+def load_grid_run(run: str | Path) -> Run:
+    """Load a grid run directory's world, subtasks and statistics
+    (:func:`moprl.learning.runs.load_run` opens any run)."""
     doc = read_manifest(run)
     where = str(manifest_path(run))
     world_doc = doc.get("world")
@@ -775,7 +812,7 @@ def run_optima(run: str | Path, computed: Optima | None = None) -> Optima:
     :param computed: the optima at the run's cap when already computed (e.g. while
         the run trained); computed here otherwise.
     """
-    loaded = load_run(run)
+    loaded = load_grid_run(run)
     doc = read_manifest(run)
     cap = int(doc.get("hyperparameters", {}).get("max_steps", SUBTASK_STEPS))
     names = {s.name for s in loaded.subtasks}

@@ -49,7 +49,7 @@ from moprl.learning.store import (
     SubtaskStats,
     WeightsRecord,
     compute_optima,
-    load_run,
+    load_grid_run,
     lower_thread_priority,
     manifest_path,
     parse_stats,
@@ -578,7 +578,7 @@ def _train_locked(world: World, subtasks: Sequence[Subtask], out: Path, steps: i
                     and records[s.name].stopped is None]
         if not going_on:
             break
-    stats = load_run(out).statistics
+    stats = load_grid_run(out).statistics
     return TrainSummary(out, trained, skipped, stats, time.perf_counter() - t0)
 
 

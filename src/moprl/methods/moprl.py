@@ -13,8 +13,8 @@ from moprl.defaults import EPISODES
 from moprl.domains.base import Domain
 from moprl.domains.grid import GridDomain
 from moprl.learning.config import PpoConfig
-from moprl.learning.domain_run import DomainRun
-from moprl.learning.store import Run, load_run
+from moprl.learning.runs import TrainedRun
+from moprl.learning.store import load_grid_run
 from moprl.learning.train import train_run
 from moprl.pipeline import evaluate, plan_task
 from moprl.subtasks import load_subtasks
@@ -30,7 +30,7 @@ class MoprlRun:
         a rank.
     """
 
-    run: Run | DomainRun
+    run: TrainedRun
     pick: str = "safest"
 
     def report(self, task: str, episodes: int, seed: int) -> PathReport | None:
@@ -81,4 +81,4 @@ class Moprl:
             subtasks = load_subtasks(self.subtasks, world)
         train_run(world, subtasks, run_dir, max(1, steps // len(subtasks)),
                   min(EPISODES, episodes), workers, seed=seed, config=config)
-        return MoprlRun(load_run(run_dir))
+        return MoprlRun(load_grid_run(run_dir))
