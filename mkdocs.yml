@@ -85,6 +85,7 @@ nav:
   - Results:
       - Against the thesis: results.md
       - DiRL's 16 rooms: rooms.md
+      - MuJoCo's PointMaze: pointmaze.md
       - What the thesis reports: thesis.md
   - Design: design.md
   - API reference:

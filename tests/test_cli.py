@@ -16,14 +16,19 @@ from moprl.cli import main
 def test_worlds_lists_the_domains_too(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["worlds", "--json"]) == 0
     doc = json.loads(capsys.readouterr().out)
-    rooms = {d["name"]: d for d in doc["domains"]}
+    rooms = {d["name"]: d for d in doc["domains"] if d["kind"] == "rooms"}
     assert set(rooms) == {"rooms16", "rooms16-blocked", "rooms9"}
+    mazes = {d["name"]: d for d in doc["domains"] if d["kind"] == "pointmaze"}
+    assert set(mazes) == {"pointmaze-umaze", "pointmaze-medium", "pointmaze-large"}
+    assert mazes["pointmaze-large"]["subtasks"] == 32  # listed without MuJoCo imported
+    assert mazes["pointmaze-large"]["tasks"]["phi4"] == "F c & G !h"
     assert rooms["rooms16"]["rooms"] == 16 and rooms["rooms16"]["doors"] == 24
     assert rooms["rooms16-blocked"]["doors"] == 20 and rooms["rooms9"]["doors"] == 9
     assert all(d["description"] and d["subtasks"] > 0 for d in rooms.values())
     assert main(["worlds"]) == 0
     out = capsys.readouterr().out
     assert "rooms16-blocked" in out and "built-in domains" in out
+    assert "pointmaze-large" in out and "moprl[robotics]" in out
 
 
 def test_worlds_json(capsys: pytest.CaptureFixture[str]) -> None:

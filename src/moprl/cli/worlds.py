@@ -109,6 +109,8 @@ def cmd_worlds_generate(args: argparse.Namespace) -> int:
 
 
 def cmd_worlds(args: argparse.Namespace) -> int:
+    from moprl.domains.pointmaze import DESCRIPTIONS as MAZE_DESCRIPTIONS
+    from moprl.domains.pointmaze import MAZES
     from moprl.domains.registry import DomainSource, make_domain, named_tasks
     from moprl.domains.rooms import LAYOUT_DESCRIPTIONS, LAYOUTS, RoomsDomain
     from moprl.world import BUILTIN_WORLDS, load_world
@@ -129,8 +131,14 @@ def cmd_worlds(args: argparse.Namespace) -> int:
                 "doors": len(layout.doors), "subtasks": len(d.subtasks),
                 "atoms": list(d.atoms), "python": f"moprl.domains.rooms.LAYOUTS[{layout.name!r}]",
                 "tasks": named_tasks(layout.name),
-                "description": LAYOUT_DESCRIPTIONS[layout.name]} for layout, d in domains]})
+                "description": LAYOUT_DESCRIPTIONS[layout.name]} for layout, d in domains] + [{
+                "name": name, "kind": "pointmaze", "cells": f"{m.width}x{m.height}",
+                "places": len(m.places), "subtasks": len(m.corridors()),
+                "atoms": sorted(m.labels), "python": f"moprl.domains.pointmaze.MAZES[{name!r}]",
+                "tasks": named_tasks(name), "extra": "robotics",
+                "description": MAZE_DESCRIPTIONS[name]} for name, m in MAZES.items()]})
         return EXIT_OK
+    from rich.markup import escape
     from rich.table import Table
 
     table = Table(title="built-in worlds")
@@ -149,6 +157,14 @@ def cmd_worlds(args: argparse.Namespace) -> int:
         rooms.add_row(layout.name, f"{layout.rows}x{layout.cols}", str(len(layout.doors)),
                       str(len(d.subtasks)), LAYOUT_DESCRIPTIONS[layout.name])
     console.print(rooms)
+    mazes = Table(title=escape("built-in PointMaze domains (MuJoCo; needs moprl[robotics]; "
+                               "Python: moprl.domains.pointmaze; docs/pointmaze.md)"))
+    for col in ("name", "cells", "places", "subtasks", "description"):
+        mazes.add_column(col)
+    for name, m in MAZES.items():
+        mazes.add_row(name, f"{m.width}x{m.height}", str(len(m.places)),
+                      str(len(m.corridors())), MAZE_DESCRIPTIONS[name])
+    console.print(mazes)
     return EXIT_OK
 
 

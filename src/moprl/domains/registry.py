@@ -3,7 +3,9 @@
 The command line names a domain the way Gymnasium's ``entry_point`` names an
 environment: a built-in name (``rooms16``, ``rooms16-blocked``, ``rooms9``: the rooms
 layouts of :mod:`moprl.domains.rooms`, with adjacent-room subtasks unless
-``longest`` says otherwise, as docs/rooms.md's benchmark trains them) or
+``longest`` says otherwise, as docs/rooms.md's benchmark trains them;
+``pointmaze-umaze``, ``pointmaze-medium``, ``pointmaze-large``: PointMaze's maps,
+:mod:`moprl.domains.pointmaze`, with the robotics extra) or
 ``package.module:factory``, a function (or
 class) that returns a :class:`~moprl.domains.base.Domain`. The factory's keyword
 arguments come from ``--domain-arg KEY=VALUE`` (each value read as a TOML value:
@@ -38,15 +40,21 @@ ENTRY_POINT = re.compile(r"^[A-Za-z_][\w]*(\.[A-Za-z_][\w]*)*:[A-Za-z_][\w]*(\.[
 
 def builtin_domains() -> dict[str, str]:
     """The built-in domain names with one line about each."""
+    from moprl.domains.pointmaze import DESCRIPTIONS
     from moprl.domains.rooms import LAYOUT_DESCRIPTIONS
 
-    return dict(LAYOUT_DESCRIPTIONS)
+    return {**LAYOUT_DESCRIPTIONS, **DESCRIPTIONS}
 
 
 def named_tasks(spec: str) -> dict[str, str]:
     """The tasks a built-in domain names, as finite-trace LTL: DiRL's ``phi1`` ..
-    ``phi5`` on both 16-room layouts (they name rooms the 9 rooms do not have); none
+    ``phi5`` on both 16-room layouts (they name rooms the 9 rooms do not have), the
+    large PointMaze's ``phi1`` .. ``phi5`` (:data:`moprl.domains.pointmaze.PHI`); none
     for an entry point."""
+    if spec == "pointmaze-large":
+        from moprl.domains.pointmaze import PHI as MAZE_PHI
+
+        return dict(MAZE_PHI)
     if spec not in ("rooms16", "rooms16-blocked"):
         return {}
     from moprl.domains.rooms import PHI
@@ -168,7 +176,18 @@ def parse_domain_args(items: Iterable[str], file: str | Path | None = None) -> d
 
 
 def _builtin_factory(name: str) -> Callable[..., Domain]:
+    from moprl.domains.pointmaze import MAZES, PointMazeDomain
     from moprl.domains.rooms import LAYOUTS, RoomsDomain
+
+    if name in MAZES:
+        maze = MAZES[name]
+
+        def make_maze(steps_per_cell: int = 40, arrive_speed: float = 2.5,
+                      only: list[str] | None = None, map_free: bool = False) -> Domain:
+            return PointMazeDomain(maze, steps_per_cell=steps_per_cell,
+                                   arrive_speed=arrive_speed, only=only, map_free=map_free)
+
+        return make_maze
 
     layout = LAYOUTS[name]
 

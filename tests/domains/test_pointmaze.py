@@ -1,0 +1,188 @@
+"""MuJoCo's PointMaze as a domain: its dynamics are PointMaze's own, its places,
+corridors, letters and subtasks follow the map, and bad maps are refused."""
+
+from __future__ import annotations
+
+import itertools
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("gymnasium_robotics", reason="the robotics extra")
+
+from moprl.domains.base import Domain, DomainError
+from moprl.domains.pointmaze import MAZES, PHI, REACH, Maze, PointMazeDomain
+from moprl.domains.registry import DomainSource, builtin_domains, make_domain, named_tasks
+
+
+@pytest.fixture(scope="module")
+def large() -> PointMazeDomain:
+    return PointMazeDomain(MAZES["pointmaze-large"])
+
+
+def test_the_maps_are_pointmazes_own() -> None:
+    from gymnasium_robotics.envs.maze import maps
+
+    assert MAZES["pointmaze-umaze"].binary() == maps.U_MAZE
+    assert MAZES["pointmaze-medium"].binary() == maps.MEDIUM_MAZE
+    assert MAZES["pointmaze-large"].binary() == maps.LARGE_MAZE
+
+
+def test_the_dynamics_are_pointmazes_step_for_step(large: PointMazeDomain) -> None:
+    """Ball 0 against PointMaze's own environment, bit for bit, under random forces
+    (some beyond [-1, 1]: clipped) for 400 steps, into walls; an inactive ball stays."""
+    from gymnasium_robotics.envs.maze.point_maze import PointMazeEnv
+
+    eps = large.episodes(3, 7)
+    eps.reset()
+    env = PointMazeEnv(maze_map=large.maze.binary(), continuing_task=False)
+    env.reset(seed=0)
+    env.point_env.set_state(eps.pos[0].copy(), eps.vel[0].copy())
+    rng = np.random.default_rng(1)
+    still = eps.pos[1].copy()
+    moved = 0.0
+    for _ in range(400):
+        a = rng.uniform(-1.5, 1.5, (3, 2))
+        eps.step(a, np.array([True, False, True]))
+        obs = env.step(a[0])[0]["observation"]
+        np.testing.assert_array_equal(obs, np.r_[eps.pos[0], eps.vel[0]])
+        moved = max(moved, float(np.abs(eps.vel[0]).max()))
+    env.close()
+    np.testing.assert_array_equal(eps.pos[1], still)
+    assert moved > 3.0  # it really moved (and hit walls: it never left the maze)
+    rc = eps.cells()
+    assert all(large.maze.free((int(r), int(c))) for r, c in rc)
+
+
+def test_places_and_corridors_follow_the_map(large: PointMazeDomain) -> None:
+    maze = large.maze
+    places = maze.places
+    assert places["start"] == (7, 1) and places["a"] == (1, 1) and places["h"] == (5, 7)
+    junctions = {n for n in places if n.startswith("r")}
+    assert all(len(maze.neighbours(places[n])) >= 3 for n in junctions)
+    inner = set(places.values())
+    names = {s.name for s in large.subtasks}
+    assert len(names) == len(large.subtasks) == 32
+    for s in large.subtasks:
+        path = large.corridor(s)
+        assert path[0] == places[s.start] and path[-1] == places[s.goal]
+        assert all(abs(a[0] - b[0]) + abs(a[1] - b[1]) == 1 and maze.free(b)
+                   for a, b in itertools.pairwise(path))
+        assert not set(path[1:-1]) & inner  # a corridor passes no other place
+        assert f"{s.goal}->{s.start}" in names  # both directions
+        assert s.max_steps == 40 * len(path)
+    # the hazard h lies on the short way from the middle to the bottom right
+    assert "r5c6->h" in names and "h->r5c8" in names
+
+
+def test_letters_reached_and_inside(large: PointMazeDomain) -> None:
+    eps = large.episodes(4, 0)
+    eps.reset()
+    maze = large.maze
+    sub = next(s for s in large.subtasks if s.name == "r5c8->e")
+    e = maze.centre(maze.labels["e"])
+    step = np.array([1.0, 0.0])
+    pos = [e + (REACH - 0.01) * step, e + (REACH + 0.01) * step, e, maze.centre((5, 9))]
+    vel = [(0.0, 0.0), (0.0, 0.0), (3.0, 0.0), (0.0, 0.0)]
+    for i, (p, v) in enumerate(zip(pos, vel, strict=True)):
+        eps._set(i, np.asarray(p), np.asarray(v))
+    bit = np.uint64(1) << np.uint64(large.atoms.index("e"))
+    assert eps.letters().tolist() == [bit, 0, 0, 0]  # 3 m/s through e: not at e
+    # reached: close enough and slow enough (3 m/s is above arrive_speed)
+    assert eps.reached(sub).tolist() == [True, False, False, False]
+    assert eps.inside(sub).tolist() == [True, True, True, True]
+    eps._set(3, maze.centre((3, 10)), np.zeros(2))  # beyond e: not this corridor
+    assert not eps.inside(sub)[3]
+    assert sub.labels == {"e"} and sub.before == (frozenset(),)
+    back = next(s for s in large.subtasks if s.name == "e->r5c8")
+    assert back.labels == frozenset() and back.before == (frozenset(), frozenset({"e"}))
+
+
+def test_the_shaping_falls_along_the_corridor(large: PointMazeDomain) -> None:
+    sub = next(s for s in large.subtasks if s.name == "r3c1->r3c4")
+    eps = large.episodes(4, 0)
+    eps.reset(sub)
+    for i, cell in enumerate(large.corridor(sub)):
+        eps._set(i, large.maze.centre(cell), np.zeros(2))
+    d = eps.distance(sub)
+    assert np.all(np.diff(d) < 0) and d[-1] == pytest.approx(0.0, abs=1e-9)
+    assert d[0] == pytest.approx(3.0 / 0.05)  # 3 m at 0.05 m a step
+    obs = eps.observe(sub, np.arange(4))
+    assert obs.shape == (4, 9) and np.isfinite(obs).all()
+    free = PointMazeDomain(MAZES["pointmaze-large"], map_free=True)
+    assert free.observation_space(sub).shape == (6,) and free.name.endswith("map-free")
+    assert free.fingerprint() != large.fingerprint()
+
+
+def test_placement_starts_in_the_start_place_with_a_speed(large: PointMazeDomain) -> None:
+    sub = next(s for s in large.subtasks if s.name == "r3c6->r5c6")
+    eps = large.episodes(500, 3)
+    eps.reset(sub)
+    start = large.maze.centre(large.maze.places["r3c6"])
+    assert np.linalg.norm(eps.pos - start, axis=1).max() <= 0.3
+    speed = np.linalg.norm(eps.vel, axis=1)
+    assert speed.max() <= large.arrive_speed and speed.mean() > 0.5 * large.arrive_speed
+    eps.reset()
+    assert np.abs(eps.pos - large.maze.centre((7, 1))).max() <= 0.25
+    assert not eps.vel.any()
+    first, again = large.episodes(50, 3), large.episodes(50, 3)
+    first.reset(sub)
+    again.reset(sub)
+    np.testing.assert_array_equal(first.pos, again.pos)  # the seed fixes the placements
+    np.testing.assert_array_equal(first.vel, again.vel)
+
+
+def test_built_in_by_name_with_tasks() -> None:
+    assert {"pointmaze-umaze", "pointmaze-medium", "pointmaze-large"} <= set(builtin_domains())
+    dom = make_domain(DomainSource("pointmaze-umaze", {"only": ["start->b"]}))
+    assert isinstance(dom, Domain) and [s.name for s in dom.subtasks] == ["start->b"]
+    assert named_tasks("pointmaze-large") == PHI and named_tasks("pointmaze-umaze") == {}
+    with pytest.raises(DomainError, match="it takes steps_per_cell, arrive_speed"):
+        make_domain(DomainSource("pointmaze-large", {"speed": 1}))
+
+
+@pytest.mark.parametrize(("rows", "message"), [
+    ("11111", "list of strings"),
+    (["111", "1S1"], "at least 3 rows"),
+    (["111", "1S0", "111"], "border"),
+    (["11111", "1S0a1", "1a001", "11111"], "label more than one cell"),
+    (["11111", "100a1", "11111"], "exactly one start"),
+    (["11111", "1S0?1", "11111"], "'?' is not"),
+])
+def test_bad_maps_are_refused(rows: object, message: str) -> None:
+    with pytest.raises(DomainError, match=message):
+        Maze("m", rows)  # type: ignore[arg-type]
+
+
+def test_bad_settings_are_refused() -> None:
+    with pytest.raises(DomainError, match="arrive_speed"):
+        PointMazeDomain(MAZES["pointmaze-umaze"], arrive_speed=0.0)
+    with pytest.raises(DomainError, match="not the string"):
+        PointMazeDomain(MAZES["pointmaze-umaze"], only="start->b")
+    with pytest.raises(DomainError, match="no subtask named 'x->y'"):
+        PointMazeDomain(MAZES["pointmaze-umaze"], only=["x->y"])
+
+
+@pytest.mark.slow
+def test_a_small_task_end_to_end_estimate_inside_the_measurement(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """Train the U-maze's subtasks for ``F (b & F a)`` from the command line to a
+    target, run the safest path: measured success high and inside the estimate's
+    reach (the estimate inside the measured 95% interval)."""
+    import json
+
+    from moprl.cli import main
+
+    out = tmp_path / "run"
+    assert main(["train", "pointmaze-umaze", "--for", "F (b & F a)", "--target", "0.98",
+                 "--seed", "0", "--out", str(out), "--workers", "1", "--json"]) == 0
+    capsys.readouterr()
+    assert main(["run", str(out), "F (b & F a)", "--episodes", "300", "--max-steps", "1000",
+                 "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    rep = report[0] if isinstance(report, list) else report
+    assert rep["path"] == ["start->b", "b->a"]
+    low, high = rep["clopper_pearson"]["low"], rep["clopper_pearson"]["high"]
+    assert rep["measured"]["success"] >= 0.9
+    assert low <= rep["estimated"]["success"] <= high
