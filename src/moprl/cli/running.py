@@ -292,7 +292,9 @@ def parser_reproduce(sub: Any) -> None:
     p.add_argument("--only", metavar="SECTIONS",
                    help="comma-separated subset of comparison,pareto,scalability,pac,curves "
                         "(the default: all of them), or rooms: DiRL's 16-rooms benchmark "
-                        "(phi1-phi5, both door variants; run only when named)")
+                        "(phi1-phi5, both door variants), or pointmaze: MuJoCo's PointMaze "
+                        "against flat RL on the product (robotics extra; --seeds, default 5); "
+                        "these two run only when named")
     p.add_argument("--config", metavar="TOML",
                    help="learner settings of every method, as for 'moprl train --config' "
                         "(default: the default preset's)")
@@ -306,7 +308,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     if args.seeds is not None:
         from dataclasses import replace
 
-        budget = replace(budget, seeds=args.seeds)
+        budget = replace(budget, seeds=args.seeds, maze_seeds=args.seeds)
     if args.only is not None and not args.only.strip(" ,"):
         raise MoprlError(f"--only: no section named (choose from {', '.join(ALL_SECTIONS)}; "
                          "leave --only out for all of them)")
@@ -316,6 +318,10 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     if bad:
         raise MoprlError(f"--only: unknown section(s) {', '.join(bad)} "
                          f"(choose from {', '.join(ALL_SECTIONS)})")
+    if "pointmaze" in sections:  # before anything is written
+        from moprl.domains.pointmaze import require_robotics
+
+        require_robotics()
     t0 = time.time()
     import shlex
 

@@ -77,6 +77,12 @@ TOP_SPEED = VMAX * 0.01
 _WALL, _FREE = frozenset("1#"), frozenset("0.")
 
 
+def require_robotics() -> None:
+    """Refuse (a :class:`~moprl.domains.base.DomainError` naming the extra) when
+    Gymnasium-Robotics or MuJoCo is missing."""
+    _robotics()
+
+
 def _robotics() -> Any:
     try:
         import mujoco

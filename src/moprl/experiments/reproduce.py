@@ -58,8 +58,9 @@ from moprl.world import load_world
 # Lazy imports: matplotlib is imported where a figure is drawn.
 
 SECTIONS = ("comparison", "pareto", "scalability", "pac", "curves")
-#: Sections run only when asked for (``--only rooms``): DiRL's 16-rooms benchmark.
-EXTRA_SECTIONS = ("rooms",)
+#: Sections run only when asked for (``--only rooms``, ``--only pointmaze``): DiRL's
+#: 16-rooms benchmark; MuJoCo's PointMaze against flat RL (the robotics extra).
+EXTRA_SECTIONS = ("rooms", "pointmaze")
 ALL_SECTIONS = SECTIONS + EXTRA_SECTIONS
 
 #: Thesis Table A.1 (success, cost); None where the method never succeeded.
@@ -85,6 +86,7 @@ class Budget:
     :param label: how the report names this budget.
     :param curve_steps: training steps per task and method of the learning curves.
     :param curve_seeds: seeds (0, 1, ...) the learning curves average over.
+    :param maze_seeds: seeds (0, 1, ...) of the PointMaze comparison (issue: 0-4).
     """
 
     task_steps: int
@@ -94,6 +96,7 @@ class Budget:
     label: str
     curve_steps: tuple[int, ...] = ()
     curve_seeds: int = 1
+    maze_seeds: int = 5
 
     def to_json(self) -> dict[str, Any]:
         """The budget as stored in ``results.json`` (lists for tuples)."""
@@ -105,9 +108,9 @@ FULL = Budget(TASK_STEPS, THESIS_STEPS["nine-rooms"], EPISODES, THESIS_SEEDS,
               "the thesis's budgets", (25_000, 50_000, TASK_STEPS, 200_000), 1)
 QUICK = Budget(40_000, 4_000, EPISODES, 1, "QUICK: reduced budgets (40,000 steps per task and "
                                       "method, 4,000 per nine-room subtask, 1 seed)",
-               (10_000, 20_000, 40_000), 1)
+               (10_000, 20_000, 40_000), 1, 1)
 TINY = Budget(512, 256, 40, 1, "TINY: smoke-test budgets, numbers are meaningless",
-              (256, 512), 1)
+              (256, 512), 1, 1)
 
 
 def _baseline_job(method: str, task: str, seed: int, steps: int, episodes: int,
@@ -468,6 +471,17 @@ def report_markdown(results: dict[str, Any], budget: Budget, command: str) -> st
                   "iterations per edge. Avoid parts as written (the avoided centre is a "
                   "violation; DiRL's code never enforces them). Figure: `rooms.png`.", "",
                   *rooms.markdown(results["rooms"]), ""]
+    if "pointmaze" in results:
+        from moprl.experiments import pointmaze
+
+        seeds = len({r["seed"] for r in results["pointmaze"]})
+        lines += ["## MuJoCo's PointMaze (large maze, phi1-phi5)", "",
+                  f"{seeds} seed(s). MOPRL trains the subtasks each task can use to a target "
+                  "(docs/pointmaze.md); samples count every training, estimation and pair "
+                  "step; the flat baselines (one PPO policy on the maze x the task's "
+                  "automaton, sparse or shaped) get as many environment steps as MOPRL's "
+                  "samples for the same task and seed.", "",
+                  *pointmaze.markdown(results["pointmaze"]), ""]
     return "\n".join(lines) + "\n"
 
 
@@ -616,6 +630,13 @@ def reproduce(out: str | Path, budget: Budget, sections: tuple[str, ...] = SECTI
             out, seeds=seeds, steps=min(rooms.ROOMS_STEPS, budget.task_steps),
             episodes=min(EPISODES, budget.episodes), workers=workers, config=config, log=log)
         rooms.plot(results["rooms"], out / "rooms.png", force)
+        section_done()
+    if "pointmaze" in sections:
+        from moprl.experiments import pointmaze
+
+        results["pointmaze"] = pointmaze.pointmaze_benchmark(
+            out, seeds=tuple(range(budget.maze_seeds)), episodes=min(EPISODES, budget.episodes),
+            workers=workers, log=log)
         section_done()
     html = _html_report(out, budget, command, force, on_progress)
     if html is not None:

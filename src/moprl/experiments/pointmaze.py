@@ -1,0 +1,203 @@
+"""MOPRL on MuJoCo's PointMaze beside flat RL on the product (``moprl reproduce --only
+pointmaze``; docs/pointmaze.md).
+
+Per task of :data:`~moprl.domains.pointmaze.PHI` and seed:
+
+- **moprl**: the subtasks the task's product can use (``useful_subtasks`` under the
+  prior that every subtask succeeds at its step cap) trained to a target (rounds of
+  :data:`STEPS` steps until the Clopper-Pearson lower end of the estimate reaches
+  ``target``, at most ``target_steps``), the chained pairs measured by the
+  controller, the task planned, its safest path run; samples counted as the rooms
+  count them (every training, estimation and pair-measurement step); a run per seed
+  shared by the tasks, each task charged the subtasks it uses;
+- **moprl-map-free**: the same with policies that see only position, velocity and
+  the goal vector, shaped by the straight distance (``map_free=True``);
+- **flat** and **flat-shaped**: one PPO policy on the maze x the task's automaton
+  (:mod:`moprl.baselines.maze_product`), trained for as many environment steps as
+  moprl's samples for that task and seed, sparse or with potential-based shaping.
+
+Every method's success is measured over ``episodes`` controller episodes from the
+start cell, with one step cap (:data:`HORIZON`).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+from moprl.domains.pointmaze import MAZES, PHI, PointMazeDomain
+from moprl.experiments.rooms import ROOMS_CONFIG
+from moprl.learning.config import PpoConfig
+from moprl.learning.domain_run import DomainRun
+from moprl.pipeline import evaluate_paths, plan_task, run_model
+from moprl.planning.hlm import hlm_from_domain
+from moprl.planning.select import useful_subtasks
+
+__all__ = ["HORIZON", "METHODS", "STEPS", "markdown", "pointmaze_benchmark", "summary"]
+
+#: The learner of the subtasks and of the product baselines: the rooms' settings.
+CONFIG: PpoConfig = ROOMS_CONFIG
+#: Training steps of a subtask per round; the target and its cap.
+STEPS, TARGET, TARGET_STEPS = 30_000, 0.99, 300_000
+#: The step cap of every method's controller episodes (0.01 s a step: 30 s).
+HORIZON = 3000
+#: Controller episodes per chained pair.
+PAIR_EPISODES = 600
+#: The methods, in the report's order.
+METHODS = ("moprl", "moprl-map-free", "flat", "flat-shaped")
+
+
+def _view(run: DomainRun, names: Sequence[str]) -> DomainRun:
+    keep = set(names)
+    return replace(run, statistics={k: v for k, v in run.statistics.items() if k in keep},
+                   weights={k: v for k, v in run.weights.items() if k in keep},
+                   samples={k: v for k, v in run.samples.items() if k in keep},
+                   seconds={k: v for k, v in run.seconds.items() if k in keep},
+                   training={k: v for k, v in run.training.items() if k in keep},
+                   completion={k: v for k, v in run.completion.items() if k in keep})
+
+
+def pointmaze_benchmark(out: str | Path, *, maze: str = "pointmaze-large",
+                        tasks: Sequence[str] = tuple(PHI), seeds: Sequence[int] = (0, 1, 2, 3, 4),
+                        target: float | None = TARGET, steps: int = STEPS,
+                        target_steps: int = TARGET_STEPS, episodes: int = 600,
+                        methods: Sequence[str] = METHODS, workers: int = 2,
+                        formulas: dict[str, str] | None = None,
+                        pair_episodes: int = PAIR_EPISODES,
+                        log: Callable[[str], None] = print) -> list[dict[str, Any]]:
+    """Run the comparison; one record per (method, task, seed).
+
+    :param out: folder of the runs (``pointmaze/<method>-seed<seed>``).
+    :param maze: a built-in map (:data:`~moprl.domains.pointmaze.MAZES`).
+    :param tasks: task names (keys of ``formulas``).
+    :param seeds: seeds.
+    :param target: the subtasks' target success (``None``: ``steps`` once).
+    :param steps: training steps per round.
+    :param target_steps: most training steps per subtask.
+    :param episodes: controller episodes per path (and estimation episodes).
+    :param methods: any of :data:`METHODS`; the flat ones need a moprl record of the
+        same task and seed for their budget (``moprl`` runs first).
+    :param workers: processes training subtasks side by side.
+    :param formulas: task name -> LTLf (default :data:`~moprl.domains.pointmaze.PHI`).
+    :param pair_episodes: controller episodes per chained pair.
+    """
+    from moprl.learning.domain import train_domain
+
+    forms = dict(formulas or PHI)
+    cfg = CONFIG if target is None else replace(CONFIG, target=target,
+                                                target_steps=target_steps)
+    records: list[dict[str, Any]] = []
+    budget: dict[tuple[str, int], int] = {}
+    for method in methods:
+        if method not in METHODS:
+            raise ValueError(f"unknown method {method!r} ({', '.join(METHODS)})")
+        for seed in seeds:
+            for task in tasks:
+                formula = forms[task]
+                t0 = time.perf_counter()
+                if method.startswith("moprl"):
+                    dom = PointMazeDomain(MAZES[maze], map_free=method == "moprl-map-free")
+                    prior = hlm_from_domain(dom, {s.name: (1.0, float(s.max_steps))
+                                                  for s in dom.subtasks})
+                    names = useful_subtasks(prior, formula)
+                    run = train_domain(dom, Path(out) / "pointmaze" / f"{method}-seed{seed}",
+                                       steps, seed, episodes=episodes, config=cfg,
+                                       only=names, workers=workers)
+                    rec = _moprl(_view(run, names), formula, seed, episodes, pair_episodes)
+                    if method == "moprl":
+                        budget[(task, seed)] = rec["samples"]
+                else:
+                    if (task, seed) not in budget:
+                        raise ValueError(f"{method} takes moprl's samples for {task}, seed "
+                                         f"{seed}: run moprl first")
+                    rec = _flat(MAZES[maze], formula, budget[(task, seed)], seed, episodes,
+                                "shaped" if method == "flat-shaped" else "flat")
+                rec = {"method": method, "maze": maze, "task": task, "seed": seed,
+                       "wall_seconds": round(time.perf_counter() - t0, 2), **rec}
+                records.append(rec)
+                log(f"pointmaze: {method} {task} seed {seed}: {rec['samples']:,} samples, "
+                    f"success {rec['success']:.3f} ({episodes}), "
+                    f"{rec['cpu_seconds']:.0f} cpu-s")
+    return records
+
+
+def _moprl(view: DomainRun, formula: str, seed: int, episodes: int,
+           pair_episodes: int) -> dict[str, Any]:
+    pair_steps: list[int] = []
+    tp = time.perf_counter()
+    model = run_model(view, pair_episodes=pair_episodes, fresh=False,
+                      on_pair_steps=pair_steps.append)
+    pair_seconds = time.perf_counter() - tp
+    plan = plan_task(view, formula, model)
+    rec: dict[str, Any] = {
+        "subtasks": len(view.statistics),
+        "samples": sum(view.samples.values()) + sum(pair_steps),
+        "cpu_seconds": round(sum(view.seconds.values()) + pair_seconds, 2)}
+    if not plan.satisfiable:
+        rec.update(success=0.0, path=[], inside=False, cost_inside=False)
+        return rec
+    best = plan.safest()
+    ev, = evaluate_paths(view, plan, [best], episodes, seed + 1, max_steps=HORIZON)
+    cp, m = ev.report.clopper_pearson, ev.report.measured
+    half = (1.96 * m.cost_std / math.sqrt(m.successes)
+            if m.cost is not None and m.cost_std is not None and m.successes else None)
+    rec.update(path=list(best.subtasks), estimated=best.success, success=m.success,
+               cp=[cp.low, cp.high], inside=bool(cp.low <= best.success <= cp.high),
+               estimated_cost=best.cost, cost=m.cost,
+               cost_inside=bool(half is not None and m.cost is not None
+                                and abs(best.cost - m.cost) <= half),
+               failures=dict(m.failures))
+    return rec
+
+
+def _flat(maze: Any, formula: str, samples: int, seed: int, episodes: int,
+          mode: str) -> dict[str, Any]:
+    from moprl.baselines.maze_product import simulate_maze_product, train_maze_product
+    from moprl.tasks import compile
+
+    dom = PointMazeDomain(maze)
+    dfa = compile(formula, letters=dom.letters)
+    t0 = time.process_time()
+    policy = train_maze_product(dom, dfa, samples, seed, CONFIG, mode, max_steps=HORIZON)
+    seconds = time.process_time() - t0
+    sim = simulate_maze_product(dom, dfa, policy, episodes, seed + 1, max_steps=HORIZON)
+    ok = sim.success
+    return {"samples": samples, "cpu_seconds": round(seconds, 2),
+            "success": float(ok.mean()),
+            "cost": float(sim.steps[ok].mean()) if ok.any() else None,
+            "failures": {c: sim.cause.count(c) for c in sorted(set(sim.cause)) if c}}
+
+
+def summary(records: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Per (method, task): mean and worst success over seeds, mean samples and CPU
+    seconds, estimates inside the measured interval."""
+    out = []
+    keys = list(dict.fromkeys((r["method"], r["task"]) for r in records))
+    for method, task in keys:
+        rs = [r for r in records if (r["method"], r["task"]) == (method, task)]
+        n = len(rs)
+        out.append({"method": method, "task": task, "seeds": n,
+                    "success": sum(r["success"] for r in rs) / n,
+                    "worst": min(r["success"] for r in rs),
+                    "samples": sum(r["samples"] for r in rs) / n,
+                    "cpu_seconds": sum(r["cpu_seconds"] for r in rs) / n,
+                    "inside": sum(1 for r in rs if r.get("inside")),
+                    "cost_inside": sum(1 for r in rs if r.get("cost_inside")),
+                    "planned": method.startswith("moprl")})
+    return out
+
+
+def markdown(records: Sequence[dict[str, Any]]) -> list[str]:
+    """The report's table: one row per method and task."""
+    lines = ["| method | task | success (mean, worst) | samples | CPU s | estimate inside "
+             "CP 95% | cost inside 95% |", "|---|---|---|---|---|---|---|"]
+    for s in summary(records):
+        est = f"{s['inside']} of {s['seeds']}" if s["planned"] else "—"
+        cost = f"{s['cost_inside']} of {s['seeds']}" if s["planned"] else "—"
+        lines.append(f"| {s['method']} | {s['task']} | {s['success']:.3f} ({s['worst']:.3f}) "
+                     f"| {s['samples'] / 1e6:.2f}M | {s['cpu_seconds']:.0f} | {est} | {cost} |")
+    return lines

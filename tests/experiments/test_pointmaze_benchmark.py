@@ -1,0 +1,31 @@
+"""The PointMaze comparison end to end on the U-maze, one task and seed (slow)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("gymnasium_robotics", reason="the robotics extra")
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(900)
+def test_the_comparison_on_the_u_maze(tmp_path: Path) -> None:
+    from moprl.experiments.pointmaze import markdown, pointmaze_benchmark, summary
+
+    recs = pointmaze_benchmark(tmp_path, maze="pointmaze-umaze", tasks=["reach"],
+                               formulas={"reach": "F (b & F a)"}, seeds=[0], target=None,
+                               steps=20_000, episodes=100, pair_episodes=100, workers=1,
+                               log=lambda m: None)
+    by = {r["method"]: r for r in recs}
+    assert list(by) == ["moprl", "moprl-map-free", "flat", "flat-shaped"]
+    moprl = by["moprl"]
+    assert moprl["path"] == ["start->b", "b->a"] and moprl["success"] >= 0.9
+    assert moprl["cp"][0] <= moprl["estimated"] <= moprl["cp"][1]
+    # the baselines get exactly moprl's samples (training, estimation and pairs)
+    assert by["flat"]["samples"] == by["flat-shaped"]["samples"] == moprl["samples"] > 40_000
+    assert 0.0 <= by["flat"]["success"] <= 1.0 and by["flat"]["cpu_seconds"] > 0
+    rows = markdown(recs)
+    assert len(rows) == 2 + 4 and rows[2].startswith("| moprl | reach | ")
+    assert [s["inside"] for s in summary(recs)][:1] == [1]
