@@ -133,6 +133,23 @@ def test_placement_starts_in_the_start_place_with_a_speed(large: PointMazeDomain
     np.testing.assert_array_equal(first.vel, again.vel)
 
 
+def test_the_report_draws_the_maze(large: PointMazeDomain) -> None:
+    from moprl.experiments.html_report import _domain_route, _scene, _scene_point
+
+    scene = _scene(large)
+    assert scene is not None and scene["kind"] == "maze"
+    assert (scene["width"], scene["height"]) == (12, 9)
+    rooms = [s for s in scene["shapes"] if s["kind"] == "room"]
+    assert len(rooms) == sum(large.maze.free((r, c)) for r in range(9) for c in range(12))
+    assert sorted(s["label"] for s in scene["shapes"] if s["kind"] == "region") == list(
+        large.atoms)
+    to_point = _scene_point(scene)
+    x, y = large.maze.centre((7, 1))  # the start cell's centre, in metres
+    assert to_point([x, y]) == [1.5, 7.5]  # column 1, row 7, in cells
+    sub = next(s for s in large.subtasks if s.name == "r3c1->r3c4")
+    assert _domain_route(large, sub) == [[1.5, 3.5], [2.5, 3.5], [3.5, 3.5], [4.5, 3.5]]
+
+
 def test_built_in_by_name_with_tasks() -> None:
     assert {"pointmaze-umaze", "pointmaze-medium", "pointmaze-large"} <= set(builtin_domains())
     dom = make_domain(DomainSource("pointmaze-umaze", {"only": ["start->b"]}))
@@ -165,6 +182,7 @@ def test_bad_settings_are_refused() -> None:
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(900)
 def test_a_small_task_end_to_end_estimate_inside_the_measurement(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     """Train the U-maze's subtasks for ``F (b & F a)`` from the command line to a
@@ -186,3 +204,8 @@ def test_a_small_task_end_to_end_estimate_inside_the_measurement(
     low, high = rep["clopper_pearson"]["low"], rep["clopper_pearson"]["high"]
     assert rep["measured"]["success"] >= 0.9
     assert low <= rep["estimated"]["success"] <= high
+    page = tmp_path / "report.html"
+    assert main(["report", str(out), "F (b & F a)", "--episodes", "50", "-o",
+                 str(page)]) == 0
+    text = page.read_text()
+    assert '"kind":"maze"' in text and '"point":[' in text  # the maze and the ball drawn

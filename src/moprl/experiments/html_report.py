@@ -173,31 +173,57 @@ def _rooms_scene(domain: Any) -> dict[str, Any]:
             "height": CELL * layout.rows - (CELL - ROOM), "shapes": shapes}
 
 
+def _maze_scene(domain: Any) -> dict[str, Any]:
+    """A PointMaze drawn in cells (x along columns, y along rows): every free cell, and
+    each labelled cell with its atom."""
+    maze = domain.maze
+    shapes: list[dict[str, Any]] = [
+        {"kind": "room", "x": c, "y": r, "w": 1, "h": 1}
+        for r in range(maze.height) for c in range(maze.width) if maze.free((r, c))]
+    shapes += [{"kind": "region", "x": c + 0.1, "y": r + 0.1, "w": 0.8, "h": 0.8,
+                "label": name} for name, (r, c) in maze.labels.items()]
+    return {"kind": "maze", "width": maze.width, "height": maze.height, "shapes": shapes}
+
+
 def _scene(domain: Any) -> dict[str, Any] | None:
-    """What the report can draw of a domain: the rooms; ``None`` for any other (the
-    report then shows the episode's trace of letters)."""
+    """What the report can draw of a domain: the rooms, a PointMaze; ``None`` for any
+    other (the report then shows the episode's trace of letters)."""
+    from moprl.domains.pointmaze import PointMazeDomain
     from moprl.domains.rooms import RoomsDomain
 
-    return _rooms_scene(domain) if isinstance(domain, RoomsDomain) else None
+    if isinstance(domain, RoomsDomain):
+        return _rooms_scene(domain)
+    if isinstance(domain, PointMazeDomain):
+        return _maze_scene(domain)
+    return None
 
 
 def _scene_point(scene: dict[str, Any] | None) -> Any:
-    """A snapshot -> scene point function (the rooms' ``[s0, s1]`` -> ``[s1, s0]``)."""
-    if scene is None or scene.get("kind") != "rooms":
+    """A snapshot -> scene point function (the rooms' ``[s0, s1]`` -> ``[s1, s0]``; a
+    maze's metres ``[x, y]`` -> cells ``[x + width / 2, height / 2 - y]``)."""
+    if scene is None or scene.get("kind") not in ("rooms", "maze"):
         return None
+    maze = scene["kind"] == "maze"
+    half_w, half_h = scene["width"] / 2, scene["height"] / 2
 
     def point(snap: Any) -> list[float] | None:
         if not isinstance(snap, list | tuple) or len(snap) != 2:
             return None
+        if maze:
+            return [round(float(snap[0]) + half_w, 3), round(half_h - float(snap[1]), 3)]
         return [round(float(snap[1]), 3), round(float(snap[0]), 3)]
 
     return point
 
 
 def _domain_route(domain: Any, sub: Any) -> list[list[float]]:
-    """A subtask drawn in the scene: the rooms' chain, centre to centre."""
+    """A subtask drawn in the scene: the rooms' chain, centre to centre; a maze's
+    corridor, cell centre to cell centre."""
+    from moprl.domains.pointmaze import PointMazeDomain
     from moprl.domains.rooms import CELL, CENTRE, RoomsDomain
 
+    if isinstance(domain, PointMazeDomain):
+        return [[c + 0.5, r + 0.5] for r, c in domain.corridor(sub)]
     if not isinstance(domain, RoomsDomain):
         return []
     half = (CENTRE[0] + CENTRE[1]) / 2
