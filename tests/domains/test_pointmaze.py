@@ -31,24 +31,30 @@ def test_the_maps_are_pointmazes_own() -> None:
 
 def test_the_dynamics_are_pointmazes_step_for_step(large: PointMazeDomain) -> None:
     """Ball 0 against PointMaze's own environment, bit for bit, under random forces
-    (some beyond [-1, 1]: clipped) for 400 steps, into walls; an inactive ball stays."""
+    (some beyond [-1, 1]: clipped) for 1,000 steps, into walls and above 5 m/s; an
+    inactive ball stays."""
     from gymnasium_robotics.envs.maze.point_maze import PointMazeEnv
 
     eps = large.episodes(3, 7)
     eps.reset()
+    eps._set(0, large.maze.centre((3, 1)), np.zeros(2))  # a corridor of six cells east
     env = PointMazeEnv(maze_map=large.maze.binary(), continuing_task=False)
     env.reset(seed=0)
     env.point_env.set_state(eps.pos[0].copy(), eps.vel[0].copy())
     rng = np.random.default_rng(1)
     still = eps.pos[1].copy()
-    moved = 0.0
-    for _ in range(400):
-        a = rng.uniform(-1.5, 1.5, (3, 2))
+    moved, clipped = 0.0, 0
+    for t in range(1000):
+        # full force east down the corridor first (the ball passes 5 m/s: clipped),
+        # then random forces, held for a few steps, into the walls
+        a = np.tile([1.2, 0.0], (3, 1)) if t < 40 else rng.uniform(-1.5, 1.5, (3, 2))
+        clipped += int(np.abs(eps.vel[0]).max() > 5.0)
         eps.step(a, np.array([True, False, True]))
         obs = env.step(a[0])[0]["observation"]
         np.testing.assert_array_equal(obs, np.r_[eps.pos[0], eps.vel[0]])
         moved = max(moved, float(np.abs(eps.vel[0]).max()))
     env.close()
+    assert clipped > 0  # both ways of stepping (with and without a clip) were compared
     np.testing.assert_array_equal(eps.pos[1], still)
     assert moved > 3.0  # it really moved (and hit walls: it never left the maze)
     rc = eps.cells()

@@ -418,10 +418,18 @@ class PointMazeEpisodes:
         velocity to ``[-5, 5]``, then one MuJoCo step; nothing fails."""
         a = np.clip(np.asarray(actions, dtype=np.float64).reshape(self.n, 2), -1.0, 1.0)
         mj, model = self._mj, self.domain.model
-        for i in np.flatnonzero(active).tolist():
+        live = np.flatnonzero(active)
+        # PointMaze sets the clipped velocity and calls mj_forward before every step;
+        # where the clip changes nothing that forward pass recomputes what mj_step
+        # computes again from the same state (the results are bit for bit the same,
+        # tests/domains/test_pointmaze.py), so it runs only for the clipped balls
+        fast = self.vel[live]
+        for i in live[(np.abs(fast) > VMAX).any(axis=1)].tolist():
             d = self.data[i]
             d.qvel[:] = np.clip(d.qvel, -VMAX, VMAX)
             mj.mj_forward(model, d)
+        for i in live.tolist():
+            d = self.data[i]
             d.ctrl[:] = a[i]
             mj.mj_step(model, d)
             self.pos[i], self.vel[i] = d.qpos, d.qvel
