@@ -41,8 +41,12 @@ __all__ = ["HORIZON", "METHODS", "STEPS", "markdown", "pointmaze_benchmark", "su
 
 #: The learner of the subtasks and of the product baselines: the rooms' settings.
 CONFIG: PpoConfig = ROOMS_CONFIG
-#: Training steps of a subtask per round; the target and its cap.
-STEPS, TARGET, TARGET_STEPS = 30_000, 0.99, 300_000
+#: Training steps of a subtask per round.
+STEPS = 30_000
+#: The subtasks' target success (the lower end of the Clopper-Pearson interval).
+TARGET = 0.99
+#: The most training steps one subtask may take to reach the target.
+TARGET_STEPS = 300_000
 #: The step cap of every method's controller episodes (0.01 s a step: 30 s).
 HORIZON = 3000
 #: Controller episodes per chained pair.
