@@ -30,6 +30,10 @@ def test_records_count_samples_as_dirl_does(tmp_path: Path) -> None:
         assert 0.0 <= r["success"] <= 1.0 and 0.0 <= r["success600"] <= 1.0
         if r["path"]:
             assert r["path"][0].startswith("c00->")
+            if r["cost_eb"] is not None:  # the report's interval around the measured cost
+                low, high = r["cost_eb"]
+                assert low <= r["cost600"] <= high
+                assert r["cost_eb_inside"] == (low <= r["estimated_cost"] <= high)
     rows = summary(recs)
     assert rows[0]["dirl"]["samples"] == DIRL["rooms16"]["phi1"][1]
     lines = markdown(recs)

@@ -181,9 +181,12 @@ def _one(domain: RoomsDomain, run_dir: Path, formula: str, names: Sequence[str],
     # the plan's cost against the measured mean's normal 95% interval
     half = (1.96 * m.cost_std / math.sqrt(m.successes)
             if m.cost is not None and m.cost_std is not None and m.successes else None)
+    eb = ev600.report.cost_bound.empirical_bernstein  # the report's interval
     rec.update(estimated_cost=best.cost,
                cost_inside=bool(half is not None and m.cost is not None
-                                and abs(best.cost - m.cost) <= half))
+                                and abs(best.cost - m.cost) <= half),
+               cost_eb=None if eb is None else [eb.low, eb.high],
+               cost_eb_inside=bool(eb is not None and eb.low <= best.cost <= eb.high))
     rec.update(path=list(best.subtasks), estimated=best.success,
                success=ev100.report.measured.success,
                success600=ev600.report.measured.success, cp600=[cp.low, cp.high],
@@ -217,6 +220,7 @@ def summary(records: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
             "wall_seconds": sum(r.get("wall_seconds", 0.0) for r in rs) / n,
             "inside": sum(1 for r in rs if r.get("inside")),
             "cost_inside": sum(1 for r in rs if r.get("cost_inside")),
+            "cost_eb_inside": sum(1 for r in rs if r.get("cost_eb_inside")),
             "dirl": None if dirl is None else {"success": dirl[0], "samples": dirl[1],
                                                 "seconds": dirl[2]}})
     return out
