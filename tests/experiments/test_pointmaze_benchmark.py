@@ -26,6 +26,7 @@ def test_the_comparison_on_the_u_maze(tmp_path: Path) -> None:
     # the baselines get exactly moprl's samples (training, estimation and pairs)
     assert by["flat"]["samples"] == by["flat-shaped"]["samples"] == moprl["samples"] > 40_000
     assert 0.0 <= by["flat"]["success"] <= 1.0 and by["flat"]["cpu_seconds"] > 0
+    assert by["flat"]["capped"] is False  # below the cap: moprl's samples exactly
     rows = markdown(recs)
     assert len(rows) == 2 + 4 and rows[2].startswith("| moprl | reach | ")
     assert [s["inside"] for s in summary(recs)][:1] == [1]

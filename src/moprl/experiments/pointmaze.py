@@ -14,7 +14,8 @@ Per task of :data:`~moprl.domains.pointmaze.PHI` and seed:
   the goal vector, shaped by the straight distance (``map_free=True``);
 - **flat** and **flat-shaped**: one PPO policy on the maze x the task's automaton
   (:mod:`moprl.baselines.maze_product`), trained for as many environment steps as
-  moprl's samples for that task and seed, sparse or with potential-based shaping.
+  moprl's samples for that task and seed (at most ``flat_cap``: the record then says
+  at which budget it stopped), sparse or with potential-based shaping.
 
 Every method's success is measured over ``episodes`` controller episodes from the
 start cell, with one step cap (:data:`HORIZON`).
@@ -51,6 +52,8 @@ TARGET_STEPS = 300_000
 HORIZON = 3000
 #: Controller episodes per chained pair.
 PAIR_EPISODES = 600
+#: The most environment steps a flat baseline trains (moprl's samples run to millions).
+FLAT_CAP = 1_000_000
 #: The methods, in the report's order.
 METHODS = ("moprl", "moprl-map-free", "flat", "flat-shaped")
 
@@ -72,6 +75,7 @@ def pointmaze_benchmark(out: str | Path, *, maze: str = "pointmaze-large",
                         methods: Sequence[str] = METHODS, workers: int = 2,
                         formulas: dict[str, str] | None = None,
                         pair_episodes: int = PAIR_EPISODES,
+                        flat_cap: int | None = FLAT_CAP,
                         log: Callable[[str], None] = print) -> list[dict[str, Any]]:
     """Run the comparison; one record per (method, task, seed).
 
@@ -88,6 +92,9 @@ def pointmaze_benchmark(out: str | Path, *, maze: str = "pointmaze-large",
     :param workers: processes training subtasks side by side.
     :param formulas: task name -> LTLf (default :data:`~moprl.domains.pointmaze.PHI`).
     :param pair_episodes: controller episodes per chained pair.
+    :param flat_cap: the most environment steps a flat baseline trains (``None``: as
+        many as moprl's samples, however many; SB3's PPO on this product runs a few
+        thousand steps a second, so equal budgets of millions take hours).
     """
     from moprl.learning.domain import train_domain
 
@@ -118,8 +125,11 @@ def pointmaze_benchmark(out: str | Path, *, maze: str = "pointmaze-large",
                     if (task, seed) not in budget:
                         raise ValueError(f"{method} takes moprl's samples for {task}, seed "
                                          f"{seed}: run moprl first")
-                    rec = _flat(MAZES[maze], formula, budget[(task, seed)], seed, episodes,
+                    given = budget[(task, seed)]
+                    steps_flat = given if flat_cap is None else min(given, flat_cap)
+                    rec = _flat(MAZES[maze], formula, steps_flat, seed, episodes,
                                 "shaped" if method == "flat-shaped" else "flat")
+                    rec["capped"] = steps_flat < given  # stopped below moprl's samples
                 rec = {"method": method, "maze": maze, "task": task, "seed": seed,
                        "wall_seconds": round(time.perf_counter() - t0, 2), **rec}
                 records.append(rec)
@@ -149,11 +159,13 @@ def _moprl(view: DomainRun, formula: str, seed: int, episodes: int,
     cp, m = ev.report.clopper_pearson, ev.report.measured
     half = (1.96 * m.cost_std / math.sqrt(m.successes)
             if m.cost is not None and m.cost_std is not None and m.successes else None)
+    eb = ev.report.cost_bound.empirical_bernstein  # the report's interval
     rec.update(path=list(best.subtasks), estimated=best.success, success=m.success,
                cp=[cp.low, cp.high], inside=bool(cp.low <= best.success <= cp.high),
                estimated_cost=best.cost, cost=m.cost,
                cost_inside=bool(half is not None and m.cost is not None
                                 and abs(best.cost - m.cost) <= half),
+               cost_eb_inside=bool(eb is not None and eb.low <= best.cost <= eb.high),
                failures=dict(m.failures))
     return rec
 
@@ -191,6 +203,8 @@ def summary(records: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
                     "cpu_seconds": sum(r["cpu_seconds"] for r in rs) / n,
                     "inside": sum(1 for r in rs if r.get("inside")),
                     "cost_inside": sum(1 for r in rs if r.get("cost_inside")),
+                    "cost_eb_inside": sum(1 for r in rs if r.get("cost_eb_inside")),
+                    "capped": any(r.get("capped") for r in rs),
                     "planned": method.startswith("moprl")})
     return out
 
@@ -198,10 +212,13 @@ def summary(records: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
 def markdown(records: Sequence[dict[str, Any]]) -> list[str]:
     """The report's table: one row per method and task."""
     lines = ["| method | task | success (mean, worst) | samples | CPU s | estimate inside "
-             "CP 95% | cost inside 95% |", "|---|---|---|---|---|---|---|"]
+             "CP 95% | cost inside the report's 95% (the mean's) |",
+             "|---|---|---|---|---|---|---|"]
     for s in summary(records):
         est = f"{s['inside']} of {s['seeds']}" if s["planned"] else "—"
-        cost = f"{s['cost_inside']} of {s['seeds']}" if s["planned"] else "—"
+        cost = (f"{s['cost_eb_inside']} of {s['seeds']} ({s['cost_inside']})"
+                if s["planned"] else "—")
         lines.append(f"| {s['method']} | {s['task']} | {s['success']:.3f} ({s['worst']:.3f}) "
-                     f"| {s['samples'] / 1e6:.2f}M | {s['cpu_seconds']:.0f} | {est} | {cost} |")
+                     f"| {s['samples'] / 1e6:.2f}M{' (cap)' if s['capped'] else ''} | "
+                     f"{s['cpu_seconds']:.0f} | {est} | {cost} |")
     return lines
