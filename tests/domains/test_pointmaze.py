@@ -189,29 +189,33 @@ def test_bad_settings_are_refused() -> None:
 
 @pytest.mark.slow
 @pytest.mark.timeout(900)
-def test_a_small_task_end_to_end_estimate_inside_the_measurement(
-        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_a_small_task_end_to_end_estimate_inside_the_measurement(tmp_path: Path) -> None:
     """Train the U-maze's subtasks for ``F (b & F a)`` from the command line to a
-    target, run the safest path: measured success high and inside the estimate's
-    reach (the estimate inside the measured 95% interval)."""
+    target, run the safest path: measured success high and the estimate inside the
+    measured 95% interval; then the report. In child processes: the pair measurement's
+    2,400 MuJoCo data structures would stay in this process's memory and make later
+    tests' forks fail."""
     import json
+    import subprocess
+    import sys
 
-    from moprl.cli import main
+    def moprl(*argv: str) -> str:
+        done = subprocess.run([sys.executable, "-m", "moprl", *argv], capture_output=True,
+                              text=True, timeout=800)
+        assert done.returncode == 0, done.stderr[-2000:]
+        return done.stdout
 
     out = tmp_path / "run"
-    assert main(["train", "pointmaze-umaze", "--for", "F (b & F a)", "--target", "0.98",
-                 "--seed", "0", "--out", str(out), "--workers", "1", "--json"]) == 0
-    capsys.readouterr()
-    assert main(["run", str(out), "F (b & F a)", "--episodes", "300", "--max-steps", "1000",
-                 "--json"]) == 0
-    report = json.loads(capsys.readouterr().out)
+    moprl("train", "pointmaze-umaze", "--for", "F (b & F a)", "--target", "0.98", "--seed",
+          "0", "--out", str(out), "--workers", "1", "--json")
+    report = json.loads(moprl("run", str(out), "F (b & F a)", "--episodes", "300",
+                              "--max-steps", "1000", "--json"))
     rep = report[0] if isinstance(report, list) else report
     assert rep["path"] == ["start->b", "b->a"]
     low, high = rep["clopper_pearson"]["low"], rep["clopper_pearson"]["high"]
     assert rep["measured"]["success"] >= 0.9
     assert low <= rep["estimated"]["success"] <= high
     page = tmp_path / "report.html"
-    assert main(["report", str(out), "F (b & F a)", "--episodes", "50", "-o",
-                 str(page)]) == 0
+    moprl("report", str(out), "F (b & F a)", "--episodes", "50", "-o", str(page))
     text = page.read_text()
     assert '"kind":"maze"' in text and '"point":[' in text  # the maze and the ball drawn
