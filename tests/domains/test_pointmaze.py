@@ -29,21 +29,28 @@ def test_the_maps_are_pointmazes_own() -> None:
     assert MAZES["pointmaze-large"].binary() == maps.LARGE_MAZE
 
 
-def test_the_dynamics_are_pointmazes_step_for_step(large: PointMazeDomain) -> None:
-    """Ball 0 against PointMaze's own environment, bit for bit, under random forces
-    (some beyond [-1, 1]: clipped) for 1,000 steps, into walls and above 5 m/s; an
-    inactive ball stays."""
+@pytest.mark.parametrize("warm_start", [False, True])
+def test_the_dynamics_are_pointmazes_step_for_step(large: PointMazeDomain,
+                                                   warm_start: bool) -> None:
+    """Ball 0 against PointMaze's own environment under random forces (some beyond
+    [-1, 1]: clipped) for 1,000 steps, into walls and above 5 m/s; an inactive ball
+    stays. Bit for bit with the environment on the domain's model (the contact
+    solver's warm start off); within 1e-8 of the environment as it ships (warm start
+    on: the solver's start changes its answer in the last digits)."""
+    import mujoco
     from gymnasium_robotics.envs.maze.point_maze import PointMazeEnv
 
     eps = large.episodes(3, 7)
     eps.reset()
     eps._set(0, large.maze.centre((3, 1)), np.zeros(2))  # a corridor of six cells east
     env = PointMazeEnv(maze_map=large.maze.binary(), continuing_task=False)
+    if not warm_start:
+        env.point_env.model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_WARMSTART)
     env.reset(seed=0)
     env.point_env.set_state(eps.pos[0].copy(), eps.vel[0].copy())
     rng = np.random.default_rng(1)
     still = eps.pos[1].copy()
-    moved, clipped = 0.0, 0
+    moved, clipped, worst = 0.0, 0, 0.0
     for t in range(1000):
         # full force east down the corridor first (the ball passes 5 m/s: clipped),
         # then random forces, held for a few steps, into the walls
@@ -51,14 +58,37 @@ def test_the_dynamics_are_pointmazes_step_for_step(large: PointMazeDomain) -> No
         clipped += int(np.abs(eps.vel[0]).max() > 5.0)
         eps.step(a, np.array([True, False, True]))
         obs = env.step(a[0])[0]["observation"]
-        np.testing.assert_array_equal(obs, np.r_[eps.pos[0], eps.vel[0]])
+        if warm_start:
+            worst = max(worst, float(np.abs(obs - np.r_[eps.pos[0], eps.vel[0]]).max()))
+        else:
+            np.testing.assert_array_equal(obs, np.r_[eps.pos[0], eps.vel[0]])
         moved = max(moved, float(np.abs(eps.vel[0]).max()))
     env.close()
-    assert clipped > 0  # both ways of stepping (with and without a clip) were compared
+    assert worst <= 1e-8
+    assert clipped > 0  # the clip was exercised
     np.testing.assert_array_equal(eps.pos[1], still)
     assert moved > 3.0  # it really moved (and hit walls: it never left the maze)
     rc = eps.cells()
     assert all(large.maze.free((int(r), int(c))) for r, c in rc)
+
+
+def test_the_batch_is_each_ball_alone(large: PointMazeDomain) -> None:
+    """A ball's states do not depend on the others in the batch or on which are
+    active (one rollout steps them all)."""
+    rng = np.random.default_rng(3)
+    acts = rng.uniform(-1.2, 1.2, (200, 5, 2))
+    mask = rng.random((200, 5)) < 0.7
+    many = large.episodes(5, 11)
+    many.reset()
+    start = many.state.copy()
+    for k in range(200):
+        many.step(acts[k], mask[k])
+    for i in (0, 3):
+        one = large.episodes(1, 0)
+        one.state[:] = start[i]
+        for k in range(200):
+            one.step(acts[k, i:i + 1], mask[k, i:i + 1])
+        np.testing.assert_array_equal(one.state[0, 1:], many.state[i, 1:])
 
 
 def test_places_and_corridors_follow_the_map(large: PointMazeDomain) -> None:

@@ -16,7 +16,7 @@ def test_the_comparison_on_the_u_maze(tmp_path: Path) -> None:
 
     recs = pointmaze_benchmark(tmp_path, maze="pointmaze-umaze", tasks=["reach"],
                                formulas={"reach": "F (b & F a)"}, seeds=[0], target=None,
-                               steps=20_000, episodes=100, pair_episodes=100, workers=1,
+                               steps=20_000, episodes=100, pair_episodes=100, workers=2,
                                log=lambda m: None)
     by = {r["method"]: r for r in recs}
     assert list(by) == ["moprl", "moprl-map-free", "flat", "flat-shaped"]
@@ -30,3 +30,13 @@ def test_the_comparison_on_the_u_maze(tmp_path: Path) -> None:
     rows = markdown(recs)
     assert len(rows) == 2 + 4 and rows[2].startswith("| moprl | reach | ")
     assert [s["inside"] for s in summary(recs)][:1] == [1]
+    # a second call takes the kept records (an interrupted comparison continues)
+    said: list[str] = []
+    again = pointmaze_benchmark(tmp_path, maze="pointmaze-umaze", tasks=["reach"],
+                                formulas={"reach": "F (b & F a)"}, seeds=[0], target=None,
+                                steps=20_000, episodes=100, pair_episodes=100, workers=2,
+                                log=said.append)
+    assert again == recs and all(m.endswith("(kept)") for m in said) and len(said) == 4
+    with pytest.raises(ValueError, match="include the method 'moprl'"):
+        pointmaze_benchmark(tmp_path, maze="pointmaze-umaze", tasks=["reach"],
+                            formulas={"reach": "F (b & F a)"}, seeds=[0], methods=["flat"])

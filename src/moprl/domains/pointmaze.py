@@ -86,6 +86,7 @@ def require_robotics() -> None:
 def _robotics() -> Any:
     try:
         import mujoco
+        import mujoco.rollout
         with contextlib.redirect_stderr(io.StringIO()):  # a notice about Adroit's rewards
             import gymnasium_robotics
     except ImportError:
@@ -312,6 +313,15 @@ class PointMazeDomain:
 
         env = PointMazeEnv(maze_map=self.maze.binary(), continuing_task=False)
         self.model = env.point_env.model
+        # the contact solver starts from zero, not from the last step's solution: the
+        # batch's rollout then is PointMaze's step (bit for bit with the environment on
+        # this model; within 1e-9 m of the environment's own over 1,000 steps, tests)
+        self.model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_WARMSTART)
+        full = mujoco.mj_stateSize(self.model, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+        if (self.model.nq, self.model.nv, full) != (2, 2, 5):
+            raise DomainError("PointMaze's ball is not the two-joint ball moprl knows: this "
+                              f"gymnasium-robotics ({getattr(gr, '__version__', '?')}) is "
+                              "not supported")
         self._mujoco = mujoco
         self.versions = (str(mujoco.__version__), str(getattr(gr, "__version__", "?")))
         for cell in self.maze.places.values():  # our coordinates are the maze's
@@ -359,7 +369,7 @@ class PointMazeDomain:
         """SHA-256 over the map, the settings, the subtasks and the versions of MuJoCo
         and Gymnasium-Robotics (their dynamics and model)."""
         parts = (self.maze.name, self.maze.rows, self.steps_per_cell, self.arrive_speed,
-                 self.map_free, REACH, PLACE_RADIUS, self.versions,
+                 self.map_free, REACH, PLACE_RADIUS, self.versions, "no warm start",
                  [s.to_json() for s in self.subtasks])
         return hashlib.sha256(repr(parts).encode()).hexdigest()
 
@@ -379,11 +389,14 @@ class PointMazeEpisodes:
         self.domain = domain
         self.n = n
         self.rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
-        mj = domain._mujoco
-        self._mj = mj
-        self.data = [mj.MjData(domain.model) for _ in range(n)]
-        self.pos = np.zeros((n, 2))
-        self.vel = np.zeros((n, 2))
+        model = domain.model
+        self._model = model
+        self._rollout = domain._mujoco.rollout.Rollout(nthread=0)
+        self._scratch = domain._mujoco.MjData(model)
+        # one row per ball: time, position, velocity (MuJoCo's full physics state)
+        self.state = np.zeros((n, 1 + model.nq + model.nv))
+        self.pos = self.state[:, 1:3]  # views: a step writes the rows of the state
+        self.vel = self.state[:, 3:5]
         maze = domain.maze
         self._centres = {name: maze.centre(cell) for name, cell in maze.places.items()}
         self._label_centres = np.array([maze.centre(maze.labels[a]) for a in domain.atoms]
@@ -391,12 +404,8 @@ class PointMazeEpisodes:
         self._cache: dict[str, tuple[NDArray[Any], ...]] = {}
 
     def _set(self, i: int, pos: NDArray[np.float64], vel: NDArray[np.float64]) -> None:
-        d = self.data[i]
-        self._mj.mj_resetData(self.domain.model, d)
-        d.qpos[:] = pos
-        d.qvel[:] = vel
-        self._mj.mj_forward(self.domain.model, d)
-        self.pos[i], self.vel[i] = d.qpos, d.qvel
+        self.state[i] = 0.0
+        self.pos[i], self.vel[i] = pos, vel
 
     def reset(self, at: SubtaskSpec | None = None,
               indices: NDArray[np.int64] | None = None) -> None:
@@ -410,29 +419,24 @@ class PointMazeEpisodes:
         else:
             pos = self._centres[at.start] + _disk(self.rng, k, PLACE_RADIUS)
             vel = _disk(self.rng, k, self.domain.arrive_speed)
-        for j, i in enumerate(idx.tolist()):
-            self._set(i, pos[j], vel[j])
+        self.state[idx] = 0.0
+        self.pos[idx], self.vel[idx] = pos, vel
 
     def step(self, actions: NDArray[np.float64], active: NDArray[np.bool_]) -> NDArray[np.bool_]:
         """PointMaze's step for each active ball: clip the action to ``[-1, 1]`` and the
         velocity to ``[-5, 5]``, then one MuJoCo step; nothing fails."""
         a = np.clip(np.asarray(actions, dtype=np.float64).reshape(self.n, 2), -1.0, 1.0)
-        mj, model = self._mj, self.domain.model
         live = np.flatnonzero(active)
-        # PointMaze sets the clipped velocity and calls mj_forward before every step;
-        # where the clip changes nothing that forward pass recomputes what mj_step
-        # computes again from the same state (the results are bit for bit the same,
-        # tests/domains/test_pointmaze.py), so it runs only for the clipped balls
-        fast = self.vel[live]
-        for i in live[(np.abs(fast) > VMAX).any(axis=1)].tolist():
-            d = self.data[i]
-            d.qvel[:] = np.clip(d.qvel, -VMAX, VMAX)
-            mj.mj_forward(model, d)
-        for i in live.tolist():
-            d = self.data[i]
-            d.ctrl[:] = a[i]
-            mj.mj_step(model, d)
-            self.pos[i], self.vel[i] = d.qpos, d.qvel
+        if live.size:
+            # PointMaze clips the velocity and runs mj_forward before each step; with
+            # the solver's warm start off (the domain's model) that forward pass
+            # leaves nothing mj_step uses, so the clip alone and one rollout of
+            # every live ball give the environment's states (tests)
+            rows = self.state[live]  # a copy
+            np.clip(rows[:, 3:5], -VMAX, VMAX, out=rows[:, 3:5])
+            out, _ = self._rollout.rollout(self._model, self._scratch, rows,
+                                           a[live][:, None, :], nstep=1)
+            self.state[live] = out[:, 0, :]
         return np.zeros(self.n, dtype=bool)
 
     def _slow(self) -> NDArray[np.bool_]:

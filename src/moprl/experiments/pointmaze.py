@@ -23,9 +23,13 @@ start cell, with one step cap (:data:`HORIZON`).
 
 from __future__ import annotations
 
+import json
 import math
+import multiprocessing
+import os
 import time
 from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -38,7 +42,7 @@ from moprl.pipeline import evaluate_paths, plan_task, run_model
 from moprl.planning.hlm import hlm_from_domain
 from moprl.planning.select import useful_subtasks
 
-__all__ = ["HORIZON", "METHODS", "STEPS", "markdown", "pointmaze_benchmark", "summary"]
+__all__ = ["HORIZON", "METHODS", "RECORDS", "STEPS", "markdown", "pointmaze_benchmark", "summary"]
 
 #: The learner of the subtasks and of the product baselines: the rooms' settings.
 CONFIG: PpoConfig = ROOMS_CONFIG
@@ -53,7 +57,7 @@ HORIZON = 3000
 #: Controller episodes per chained pair.
 PAIR_EPISODES = 600
 #: The most environment steps a flat baseline trains (moprl's samples run to millions).
-FLAT_CAP = 1_000_000
+FLAT_CAP = 300_000
 #: The methods, in the report's order.
 METHODS = ("moprl", "moprl-map-free", "flat", "flat-shaped")
 
@@ -77,7 +81,12 @@ def pointmaze_benchmark(out: str | Path, *, maze: str = "pointmaze-large",
                         pair_episodes: int = PAIR_EPISODES,
                         flat_cap: int | None = FLAT_CAP,
                         log: Callable[[str], None] = print) -> list[dict[str, Any]]:
-    """Run the comparison; one record per (method, task, seed).
+    """Run the comparison; one record per (method, task, seed), seed by seed.
+
+    Each record is appended to ``<out>/pointmaze/records.jsonl`` as soon as it is
+    measured, and a record there with the same settings is taken instead of measured
+    again: an interrupted comparison continues where it stopped (the trained runs
+    resume as well).
 
     :param out: folder of the runs (``pointmaze/<method>-seed<seed>``).
     :param maze: a built-in map (:data:`~moprl.domains.pointmaze.MAZES`).
@@ -89,7 +98,7 @@ def pointmaze_benchmark(out: str | Path, *, maze: str = "pointmaze-large",
     :param episodes: controller episodes per path (and estimation episodes).
     :param methods: any of :data:`METHODS`; the flat ones need a moprl record of the
         same task and seed for their budget (``moprl`` runs first).
-    :param workers: processes training subtasks side by side.
+    :param workers: processes training subtasks (and flat baselines) side by side.
     :param formulas: task name -> LTLf (default :data:`~moprl.domains.pointmaze.PHI`).
     :param pair_episodes: controller episodes per chained pair.
     :param flat_cap: the most environment steps a flat baseline trains (``None``: as
@@ -99,44 +108,124 @@ def pointmaze_benchmark(out: str | Path, *, maze: str = "pointmaze-large",
     from moprl.learning.domain import train_domain
 
     forms = dict(formulas or PHI)
-    cfg = CONFIG if target is None else replace(CONFIG, target=target,
-                                                target_steps=target_steps)
-    records: list[dict[str, Any]] = []
-    budget: dict[tuple[str, int], int] = {}
     for method in methods:
         if method not in METHODS:
             raise ValueError(f"unknown method {method!r} ({', '.join(METHODS)})")
-        for seed in seeds:
+    if any(not m.startswith("moprl") for m in methods) and "moprl" not in methods:
+        raise ValueError("the flat baselines take moprl's samples: include the method "
+                         "'moprl'")
+    cfg = CONFIG if target is None else replace(CONFIG, target=target,
+                                                target_steps=target_steps)
+    folder = Path(out) / "pointmaze"
+    kept = _Kept(folder / RECORDS, dict(
+        maze=maze, target=target, steps=steps, target_steps=target_steps, episodes=episodes,
+        pair_episodes=pair_episodes, flat_cap=flat_cap, horizon=HORIZON))
+    records: list[dict[str, Any]] = []
+
+    def done(rec: dict[str, Any], wall: float | None) -> None:
+        if wall is not None:  # measured now (else kept from an earlier call)
+            rec["wall_seconds"] = round(wall, 2)
+            kept.add(rec)
+        records.append(rec)
+        log(f"pointmaze: {rec['method']} {rec['task']} seed {rec['seed']}: "
+            f"{rec['samples']:,} samples, success {rec['success']:.3f} ({episodes}), "
+            f"{rec['cpu_seconds']:.0f} cpu-s{' (kept)' if wall is None else ''}")
+
+    ordered = [m for m in METHODS if m in methods]  # moprl before the flat ones
+    for seed in seeds:
+        budget: dict[str, int] = {}
+        flat_jobs: list[tuple[str, str, int, int]] = []
+        for method in ordered:
             for task in tasks:
                 formula = forms[task]
-                t0 = time.perf_counter()
+                head = {"method": method, "maze": maze, "task": task, "seed": seed,
+                        "formula": formula}
+                old = kept.get(head)
                 if method.startswith("moprl"):
-                    dom = PointMazeDomain(MAZES[maze], map_free=method == "moprl-map-free")
-                    prior = hlm_from_domain(dom, {s.name: (1.0, float(s.max_steps))
-                                                  for s in dom.subtasks})
-                    names = useful_subtasks(prior, formula)
-                    run = train_domain(dom, Path(out) / "pointmaze" / f"{method}-seed{seed}",
-                                       steps, seed, episodes=episodes, config=cfg,
-                                       only=names, workers=workers)
-                    rec = _moprl(_view(run, names), formula, seed, episodes, pair_episodes)
+                    if old is None:
+                        t0 = time.perf_counter()
+                        dom = PointMazeDomain(MAZES[maze],
+                                              map_free=method == "moprl-map-free")
+                        prior = hlm_from_domain(dom, {s.name: (1.0, float(s.max_steps))
+                                                      for s in dom.subtasks})
+                        names = useful_subtasks(prior, formula)
+                        run = train_domain(dom, folder / f"{method}-seed{seed}", steps, seed,
+                                           episodes=episodes, config=cfg, only=names,
+                                           workers=workers)
+                        done({**head, **_moprl(_view(run, names), formula, seed, episodes,
+                                               pair_episodes)}, time.perf_counter() - t0)
+                    else:
+                        done(old, None)
                     if method == "moprl":
-                        budget[(task, seed)] = rec["samples"]
+                        budget[task] = records[-1]["samples"]
+                elif old is not None:
+                    done(old, None)
                 else:
-                    if (task, seed) not in budget:
-                        raise ValueError(f"{method} takes moprl's samples for {task}, seed "
-                                         f"{seed}: run moprl first")
-                    given = budget[(task, seed)]
+                    given = budget[task]
                     steps_flat = given if flat_cap is None else min(given, flat_cap)
-                    rec = _flat(MAZES[maze], formula, steps_flat, seed, episodes,
-                                "shaped" if method == "flat-shaped" else "flat")
-                    rec["capped"] = steps_flat < given  # stopped below moprl's samples
-                rec = {"method": method, "maze": maze, "task": task, "seed": seed,
-                       "wall_seconds": round(time.perf_counter() - t0, 2), **rec}
-                records.append(rec)
-                log(f"pointmaze: {method} {task} seed {seed}: {rec['samples']:,} samples, "
-                    f"success {rec['success']:.3f} ({episodes}), "
-                    f"{rec['cpu_seconds']:.0f} cpu-s")
+                    flat_jobs.append((method, task, steps_flat, given))
+        jobs = [(MAZES[maze], forms[task], n, seed, episodes,
+                 "shaped" if method == "flat-shaped" else "flat")
+                for method, task, n, _ in flat_jobs]
+        for (method, task, n, given), (rec, wall) in zip(
+                flat_jobs, _side_by_side(_flat_timed, jobs, workers), strict=True):
+            done({"method": method, "maze": maze, "task": task, "seed": seed,
+                  "formula": forms[task], **rec, "capped": n < given}, wall)
     return records
+
+
+#: The file of a comparison's records, one JSON object per line (in ``pointmaze/``).
+RECORDS = "records.jsonl"
+
+
+class _Kept:
+    """The records of earlier calls with the same settings (``path``, JSON lines)."""
+
+    def __init__(self, path: Path, settings: dict[str, Any]) -> None:
+        self.path, self.settings = path, settings
+        self.records: dict[tuple[Any, ...], dict[str, Any]] = {}
+        if path.is_file():
+            for line in path.read_text(encoding="utf-8").splitlines():
+                try:
+                    rec = json.loads(line)
+                except json.JSONDecodeError:  # a line cut short by an interruption
+                    continue
+                if isinstance(rec, dict) and rec.get("settings") == settings:
+                    self.records[self._key(rec)] = rec
+
+    @staticmethod
+    def _key(rec: dict[str, Any]) -> tuple[Any, ...]:
+        return tuple(rec.get(k) for k in ("method", "maze", "task", "seed", "formula"))
+
+    def get(self, head: dict[str, Any]) -> dict[str, Any] | None:
+        rec = self.records.get(self._key(head))
+        if rec is None:
+            return None
+        return {k: v for k, v in rec.items() if k != "settings"}
+
+    def add(self, rec: dict[str, Any]) -> None:
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        line = json.dumps({**rec, "settings": self.settings}, sort_keys=True)
+        with self.path.open("a", encoding="utf-8") as f:  # one line per record, flushed
+            f.write(line + "\n")
+            f.flush()
+            os.fsync(f.fileno())
+        self.records[self._key(rec)] = {**rec, "settings": self.settings}
+
+
+def _flat_timed(job: tuple[Any, ...]) -> tuple[dict[str, Any], float]:
+    t0 = time.perf_counter()
+    rec = _flat(*job)
+    return rec, time.perf_counter() - t0
+
+
+def _side_by_side(fn: Callable[[Any], Any], jobs: Sequence[Any], workers: int) -> list[Any]:
+    """``fn`` over ``jobs`` in up to ``workers`` forked processes (in order)."""
+    if workers <= 1 or len(jobs) <= 1:
+        return [fn(j) for j in jobs]
+    ctx = multiprocessing.get_context("fork")
+    with ProcessPoolExecutor(min(workers, len(jobs)), mp_context=ctx) as pool:
+        return list(pool.map(fn, jobs))
 
 
 def _moprl(view: DomainRun, formula: str, seed: int, episodes: int,
