@@ -5,8 +5,9 @@
 The reference is ``gymnasium.make("PointMaze_Large-v3")`` stepped one step at a time
 (what a user of the environment runs); moprl's is
 :class:`moprl.domains.pointmaze.PointMazeEpisodes` with ``--balls`` balls stepped
-together, the same random forces, the same model (bit for bit the same states:
-tests/domains/test_pointmaze.py). Prints both rates and their ratio, one run.
+together, the same random forces, the same model (the batch's has the contact
+solver's warm start off: bit for bit the environment on that model, within 1e-8 of
+the shipped one: tests/domains/test_pointmaze.py). Prints both rates and their ratio, one run.
 """
 
 from __future__ import annotations

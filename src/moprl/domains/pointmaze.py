@@ -2,9 +2,10 @@
 
 The ball of Gymnasium-Robotics' ``PointMaze_*-v3`` environments, simulated by MuJoCo
 with the environment's own model (its XML, built by ``gymnasium_robotics`` for the
-map) and its own step rule, for ``n`` episodes at once (one ``mujoco.MjData`` each,
-one model). Needs the ``robotics`` extra (``pip install "moprl[robotics]"``, which
-brings ``gymnasium-robotics`` and ``mujoco``); see ``docs/pointmaze.md``.
+map) and its own step rule, for ``n`` episodes at once (their states rows of one
+array, stepped by one call of MuJoCo's ``rollout``; the contact solver's warm start
+off). Needs the ``robotics`` extra (``pip install "moprl[robotics]"``, which brings
+``gymnasium-robotics`` and ``mujoco``); see ``docs/pointmaze.md``.
 
 - **Map**: rows of characters, one per maze cell: ``1`` (or ``#``) a wall, ``0`` (or
   ``.``) a free cell, a lower-case letter a free cell labelled with that atom, ``S``
@@ -375,7 +376,8 @@ class PointMazeDomain:
 
 
 class PointMazeEpisodes:
-    """``n`` balls in a :class:`PointMazeDomain`'s maze, one ``MjData`` each.
+    """``n`` balls in a :class:`PointMazeDomain`'s maze: MuJoCo's state of each (time,
+    position, velocity) a row of :attr:`state`, stepped together by one rollout.
 
     :param domain: the domain.
     :param n: number of episodes.
