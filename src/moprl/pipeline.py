@@ -33,7 +33,8 @@ from moprl.planning import conditioned as hlm_conditioned
 from moprl.progress import OnProgress
 from moprl.tasks.automaton import Dfa
 
-__all__ = ["Evaluation", "evaluate", "evaluate_paths", "pick_path", "plan_task", "run_model"]
+__all__ = ["Evaluation", "episode_cap", "evaluate", "evaluate_paths", "pick_path", "plan_task",
+           "run_model"]
 
 def run_model(run: TrainedRun, conditioned: bool = True,
               pair_episodes: int = PAIR_EPISODES, *, fresh: bool = True,
@@ -128,9 +129,20 @@ class Evaluation:
     report: PathReport
 
 
+def episode_cap(run: TrainedRun, path: ParetoPath) -> int:
+    """The step cap of a controller episode of ``path`` when none is given: the
+    thesis's :data:`~moprl.defaults.CONTROLLER_STEPS` on a grid world (its tables are
+    measured with it), and on any other domain the sum of the path's subtask step caps
+    (each subtask stops at its own cap anyway, so this cap never cuts a path short: a
+    path across PointMaze's large maze needs hundreds to thousands of steps)."""
+    if run.world is not None:
+        return CONTROLLER_STEPS
+    return sum(run.subtasks[n].max_steps for n in path.subtasks)
+
+
 def evaluate_paths(run: TrainedRun, result: Plan, paths: Sequence[ParetoPath],
                    episodes: int = EPISODES, seed: int = 0, *, deterministic: bool = False,
-                   max_steps: int = CONTROLLER_STEPS, record: bool = False,
+                   max_steps: int | None = None, record: bool = False,
                    choices: Sequence[str | None] | None = None) -> list[Evaluation]:
     """Simulate each path of ``result`` as a controller over ``run``'s policies and
     report it (the task's DFA is compiled once for all of them).
@@ -142,7 +154,8 @@ def evaluate_paths(run: TrainedRun, result: Plan, paths: Sequence[ParetoPath],
     :param seed: simulation seed (the same for every path).
     :param deterministic: greedy actions for every subtask (otherwise each subtask
         acts in the mode it was estimated with).
-    :param max_steps: step cap of an episode.
+    :param max_steps: step cap of an episode (``None``: each path's
+        :func:`episode_cap`).
     :param record: keep episode 0's trajectory (for animations).
     :param choices: per path, how it was picked (kept in its report).
     """
@@ -152,8 +165,9 @@ def evaluate_paths(run: TrainedRun, result: Plan, paths: Sequence[ParetoPath],
     out = []
     dfa: Dfa | None = None
     for path, choice in zip(paths, labels, strict=True):
+        cap = episode_cap(run, path) if max_steps is None else max_steps
         sim, dfa = simulate_run_path(run, result, path, episodes, seed,
-                                     deterministic=deterministic, max_steps=max_steps,
+                                     deterministic=deterministic, max_steps=cap,
                                      record=record, dfa=dfa)
         estimates = (list(path.edge_success) if path.edge_success
                      else [run.statistics[n].success for n in path.subtasks])
@@ -167,7 +181,7 @@ def evaluate_paths(run: TrainedRun, result: Plan, paths: Sequence[ParetoPath],
 
 def evaluate(run: TrainedRun, task: str | Plan, pick: str | int = "safest",
              episodes: int = EPISODES, seed: int = 0, *, deterministic: bool = False,
-             max_steps: int = CONTROLLER_STEPS, record: bool = False) -> Evaluation:
+             max_steps: int | None = None, record: bool = False) -> Evaluation:
     """Plan ``task`` over ``run`` (unless a plan is given), pick a path and simulate
     it (see :func:`evaluate_paths`).
 

@@ -217,6 +217,24 @@ def test_one_run_type_for_a_grid_run_and_a_domain_run(tmp_path: Path,
                           max_steps=1, record=False)
 
 
+def test_an_episodes_step_cap_is_the_thesiss_on_a_grid_and_the_paths_elsewhere(
+        tmp_path: Path, tiny_run: Path) -> None:
+    """Without --max-steps a grid run's controller episodes stop at the thesis's 300
+    steps, a domain run's at the sum of its path's subtask caps (a PointMaze path needs
+    more than 300 steps, and each subtask stops at its own cap anyway)."""
+    from moprl.defaults import CONTROLLER_STEPS
+    from moprl.pipeline import episode_cap
+    from moprl.planning import ParetoPath
+
+    dom = _saved_run(tmp_path / "r", DomainSource("rooms9", {"longest": 1}))
+    a, b = dom.domain.subtasks[:2]
+    path = ParetoPath(0.5, 10.0, (a.name, b.name), ("x", "y", "z"), (0, 0, 0))
+    assert episode_cap(dom, path) == a.max_steps + b.max_steps != CONTROLLER_STEPS
+    grid = load_run(tiny_run)
+    g = grid.subtasks[0]
+    assert episode_cap(grid, ParetoPath(0.5, 10.0, (g.name,), ("x", "y"), (0, 0))) == 300
+
+
 def test_a_recorded_source_that_was_edited_is_refused(tmp_path: Path) -> None:
     _saved_run(tmp_path / "r", DomainSource("rooms9", {"longest": 1}))
     manifest = tmp_path / "r" / "manifest.json"

@@ -61,8 +61,9 @@ def parser_run(sub: Any) -> None:
     p.add_argument("--all", action="store_true",
                    help="simulate every Pareto path (instead of --pick)")
     p.add_argument("--max-steps", type=int_in(1, 1_000_000),
-                   default=CONTROLLER_STEPS,
-                   help=f"step cap of an episode (default {CONTROLLER_STEPS})")
+                   help=f"step cap of an episode (default: {CONTROLLER_STEPS}, the thesis's, "
+                        "on a grid world; on any other domain the sum of the path's subtask "
+                        "step caps, which never cuts a path short)")
     p.add_argument("--deterministic", action="store_true",
                    help="greedy actions (default: sampled, as in the thesis)")
     p.add_argument("--plot", metavar="PNG", help="plot estimated and measured fronts")
@@ -75,7 +76,7 @@ def parser_run(sub: Any) -> None:
 
 def cmd_run(args: argparse.Namespace) -> int:
     from moprl.learning.runs import load_run
-    from moprl.pipeline import evaluate_paths, pick_path, plan_task, run_model
+    from moprl.pipeline import episode_cap, evaluate_paths, pick_path, plan_task, run_model
 
     if args.all and args.pick is not None:
         raise MoprlError("--all simulates every Pareto path and --pick chooses one: give "
@@ -95,12 +96,13 @@ def cmd_run(args: argparse.Namespace) -> int:
             print_json(unsat_json(result, paths=[]))
         raise Unsatisfiable(result.explain())
     chosen = list(result.paths) if args.all else [pick_path(result, args.pick or "safest")]
-    long = [p for p in chosen if p.cost > args.max_steps]
+    caps = [episode_cap(run, p) if args.max_steps is None else args.max_steps for p in chosen]
+    long = [(p, cap) for p, cap in zip(chosen, caps, strict=True) if p.cost > cap]
     if long:  # a large world: the thesis's 300 steps do not fit a path across it
-        most = max(p.cost for p in long)
+        most = max(p.cost for p, _ in long)
         print(f"moprl: warning: {len(long)} path(s) expect more steps ({most:.0f}) than "
-              f"the episode's step cap ({args.max_steps}); most of their episodes will "
-              "stop at the cap: raise --max-steps", file=sys.stderr)
+              f"the episode's step cap ({min(cap for _, cap in long)}); most of their "
+              "episodes will stop at the cap: raise --max-steps", file=sys.stderr)
     evals = evaluate_paths(run, result, chosen, args.episodes, args.seed,
                            deterministic=args.deterministic, max_steps=args.max_steps,
                            record=bool(args.gif))
