@@ -137,7 +137,8 @@ def episode_cap(run: TrainedRun, path: ParetoPath) -> int:
     path across PointMaze's large maze needs hundreds to thousands of steps)."""
     if run.world is not None:
         return CONTROLLER_STEPS
-    return sum(run.subtasks[n].max_steps for n in path.subtasks)
+    caps = {s.name: s.max_steps for s in run.domain.subtasks}
+    return sum(caps[n] for n in path.subtasks)
 
 
 def evaluate_paths(run: TrainedRun, result: Plan, paths: Sequence[ParetoPath],
