@@ -34,7 +34,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from moprl.domains.pointmaze import MAZES, PHI, PointMazeDomain
+from moprl.domains.pointmaze import MAZES, PHI, Maze, PointMazeDomain
 from moprl.experiments.rooms import ROOMS_CONFIG
 from moprl.learning.config import PpoConfig
 from moprl.learning.domain_run import DomainRun
@@ -42,7 +42,8 @@ from moprl.pipeline import evaluate_paths, plan_task, run_model
 from moprl.planning.hlm import hlm_from_domain
 from moprl.planning.select import useful_subtasks
 
-__all__ = ["HORIZON", "METHODS", "RECORDS", "STEPS", "markdown", "pointmaze_benchmark", "summary"]
+__all__ = ["HORIZON", "METHODS", "RECORDS", "STEPS", "flat_baseline", "markdown",
+           "pointmaze_benchmark", "summary"]
 
 #: The learner of the subtasks and of the product baselines: the rooms' settings.
 CONFIG: PpoConfig = ROOMS_CONFIG
@@ -215,7 +216,7 @@ class _Kept:
 
 def _flat_timed(job: tuple[Any, ...]) -> tuple[dict[str, Any], float]:
     t0 = time.perf_counter()
-    rec = _flat(*job)
+    rec = flat_baseline(*job)
     return rec, time.perf_counter() - t0
 
 
@@ -259,8 +260,16 @@ def _moprl(view: DomainRun, formula: str, seed: int, episodes: int,
     return rec
 
 
-def _flat(maze: Any, formula: str, samples: int, seed: int, episodes: int,
-          mode: str) -> dict[str, Any]:
+def flat_baseline(maze: Maze, formula: str, samples: int, seed: int, episodes: int,
+                  mode: str) -> dict[str, Any]:
+    """One flat baseline: PPO on ``maze`` x the task's automaton trained for
+    ``samples`` environment steps (:func:`~moprl.baselines.maze_product.train_maze_product`,
+    ``mode`` ``"flat"`` or ``"shaped"``), then measured over ``episodes`` episodes from the
+    start cell (at most :data:`HORIZON` steps each).
+
+    :returns: ``samples``, ``cpu_seconds`` (training), ``success``, ``cost`` (mean steps
+        of the successful episodes, ``None`` without any) and ``failures`` (cause -> count).
+    """
     from moprl.baselines.maze_product import simulate_maze_product, train_maze_product
     from moprl.tasks import compile
 
