@@ -52,7 +52,10 @@ def test_corridor_end_to_end(tmp_path: Path) -> None:
     rep = ev.report
     assert rep.measured.failures["task violated"] == 0
     assert abs(rep.measured.success - rep.estimated.success) < 0.05
-    assert rep.cost_bound.lower == 0 and rep.cost_bound.upper == 300.0
+    # the episodes' cap (no --max-steps): the sum of the path's subtask caps
+    caps = {s.name: s.max_steps for s in d.subtasks}
+    assert rep.cost_bound.lower == 0
+    assert rep.cost_bound.upper == sum(caps[n] for n in plan.safest().subtasks) < 300
     json.dumps(rep.to_json(), allow_nan=False)
     # the avoid part bites: every subtask may pass b (their areas are the whole
     # corridor), so no sequence is sound for "never b"

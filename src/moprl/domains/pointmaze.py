@@ -19,10 +19,11 @@ off). Needs the ``robotics`` extra (``pip install "moprl[robotics]"``, which bri
 - **Places** (the high-level model's vertices): the labelled cells (named by their
   atom), the start cell (``start``) and every junction (a free cell with three or
   four free neighbours; named ``r<row>c<col>``). The ball is *at* a place while it is
-  within 0.45 m of the place's centre (PointMaze's own test of reaching a goal) and
-  at most ``arrive_speed`` m/s fast: a subtask hands the ball over under control, not
+  within 0.3 m of the place's centre (PointMaze's own goal test says 0.45 m) and at
+  most ``arrive_speed`` m/s fast: a subtask hands the ball over under control, not
   flying through (at 5 m/s the ball needs about 0.5 m to stop, and the next corridor
-  may turn).
+  may turn), and inside the disk the next subtask's placements cover (see
+  ``docs/pointmaze.md`` for what the 0.45 m disk did).
 - **Letters**: atom ``x`` holds while the ball is at the cell labelled ``x``; at most
   one at a time. (A ball flying through a labelled cell faster than
   ``arrive_speed`` is not at it; no subtask's corridor enters the cell of a place it
@@ -66,10 +67,12 @@ from moprl.domains.base import Capabilities, DomainError, Letter, SubtaskSpec
 
 Cell = tuple[int, int]
 
-#: Reaching a place: within this distance (m) of its centre (PointMaze's goal test).
-REACH = 0.45
 #: A subtask's placement: within this distance (m) of the start place's centre.
 PLACE_RADIUS = 0.3
+#: Reaching a place: within this distance (m) of its centre (PointMaze's goal test
+#: says 0.45): the placements' disk, so every hand-over state is one the next subtask
+#: trains from, and a ball there at ``arrive_speed`` can stop inside the cell.
+REACH = PLACE_RADIUS
 #: PointMaze's reset noise (m per axis) and its velocity clip (m/s per axis).
 RESET_NOISE, VMAX = 0.25, 5.0
 #: Metres per step at top speed (one MuJoCo step of 0.01 s at 5 m/s).
@@ -446,7 +449,7 @@ class PointMazeEpisodes:
         return out
 
     def letters(self) -> NDArray[np.uint64]:
-        """The atom of the labelled cell the ball is at (within 0.45 m of its centre,
+        """The atom of the labelled cell the ball is at (within :data:`REACH` of its centre,
         at most ``arrive_speed`` fast), if any."""
         out = np.zeros(self.n, dtype=np.uint64)
         if len(self._label_centres):
@@ -513,7 +516,7 @@ class PointMazeEpisodes:
         return np.concatenate(parts, axis=1).astype(np.float32)
 
     def reached(self, subtask: SubtaskSpec) -> NDArray[np.bool_]:
-        """Within 0.45 m of the goal place's centre, at most ``arrive_speed`` fast."""
+        """Within :data:`REACH` of the goal place's centre, at most ``arrive_speed`` fast."""
         out: NDArray[np.bool_] = (np.linalg.norm(self.pos - self._geo(subtask)[4], axis=1)
                                   <= REACH) & self._slow()
         return out

@@ -118,8 +118,9 @@ def pointmaze_benchmark(out: str | Path, *, maze: str = "pointmaze-large",
     cfg = CONFIG if target is None else replace(CONFIG, target=target,
                                                 target_steps=target_steps)
     folder = Path(out) / "pointmaze"
-    kept = _Kept(folder / RECORDS, dict(
-        maze=maze, target=target, steps=steps, target_steps=target_steps, episodes=episodes,
+    kept = _Kept(folder / RECORDS, dict(  # the domain's fingerprint: its rules, versions
+        maze=maze, domain=PointMazeDomain(MAZES[maze]).fingerprint(), target=target,
+        steps=steps, target_steps=target_steps, episodes=episodes,
         pair_episodes=pair_episodes, flat_cap=flat_cap, horizon=HORIZON))
     records: list[dict[str, Any]] = []
 
