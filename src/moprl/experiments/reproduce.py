@@ -480,7 +480,8 @@ def report_markdown(results: dict[str, Any], budget: Budget, command: str) -> st
                   "(docs/pointmaze.md); samples count every training, estimation and pair "
                   "step; the flat baselines (one PPO policy on the maze x the task's "
                   "automaton, sparse or shaped) get as many environment steps as MOPRL's "
-                  "samples for the same task and seed.", "",
+                  "samples for the same task and seed, at most "
+                  f"{pointmaze.FLAT_CAP:,} ('(cap)': stopped there).", "",
                   *pointmaze.markdown(results["pointmaze"]), ""]
     return "\n".join(lines) + "\n"
 
