@@ -54,7 +54,8 @@ def run_model(run: TrainedRun, conditioned: bool = True,
         costs so. ``False``: the thesis's model, a product of the training's
         independent estimates.
     :param pair_episodes: controller episodes per dependent pair.
-    :param fresh: (a domain run) also measure each subtask from a fresh start.
+    :param fresh: (a domain run) also measure each subtask from a fresh start (those
+        that start at the domain's start vertex always are, from its initial state).
     :param on_pair_steps: (a domain run) called with the environment steps of each
         pair measurement made.
     :param on_progress: ``(what, done, total)`` for each pair measured

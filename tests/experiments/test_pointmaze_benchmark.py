@@ -22,12 +22,11 @@ def test_the_comparison_on_the_u_maze(tmp_path: Path) -> None:
     assert list(by) == ["moprl", "moprl-map-free", "flat", "flat-shaped"]
     moprl = by["moprl"]
     assert moprl["path"] == ["start->b", "b->a"] and moprl["success"] >= 0.9
-    # the plan is never optimistic beyond the measured interval (with 100 pair episodes
-    # from placements it may be pessimistic: docs/pointmaze.md), and the record says
-    # whether it is inside
+    # the estimate is inside the measured interval (start->b measured from the maze's
+    # initial state, b->a right after it: from placements it was 0.78 against 0.96),
+    # and the record says so
     low, high = moprl["cp"]
-    assert moprl["estimated"] <= high
-    assert moprl["inside"] == (low <= moprl["estimated"] <= high)
+    assert low <= moprl["estimated"] <= high and moprl["inside"] is True
     # the baselines get exactly moprl's samples (training, estimation and pairs)
     assert by["flat"]["samples"] == by["flat-shaped"]["samples"] == moprl["samples"] > 40_000
     assert 0.0 <= by["flat"]["success"] <= 1.0 and by["flat"]["cpu_seconds"] > 0

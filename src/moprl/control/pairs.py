@@ -252,10 +252,14 @@ def _weights(run: Run, names: set[str]) -> dict[str, str]:
 
 
 def _digest(episodes: int, seed: int, weights: Mapping[str, str],
-            pairs: Sequence[Mapping[str, Any]]) -> str:
+            pairs: Sequence[Mapping[str, Any]], rule: str | None = None) -> str:
     """SHA-256 over the counts together with what they were measured with (the
-    weights' hashes, the episodes and the seed): an edited count no longer matches."""
-    doc = {"episodes": episodes, "seed": seed, "weights": dict(weights), "pairs": list(pairs)}
+    weights' hashes, the episodes, the seed and the measuring rule): an edited count
+    no longer matches."""
+    doc: dict[str, Any] = {"episodes": episodes, "seed": seed, "weights": dict(weights),
+                           "pairs": list(pairs)}
+    if rule is not None:
+        doc["rule"] = rule
     return hashlib.sha256(dumps_json(doc, sort_keys=True).encode()).hexdigest()
 
 
@@ -265,8 +269,9 @@ def _is_count(value: Any, high: int) -> bool:
 
 def _read(path: Path, episodes: int, seed: int, wanted: list[tuple[str, str]],
           weights: Mapping[str, str], max_steps: int = 10**9,
-          need_steps: bool = False) -> list[PairCount] | None:
-    """The kept counts, when they were measured for exactly this request and are
+          need_steps: bool = False, rule: str | None = None) -> list[PairCount] | None:
+    """The kept counts, when they were measured for exactly this request (under the
+    measuring ``rule``, ``None`` for the grid's) and are
     intact (strict types and ranges, ``0 <= completed <= started <= episodes``,
     ``0 <= steps <= completed x max_steps``, the digest over counts and weights);
     ``None`` otherwise (a damaged or edited file is noted on the ``moprl`` logger), and
@@ -280,7 +285,8 @@ def _read(path: Path, episodes: int, seed: int, wanted: list[tuple[str, str]],
         return None
     if not isinstance(doc, dict) or doc.get("format") != _FORMAT \
             or doc.get("version") != _VERSION or doc.get("episodes") != episodes \
-            or doc.get("seed") != seed or doc.get("weights") != dict(weights):
+            or doc.get("seed") != seed or doc.get("weights") != dict(weights) \
+            or doc.get("rule") != rule:
         return None  # measured for other policies or settings: measured again
     raw = doc.get("pairs")
     records: list[Any] = raw if isinstance(raw, list) else []
@@ -300,7 +306,7 @@ def _read(path: Path, episodes: int, seed: int, wanted: list[tuple[str, str]],
             ok = False
             break
         out.append(PairCount(first, second, started, completed, steps))
-    if ok and doc.get("digest") != _digest(episodes, seed, weights, records):
+    if ok and doc.get("digest") != _digest(episodes, seed, weights, records, rule):
         ok = False
     if not ok:
         _LOG.warning("%s does not hold the counts it was written with (edited or damaged); "
@@ -361,20 +367,22 @@ def pair_counts(run: Run, episodes: int = PAIR_EPISODES, *,
 def _kept(path: Path, cached: Path | None, episodes: int, seed: int,
           wanted: list[tuple[str, str]], weights: Mapping[str, str],
           measure: Callable[[], list[PairCount]], *, max_steps: int = 10**9,
-          need_steps: bool = False) -> list[PairCount]:
+          need_steps: bool = False, rule: str | None = None) -> list[PairCount]:
     """The counts kept in ``path`` (or ``cached``) when intact and measured for this
-    request (with the steps, when ``need_steps``); otherwise ``measure()``, kept in
-    ``path`` (``cached`` when ``path`` cannot be written)."""
+    request (with the steps, when ``need_steps``; under ``rule``); otherwise
+    ``measure()``, kept in ``path`` (``cached`` when ``path`` cannot be written)."""
     for source in (path, cached):
         kept = None if source is None else _read(source, episodes, seed, wanted, weights,
-                                                 max_steps, need_steps)
+                                                 max_steps, need_steps, rule)
         if kept is not None:
             return kept
     counts = measure()
     records = [c.to_json() for c in counts]
-    doc = {"format": _FORMAT, "version": _VERSION, "episodes": episodes, "seed": seed,
-           "weights": dict(weights), "pairs": records,
-           "digest": _digest(episodes, seed, weights, records)}
+    doc: dict[str, Any] = {"format": _FORMAT, "version": _VERSION, "episodes": episodes,
+                           "seed": seed, "weights": dict(weights), "pairs": records,
+                           "digest": _digest(episodes, seed, weights, records, rule)}
+    if rule is not None:
+        doc["rule"] = rule
     text = dumps_json(doc, indent=1) + "\n"
     try:
         atomic_write_text(path, text)
@@ -401,28 +409,69 @@ def domain_dependent_pairs(domain: Domain, usable: Sequence[str]) -> list[tuple[
             if a.goal == b.start and not (independent is not None and independent(a, b))]
 
 
+#: How a domain's pairs are measured (kept in ``pairs.json``; counts measured by
+#: another rule are measured again): the first subtask of a pair starts where a real
+#: predecessor hands over (:func:`lead_ins`), each episode capped at the sum of its
+#: subtasks' caps.
+DOMAIN_RULE = "lead-in"
+
+
+def lead_ins(pairs: Sequence[tuple[str, str]], first: str) -> list[str]:
+    """The subtasks that lead into ``first`` in a pair measurement: every ``w`` with
+    (``w``, ``first``) among the dependent ``pairs``, in their order.
+
+    A domain's ``place`` puts the agent in a region with a state drawn for the whole
+    region (PointMaze: any velocity up to the ball's top speed, in any direction),
+    wider than what a subtask that ends there hands over. Where the second subtask of
+    a pair depends on how the first ended, starting the first from such a placement
+    measures the second from states the controller never meets: on one PointMaze run
+    ``a->r3c4`` completed 1,174 of 1,200 times after ``r3c1->a`` started from a
+    placement, 1,195 of 1,200 after ``start->r3c1, r3c1->a``, and 598 of 600 in the
+    controller. So a pair's episodes run a predecessor first (spread over the
+    predecessors in turn) and count the second's completions after the first's; a
+    first subtask with no dependent predecessor (the start's, or one whose predecessors
+    the domain declares independent of it) starts from its placement, since whatever
+    comes before it leaves it as a fresh start does.
+    """
+    return list(dict.fromkeys(w for w, x in pairs if x == first))
+
+
 def domain_pair_counts(run: DomainRun, episodes: int = PAIR_EPISODES, *, fresh: bool = True,
                        on_steps: Callable[[int], None] | None = None,
                        on_progress: OnProgress | None = None) -> list[PairCount]:
     """:func:`pair_counts` for a domain run: every usable subtask from a fresh start
     and every chained pair (:func:`domain_dependent_pairs`), measured with the run's
     policies by the controller (:func:`~moprl.control.controller.simulate_domain`)
-    and kept in the run directory (``pairs.json``, the same format).
+    and kept in the run directory (``pairs.json``, the same format, under
+    :data:`DOMAIN_RULE`).
+
+    A pair (``x``, ``y``) whose ``x`` has predecessors among the chained pairs
+    (:func:`lead_ins`) runs ``w, x, y`` from ``w``'s start, the episodes spread over
+    the predecessors ``w`` in turn, and counts ``y``'s completions among the episodes
+    in which ``x`` completed; otherwise ``x, y`` from ``x``'s start. A measurement
+    whose first subtask starts at the domain's start vertex starts from the domain's
+    initial state, as the controller does (the fresh one of such a subtask too); every
+    episode is capped at the sum of its subtasks' caps.
 
     :param fresh: also measure each subtask alone from a fresh start (``False``: its
-        training estimate stands).
-    :param on_steps: called with the environment steps of each measurement made
-        (nothing when the counts are read back from ``pairs.json``).
+        training estimate stands, except for the subtasks that start at the domain's
+        start vertex: their estimates come from placements there, a path's first
+        subtask from the domain's initial state, so they are measured from it).
+    :param on_steps: called with the environment steps of each measurement made, the
+        lead-ins' included (nothing when the counts are read back from ``pairs.json``).
     """
     subs = run.subtasks
     usable = [n for n in subs if n in run.statistics and run.statistics[n].success > 0
               and n in run.weights]
-    wanted = ([(FRESH, n) for n in usable] if fresh else []) + domain_dependent_pairs(
-        run.domain, usable)
+    chained = domain_dependent_pairs(run.domain, usable)
+    alone = [n for n in usable if fresh or subs[n].start == run.domain.start]
+    wanted = [(FRESH, n) for n in alone] + chained
     if not wanted:
         return []
-    weights = {n: run.weights[n].sha256
-               for n in sorted({n for pair in wanted for n in pair if n != FRESH})}
+    leads = {first: lead_ins(chained, first) for first, _ in chained}
+    weights = {n: run.weights[n].sha256 for n in sorted(
+        {n for pair in wanted for n in pair if n != FRESH}
+        | {w for ws in leads.values() for w in ws})}
     dfa = _never_deciding()
 
     def measure() -> list[PairCount]:
@@ -431,20 +480,39 @@ def domain_pair_counts(run: DomainRun, episodes: int = PAIR_EPISODES, *, fresh: 
 
         out = []
         for first, second in counted(wanted, MEASURING, len(wanted), on_progress):
-            path = [subs[second]] if first == FRESH else [subs[first], subs[second]]
-            s = pair_seed(run.seed, first, second)
-            policies = load_policies(run, [p.name for p in path], s)
-            sim = simulate_domain(run.domain, path, policies, dfa, episodes, s,
-                                  subtask_caps=[p.max_steps for p in path], from_first=True)
-            started, completed = sim.stage_rates(len(path))[-1]
-            out.append(PairCount(first, second, started, completed,
-                                 sim.last_stage_steps(len(path))))
-            if on_steps is not None:
-                on_steps(int(sim.steps.sum()))
+            runs: list[tuple[list[str], int, int]] = []  # (path, episodes, seed)
+            if first == FRESH:
+                runs.append(([second], episodes, pair_seed(run.seed, first, second)))
+            elif not leads[first]:
+                runs.append(([first, second], episodes, pair_seed(run.seed, first, second)))
+            else:
+                ws = leads[first]
+                for i, w in enumerate(ws):
+                    n = episodes // len(ws) + (i < episodes % len(ws))
+                    if n:
+                        runs.append(([w, first, second], n,
+                                     pair_seed(run.seed, f"{w}\0{first}", second)))
+            started = completed = steps = 0
+            for names, n, s in runs:
+                path = [subs[p] for p in names]
+                policies = load_policies(run, names, s)
+                caps = [p.max_steps for p in path]
+                # a path from the controller's start vertex starts as the controller does
+                placed = path[0].start != run.domain.start
+                sim = simulate_domain(run.domain, path, policies, dfa, n, s,
+                                      subtask_caps=caps, max_steps=sum(caps),
+                                      from_first=placed)
+                st, done = sim.stage_rates(len(path))[-1]
+                started, completed = started + st, completed + done
+                steps += sim.last_stage_steps(len(path))
+                if on_steps is not None:
+                    on_steps(int(sim.steps.sum()))
+            out.append(PairCount(first, second, started, completed, steps))
         return out
 
     return _kept(run.path / PAIRS_FILE, None, episodes, run.seed, wanted, weights, measure,
-                 max_steps=max(subs[n].max_steps for n in usable), need_steps=True)
+                 max_steps=max(subs[n].max_steps for n in usable), need_steps=True,
+                 rule=DOMAIN_RULE)
 
 
 def pair_success(counts: Sequence[PairCount]) -> dict[tuple[str, str], float]:

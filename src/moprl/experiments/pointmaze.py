@@ -34,6 +34,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+from moprl.control.pairs import DOMAIN_RULE
 from moprl.domains.pointmaze import MAZES, PHI, Maze, PointMazeDomain
 from moprl.experiments.rooms import ROOMS_CONFIG
 from moprl.learning.config import PpoConfig
@@ -121,7 +122,8 @@ def pointmaze_benchmark(out: str | Path, *, maze: str = "pointmaze-large",
     kept = _Kept(folder / RECORDS, dict(  # the domain's fingerprint: its rules, versions
         maze=maze, domain=PointMazeDomain(MAZES[maze]).fingerprint(), target=target,
         steps=steps, target_steps=target_steps, episodes=episodes,
-        pair_episodes=pair_episodes, flat_cap=flat_cap, horizon=HORIZON))
+        pair_episodes=pair_episodes, flat_cap=flat_cap, horizon=HORIZON),
+        planned={"pairs": DOMAIN_RULE})
     records: list[dict[str, Any]] = []
 
     def done(rec: dict[str, Any], wall: float | None) -> None:
@@ -212,10 +214,17 @@ RECORDS = "records.jsonl"
 
 
 class _Kept:
-    """The records of earlier calls with the same settings (``path``, JSON lines)."""
+    """The records of earlier calls with the same settings (``path``, JSON lines).
 
-    def __init__(self, path: Path, settings: dict[str, Any]) -> None:
-        self.path, self.settings = path, settings
+    :param settings: what every record was measured under.
+    :param planned: what the planned methods' records (``moprl...``) were measured
+        under besides (the pair measurement's rule: a flat baseline does not depend on
+        it and is kept across a change of it).
+    """
+
+    def __init__(self, path: Path, settings: dict[str, Any],
+                 planned: dict[str, Any] | None = None) -> None:
+        self.path, self.settings, self.planned = path, settings, dict(planned or {})
         self.records: dict[tuple[Any, ...], dict[str, Any]] = {}
         if path.is_file():
             for line in path.read_text(encoding="utf-8").splitlines():
@@ -223,8 +232,14 @@ class _Kept:
                     rec = json.loads(line)
                 except json.JSONDecodeError:  # a line cut short by an interruption
                     continue
-                if isinstance(rec, dict) and rec.get("settings") == settings:
+                if isinstance(rec, dict) and rec.get("settings") == self._settings(rec):
                     self.records[self._key(rec)] = rec
+
+    def _settings(self, rec: dict[str, Any]) -> dict[str, Any]:
+        method = rec.get("method")
+        if isinstance(method, str) and method.startswith("moprl"):
+            return {**self.settings, **self.planned}
+        return self.settings
 
     @staticmethod
     def _key(rec: dict[str, Any]) -> tuple[Any, ...]:
@@ -238,12 +253,13 @@ class _Kept:
 
     def add(self, rec: dict[str, Any]) -> None:
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        line = json.dumps({**rec, "settings": self.settings}, sort_keys=True)
+        settings = self._settings(rec)
+        line = json.dumps({**rec, "settings": settings}, sort_keys=True)
         with self.path.open("a", encoding="utf-8") as f:  # one line per record, flushed
             f.write(line + "\n")
             f.flush()
             os.fsync(f.fileno())
-        self.records[self._key(rec)] = {**rec, "settings": self.settings}
+        self.records[self._key(rec)] = {**rec, "settings": settings}
 
 
 def _flat_timed(job: tuple[Any, ...]) -> tuple[dict[str, Any], float]:
