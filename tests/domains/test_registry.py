@@ -339,3 +339,45 @@ def test_for_a_task_trains_what_the_rooms_benchmark_trains() -> None:
         got = _useful(domain, formula)
         assert got == useful_subtasks(prior, formula), name
         assert 0 < len(got) < len(domain.subtasks)
+
+
+def test_cli_train_for_trains_the_ways_round_a_subtask_stopped_at_its_cap(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    """``--for`` with ``--target``: the door that stopped at its budget below the target
+    gets the way round it through the other rooms trained too (train_for)."""
+    from types import SimpleNamespace
+
+    import moprl.learning.domain as learning_domain
+    from moprl.domains.rooms import LAYOUTS
+
+    asked: list[list[str] | None] = []
+
+    def fake(domain: object, out: object, steps: int, seed: int, **kw: object) -> object:
+        only = kw["only"]
+        assert isinstance(only, list)
+        asked.append(list(only))
+        names = list(only)
+        return SimpleNamespace(
+            statistics={n: SubtaskStats(0.5, 10.0, 1.0, 40, 20) for n in names},
+            samples={n: steps for n in names},
+            training={n: {"rounds": 1, "steps": steps, "restarts": 0,
+                          "stopped": "cap" if n == "c10->c11" else "target"}
+                      for n in names})
+
+    monkeypatch.setattr(learning_domain, "train_domain", fake)
+    assert main(["train", "rooms9", "--domain-arg", "longest=1", "--for", "F c11",
+                 "--target", "0.9", "--steps", "1000", "--out", str(tmp_path / "r"),
+                 "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    # c11 only by c10 or, all the way round, by c20, c21, c22 and c12
+    assert asked == [["c00->c10", "c10->c11"],
+                     ["c00->c10", "c10->c11", "c10->c20", "c12->c11", "c20->c21", "c21->c22",
+                      "c22->c12"]]
+    order = [s.name for s in RoomsDomain(LAYOUTS["rooms9"], longest=1).subtasks]
+    assert doc["subtasks"] == sorted(asked[-1], key=order.index)
+    # without --target nothing stops at a cap: the cheapest way only, once
+    asked.clear()
+    assert main(["train", "rooms9", "--domain-arg", "longest=1", "--for", "F c11",
+                 "--steps", "1000", "--out", str(tmp_path / "s"), "--json"]) == 0
+    assert asked == [["c00->c10", "c10->c11"]]

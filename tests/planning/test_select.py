@@ -93,3 +93,47 @@ def test_the_rooms_prior_keeps_both_ways_of_phi1_with_two_door_subtasks() -> Non
     # avoiding c10's centre: only the two-door subtask that passes beside it
     assert set(got) == {"c00->c01", "c01->c02", "c00->c02@c01", "c00->c20@c10"}
     assert "c00->c10" not in got
+
+
+class _Ways:
+    """Two ways to ``g``: by ``x`` (10 + 10 steps) and by ``y`` (30 + 30)."""
+
+    start, start_letter, atoms = "start", frozenset[str](), ("g", "x", "y")
+
+    def __init__(self) -> None:
+        from moprl.domains.base import SubtaskSpec
+
+        def spec(a: str, b: str, cap: int) -> SubtaskSpec:
+            return SubtaskSpec(f"{a}->{b}", a, b, labels=frozenset({b}),
+                               possible=frozenset(self.atoms) - {b}, max_steps=cap)
+
+        self.subtasks = (spec("start", "x", 10), spec("x", "g", 10), spec("start", "y", 30),
+                         spec("y", "g", 30))
+
+
+class _Run:
+    def __init__(self, training: dict[str, dict[str, object]]) -> None:
+        self.training = training
+
+
+def test_train_for_trains_the_ways_round_a_subtask_stopped_at_its_cap() -> None:
+    from moprl.planning.select import train_for
+
+    calls: list[list[str]] = []
+    stuck = {"x->g"}
+
+    def train(names: list[str]) -> _Run:
+        calls.append(list(names))
+        return _Run({n: {"stopped": "cap" if n in stuck else "target"} for n in names})
+
+    run, names = train_for(_Ways(), "F g", train)  # type: ignore[arg-type]
+    assert calls == [["start->x", "x->g"], ["start->x", "x->g", "start->y", "y->g"]]
+    assert names == calls[-1] and set(run.training) == set(names)
+    # nothing stuck: the cheapest way only, trained once
+    calls.clear()
+    stuck = set()
+    assert train_for(_Ways(), "F g", train)[1] == ["start->x", "x->g"] and len(calls) == 1
+    # every way stuck: stops when no new subtask appears
+    calls.clear()
+    stuck = {"x->g", "y->g"}
+    assert train_for(_Ways(), "F g", train)[1] == calls[-1] and len(calls) == 2

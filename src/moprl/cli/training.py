@@ -114,7 +114,9 @@ def parser_train(sub: Any) -> None:
     domain.add_argument("--for", dest="for_task", metavar="TASK",
                         help="train only the subtasks on a cheapest way to satisfy TASK "
                              "(every subtask assumed to succeed, each costing its step cap); "
-                             "the rooms also take DiRL's task names phi1..phi5")
+                             "with --target, a subtask that stops at its step budget below "
+                             "the target gets the ways round it trained too; the rooms take "
+                             "DiRL's task names phi1..phi5, the large PointMaze its own")
     p.set_defaults(func=cmd_train)
 
 
@@ -426,6 +428,7 @@ def cmd_train_domain(args: argparse.Namespace) -> int:
     if _printed_config(config, args):
         return EXIT_OK
     only = None
+    task = None
     if args.for_task is not None:
         from moprl.domains.registry import named_tasks
 
@@ -434,19 +437,30 @@ def cmd_train_domain(args: argparse.Namespace) -> int:
     steps = args.steps if args.steps is not None else default_budget
     _check_rounds(config, steps)
     out = Path(args.out) if args.out else Path("runs") / f"{domain.name}-seed{args.seed}"
-    names = [s.name for s in domain.subtasks if only is None or s.name in only]
     from moprl.learning.domain import train_domain
 
-    progress, on_progress = _train_progress(names, steps, args.json)
-    t0 = time.perf_counter()
-    with progress:
-        def done(name: str, stats: Any, seconds: float) -> None:
-            on_progress(name, steps, -1, 0)
+    def train(only: list[str] | None) -> Any:
+        todo = [s.name for s in domain.subtasks if only is None or s.name in only]
+        progress, on_progress = _train_progress(todo, steps, args.json)
+        with progress:
+            def done(name: str, stats: Any, seconds: float) -> None:
+                on_progress(name, steps, -1, 0)
 
-        run = train_domain(domain, out, steps, args.seed, episodes=args.episodes,
-                           config=config, only=only, workers=args.workers or default_workers(),
-                           on_subtask=done, source=source)
+            return train_domain(domain, out, steps, args.seed, episodes=args.episodes,
+                                config=config, only=only,
+                                workers=args.workers or default_workers(),
+                                on_subtask=done, source=source)
+
+    t0 = time.perf_counter()
+    if task is not None and config.target is not None:
+        # a subtask that stops at its cap below the target gets the ways round it
+        from moprl.planning.select import train_for
+
+        run, only = train_for(domain, task, train)
+    else:
+        run = train(only)
     seconds = time.perf_counter() - t0
+    names = [s.name for s in domain.subtasks if only is None or s.name in only]
     stats = {n: run.statistics[n] for n in names if n in run.statistics}
     if args.json:
         print_json({"run": str(out), "domain": domain.name, "source": source.to_json(),

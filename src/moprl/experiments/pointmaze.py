@@ -40,11 +40,10 @@ from moprl.experiments.rooms import ROOMS_CONFIG
 from moprl.learning.config import PpoConfig
 from moprl.learning.domain_run import DomainRun
 from moprl.pipeline import evaluate_paths, plan_task, run_model
-from moprl.planning.hlm import hlm_from_domain
-from moprl.planning.select import useful_subtasks
+from moprl.planning.select import train_for
 
 __all__ = ["HORIZON", "METHODS", "RECORDS", "STEPS", "flat_baseline", "markdown",
-           "pointmaze_benchmark", "summary", "train_for"]
+           "pointmaze_benchmark", "summary"]
 
 #: The learner of the subtasks and of the product baselines: the rooms' settings.
 CONFIG: PpoConfig = ROOMS_CONFIG
@@ -178,35 +177,6 @@ def pointmaze_benchmark(out: str | Path, *, maze: str = "pointmaze-large",
             done({"method": method, "maze": maze, "task": task, "seed": seed,
                   "formula": forms[task], **rec, "capped": n < given}, wall)
     return records
-
-
-def train_for(domain: PointMazeDomain, formula: str,
-              train: Callable[[list[str]], DomainRun]) -> tuple[DomainRun, list[str]]:
-    """Train what ``formula`` can use, and the ways round what could not be trained.
-
-    First the subtasks on the task's cheapest ways under the prior that every subtask
-    succeeds at its step cap (:func:`~moprl.planning.select.useful_subtasks`); then, as
-    long as some of them stopped at their cap of steps below the target, the useful
-    subtasks of the model without those, until no new one appears. (A single subtask a
-    seed cannot learn would otherwise leave the task without a path although a detour
-    exists: seed 4's ``r3c1->r3c4``, 0 after 300,000 steps, and ``F b`` can go by ``a``.)
-
-    :param train: trains the given subtask names into one run (those trained before
-        are kept) and returns it.
-    :returns: the run and the names the task was charged.
-    """
-    prior = {s.name: (1.0, float(s.max_steps)) for s in domain.subtasks}
-    names = useful_subtasks(hlm_from_domain(domain, prior), formula)
-    missed: set[str] = set()
-    while True:
-        run = train(names)
-        missed |= {n for n in names if run.training.get(n, {}).get("stopped") == "cap"}
-        more = [n for n in useful_subtasks(hlm_from_domain(
-            domain, {k: v for k, v in prior.items() if k not in missed}), formula)
-            if n not in names]
-        if not more:
-            return run, names
-        names = names + more
 
 
 #: The file of a comparison's records, one JSON object per line (in ``pointmaze/``).

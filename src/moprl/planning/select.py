@@ -12,16 +12,27 @@ dominated by a much cheaper one under the prior.
 from __future__ import annotations
 
 import heapq
-from collections.abc import Mapping, Sequence
-from typing import TYPE_CHECKING, Any
+from collections.abc import Callable, Mapping, Sequence
+from typing import TYPE_CHECKING, Any, Protocol, TypeVar
 
 import numpy as np
 
-from moprl.planning.hlm import Hlm, HlmEdge
+from moprl.planning.hlm import Hlm, HlmEdge, hlm_from_domain
 from moprl.planning.product import build_product, task_automaton
 
 if TYPE_CHECKING:
+    from moprl.domains.base import Domain
     from moprl.planning.planner import ParetoPath
+
+
+class _Trained(Protocol):
+    """What :func:`train_for` reads of a run: per subtask, how its training stopped."""
+
+    @property
+    def training(self) -> Mapping[str, Mapping[str, Any]]: ...
+
+
+R = TypeVar("R", bound=_Trained)
 
 
 def _dijkstra(n: int, adjacency: list[list[tuple[int, float]]],
@@ -104,3 +115,37 @@ def target_gains(paths: Sequence[ParetoPath], target: float) -> list[dict[str, A
         out.append({"success": p.success, "cost": p.cost, "subtasks": list(p.subtasks),
                     "weak": weak, "at_target": raised, "gain": raised - p.success})
     return out
+
+
+def train_for(domain: Domain, formula: str,
+              train: Callable[[list[str]], R]) -> tuple[R, list[str]]:
+    """Train what ``formula`` can use, and the ways round what could not be trained.
+
+    First the subtasks on the task's cheapest ways under the prior that every subtask
+    succeeds at its step cap (:func:`useful_subtasks`); then, as long as some of them
+    stopped at their cap of steps below the target (the run's ``training[name]
+    ["stopped"] == "cap"``), the useful subtasks of the model without those, until no
+    new one appears. A single subtask a seed cannot learn would otherwise leave the
+    task without a path although a detour exists (PointMaze, seed 4: ``r3c1->r3c4`` at
+    0 after 300,000 steps, while ``F b`` can go by ``a``).
+
+    :param domain: the domain (its subtasks, their step caps and letters).
+    :param formula: the task (LTLf over the domain's atoms).
+    :param train: trains the given subtask names into one run (those trained before
+        are kept) and returns it.
+    :returns: the last run ``train`` returned and the names trained for the task
+        (``train`` is called with an empty list when no sequence of subtasks satisfies
+        the task).
+    """
+    prior = {s.name: (1.0, float(s.max_steps)) for s in domain.subtasks}
+    names = useful_subtasks(hlm_from_domain(domain, prior), formula)
+    missed: set[str] = set()
+    while True:
+        run = train(names)
+        missed |= {n for n in names if run.training.get(n, {}).get("stopped") == "cap"}
+        more = [n for n in useful_subtasks(hlm_from_domain(
+            domain, {k: v for k, v in prior.items() if k not in missed}), formula)
+            if n not in names]
+        if not more:
+            return run, names
+        names = names + more
