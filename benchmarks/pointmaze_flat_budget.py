@@ -15,9 +15,7 @@ CPU seconds, the failures.
 from __future__ import annotations
 
 import argparse
-import multiprocessing
 import time
-from concurrent.futures import ProcessPoolExecutor
 from typing import Any
 
 
@@ -31,15 +29,14 @@ def main() -> None:
     p.add_argument("--workers", type=int, default=2)
     args = p.parse_args()
     from moprl.domains.pointmaze import MAZES, PHI, require_robotics
+    from moprl.learning.train import forked_map
 
     require_robotics()
     budgets = [int(x) for x in args.steps.split(",")]
     jobs = [(MAZES["pointmaze-large"], PHI[args.task], n, args.seed, args.episodes, mode)
             for n in budgets for mode in ("flat", "shaped")]
     t = time.perf_counter()
-    ctx = multiprocessing.get_context("fork")
-    with ProcessPoolExecutor(max(1, args.workers), mp_context=ctx) as pool:
-        rows = list(pool.map(_one, jobs))
+    rows = list(forked_map(_one, jobs, args.workers))
     print(f"| task | seed | mode | steps | success ({args.episodes}) | cost | "
           "training CPU s | failures |")
     print("|---|---:|---|---:|---:|---:|---:|---|")

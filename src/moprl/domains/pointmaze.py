@@ -408,7 +408,9 @@ class PointMazeEpisodes:
                                        ).reshape(-1, 2)
         self._cache: dict[str, tuple[NDArray[Any], ...]] = {}
 
-    def _set(self, i: int, pos: NDArray[np.float64], vel: NDArray[np.float64]) -> None:
+    def _set(self, i: int | NDArray[np.int64], pos: NDArray[np.float64],
+             vel: NDArray[np.float64]) -> None:
+        """Put ball(s) ``i`` at ``pos`` with ``vel``, the clock and the rest zeroed."""
         self.state[i] = 0.0
         self.pos[i], self.vel[i] = pos, vel
 
@@ -424,8 +426,7 @@ class PointMazeEpisodes:
         else:
             pos = self._centres[at.start] + _disk(self.rng, k, PLACE_RADIUS)
             vel = _disk(self.rng, k, self.domain.arrive_speed)
-        self.state[idx] = 0.0
-        self.pos[idx], self.vel[idx] = pos, vel
+        self._set(idx, pos, vel)
 
     def step(self, actions: NDArray[np.float64], active: NDArray[np.bool_]) -> NDArray[np.bool_]:
         """PointMaze's step for each active ball: clip the action to ``[-1, 1]`` and the

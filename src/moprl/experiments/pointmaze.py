@@ -25,11 +25,9 @@ from __future__ import annotations
 
 import json
 import math
-import multiprocessing
 import os
 import time
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -39,6 +37,7 @@ from moprl.domains.pointmaze import MAZES, PHI, Maze, PointMazeDomain
 from moprl.experiments.rooms import ROOMS_CONFIG
 from moprl.learning.config import PpoConfig
 from moprl.learning.domain_run import DomainRun
+from moprl.learning.train import forked_map
 from moprl.pipeline import evaluate_paths, plan_task, run_model
 from moprl.planning.select import train_for
 
@@ -173,7 +172,7 @@ def pointmaze_benchmark(out: str | Path, *, maze: str = "pointmaze-large",
                  "shaped" if method == "flat-shaped" else "flat")
                 for method, task, n, _ in flat_jobs]
         for (method, task, n, given), (rec, wall) in zip(
-                flat_jobs, _side_by_side(_flat_timed, jobs, workers), strict=True):
+                flat_jobs, forked_map(_flat_timed, jobs, workers), strict=True):
             done({"method": method, "maze": maze, "task": task, "seed": seed,
                   "formula": forms[task], **rec, "capped": n < given}, wall)
     return records
@@ -236,15 +235,6 @@ def _flat_timed(job: tuple[Any, ...]) -> tuple[dict[str, Any], float]:
     t0 = time.perf_counter()
     rec = flat_baseline(*job)
     return rec, time.perf_counter() - t0
-
-
-def _side_by_side(fn: Callable[[Any], Any], jobs: Sequence[Any], workers: int) -> list[Any]:
-    """``fn`` over ``jobs`` in up to ``workers`` forked processes (in order)."""
-    if workers <= 1 or len(jobs) <= 1:
-        return [fn(j) for j in jobs]
-    ctx = multiprocessing.get_context("fork")
-    with ProcessPoolExecutor(min(workers, len(jobs)), mp_context=ctx) as pool:
-        return list(pool.map(fn, jobs))
 
 
 def _moprl(view: DomainRun, formula: str, seed: int, episodes: int,

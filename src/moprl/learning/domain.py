@@ -22,11 +22,10 @@ the grid's crops with features made for them.
 
 from __future__ import annotations
 
+import functools
 import math
-import multiprocessing
 import time
 from collections.abc import Callable, Iterable, Sequence
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -56,7 +55,7 @@ from moprl.learning.target import (
     target_episodes,
     target_goal,
 )
-from moprl.learning.train import EXTEND_SEED, subtask_seed
+from moprl.learning.train import EXTEND_SEED, forked_map, subtask_seed
 from moprl.learning.vecenv import BatchVecEnv
 
 numerics.configure_torch()  # pinned numerics: one torch thread, no oneDNN
@@ -398,16 +397,10 @@ def train_domain(domain: Domain, out: str | Path, steps: int, seed: int = 0, *,
 
         _WORKER_DOMAIN = domain
         try:
-            if workers <= 1 or len(todo) <= 1:
-                for i in todo:
-                    keep(i, _train_one(i, steps, seed, episodes, config))
-            else:
-                ctx = multiprocessing.get_context("fork")
-                with ProcessPoolExecutor(min(workers, len(todo)), mp_context=ctx) as pool:
-                    futures = {i: pool.submit(_train_one, i, steps, seed, episodes, config)
-                               for i in todo}
-                    for i in todo:
-                        keep(i, futures[i].result())
+            one = functools.partial(_train_one, steps=steps, seed=seed, episodes=episodes,
+                                    config=config)
+            for i, got in zip(todo, forked_map(one, todo, workers), strict=True):
+                keep(i, got)
         finally:
             _WORKER_DOMAIN = None
         run.save()

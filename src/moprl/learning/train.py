@@ -693,6 +693,20 @@ def worker_context() -> Any:
     return ctx
 
 
+def forked_map(fn: Callable[[Any], Any], jobs: Sequence[Any], workers: int) -> Iterator[Any]:
+    """``fn`` over ``jobs``, in order, in up to ``workers`` forked processes (here when
+    ``workers <= 1`` or there is one job); results are yielded as they come, in
+    order. Forked, not spawned: the children inherit what the caller built (a
+    domain's MuJoCo model, a module-level handle) instead of rebuilding it. Callers
+    fork before they start threads of their own."""
+    if workers <= 1 or len(jobs) <= 1:
+        yield from map(fn, jobs)
+        return
+    ctx = mp.get_context("fork")
+    with ProcessPoolExecutor(min(workers, len(jobs)), mp_context=ctx) as pool:
+        yield from pool.map(fn, jobs)
+
+
 def start_local_workers() -> None:
     """Start the local workers' fork server now (where there is one): its imports
     (about 1.5 s) then overlap the caller's own start-up instead of following it.
