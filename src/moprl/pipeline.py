@@ -60,8 +60,8 @@ def run_model(run: TrainedRun, conditioned: bool = True,
         pair measurement made.
     :param on_progress: ``(what, done, total)`` for each pair measured
         (:mod:`moprl.progress`; nothing when the counts are read back).
-    :param workers: (a grid run) processes measuring the pairs (``None``: one per
-        core; the counts do not depend on it).
+    :param workers: processes measuring the pairs (``None``: one per core; the counts
+        do not depend on it).
     """
     stats = run.stats_pairs()
     if not run.statistics:  # nothing to plan with: not "unsatisfiable"

@@ -154,3 +154,23 @@ def test_without_fresh_starts_the_start_vertex_subtasks_are_still_measured(
     counts = domain_pair_counts(run, 60, fresh=False)
     assert [(c.first, c.second) for c in counts] == [
         (FRESH, "start->a"), ("start->a", "a->b"), ("a->b", "b->c")]
+
+
+def test_workers_measure_the_same_counts(tmp_path: Path) -> None:
+    """Each simulation has its own seed: forked workers give the counts one process
+    gives, in the same order, and the same environment steps."""
+    import shutil
+
+    from moprl.learning.domain import train_domain
+    from moprl.learning.domain_run import load_domain_run
+
+    run = train_domain(Energy(), tmp_path / "run", 2000, 0, episodes=50)
+    shutil.copytree(tmp_path / "run", tmp_path / "copy")
+    one: list[int] = []
+    two: list[int] = []
+    alone = domain_pair_counts(run, 90, on_steps=one.append, workers=1)
+    forked = domain_pair_counts(load_domain_run(Energy(), tmp_path / "copy"), 90,
+                                on_steps=two.append, workers=2)
+    assert forked == alone and two == one and len(one) == 5  # 3 alone, 2 chained
+    assert (tmp_path / "copy" / PAIRS_FILE).read_text() == \
+        (tmp_path / "run" / PAIRS_FILE).read_text()

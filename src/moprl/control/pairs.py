@@ -64,7 +64,7 @@ from moprl.io import atomic_write_text, cache_dir, dumps_json, parse_json, read_
 from moprl.learning.config import require_learning
 from moprl.learning.domain_run import DomainRun
 from moprl.learning.store import Run, load_grid_run
-from moprl.learning.train import watch_parent, worker_context, worker_count
+from moprl.learning.train import forked_map, watch_parent, worker_context, worker_count
 from moprl.progress import OnProgress, counted
 from moprl.subtasks.spec import Subtask, obstacle_rooms
 from moprl.tasks.automaton import Dfa
@@ -438,7 +438,8 @@ def lead_ins(pairs: Sequence[tuple[str, str]], first: str) -> list[str]:
 
 def domain_pair_counts(run: DomainRun, episodes: int = PAIR_EPISODES, *, fresh: bool = True,
                        on_steps: Callable[[int], None] | None = None,
-                       on_progress: OnProgress | None = None) -> list[PairCount]:
+                       on_progress: OnProgress | None = None,
+                       workers: int | None = 1) -> list[PairCount]:
     """:func:`pair_counts` for a domain run: every usable subtask from a fresh start
     and every chained pair (:func:`domain_dependent_pairs`), measured with the run's
     policies by the controller (:func:`~moprl.control.controller.simulate_domain`)
@@ -459,6 +460,9 @@ def domain_pair_counts(run: DomainRun, episodes: int = PAIR_EPISODES, *, fresh: 
         subtask from the domain's initial state, so they are measured from it).
     :param on_steps: called with the environment steps of each measurement made, the
         lead-ins' included (nothing when the counts are read back from ``pairs.json``).
+    :param workers: processes measuring side by side (``None``: one per core), forked
+        from this one; every simulation has its own seed, so the counts do not depend
+        on it.
     """
     subs = run.subtasks
     usable = [n for n in subs if n in run.statistics and run.statistics[n].success > 0
@@ -472,47 +476,65 @@ def domain_pair_counts(run: DomainRun, episodes: int = PAIR_EPISODES, *, fresh: 
     weights = {n: run.weights[n].sha256 for n in sorted(
         {n for pair in wanted for n in pair if n != FRESH}
         | {w for ws in leads.values() for w in ws})}
-    dfa = _never_deciding()
+    def jobs(first: str, second: str) -> list[tuple[tuple[str, ...], int, int]]:
+        """The simulations of one count: (path, episodes, seed) each."""
+        if first == FRESH:
+            return [((second,), episodes, pair_seed(run.seed, first, second))]
+        ws = leads[first]
+        if not ws:
+            return [((first, second), episodes, pair_seed(run.seed, first, second))]
+        return [((w, first, second), n, pair_seed(run.seed, f"{w}\0{first}", second))
+                for i, w in enumerate(ws)
+                if (n := episodes // len(ws) + (i < episodes % len(ws)))]
 
     def measure() -> list[PairCount]:
         require_learning("measuring consecutive subtasks with the run's policies")
-        from moprl.learning.domain import load_policies
-
-        out = []
-        for first, second in counted(wanted, MEASURING, len(wanted), on_progress):
-            runs: list[tuple[list[str], int, int]] = []  # (path, episodes, seed)
-            if first == FRESH:
-                runs.append(([second], episodes, pair_seed(run.seed, first, second)))
-            elif not leads[first]:
-                runs.append(([first, second], episodes, pair_seed(run.seed, first, second)))
-            else:
-                ws = leads[first]
-                for i, w in enumerate(ws):
-                    n = episodes // len(ws) + (i < episodes % len(ws))
-                    if n:
-                        runs.append(([w, first, second], n,
-                                     pair_seed(run.seed, f"{w}\0{first}", second)))
-            started = completed = steps = 0
-            for names, n, s in runs:
-                path = [subs[p] for p in names]
-                policies = load_policies(run, names, s)
-                caps = [p.max_steps for p in path]
-                # a path from the controller's start vertex starts as the controller does
-                placed = path[0].start != run.domain.start
-                sim = simulate_domain(run.domain, path, policies, dfa, n, s,
-                                      subtask_caps=caps, max_steps=sum(caps),
-                                      from_first=placed)
-                st, done = sim.stage_rates(len(path))[-1]
-                started, completed = started + st, completed + done
-                steps += sim.last_stage_steps(len(path))
-                if on_steps is not None:
-                    on_steps(int(sim.steps.sum()))
-            out.append(PairCount(first, second, started, completed, steps))
-        return out
+        per_pair = [jobs(first, second) for first, second in wanted]
+        flat = [job for js in per_pair for job in js]
+        _DOMAIN_RUN[:] = [run]  # what the forked workers measure with
+        try:
+            results = iter(forked_map(_simulate_domain_job, flat, worker_count(workers)))
+            out = []
+            for (first, second), js in counted(list(zip(wanted, per_pair, strict=True)),
+                                               MEASURING, len(wanted), on_progress):
+                started = completed = steps = 0
+                for _ in js:
+                    st, done, last, total = next(results)
+                    started, completed, steps = started + st, completed + done, steps + last
+                    if on_steps is not None:
+                        on_steps(total)
+                out.append(PairCount(first, second, started, completed, steps))
+            return out
+        finally:
+            _DOMAIN_RUN.clear()
 
     return _kept(run.path / PAIRS_FILE, None, episodes, run.seed, wanted, weights, measure,
                  max_steps=max(subs[n].max_steps for n in usable), need_steps=True,
                  rule=DOMAIN_RULE)
+
+
+#: The domain run the pair simulations measure with (set around a measurement, read by
+#: the forked workers).
+_DOMAIN_RUN: list[DomainRun] = []
+
+
+def _simulate_domain_job(job: tuple[tuple[str, ...], int, int]) -> tuple[int, int, int, int]:
+    """One simulation of a domain's pair measurement: ``(path, episodes, seed)`` ->
+    (episodes that started its last subtask, that completed it, the last subtask's
+    steps in those, all environment steps)."""
+    from moprl.learning.domain import load_policies
+
+    run = _DOMAIN_RUN[0]
+    names, n, s = job
+    path = [run.subtasks[p] for p in names]
+    policies = load_policies(run, list(names), s)
+    caps = [p.max_steps for p in path]
+    # a path from the controller's start vertex starts as the controller does
+    placed = path[0].start != run.domain.start
+    sim = simulate_domain(run.domain, path, policies, _never_deciding(), n, s,
+                          subtask_caps=caps, max_steps=sum(caps), from_first=placed)
+    started, completed = sim.stage_rates(len(path))[-1]
+    return started, completed, sim.last_stage_steps(len(path)), int(sim.steps.sum())
 
 
 def pair_success(counts: Sequence[PairCount]) -> dict[tuple[str, str], float]:

@@ -51,7 +51,7 @@ def measure_pairs(run: TrainedRun, episodes: int, *, fresh: bool = True,
     :param on_steps: called with the environment steps of each measurement made (a
         domain's run; the grid's counts none).
     :param on_progress: ``(what, done, total)`` per pair measured.
-    :param workers: processes measuring a grid run's pairs (``None``: one per core).
+    :param workers: processes measuring the pairs (``None``: one per core).
     """
     raise _unknown(run)
 
@@ -68,7 +68,7 @@ def _(run: DomainRun, episodes: int, *, fresh: bool = True,
       on_steps: Callable[[int], None] | None = None, on_progress: OnProgress | None = None,
       workers: int | None = None) -> list[PairCount]:
     return domain_pair_counts(run, episodes, fresh=fresh, on_steps=on_steps,
-                              on_progress=on_progress)
+                              on_progress=on_progress, workers=workers)
 
 
 @singledispatch
