@@ -141,7 +141,10 @@ def main(out: str = "runs/minigrid-four-rooms", steps: int = 12_000, seed: int =
     run = train_domain(domain(), out, steps, seed, episodes=episodes, config=config,
                        on_subtask=lambda n, st, t: print(f"{n}: success {st.success:.3f}, "
                                                          f"cost {st.cost}, {t:.1f} s"))
-    plan = plan_task(run, TASK, run_model(run, pair_episodes=episodes))
+    # four times the episodes per chained pair, as moprl's default (2,400 against 600):
+    # the plan multiplies four measured factors, and with 300 each their own noise
+    # (0.953 planned once for 0.933 true) is as large as the measurement's
+    plan = plan_task(run, TASK, run_model(run, pair_episodes=4 * episodes))
     if not plan.satisfiable:
         raise SystemExit(plan.explain())
     for p in plan.paths:

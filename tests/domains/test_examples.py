@@ -76,9 +76,10 @@ def test_minigrid_four_rooms_end_to_end(tmp_path: Path) -> None:
                            "d_tl_tr->goal"]
     assert rep["measured"]["success"] >= 0.75
     assert rep["measured"]["failures"]["task violated"] == 0
-    assert rep["estimate_inside_clopper_pearson"] or \
-        abs(rep["measured"]["success"] - rep["estimated"]["success"]) < 0.05
+    # pairs after a real predecessor, 1,200 episodes each: 0.936 planned, 0.917 measured
+    # over 300 episodes, [0.879, 0.945] (0.933 over 3,000)
+    assert rep["estimate_inside_clopper_pearson"]
     # the costs conditioned on the hand-over (each doorway's place starts face any way):
-    # planned 45.8 against 40.2 measured with the estimates' own costs, 41.0 now
+    # planned 45.8 against 40.2 measured with the estimates' own costs, 40.8 now
     est, meas = rep["estimated"]["cost"], rep["measured"]["cost"]
     assert abs(est - meas) <= 0.06 * meas, (est, meas)
