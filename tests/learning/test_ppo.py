@@ -15,6 +15,7 @@ import torch
 
 from moprl.errors import MoprlError
 from moprl.learning.config import PpoConfig, lr_fraction
+from moprl.learning.features import crop_features
 from moprl.learning.ppo import (
     ActionScorerPolicy,
     OneHotCrop,
@@ -25,7 +26,6 @@ from moprl.learning.ppo import (
     policy_actions,
     shield_logits,
     train_policy,
-    window_features,
 )
 from moprl.subtasks import Subtask, generate
 from moprl.subtasks.env import THESIS_REWARDS
@@ -146,12 +146,11 @@ def _features_batch(sub: Subtask, crops: np.ndarray, shield: bool) -> np.ndarray
 def test_window_features_by_hand() -> None:
     """The one-hot window around the agent, cell by cell, walls beyond the crop."""
     rng = np.random.default_rng(3)
-    idx = torch.as_tensor(rng.integers(0, 7, (5, 6, 7)))
+    idx = rng.choice([0, 1, 2, 3, 4, 6, 7], (5, 6, 7))  # every code but the agent's
     agents = [(0, 0), (5, 6), (2, 3), (0, 6), (4, 1)]  # corners, edges, inside
     for b, (y, x) in enumerate(agents):
         idx[b, y, x] = int(CellCode.AGENT)
-    flat = torch.tensor([y * 7 + x for y, x in agents])
-    got = window_features(idx, flat, 2, 8).reshape(5, 5, 5, 8).argmax(-1)
+    got = crop_features(idx, num_codes=8, radius=2).reshape(5, 5, 5, 8).argmax(-1)
     for b, (y, x) in enumerate(agents):
         for dy in range(-2, 3):
             for dx in range(-2, 3):

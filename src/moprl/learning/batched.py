@@ -43,15 +43,12 @@ from moprl.errors import MoprlError
 from moprl.learning.blas import stacked_affine
 from moprl.learning.config import PpoConfig, lr_fraction
 from moprl.learning.curves import curve_row
+from moprl.learning.features import ACTION_FEATURES, crop_features
 from moprl.learning.ppo import (
-    ACTION_FEATURES,
     SCORE_GAIN,
-    action_features,
-    agent_index,
     crop_distances,
     make_policy,
     shield_logits,
-    window_features,
 )
 from moprl.learning.store import SubtaskStats
 from moprl.subtasks.env import SubtaskBatch
@@ -64,10 +61,11 @@ VF_COEF = 0.5
 MAX_GRAD_NORM = 0.5
 
 
-def batched_features(obs: torch.Tensor, dist: torch.Tensor, radius: int,
+def batched_features(obs: NDArray[np.uint8] | torch.Tensor, dist: torch.Tensor, radius: int,
                      num_codes: int, shield: bool = False) -> torch.Tensor:
     """:class:`~moprl.learning.ppo.OneHotCrop`'s features (window and per-action
-    features, no crop) for crops of one shape with one distance map per crop.
+    features, no crop) for crops of one shape with one distance map per crop
+    (:func:`~moprl.learning.features.crop_features`).
 
     :param obs: ``(N, h, w)`` cell codes.
     :param dist: ``(N, h + 2, w + 2)`` padded distances to each crop's goal.
@@ -76,11 +74,9 @@ def batched_features(obs: torch.Tensor, dist: torch.Tensor, radius: int,
     :param shield: the shield's risk (``PpoConfig.shield``).
     :return: ``(N, (2r+1)^2 * num_codes + 16)`` float features.
     """
-    idx = obs.long().clamp(0, num_codes - 1)
-    agent = agent_index(idx)
-    feats = [window_features(idx, agent, radius, num_codes)] if radius > 0 else []
-    feats.append(action_features(idx, agent, dist, shield))
-    return torch.cat(feats, dim=1)
+    return torch.from_numpy(crop_features(np.asarray(obs), num_codes=num_codes,
+                                          radius=radius, distance=dist.numpy(),
+                                          shield=shield))
 
 
 def padded_distances(world: World, subtask: Subtask) -> torch.Tensor:
@@ -259,8 +255,7 @@ def train_stacked(world: World, subtasks: Sequence[Subtask], steps: int, seeds: 
     rngs = [np.random.default_rng([int(sd), 7]) for sd in seeds]
 
     def features(obs: NDArray[np.uint8]) -> torch.Tensor:  # (K*E, h, w) -> (K, E, F)
-        f = batched_features(torch.as_tensor(obs), dist_rows, config.window, config.codes,
-                             config.shield)
+        f = batched_features(obs, dist_rows, config.window, config.codes, config.shield)
         return f.reshape(k, e, -1)
 
     obs_now = features(np.concatenate([env.observe() for env in envs]))
@@ -447,8 +442,8 @@ def estimate_stacked(model: _Stacked, world: World, subtasks: Sequence[Subtask],
         slot = torch.as_tensor(np.concatenate([np.arange(c) for c in counts]))
         obs = np.concatenate([b.view.observe(b.core, x) for b, x in zip(batches, live,
                                                                          strict=True)])
-        feats = batched_features(torch.as_tensor(obs), dist[owner], config.window,
-                                 config.codes, config.shield)  # only the unfinished episodes
+        feats = batched_features(obs, dist[owner], config.window, config.codes,
+                                 config.shield)  # only the unfinished episodes
         padded = torch.zeros(model.k, int(counts.max()), feats.shape[1])  # padding ignored
         padded[row_of[owner], slot] = feats
         logits = model.logits(padded).numpy()
@@ -521,7 +516,7 @@ def _clip_per_policy(model: _Stacked, max_norm: float) -> None:
 def _export(model: _Stacked, i: int, world: World, subtask: Subtask, config: PpoConfig,
             ) -> Any:
     """Policy ``i`` of the stack as the SB3 policy :func:`make_policy` builds."""
-    policy = make_policy(world, subtask, config)
+    policy = make_policy(world, subtask, config, loading=True)
     policy.load_state_dict(export_state(model, i, world, subtask))
     policy.set_training_mode(False)
     return policy

@@ -66,7 +66,7 @@ def load_policy(run: Run, name: str, config: PpoConfig | None = None) -> ActorCr
     sub = _subtask(run, name)
     cfg = config if config is not None else run_config(run)
     weights = verify_weights(run.path, sub.name, run.manifest)
-    policy = make_policy(run.world, sub, cfg)
+    policy = make_policy(run.world, sub, cfg, loading=True)
     try:
         policy.load_state_dict(load_file(str(weights)))
     except (SafetensorError, RuntimeError, KeyError, ValueError, OSError) as exc:

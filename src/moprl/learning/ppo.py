@@ -96,6 +96,7 @@ from moprl.defaults import SUBTASK_STEPS
 from moprl.learning.blas import use_openblas
 from moprl.learning.config import PpoConfig, lr_fraction
 from moprl.learning.curves import curve_row
+from moprl.learning.features import ACTION_FEATURES, crop_features
 from moprl.learning.store import SubtaskStats
 from moprl.learning.vecenv import BatchVecEnv, SubtaskVecEnv
 from moprl.subtasks.env import (
@@ -105,7 +106,7 @@ from moprl.subtasks.env import (
     in_area_mask,
 )
 from moprl.subtasks.spec import Subtask
-from moprl.world.core import MOVES, CellCode, WorldBatch
+from moprl.world.core import WorldBatch
 from moprl.world.spec import Cell, World
 
 numerics.configure_torch()  # pinned numerics: one torch thread, no oneDNN
@@ -160,95 +161,13 @@ class OneHotCrop(BaseFeaturesExtractor):
             self.register_buffer("distance", nn.functional.pad(d, (1, 1, 1, 1), value=far + 1))
 
     def forward(self, observations: torch.Tensor) -> torch.Tensor:
-        idx = observations.long().clamp_(0, self.num_codes - 1)
-        feats = [nn.functional.one_hot(idx, self.num_codes).flatten(1).float()] \
-            if self.crop else []
-        agent = agent_index(idx)
-        if self.radius > 0:
-            feats.append(window_features(idx, agent, self.radius, self.num_codes))
-        if self.action_features:
-            dist: torch.Tensor = self.distance  # type: ignore[assignment]
-            feats.append(action_features(idx, agent, dist, self.shield))
-        return torch.cat(feats, dim=1)
+        dist: torch.Tensor | None = self.distance if self.action_features else None  # type: ignore[assignment]
+        return torch.from_numpy(crop_features(
+            observations.detach().numpy().astype(np.int64), num_codes=self.num_codes,
+            radius=self.radius, distance=None if dist is None else dist.numpy(),
+            crop=self.crop, shield=self.shield))
 
 
-def agent_index(idx: torch.Tensor) -> torch.Tensor:
-    """Row-major index of the agent's cell in each ``(h, w)`` crop of ``idx``."""
-    return (idx == int(CellCode.AGENT)).flatten(1).float().argmax(dim=1)
-
-
-def window_features(idx: torch.Tensor, agent: torch.Tensor, radius: int, num_codes: int,
-                    ) -> torch.Tensor:
-    """One-hot codes of the ``(2r+1) x (2r+1)`` window around the agent (walls beyond
-    the crop)."""
-    b, _, w = idx.shape
-    r = radius
-    padded = nn.functional.pad(idx, (r, r, r, r), value=int(CellCode.WALL))
-    offsets = torch.arange(2 * r + 1)
-    ys = (agent // w)[:, None, None] + offsets[None, :, None]  # b, k, 1
-    xs = (agent % w)[:, None, None] + offsets[None, None, :]  # b, 1, k
-    window = padded[torch.arange(b)[:, None, None], ys, xs].reshape(b, -1)
-    return nn.functional.one_hot(window, num_codes).flatten(1).float()
-
-
-def action_features(idx: torch.Tensor, agent: torch.Tensor, dist: torch.Tensor,
-                    shield: bool = False) -> torch.Tensor:
-    """Risk, progress, blocked and leave for each of the four moves (see
-    :class:`OneHotCrop`).
-
-    :param idx: ``(b, h, w)`` cell codes.
-    :param agent: the agent's row-major cell per crop.
-    :param dist: the padded ``(h + 2, w + 2)`` distances to the goal, one map for
-        all crops or ``(b, h + 2, w + 2)`` one per crop.
-    :param shield: the shield's risk (``PpoConfig.shield``): a cell an obstacle holds
-        now also has the chance that it moves away and a neighbouring obstacle enters
-        it (half of each neighbour's ``1 / (free neighbours + 1)``: the order in which
-        the obstacles move is not observed, and the neighbour enters only if it moves
-        second). Without it such a cell has risk 0 unless its obstacle cannot move,
-        and a policy trained to a target spends most of its failures there (four
-        rooms, seed 1: 40-70% of the collisions of the subtasks at their cap).
-    """
-    b, _, w = idx.shape
-
-    def cross(x: torch.Tensor) -> torch.Tensor:  # sum over the 4 neighbours, padded
-        p = nn.functional.pad(x, (1, 1, 1, 1))
-        return p[:, :-2, 1:-1] + p[:, 2:, 1:-1] + p[:, 1:-1, :-2] + p[:, 1:-1, 2:]
-
-    obstacle = (idx == int(CellCode.OBSTACLE)).float()
-    enterable = (idx == int(CellCode.FLOOR)).float()
-    free_nbrs = cross(enterable)
-    moves_in = torch.where(free_nbrs > 0, obstacle / free_nbrs.clamp(min=1.0), 0.0)
-    stays = obstacle * (free_nbrs == 0).float()
-    risk = enterable * cross(moves_in) + stays
-    if shield:
-        vacated = 0.5 * cross(obstacle / (free_nbrs + 1.0))
-        risk = risk + obstacle * (1.0 - stays) * vacated.clamp(max=1.0)
-    risk = risk.clamp(max=1.0)
-    risk = nn.functional.pad(risk, (1, 1, 1, 1))
-    wall = nn.functional.pad((idx == int(CellCode.WALL)).float(), (1, 1, 1, 1))
-    excluded = (idx == int(CellCode.OUTSIDE)).float()
-    outside = nn.functional.pad(excluded, (1, 1, 1, 1), value=1.0)
-    rows = torch.arange(b)
-    per_crop = dist.dim() == 3
-
-    def at(y: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
-        return dist[rows, y, x] if per_crop else dist[y, x]
-
-    ay, ax = agent // w + 1, agent % w + 1
-    here = at(ay, ax)
-    out = []
-    for dx, dy in MOVES:
-        ty, tx = ay + dy, ax + dx
-        blocked = wall[rows, ty, tx]
-        leave = outside[rows, ty, tx]
-        there = torch.where(blocked > 0, here, at(ty, tx))
-        progress = (here - there).clamp(-1.0, 1.0) * (1.0 - leave) - leave
-        out.append(torch.stack([risk[rows, ty, tx], progress, blocked, leave], dim=1))
-    return torch.cat(out, dim=1)
-
-
-#: Features per action appended by :class:`OneHotCrop` (risk, progress, blocked, leave).
-ACTION_FEATURES = 4
 #: Gain of the shared per-action score weights: Adam moves a weight by about the
 #: learning rate per update whatever its scale, so the gain sets how fast the
 #: per-action features can become decisive.
@@ -363,25 +282,38 @@ def observation_space(subtask: Subtask) -> spaces.Box:
 
 
 def extractor_kwargs(world: World, subtask: Subtask, config: PpoConfig,
-                     avoid: frozenset[Cell] = frozenset()) -> dict[str, Any]:
-    """Keyword arguments of :class:`OneHotCrop` for a subtask under ``config``."""
+                     avoid: frozenset[Cell] = frozenset(), *, loading: bool = False,
+                     ) -> dict[str, Any]:
+    """Keyword arguments of :class:`OneHotCrop` for a subtask under ``config``.
+
+    :param loading: the weights are loaded next, and with them the distance map the
+        policy was trained with (a buffer of the state dict), so a placeholder of the
+        crop's size stands in for it (computing it builds the world's tables: about
+        10 ms a policy).
+    """
     out: dict[str, Any] = {"radius": config.window, "crop": config.crop_features,
                            "num_codes": config.codes}
     if config.action_features:
-        out["distance"] = crop_distances(world, subtask, avoid)
+        _, _, w, h = subtask.area
+        out["distance"] = [0.0] * (w * h) if loading else crop_distances(world, subtask, avoid)
         if config.shield:
             out["shield"] = True
     return out
 
 
-def make_policy(world: World, subtask: Subtask, config: PpoConfig) -> ActorCriticPolicy:
+def make_policy(world: World, subtask: Subtask, config: PpoConfig, *, loading: bool = False,
+                ) -> ActorCriticPolicy:
     """A fresh policy network of the architecture PPO trains (for loading weights),
-    its products by OpenBLAS (:func:`~moprl.learning.blas.use_openblas`)."""
+    its products by OpenBLAS (:func:`~moprl.learning.blas.use_openblas`).
+
+    :param loading: a state dict is loaded into it next (:func:`extractor_kwargs`).
+    """
     cls = ActionScorerPolicy if config.action_features else ActorCriticPolicy
     policy = cls(observation_space(subtask), spaces.Discrete(4),
                  lr_schedule=lambda _: config.learning_rate, net_arch=list(config.net_arch),
                  features_extractor_class=OneHotCrop,
-                 features_extractor_kwargs=extractor_kwargs(world, subtask, config))
+                 features_extractor_kwargs=extractor_kwargs(world, subtask, config,
+                                                            loading=loading))
     use_openblas(policy)
     return policy
 
