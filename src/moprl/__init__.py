@@ -25,6 +25,10 @@ from moprl import numerics as _numerics
 with _contextlib.suppress(_numerics.NumericsError):  # reported where it matters (CLI: 2)
     _numerics.pin()
 
+from moprl import memory as _memory  # noqa: E402
+
+_memory.keep_freed_memory()  # freed blocks reused, not unmapped (moprl.memory)
+
 # Lazy imports: gymnasium is imported where the environments are registered.
 
 __version__ = "0.2.0"

@@ -136,6 +136,42 @@ def test_the_shield_never_takes_a_riskier_move(seed: int, n_obstacles: int) -> N
     assert not taken[False, True].all()  # the test can tell
 
 
+@pytest.mark.parametrize("shield", [False, True])
+def test_policy_actions_are_sb3s_distribution_draws(shield: bool) -> None:
+    """``policy_actions`` takes the actions SB3's ``get_distribution().get_actions()``
+    takes, sampled and greedy, and leaves torch's random stream where SB3 leaves it
+    (the controller's later draws depend on it); the thesis policy (no action head)
+    too."""
+    sub = SUBS["d3->g"]
+    rng = np.random.default_rng(4)
+    from moprl.subtasks.env import area_static_codes
+
+    crops = np.repeat(area_static_codes(WORLD, sub)[None], 400, axis=0)
+    free = np.argwhere(crops[0] == int(CellCode.FLOOR))
+    for crop in crops:
+        cells = free[rng.choice(len(free), 6, replace=False)]
+        crop[tuple(cells[0])] = CellCode.AGENT
+        for c in cells[1:]:
+            crop[tuple(c)] = CellCode.OBSTACLE
+    for config in (replace(PpoConfig(), shield=shield), PpoConfig.preset("thesis")):
+        torch.manual_seed(7)
+        policy = make_policy(WORLD, sub, config)
+        with torch.no_grad():  # logits far from uniform, some masked with the shield
+            for p in policy.parameters():
+                p.add_(torch.randn_like(p))
+        for deterministic in (False, True):
+            torch.manual_seed(11)
+            with torch.no_grad():
+                want = policy.get_distribution(torch.as_tensor(crops, dtype=torch.float32)
+                                               ).get_actions(deterministic=deterministic)
+            after = torch.rand(3)
+            torch.manual_seed(11)
+            got = policy_actions(policy, crops, deterministic)
+            assert np.array_equal(got, want.numpy())
+            assert torch.equal(torch.rand(3), after)
+            assert len(set(got.tolist())) > 1
+
+
 def _features_batch(sub: Subtask, crops: np.ndarray, shield: bool) -> np.ndarray:
     ext = OneHotCrop(observation_space(sub), distance=crop_distances(WORLD, sub), crop=False,
                      shield=shield)

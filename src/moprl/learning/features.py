@@ -93,9 +93,9 @@ def crop_features(codes: NDArray[np.integer], *, num_codes: int, radius: int,
     n, h, w = codes.shape
     idx = np.clip(codes, 0, num_codes - 1).astype(np.uint8)
     parts: list[NDArray[np.float32]] = []
-    values = np.arange(num_codes, dtype=np.uint8)
+    one_hot = np.eye(num_codes, dtype=np.float32)  # row c: code c
     if crop:
-        parts.append((idx.reshape(n, h * w, 1) == values).reshape(n, -1).astype(np.float32))
+        parts.append(np.take(one_hot, idx.reshape(n, h * w), axis=0).reshape(n, -1))
     if radius <= 0 and distance is None:
         return np.concatenate(parts, axis=1) if parts else np.zeros((n, 0), np.float32)
     pad = max(3, radius)
@@ -111,7 +111,7 @@ def crop_features(codes: NDArray[np.integer], *, num_codes: int, radius: int,
                             for dx in range(-radius, radius + 1)])
         window = np.take_along_axis(flat, centre[:, None] + offsets, axis=1)
         window[window == _BEYOND] = int(CellCode.WALL)
-        parts.append((window[:, :, None] == values).reshape(n, -1).astype(np.float32))
+        parts.append(np.take(one_hot, window, axis=0).reshape(n, -1))
     if distance is not None:
         parts.append(_action_features(flat, centre, wide, ay, ax, distance, shield))
     return np.concatenate(parts, axis=1)

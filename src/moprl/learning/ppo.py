@@ -87,7 +87,8 @@ from numpy.typing import NDArray
 from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.logger import Logger
-from stable_baselines3.common.policies import ActorCriticPolicy
+from stable_baselines3.common.distributions import CategoricalDistribution
+from stable_baselines3.common.policies import ActorCriticPolicy, BaseModel
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, MlpExtractor
 from torch import nn
 
@@ -439,10 +440,24 @@ def train_policy(world: World, subtask: Subtask, steps: int, seed: int,
 @torch.no_grad()
 def policy_actions(policy: ActorCriticPolicy, obs: np.ndarray, deterministic: bool,
                    ) -> np.ndarray:
-    """Actions of ``policy`` for a batch of crops (stochastic unless deterministic)."""
+    """Actions of ``policy`` for a batch of crops (stochastic unless deterministic).
+
+    For a discrete policy this is SB3's ``get_distribution(obs).get_actions()``
+    computed without building the distribution object (its argument checks cost as
+    much as the network): the same normalised logits, probabilities and
+    ``torch.multinomial`` draw, so the same actions and the same random stream
+    (``tests/learning/test_ppo.py`` compares them).
+    """
     tensor = torch.as_tensor(obs, dtype=torch.float32)
-    dist = policy.get_distribution(tensor)
-    actions: np.ndarray = dist.get_actions(deterministic=deterministic).numpy()
+    if not isinstance(policy.action_dist, CategoricalDistribution):
+        dist = policy.get_distribution(tensor)
+        out: np.ndarray = dist.get_actions(deterministic=deterministic).numpy()
+        return out.astype(np.int64)
+    features = BaseModel.extract_features(policy, tensor, policy.pi_features_extractor)
+    logits = policy.action_net(policy.mlp_extractor.forward_actor(features))
+    probs = torch.softmax(logits - logits.logsumexp(dim=-1, keepdim=True), dim=-1)
+    chosen = probs.argmax(dim=1) if deterministic else torch.multinomial(probs, 1, True)[:, 0]
+    actions: np.ndarray = chosen.numpy()
     return actions.astype(np.int64)
 
 
