@@ -25,7 +25,7 @@ from moprl import numerics as _numerics
 with _contextlib.suppress(_numerics.NumericsError):  # reported where it matters (CLI: 2)
     _numerics.pin()
 
-from moprl import memory as _memory  # noqa: E402
+from moprl import memory as _memory
 
 _memory.keep_freed_memory()  # freed blocks reused, not unmapped (moprl.memory)
 

@@ -169,6 +169,11 @@ def _grid_world_named(text: str) -> bool:
 
 
 def cmd_train(args: argparse.Namespace) -> int:
+    if args.backend == "local" and not args.print_config and args.world is not None \
+            and _grid_world_named(args.world):
+        from moprl.workers import start_local_workers
+
+        start_local_workers()  # the workers' imports (2.5 s) overlap the set-up below
     from moprl.domains.registry import is_domain_name
     from moprl.learning.config import PpoConfig
     from moprl.learning.store import default_run_dir, load_manifest, optima_json

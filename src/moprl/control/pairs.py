@@ -64,10 +64,11 @@ from moprl.io import atomic_write_text, cache_dir, dumps_json, parse_json, read_
 from moprl.learning.config import require_learning
 from moprl.learning.domain_run import DomainRun
 from moprl.learning.store import Run, load_grid_run
-from moprl.learning.train import forked_map, watch_parent, worker_context, worker_count
+from moprl.learning.train import forked_map, watch_parent, worker_count
 from moprl.progress import OnProgress, counted
 from moprl.subtasks.spec import Subtask, obstacle_rooms
 from moprl.tasks.automaton import Dfa
+from moprl.workers import worker_context
 from moprl.world.spec import World
 
 #: Controller episodes per dependent pair (the first subtask's successes are the

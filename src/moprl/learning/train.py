@@ -27,7 +27,6 @@ from collections.abc import Callable, Iterator, Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import asdict, dataclass, replace
 from functools import partial
-from multiprocessing import forkserver
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -71,6 +70,7 @@ from moprl.learning.target import (
     target_goal,
 )
 from moprl.subtasks.spec import Subtask, subtasks_from_records
+from moprl.workers import start_local_workers, worker_context
 from moprl.world.spec import World, loads_world
 
 # Lazy imports: torch, safetensors, the learners (torch) and Ray are imported inside the
@@ -679,20 +679,6 @@ def _run_queued(job: Job) -> list[dict[str, Any]]:
     return run_job(job, _PROGRESS)
 
 
-def worker_context() -> Any:
-    """How local workers start: from a fork server that has imported torch and the
-    learner once (each spawned worker would import them again, about 1.5 s of CPU
-    each, taken from the optimum thread and the other workers), else spawned. The
-    fork server is a fresh single-threaded process, so the parent's threads are
-    never forked."""
-    if "forkserver" not in mp.get_all_start_methods():
-        return mp.get_context("spawn")
-    ctx = mp.get_context("forkserver")
-    ctx.set_forkserver_preload(["torch", "moprl.learning.batched", "moprl.learning.ppo",
-                                "safetensors.torch"])
-    return ctx
-
-
 def forked_map(fn: Callable[[Any], Any], jobs: Sequence[Any], workers: int) -> Iterator[Any]:
     """``fn`` over ``jobs``, in order, in up to ``workers`` forked processes (here when
     ``workers <= 1`` or there is one job); results are yielded as they come, in
@@ -705,16 +691,6 @@ def forked_map(fn: Callable[[Any], Any], jobs: Sequence[Any], workers: int) -> I
     ctx = mp.get_context("fork")
     with ProcessPoolExecutor(min(workers, len(jobs)), mp_context=ctx) as pool:
         yield from pool.map(fn, jobs)
-
-
-def start_local_workers() -> None:
-    """Start the local workers' fork server now (where there is one): its imports
-    (about 1.5 s) then overlap the caller's own start-up instead of following it.
-    Harmless when no job runs after all: the server ends with this process."""
-    ctx = worker_context()
-    if ctx.get_start_method() == "forkserver":
-        with contextlib.suppress(OSError):
-            forkserver.ensure_running()
 
 
 def _run_local(jobs: list[Job], record: Callable[[list[dict[str, Any]]], None], n_workers: int,
