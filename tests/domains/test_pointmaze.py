@@ -29,6 +29,18 @@ def test_the_maps_are_pointmazes_own() -> None:
     assert MAZES["pointmaze-large"].binary() == maps.LARGE_MAZE
 
 
+def test_building_a_maze_leaves_no_file_behind(tmp_path: Path,
+                                              monkeypatch: pytest.MonkeyPatch) -> None:
+    """Gymnasium-Robotics writes each maze's XML into the temporary directory and keeps
+    it; the domain removes it once the model is loaded (hundreds had piled up)."""
+    import tempfile
+
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))  # where it writes them
+    PointMazeDomain(MAZES["pointmaze-umaze"])
+    PointMazeDomain(MAZES["pointmaze-medium"])
+    assert list(tmp_path.iterdir()) == []
+
+
 @pytest.mark.parametrize("warm_start", [False, True])
 def test_the_dynamics_are_pointmazes_step_for_step(large: PointMazeDomain,
                                                    warm_start: bool) -> None:

@@ -52,6 +52,7 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import io
+import os
 from collections import deque
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
@@ -317,6 +318,11 @@ class PointMazeDomain:
 
         env = PointMazeEnv(maze_map=self.maze.binary(), continuing_task=False)
         self.model = env.point_env.model
+        # Gymnasium-Robotics writes the maze's XML to the temporary directory itself
+        # (beside the TemporaryDirectory it means) and never removes it: one file per
+        # domain built. The model is loaded; the file is not needed again.
+        with contextlib.suppress(OSError, AttributeError, TypeError):
+            os.unlink(env.tmp_xml_file_path)
         # the contact solver starts from zero, not from the last step's solution: the
         # batch's rollout then is PointMaze's step (bit for bit with the environment on
         # this model; within 1e-9 m of the environment's own over 1,000 steps, tests)
