@@ -81,8 +81,8 @@ def crop_features(codes: NDArray[np.integer], *, num_codes: int, radius: int,
     :param num_codes: the one-hot width.
     :param radius: the window's radius ``r`` (0: no window).
     :param distance: the ``(h + 2, w + 2)`` padded distances to the goal
-        (:func:`~moprl.learning.batched.padded_distances`), one map for all crops or ``(N, h + 2, w + 2)`` one
-        per crop; ``None``: no per-action features.
+        (:func:`~moprl.learning.batched.padded_distances`), one map for all crops, or
+        ``(N, h + 2, w + 2)``, one per crop; ``None``: no per-action features.
     :param crop: include the one-hot crop.
     :param shield: the shield's risk (:class:`~moprl.learning.config.PpoConfig`'s
         ``shield``).
