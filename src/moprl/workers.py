@@ -22,7 +22,7 @@ PRELOAD = ["torch", "moprl.learning.batched", "moprl.learning.ppo", "safetensors
 
 def worker_context() -> Any:
     """How local workers start: from a fork server that has imported torch and the
-    learner once (each spawned worker would import them again, about 1.5 s of CPU
+    learner once (each spawned worker would import them again, about 2.5 s of CPU
     each, taken from the optimum thread and the other workers), else spawned. The
     fork server is a fresh single-threaded process, so the parent's threads are
     never forked."""

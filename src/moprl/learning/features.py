@@ -85,7 +85,13 @@ def crop_features(codes: NDArray[np.integer], *, num_codes: int, radius: int,
         ``(N, h + 2, w + 2)``, one per crop; ``None``: no per-action features.
     :param crop: include the one-hot crop.
     :param shield: the shield's risk (:class:`~moprl.learning.config.PpoConfig`'s
-        ``shield``).
+        ``shield``): a cell an obstacle holds now also has the chance that it moves away
+        and a neighbouring obstacle enters it (half of each neighbour's
+        ``1 / (free neighbours + 1)``: the order in which the obstacles move is not
+        observed, and the neighbour enters only if it moves second). Without it such a
+        cell has risk 0 unless its obstacle cannot move, and a policy trained to a target
+        spends most of its failures there (four rooms, seed 1: 40-70% of the collisions
+        of the subtasks at their cap).
     :return: ``(N, (h*w if crop) * num_codes + (2r+1)^2 * num_codes + 16 if distance)``:
         the one-hot crop (cell-major, code-minor), the one-hot window (row-major), then
         per action risk, progress, blocked, leave.
@@ -131,7 +137,7 @@ def _action_features(flat: NDArray[np.uint8], centre: NDArray[np.int64], wide: i
     free = _cross_sum(floor, _NEAR_NBRS)  # free neighbours of the near cells
     near_obstacle = obstacle[:, _NEAR_IN_CELLS]
     moves_in = np.where(free > 0, near_obstacle / np.maximum(free, np.float32(1.0)),
-                        np.float32(0.0)).astype(np.float32)
+                        np.float32(0.0))
     t_free = free[:, _TARGET_IN_NEAR]
     t_obstacle = obstacle[:, _TARGET_IN_CELLS]
     stays = t_obstacle * (t_free == 0).astype(np.float32)

@@ -138,8 +138,9 @@ class OneHotCrop(BaseFeaturesExtractor):
         (``inf`` where unreachable), or ``None`` for no action features.
     :param crop: include the one-hot crop (``False``: only the window and the
         action features).
-    :param shield: the shield's risk (:func:`action_features`); the policy's action
-        head (:class:`ActionScorerPolicy`) then masks the risky moves.
+    :param shield: the shield's risk (:func:`~moprl.learning.features.crop_features`);
+        the policy's action head (:class:`ActionScorerPolicy`) then masks the risky
+        moves.
     """
 
     def __init__(self, observation_space: spaces.Box, num_codes: int = NUM_CODES,
