@@ -36,6 +36,10 @@ FOUR_ROOM_TASKS = ("F g | F p", "F (g & F p)", "F g", "F g & G !r3",
 #: The thesis's three nine-room tasks (its Tables 5.3-5.5).
 NINE_ROOM_TASKS = ("F g | F y", "(!R4 U p) & (!R7 U g)", "F y & F c & F p & F g")
 
+#: The learner of each learner preset (``PpoConfig.preset``), here so that the command
+#: line knows whether its workers need torch before it imports the learner settings.
+PRESET_LEARNERS = {"default": "batched", "thesis": "sb3"}
+
 #: Wall times on 2 cores, as ``--help``, the README and the docs state them (a test
 #: keeps the three in step). Measured on the 2-core CI-class machine, 2026-12-15:
 #: ``moprl demo`` 36-38 s with a fresh cache and 10-11 s reusing its run;

@@ -104,7 +104,6 @@ def test_optima_are_cached_by_world_subtask_and_cap(tmp_path: Path,
     """A second computation reads every optimum back from the cache (no solve), a
     damaged entry is solved again and rewritten, another cap or world is another
     entry, and ``cache=None`` neither reads nor writes."""
-    import moprl.learning.store as store
     import moprl.subtasks.optimal as optimal
     from moprl.learning.store import compute_optima
     from moprl.subtasks import load_subtasks
@@ -119,7 +118,7 @@ def test_optima_are_cached_by_world_subtask_and_cap(tmp_path: Path,
         calls.append(s.name)
         return real(w, s, cap, *args, **kw)
 
-    monkeypatch.setattr(store, "optimum", counting)  # as the store calls it
+    monkeypatch.setattr(optimal, "optimum", counting)  # the store imports it when solving
     cache = tmp_path / "optima"
     first = compute_optima(world, subs, 40, cache)
     assert len(calls) == 3 and len(list(cache.glob("*.json"))) == 3
@@ -163,7 +162,6 @@ def test_optima_with_idle_threads_equal_the_sequential_ones() -> None:
     import os
     import threading
 
-    import moprl.learning.store as store
     import moprl.subtasks.optimal as optimal
     from moprl.learning.store import compute_optima
     from moprl.subtasks import load_subtasks
@@ -183,7 +181,7 @@ def test_optima_with_idle_threads_equal_the_sequential_ones() -> None:
     before = os.getpriority(os.PRIO_PROCESS, 0)
     mp = pytest.MonkeyPatch()
     with mp.context() as m:
-        m.setattr(store, "optimum", noting)  # as the store calls it
+        m.setattr(optimal, "optimum", noting)  # the store imports it when solving
         two = compute_optima(world, subs, 30, None, threads=2, idle=True)
     assert two == one and list(two) == [s.name for s in subs]
     assert seen and set(seen.values()) == {19} and threading.get_native_id() not in seen

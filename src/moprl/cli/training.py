@@ -69,9 +69,11 @@ def parser_train(sub: Any) -> None:
                    help="learner: default (distance shaping, per-action risk/progress "
                         "features, greedy or sampled execution picked per subtask) or thesis "
                         "(the thesis's rewards +1/-1/-1/-0.03, one-hot crop, sampled)")
-    p.add_argument("--learner", choices=["sb3", "batched"],
+    p.add_argument("--learner", choices=["sb3", "batched", "numpy"],
                    help="batched (the default preset's: the same PPO and network for groups "
-                        "of up to 20 subtasks in one batched model, several times faster) or sb3 "
+                        "of up to 20 subtasks in one batched model, several times faster), "
+                        "numpy (the batched learner in numpy with its gradient by hand, no "
+                        "torch in the workers: faster again, other rounding) or sb3 "
                         "(stable-baselines3's PPO, one process per subtask; the thesis "
                         "preset's)")
     p.add_argument("--config", metavar="TOML",
@@ -171,9 +173,13 @@ def _grid_world_named(text: str) -> bool:
 def cmd_train(args: argparse.Namespace) -> int:
     if args.backend == "local" and not args.print_config and args.world is not None \
             and _grid_world_named(args.world):
+        from moprl.defaults import PRESET_LEARNERS
         from moprl.workers import start_local_workers
 
-        start_local_workers()  # the workers' imports (2.5 s) overlap the set-up below
+        # a settings file may choose another learner: then the workers import what
+        # their server lacks
+        learner = args.learner or PRESET_LEARNERS.get(args.preset, "")
+        start_local_workers(torch=learner != "numpy")  # its imports overlap the set-up
     from moprl.domains.registry import is_domain_name
     from moprl.learning.config import PpoConfig
     from moprl.learning.store import default_run_dir, load_manifest, optima_json

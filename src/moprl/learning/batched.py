@@ -43,13 +43,9 @@ from moprl.errors import MoprlError
 from moprl.learning.blas import stacked_affine
 from moprl.learning.config import PpoConfig, lr_fraction
 from moprl.learning.curves import curve_row
-from moprl.learning.features import ACTION_FEATURES, crop_features
-from moprl.learning.ppo import (
-    SCORE_GAIN,
-    crop_distances,
-    make_policy,
-    shield_logits,
-)
+from moprl.learning.features import ACTION_FEATURES, SCORE_GAIN, crop_features
+from moprl.learning.features import padded_distances as padded_distances_np
+from moprl.learning.ppo import make_policy, shield_logits
 from moprl.learning.store import SubtaskStats
 from moprl.subtasks.env import SubtaskBatch
 from moprl.subtasks.spec import Subtask
@@ -81,14 +77,8 @@ def batched_features(obs: NDArray[np.uint8] | torch.Tensor, dist: torch.Tensor, 
 
 def padded_distances(world: World, subtask: Subtask) -> torch.Tensor:
     """The ``(h + 2, w + 2)`` distance map :class:`~moprl.learning.ppo.OneHotCrop`
-    keeps as its buffer."""
-    _, _, w, h = subtask.area
-    d = torch.as_tensor(np.asarray(crop_distances(world, subtask), dtype=np.float32)
-                        .reshape(h, w))
-    finite = torch.isfinite(d)
-    far = float(d[finite].max()) + 1.0 if finite.any() else 1.0
-    d = torch.where(finite, d, torch.full_like(d, far))
-    return nn.functional.pad(d, (1, 1, 1, 1), value=far + 1)
+    keeps as its buffer (:func:`~moprl.learning.features.padded_distances`)."""
+    return torch.from_numpy(padded_distances_np(world, subtask))
 
 
 class _Stacked(nn.Module):

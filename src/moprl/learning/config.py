@@ -17,14 +17,16 @@ from dataclasses import fields as dataclass_fields
 from pathlib import Path
 from typing import Any
 
-from moprl.defaults import SUBTASK_STEPS
+from moprl.defaults import PRESET_LEARNERS, SUBTASK_STEPS
 from moprl.errors import MoprlError
 from moprl.extras import require
 from moprl.io import read_input_text
 from moprl.subtasks.env import DEFAULT_REWARDS, NUM_CODES, THESIS_REWARDS, Rewards
 
 #: The learners :class:`PpoConfig` can select.
-LEARNERS = ("sb3", "batched")
+LEARNERS = ("sb3", "batched", "numpy")
+#: The learners that train a group of subtasks as one stacked model.
+BATCHED = ("batched", "numpy")
 #: The step-size schedules :class:`PpoConfig` can select.
 LR_SCHEDULES = ("constant", "linear")
 
@@ -59,7 +61,10 @@ class PpoConfig:
     :param learner: ``"batched"`` (default; :mod:`moprl.learning.batched`: the same
         algorithm and network for ``group`` subtasks at once in one process) or
         ``"sb3"`` (stable-baselines3's PPO, one process per subtask; the thesis
-        preset, and runs written before the batched learner existed).
+        preset, and runs written before the batched learner existed), or ``"numpy"``
+        (:mod:`moprl.learning.numpy_batched`: the batched learner's algorithm and
+        network in numpy with its gradient by hand, no torch in the workers; other
+        rounding, so other numbers for a seed).
     :param group: the most subtasks per batched model (a performance setting only: a
         policy is bitwise the same in any group, so runs with another value resume).
         20 measured best on two cores (nine rooms: 157 s against 176 s with 10 in
@@ -101,7 +106,7 @@ class PpoConfig:
     rewards: Rewards = field(default_factory=lambda: DEFAULT_REWARDS)
     pick_mode: bool = True
     codes: int = NUM_CODES
-    learner: str = "batched"
+    learner: str = PRESET_LEARNERS["default"]
     group: int = 20
     lr_schedule: str = "linear"
     target: float | None = None
@@ -160,7 +165,8 @@ class PpoConfig:
             return PpoConfig()
         if name == "thesis":
             return PpoConfig(action_features=False, crop_features=True, rewards=THESIS_REWARDS,
-                             pick_mode=False, learner="sb3", lr_schedule="constant",
+                             pick_mode=False, learner=PRESET_LEARNERS["thesis"],
+                             lr_schedule="constant",
                              shield=False)
         raise MoprlError(f"unknown learner preset {name!r} (default or thesis)")
 
@@ -348,7 +354,7 @@ def config_from_mapping(base: PpoConfig, settings: Mapping[str, Any],
     if out.shield and not out.action_features:
         raise MoprlError(f"{where}: shield needs action_features = true (the risk it masks "
                          "is one of them)")
-    if out.learner == "batched" and (not out.action_features or out.crop_features):
+    if out.learner in BATCHED and (not out.action_features or out.crop_features):
         raise MoprlError(f"{where}: the batched learner needs action_features = true and "
                          "crop_features = false")
     return out

@@ -213,7 +213,7 @@ def _count_letters(domain: Domain, batch: SubtaskEpisodes, which: NDArray[np.boo
 def greedy_unless_worse(greedy: SubtaskStats, sampled: SubtaskStats) -> bool:
     """The domain learner's mode: greedy unless sampling succeeds more often by more
     than two standard errors of the difference of the two rates (then sampling);
-    within that, :func:`~moprl.learning.ppo.greedy_wins`' rule would often pick a
+    within that, :func:`~moprl.learning.store.greedy_wins`' rule would often pick a
     sampled policy that is no safer but twice as slow (measured on the rooms: 18.5
     steps sampled against 9.6 greedy per door, at 0.998 against 0.99), and a long path
     then runs out of its step budget."""

@@ -26,12 +26,23 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from moprl.world.core import MOVES, CellCode
+from moprl.subtasks.env import goal_distances, in_area_mask
+from moprl.subtasks.spec import Subtask
+from moprl.world.core import MOVES, CellCode, WorldBatch
+from moprl.world.spec import Cell, World
 
-__all__ = ["ACTION_FEATURES", "crop_features"]
+__all__ = ["ACTION_FEATURES", "MASKED", "SCORE_GAIN", "crop_distances", "crop_features",
+           "padded_distances", "shield_mask"]
 
 #: Features per action (risk, progress, blocked, leave).
 ACTION_FEATURES = 4
+#: Gain of the shared per-action score weights: Adam moves a weight by about the
+#: learning rate per update whatever its scale, so the gain sets how fast the
+#: per-action features can become decisive.
+SCORE_GAIN = 20.0
+#: What the shield adds to a masked move's logit (:func:`shield_mask`): its
+#: probability becomes 0 in float32 (the log-probabilities and the entropy stay finite).
+MASKED = -1e4
 #: The code of a cell beyond the crop in the padded crops (no cell code has it).
 _BEYOND = 255
 #: Offsets of a cell's neighbours in the order the risk sums them: up, down, left,
@@ -162,3 +173,44 @@ def _action_features(flat: NDArray[np.uint8], centre: NDArray[np.int64], wide: i
                 * (np.float32(1.0) - leave) - leave)
     out = np.stack([risk, progress, blocked, leave], axis=2)  # (n, move, feature)
     return out.reshape(n, 4 * ACTION_FEATURES).astype(np.float32, copy=False)
+
+
+def crop_distances(world: World, subtask: Subtask, avoid: frozenset[Cell] = frozenset(),
+                   ) -> list[float]:
+    """Obstacle-free distance to the goal of every cell of the subtask's crop
+    (row-major; ``inf`` where the goal cannot be reached inside the area)."""
+    core = WorldBatch(world, 1, 0)
+    inside = in_area_mask(world, core, subtask, avoid)
+    dist = goal_distances(inside, core.open_cells, core.neighbours, core.flat(subtask.goal))
+    x0, y0, w, h = subtask.area
+    ys, xs = np.mgrid[y0:y0 + h, x0:x0 + w]
+    flat = ((ys + 1) * core.pw + xs + 1).ravel()
+    return [float(v) for v in dist[flat]]
+
+
+def padded_distances(world: World, subtask: Subtask) -> NDArray[np.float32]:
+    """The ``(h + 2, w + 2)`` float32 distance map the per-action features read
+    (:class:`~moprl.learning.ppo.OneHotCrop` keeps it as its buffer): the crop's
+    distances to the goal, an unreachable cell one more than the farthest reachable
+    one, the border one more again."""
+    _, _, w, h = subtask.area
+    d = np.asarray(crop_distances(world, subtask), dtype=np.float32).reshape(h, w)
+    finite = np.isfinite(d)
+    far = float(d[finite].max()) + 1.0 if finite.any() else 1.0
+    d = np.where(finite, d, np.float32(far)).astype(np.float32)
+    return np.pad(d, 1, constant_values=np.float32(far + 1))
+
+
+def shield_mask(feats: NDArray[np.float32]) -> NDArray[np.float32]:
+    """The shield's mask as logits to add: :data:`MASKED` for every move whose chance
+    of failing at once (its risk; 1 for a move that leaves the area) is above the
+    least among the four, 0 for the others; at least one move always stays open.
+
+    :param feats: ``(..., 4, ACTION_FEATURES)`` per-action features (risk first,
+        leave last).
+    :return: ``(..., 4)`` float32.
+    """
+    fail = np.maximum(feats[..., 0], feats[..., 3])
+    least = fail.min(axis=-1, keepdims=True)
+    return np.where(fail > least + np.float32(1e-6), np.float32(MASKED),
+                    np.float32(0.0)).astype(np.float32)

@@ -97,17 +97,20 @@ from moprl.defaults import SUBTASK_STEPS
 from moprl.learning.blas import use_openblas
 from moprl.learning.config import PpoConfig, lr_fraction
 from moprl.learning.curves import curve_row
-from moprl.learning.features import ACTION_FEATURES, crop_features
-from moprl.learning.store import SubtaskStats
+from moprl.learning.features import (
+    ACTION_FEATURES,
+    MASKED,
+    SCORE_GAIN,
+    crop_distances,
+    crop_features,
+)
+from moprl.learning.store import SubtaskStats, greedy_wins
 from moprl.learning.vecenv import BatchVecEnv, SubtaskVecEnv
 from moprl.subtasks.env import (
     NUM_CODES,
     SubtaskBatch,
-    goal_distances,
-    in_area_mask,
 )
 from moprl.subtasks.spec import Subtask
-from moprl.world.core import WorldBatch
 from moprl.world.spec import Cell, World
 
 numerics.configure_torch()  # pinned numerics: one torch thread, no oneDNN
@@ -168,15 +171,6 @@ class OneHotCrop(BaseFeaturesExtractor):
             observations.detach().numpy().astype(np.int64), num_codes=self.num_codes,
             radius=self.radius, distance=None if dist is None else dist.numpy(),
             crop=self.crop, shield=self.shield))
-
-
-#: Gain of the shared per-action score weights: Adam moves a weight by about the
-#: learning rate per update whatever its scale, so the gain sets how fast the
-#: per-action features can become decisive.
-SCORE_GAIN = 20.0
-#: What :func:`shield_logits` adds to a masked move's logit: its probability becomes 0
-#: in float32 (the log-probabilities and the entropy stay finite).
-MASKED = -1e4
 
 
 def shield_logits(feats: torch.Tensor) -> torch.Tensor:
@@ -262,19 +256,6 @@ class ActionScorerPolicy(ActorCriticPolicy):
             self.action_net.linear.apply(partial(self.init_weights, gain=0.01))
         self.optimizer = self.optimizer_class(  # type: ignore[call-arg]
             self.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)
-
-
-def crop_distances(world: World, subtask: Subtask, avoid: frozenset[Cell] = frozenset(),
-                   ) -> list[float]:
-    """Obstacle-free distance to the goal of every cell of the subtask's crop
-    (row-major; ``inf`` where the goal cannot be reached inside the area)."""
-    core = WorldBatch(world, 1, 0)
-    inside = in_area_mask(world, core, subtask, avoid)
-    dist = goal_distances(inside, core.open_cells, core.neighbours, core.flat(subtask.goal))
-    x0, y0, w, h = subtask.area
-    ys, xs = np.mgrid[y0:y0 + h, x0:x0 + w]
-    flat = ((ys + 1) * core.pw + xs + 1).ravel()
-    return [float(v) for v in dist[flat]]
 
 
 def observation_space(subtask: Subtask) -> spaces.Box:
@@ -510,11 +491,3 @@ def pick_mode(policy: ActorCriticPolicy, world: World, subtask: Subtask, episode
     sampled = estimate(policy, world, subtask, episodes, seed, max_steps=max_steps,
                        deterministic=False, avoid=avoid)
     return greedy_wins(greedy, sampled)
-
-
-def greedy_wins(greedy: SubtaskStats, sampled: SubtaskStats) -> bool:
-    """:func:`pick_mode`'s rule: greedy when its success is higher, or equal at a
-    lower mean cost."""
-    if greedy.success != sampled.success:
-        return greedy.success > sampled.success
-    return greedy.cost is not None and sampled.cost is not None and greedy.cost < sampled.cost

@@ -53,7 +53,6 @@ from moprl.io import (
     read_input_bytes,
 )
 from moprl.learning.config import PpoConfig
-from moprl.subtasks.optimal import TooLargeError, optimum
 from moprl.subtasks.spec import Subtask, subtasks_from_records
 from moprl.world.spec import World, loads_world
 
@@ -757,6 +756,8 @@ def compute_optima(world: World, subtasks: Sequence[Subtask], cap: int,
         most of the work; two threads are about 1.35x faster than one on two cores).
     :param idle: solve at the lowest scheduling priority (:func:`lower_thread_priority`).
     """
+    from moprl.subtasks.optimal import TooLargeError, optimum  # scipy: only when solving
+
     folder = optimum_cache_dir() if cache == "default" else cache
 
     def one(s: Subtask) -> OptimumRecord | None:
@@ -824,3 +825,12 @@ def run_optima(run: str | Path, computed: Optima | None = None) -> Optima:
     latest = load_manifest(run)  # the latest copy, changed only by this key
     write_manifest(run, latest.with_optimum({"max_steps": cap, "subtasks": optima_json(out)}))
     return out
+
+
+def greedy_wins(greedy: SubtaskStats, sampled: SubtaskStats) -> bool:
+    """Whether greedy execution beats sampling for a policy (``pick_mode``'s rule,
+    :func:`moprl.learning.ppo.pick_mode`): greedy when its success is higher, or equal
+    at a lower mean cost."""
+    if greedy.success != sampled.success:
+        return greedy.success > sampled.success
+    return greedy.cost is not None and sampled.cost is not None and greedy.cost < sampled.cost

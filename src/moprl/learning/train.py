@@ -37,7 +37,7 @@ from moprl.defaults import DEFAULT_STEPS, EPISODES, PICK_EPISODES, THESIS_STEPS
 from moprl.errors import MoprlError
 from moprl.extras import require
 from moprl.io import atomic_write_bytes, package_versions
-from moprl.learning.config import TARGET_CAP, PpoConfig, require_learning
+from moprl.learning.config import BATCHED, TARGET_CAP, PpoConfig, require_learning
 from moprl.learning.curves import write_curves, write_tensorboard
 from moprl.learning.store import (
     BACKUP,
@@ -48,6 +48,7 @@ from moprl.learning.store import (
     SubtaskStats,
     WeightsRecord,
     compute_optima,
+    greedy_wins,
     load_grid_run,
     lower_thread_priority,
     manifest_path,
@@ -145,13 +146,17 @@ def run_job(job: Job, progress: Progress | None = None) -> list[dict[str, Any]]:
 
 
 def _run_job(job: Job, progress: Progress | None) -> list[dict[str, Any]]:
+    config = PpoConfig.from_json(job.config)
+    if config.learner == "numpy":  # no torch in this process
+        world = loads_world(job.world_toml, "<run world>")
+        subtasks = subtasks_from_records(list(job.subtasks), world, "<job>")
+        return _run_batched(job, world, subtasks, config, progress)
     import torch
 
     torch.set_num_threads(1)
     numerics.configure_torch()
     world = loads_world(job.world_toml, "<run world>")
     subtasks = subtasks_from_records(list(job.subtasks), world, "<job>")
-    config = PpoConfig.from_json(job.config)
     if config.learner == "batched":
         return _run_batched(job, world, subtasks, config, progress)
     from moprl.learning.ppo import estimate, pick_mode, train_policy
@@ -183,9 +188,16 @@ def _run_batched(job: Job, world: World, subtasks: Sequence[Subtask], config: Pp
                  progress: Progress | None) -> list[dict[str, Any]]:
     """:func:`run_job` for a group: one stacked model trained and estimated at once
     (the mode choice and the estimate as :func:`run_job`'s SB3 path makes them,
-    with the same seeds)."""
-    from moprl.learning.batched import estimate_stacked, export_state, train_stacked
-    from moprl.learning.ppo import greedy_wins
+    with the same seeds), by :mod:`moprl.learning.batched` or, for the numpy
+    learner, :mod:`moprl.learning.numpy_batched`."""
+    if config.learner == "numpy":
+        from moprl.learning.numpy_batched import estimate_stacked, export_state, train_stacked
+    else:
+        from moprl.learning.batched import (  # type: ignore[assignment]
+            estimate_stacked,
+            export_state,
+            train_stacked,
+        )
 
     def report(name: str, steps: int, episodes: int, successes: int) -> None:
         if progress is not None and name in job.save:
@@ -195,7 +207,7 @@ def _run_batched(job: Job, world: World, subtasks: Sequence[Subtask], config: Pp
     t0 = time.perf_counter()
     curves: list[list[dict[str, float]]] = [[] for _ in subtasks]
     model = train_stacked(world, subtasks, job.steps, job.seeds, config, report, curves,
-                          init=_init_states(job))
+                          init=_init_states(job, numpy=config.learner == "numpy"))
     t1 = time.perf_counter()
     if config.pick_mode:
         pick = [sd + 2 for sd in job.seeds]
@@ -218,10 +230,14 @@ def _run_batched(job: Job, world: World, subtasks: Sequence[Subtask], config: Pp
             for i, sub in enumerate(subtasks) if sub.name in job.save]
 
 
-def _init_states(job: Job) -> list[Any]:
+def _init_states(job: Job, numpy: bool = False) -> list[Any]:
     """The state dicts a job continues from (``None`` for a fresh start), read from
-    inside its run directory (the main process verified their hashes)."""
-    from safetensors.torch import load_file
+    inside its run directory (the main process verified their hashes): torch tensors,
+    or numpy arrays with ``numpy``."""
+    if numpy:
+        from safetensors.numpy import load_file
+    else:
+        from safetensors.torch import load_file  # type: ignore[assignment]
 
     if not job.init:
         return [None] * len(job.subtasks)
@@ -234,16 +250,23 @@ def _save(job: Job, subtask: Subtask, state: dict[str, Any], stats: SubtaskStats
           ) -> dict[str, Any]:
     """Write a subtask's learning curve and weights (safetensors, atomically): its
     manifest entry."""
-    from safetensors.torch import save
-
     write_curves(job.out, subtask.name, curve)
     if job.log == "tensorboard":
         write_tensorboard(job.out, subtask.name, curve)
 
     rel = weights_file(subtask.name)
     path = Path(job.out) / rel
-    tensors = {k: v.detach().clone().contiguous() for k, v in state.items()}
-    atomic_write_bytes(path, save(tensors, metadata={"subtask": subtask.name}))
+    if all(isinstance(v, np.ndarray) for v in state.values()):  # the numpy learner's
+        from safetensors.numpy import save as save_numpy
+
+        data = save_numpy({k: np.ascontiguousarray(v) for k, v in state.items()},
+                          metadata={"subtask": subtask.name})
+    else:
+        from safetensors.torch import save
+
+        data = save({k: v.detach().clone().contiguous() for k, v in state.items()},
+                    metadata={"subtask": subtask.name})
+    atomic_write_bytes(path, data)
     if progress is not None:
         progress.put((subtask.name, job.steps, -1, -1))
     return {"name": subtask.name, "statistics": stats.to_json(),
@@ -274,7 +297,7 @@ def make_jobs(world: World, subtasks: Sequence[Subtask], pending: Sequence[Subta
     def inits(part: Sequence[Subtask]) -> tuple[str | None, ...]:
         return tuple(starts.get(s.name) for s in part) if starts else ()
 
-    if config.learner != "batched":
+    if config.learner not in BATCHED:
         return [Job(toml, (s.to_dict(),), steps, episodes, (sd(s),), cfg,
                     str(out), (s.name,), log, inits([s])) for s in pending]
     by_shape: dict[tuple[int, int], list[Subtask]] = {}
@@ -693,9 +716,14 @@ def forked_map(fn: Callable[[Any], Any], jobs: Sequence[Any], workers: int) -> I
         yield from pool.map(fn, jobs)
 
 
+def _needs_torch(jobs: Sequence[Job]) -> bool:
+    """Whether any of the jobs trains with a learner that needs torch."""
+    return any(PpoConfig.from_json(j.config).learner != "numpy" for j in jobs)
+
+
 def _run_local(jobs: list[Job], record: Callable[[list[dict[str, Any]]], None], n_workers: int,
                on_progress: Callable[[str, int, int, int], None] | None) -> None:
-    ctx = worker_context()
+    ctx = worker_context(torch=_needs_torch(jobs))
     parent = os.getpid()
     q = ctx.Queue()  # handed to each worker when it starts (no manager process)
     with ProcessPoolExecutor(max_workers=min(n_workers, len(jobs)), mp_context=ctx,
@@ -923,7 +951,7 @@ def train(world: World, subtasks: Sequence[Subtask], out: str | Path, *, steps: 
         job = Background(partial(compute_optima, threads=min(2, os.cpu_count() or 1),
                                  idle=True), world, subtasks, cfg.max_steps)
     if backend == "local" and (force or not manifest_path(Path(out)).exists()):
-        start_local_workers()  # a new run: its workers' imports overlap what follows
+        start_local_workers(torch=cfg.learner != "numpy")  # imports overlap what follows
     summary = train_run(world, subtasks, out, steps, episodes, workers, backend=backend,
                         seed=seed, force=force, config=cfg, on_progress=on_progress,
                         ray_address=ray_address, log=log,
