@@ -17,7 +17,9 @@ success; then per version the mean and worst over the seeds and the ratio of the
 training times. ``--json FILE`` keeps the rows.
 
 Run: ``python benchmarks/default_learner.py --before ef819da [--after HEAD]
-[--world nine-rooms] [--seeds 0-9]``. The machine should be otherwise quiet (two
+[--world nine-rooms] [--seeds 0-9] [--learner-before batched --learner-after numpy]``
+(two learners of one commit: ``--before HEAD`` with both ``--learner-*``). The order
+of the two sides alternates from seed to seed. The machine should be otherwise quiet (two
 cores: one run at a time).
 """
 
@@ -70,27 +72,32 @@ def parse_seeds(text: str) -> list[int]:
     return [int(s) for s in text.split(",")]
 
 
-def one(src: Path, world: str, seed: int, cache: Path) -> dict[str, Any]:
-    """Train and measure one seed with the code under ``src``."""
+def one(src: Path, world: str, seed: int, cache: Path, learner: str | None = None,
+        ) -> dict[str, Any]:
+    """Train and measure one seed with the code under ``src`` (``learner``: its
+    ``--learner``, else that side's default)."""
     env = {**os.environ, "PYTHONPATH": str(src), "MOPRL_CACHE_DIR": str(cache)}
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "run"
         t0 = time.perf_counter()
         done = subprocess.run([sys.executable, "-c", WRAP, sys.executable, "-m", "moprl",
                                "train", world, "--subtasks", SETS[world], "--seed",
-                               str(seed), "--out", str(out), "--json"],
+                               str(seed), "--out", str(out), "--json",
+                               *(["--learner", learner] if learner else [])],
                               check=True, env=env, capture_output=True, text=True)
         seconds = time.perf_counter() - t0
         peak = int(done.stderr.strip().splitlines()[-1])
         doc = json.loads((out / "manifest.json").read_text())
         stats = {k: v["success"] for k, v in doc["statistics"].items()}
-        shield = bool((doc.get("hyperparameters") or {}).get("shield", False))
+        settings = doc.get("hyperparameters") or {}
+        shield = bool(settings.get("shield", False))
         tasks = json.loads(subprocess.run(
             [sys.executable, "-c", CHILD, str(out), world], check=True, env=env,
             capture_output=True, text=True).stdout.strip().splitlines()[-1])
     worst = min(stats, key=lambda k: stats[k])
     return {"seed": seed, "seconds": round(seconds, 1), "peak_mb": round(peak / 1024),
-            "shield": shield, "mean": sum(stats.values()) / len(stats),
+            "shield": shield, "learner": settings.get("learner", "sb3"),
+            "mean": sum(stats.values()) / len(stats),
             "worst": stats[worst], "worst_subtask": worst, "tasks": tasks}
 
 
@@ -102,6 +109,10 @@ def main() -> None:
                          "worktrees, so editing the checkout meanwhile changes nothing)")
     ap.add_argument("--world", choices=sorted(SETS), default="four-rooms")
     ap.add_argument("--seeds", default="0-9")
+    ap.add_argument("--learner-before", metavar="LEARNER",
+                    help="the previous side's --learner (default: its default learner)")
+    ap.add_argument("--learner-after", metavar="LEARNER",
+                    help="the new side's --learner (default: its default learner)")
     ap.add_argument("--json", metavar="FILE")
     args = ap.parse_args()
     seeds = parse_seeds(args.seeds)
@@ -114,9 +125,14 @@ def main() -> None:
         try:
             sides = {name: tree / "src" for name, tree in trees.items()}
             caches = {name: Path(tmp) / f"cache-{name}" for name in sides}
+            learners = {"previous": args.learner_before, "new": args.learner_after}
             for seed in seeds:
-                for name, src in sides.items():
-                    row = {"version": name, **one(src, args.world, seed, caches[name])}
+                # alternate which side runs first, so a drift of the machine's speed
+                # falls on both
+                order = list(sides.items()) if seed % 2 == 0 else list(sides.items())[::-1]
+                for name, src in order:
+                    row = {"version": name, **one(src, args.world, seed, caches[name],
+                                                  learners[name])}
                     rows.append(row)
                     print(json.dumps(row), flush=True)
         finally:
@@ -134,11 +150,12 @@ def report(rows: list[dict[str, Any]], world: str) -> None:
     print(f"\n### {world}: previous default against the new one, seeds "
           f"{rows[0]['seed']}-{rows[-1]['seed']}\n")
     heads = [f"`{t}`".replace("|", "\\|") for t in tasks]  # a pipe in a cell: escaped
-    print("| seed | version | shield | train s | peak MB | mean subtask | worst subtask | "
-          + " | ".join(heads) + " |")
-    print("|---:|---|---|---:|---:|---:|---|" + "---:|" * len(tasks))
-    for r in rows:
-        print(f"| {r['seed']} | {r['version']} | {'on' if r['shield'] else 'off'} | "
+    print("| seed | version | learner | shield | train s | peak MB | mean subtask | "
+          "worst subtask | " + " | ".join(heads) + " |")
+    print("|---:|---|---|---|---:|---:|---:|---|" + "---:|" * len(tasks))
+    for r in sorted(rows, key=lambda r: (r["seed"], r["version"] != "previous")):
+        print(f"| {r['seed']} | {r['version']} | {r.get('learner', '')} | "
+              f"{'on' if r['shield'] else 'off'} | "
               f"{r['seconds']:.1f} | {r['peak_mb']} | {r['mean']:.4f} | "
               f"{r['worst']:.3f} ({r['worst_subtask']}) | "
               + " | ".join(f"{r['tasks'][t]:.3f}" for t in tasks) + " |")
