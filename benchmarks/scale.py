@@ -82,11 +82,13 @@ def moprl(*args: str) -> list[str]:
     return [sys.executable, "-m", "moprl", *args]
 
 
-def one_size(size: str, out: Path, max_steps: int) -> dict[str, Any]:
+def one_size(size: str, out: Path, max_steps: int, learner: str | None = None,
+             ) -> dict[str, Any]:
     world, run = out / f"rooms-{size}.toml", out / f"run-{size}"
     timed(moprl("worlds", "generate", "--rooms", size, "-o", str(world), "--force"))
     rec: dict[str, Any] = {"size": size}
-    secs, mem, _ = timed(moprl("train", str(world), "--out", str(run), "--json"))
+    secs, mem, _ = timed(moprl("train", str(world), "--out", str(run), "--json",
+                               *(["--learner", learner] if learner else [])))
     rec.update(train_s=secs, train_mem=mem)
     manifest = json.loads((run / "manifest.json").read_text())
     succ = [s["success"] for s in manifest["statistics"].values()]
@@ -127,6 +129,7 @@ def main() -> None:
     ap.add_argument("--max-steps", type=int, default=2000,
                     help="the controller's step cap (default 2,000: a path across 100 "
                          "rooms needs more than the thesis's 300)")
+    ap.add_argument("--learner", help="moprl train's --learner (default: the default's)")
     args = ap.parse_args()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -135,7 +138,7 @@ def main() -> None:
           "| total s | peak GB | mean / worst subtask | measured (3 tasks) |")
     print("|---|---:|---:|---:|---:|---:|---:|---:|---|---|")
     for size in args.sizes:
-        r = one_size(size, out, args.max_steps)
+        r = one_size(size, out, args.max_steps, args.learner)
         records.append(r)
         meas = " / ".join("-" if m is None else f"{m:.3f}" for m in r["measured"])
         print(f"| {size} | {r['subtasks']} | {r['train_s']:.1f} | {r['pair_s']:.1f} "

@@ -432,7 +432,7 @@ def test_train_shield_flag(capsys: pytest.CaptureFixture[str]) -> None:
     ("learning_rate = 'fast'\n", "learning_rate must be a number"),
     ("n_envs = 0\n", "n_envs must be a positive integer"),
     ("pick_mode = 1\n", "pick_mode must be true or false"),
-    ("learner = 'jax'\n", "learner must be sb3 or batched"),
+    ("learner = 'jax'\n", "learner must be sb3 or batched or numpy"),
     ("crop_features = true\n", "the batched learner needs"),
     ("[rewards]\ngoal = 'x'\n", "rewards.goal must be a number"),
     ("[rewards]\nbonus = 1\n", "unknown reward setting 'bonus'"),
