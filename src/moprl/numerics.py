@@ -23,9 +23,10 @@ oneDNN                        not used (``torch.backends.mkldnn`` off) and cappe
                               at ``ONEDNN_MAX_CPU_ISA=AVX2``
 numpy's SIMD loops            nothing above ``X86_V3`` (AVX2 + FMA): the AVX-512
                               targets disabled (``NPY_DISABLE_CPU_FEATURES``)
-OpenBLAS (numpy)              ``OPENBLAS_CORETYPE=Haswell`` (its AVX2 kernels;
+OpenBLAS (numpy, scipy)       ``OPENBLAS_CORETYPE=Haswell`` (its AVX2 kernels;
                               the grid learners' matrix products run here,
-                              :mod:`moprl.learning.blas`)
+                              :mod:`moprl.learning.blas`, and the numpy
+                              learner's Adam in scipy's copy)
 threads                       one intra-op torch thread and one OpenBLAS thread
                               (``OPENBLAS_NUM_THREADS=1``) per process
                               (parallelism comes from worker processes, whose

@@ -42,6 +42,7 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.linalg import blas
 
 from moprl.errors import MoprlError
 from moprl.learning.config import PpoConfig, lr_fraction
@@ -155,7 +156,8 @@ class NumpyStack:
 
     def forward(self, x: F32, mask: F32 | None = None) -> tuple[F32, F32, list[F32]]:
         """``x``: ``(K, B, F)`` -> logits ``(K, B, 4)``, values ``(K, B)`` and what
-        :meth:`backward` needs (every layer's output, the fused first one whole)."""
+        :meth:`~moprl.learning.numpy_batched.NumpyStack.backward` needs (every layer's
+        output, the fused first one whole)."""
         first = np.tanh(np.matmul(x, self.p["w0"]) + self.p["b0"])
         h0 = self.hidden[0]
         pi, vf = [first], [first]
@@ -170,9 +172,9 @@ class NumpyStack:
         return logits, values, pi + vf[1:]
 
     def backward(self, x: F32, acts: list[F32], g_logits: F32, g_values: F32) -> None:
-        """Write the gradient of the loss into :attr:`grad`, from the loss's gradient
+        """Write the gradient of the loss into ``grad``, from the loss's gradient
         with respect to the logits and the values (``(K, B, 4)``, ``(K, B)``) and
-        :meth:`forward`'s layer outputs for ``x``."""
+        :meth:`~moprl.learning.numpy_batched.NumpyStack.forward`'s layer outputs for ``x``."""
         n_hidden, g, h0 = len(self.hidden), self.g, self.hidden[0]
         pi, vf = acts[:n_hidden], [acts[0], *acts[n_hidden:]]
         k, n = x.shape[0], x.shape[1]
@@ -233,31 +235,33 @@ class _Adam:
         self.v = np.zeros_like(stack.flat)
         self.tmp = np.zeros_like(stack.flat)
         self.t = 0
+        self.rows = [tuple(a[i] for a in (stack.flat, stack.grad, self.m, self.v, self.tmp))
+                     for i in range(stack.flat.shape[0])]
 
     def step(self) -> None:
         self.t += 1
         b1, b2 = self.betas
-        grad, p, m, v, tmp = self.stack.grad, self.stack.flat, self.m, self.v, self.tmp
+        grad = self.stack.grad
         norm = np.sqrt(np.sum(grad * grad, axis=1))
         clip = np.minimum(np.float32(self.max_norm) / (norm + np.float32(1e-6)),
-                          np.float32(1.0))[:, None]
-        in_m = (np.float32(1 - b1) * clip).astype(np.float32)
-        in_v = (np.float32(1 - b2) * clip * clip).astype(np.float32)
+                          np.float32(1.0))
         root = math.sqrt(1 - b2 ** self.t)  # p -= lr/bc1/root * m / (sqrt(v) + eps*root)
-        # elementwise numpy only (each element's rounding is the same wherever it is,
-        # so a policy's steps do not depend on its group; BLAS's axpy would fuse some)
-        m *= np.float32(b1)
-        np.multiply(grad, in_m, out=tmp)
-        m += tmp
-        v *= np.float32(b2)
-        np.multiply(grad, grad, out=tmp)
-        tmp *= in_v
-        v += tmp
-        np.sqrt(v, out=tmp)
-        tmp += np.float32(self.eps * root)
-        np.divide(m, tmp, out=tmp)
-        tmp *= np.float32(self.lr / (1 - b1 ** self.t) * root)
-        p -= tmp
+        eps = np.float32(self.eps * root)
+        rate = -self.lr / (1 - b1 ** self.t) * root
+        # one policy's row at a time: its five rows stay in a core's cache, and every
+        # call sees a row of the same length wherever the policy sits in the stack, so
+        # its steps do not depend on its group (BLAS's scal and axpy: one pass each)
+        for i, (p, g, m, v, tmp) in enumerate(self.rows):
+            c = float(clip[i])
+            blas.sscal(b1, m)
+            blas.saxpy(g, m, a=(1 - b1) * c)
+            np.multiply(g, g, out=tmp)
+            blas.sscal(b2, v)
+            blas.saxpy(tmp, v, a=(1 - b2) * c * c)
+            np.sqrt(v, out=tmp)
+            tmp += eps
+            np.divide(m, tmp, out=tmp)
+            blas.saxpy(tmp, p, a=rate)
 
 
 def _orthogonal(rows: int, cols: int, gain: float, rng: np.random.Generator) -> F32:
@@ -283,7 +287,8 @@ def ppo_loss_grad(logits: F32, values: F32, actions: NDArray[np.int64], old_logp
                   advantages: F32, returns: F32, clip_range: float, ent_coef: float,
                   ) -> tuple[F32, F32, F32]:
     """The PPO loss of each policy and its gradient with respect to the logits and the
-    values (what :meth:`NumpyStack.backward` takes), for one minibatch.
+    values (what :meth:`~moprl.learning.numpy_batched.NumpyStack.backward` takes), for
+    one minibatch.
 
     The loss of policy ``k`` is ``-mean(min(A r, A clip(r, 1 - c, 1 + c))) - ent_coef
     * mean(H) + 0.5 * mean((R - v)^2)``, ``A`` the advantages normalised over the
