@@ -126,7 +126,10 @@ def test_a_process_reports_what_it_computes_with() -> None:
     assert native["mode"] == "native" and native["holds"] is False
     assert native["torch"]["capability"] == "DEFAULT"   # what the environment forced
     assert native["mkl"] == "AUTO"
-    assert native["numpy"] == "X86_V2"
+    # numpy left to the environment, which turned X86_V3 off: the numpy of earlier CI
+    # runs then ran its X86_V2 loops, numpy 2.4.6 keeps the targets above X86_V3 that
+    # the CPU has (AVX-512)
+    assert native["numpy"] != "X86_V3" and native["numpy"] is not None
 
 
 #: Train two four-room subtasks briefly in a fresh process; print the weights' hash,
