@@ -45,6 +45,7 @@ from moprl.learning.config import PpoConfig, lr_fraction
 from moprl.learning.curves import curve_row
 from moprl.learning.features import ACTION_FEATURES, SCORE_GAIN, crop_features
 from moprl.learning.features import padded_distances as padded_distances_np
+from moprl.learning.numpy_batched import estimate_logits
 from moprl.learning.ppo import make_policy, shield_logits
 from moprl.learning.store import SubtaskStats
 from moprl.subtasks.env import SubtaskBatch
@@ -410,48 +411,12 @@ def estimate_stacked(model: _Stacked, world: World, subtasks: Sequence[Subtask],
         of the stack estimated alone gives each policy the numbers it gets with all.
     :return: one estimate per subtask, as ``estimate`` returns it.
     """
-    k = len(subtasks)
-    rows = list(range(k)) if slices is None else [int(i) for i in slices]
-    if len(rows) != k:
-        raise ValueError("one model slice per subtask")
-    row_of = torch.as_tensor(rows)
-    batches = [SubtaskBatch(world, s, episodes, seed=sd, max_steps=config.max_steps)
-               for s, sd in zip(subtasks, seeds, strict=True)]
-    for b in batches:
-        b.reset()
-    rngs = [np.random.default_rng([int(sd), 11]) for sd in seeds]
-    dist = torch.stack([padded_distances(world, s) for s in subtasks])
-    active = np.ones((k, episodes), dtype=bool)
-    success = np.zeros((k, episodes), dtype=bool)
-    steps = np.zeros((k, episodes), dtype=np.int64)
-    actions = np.zeros(episodes, dtype=np.int64)
-    while active.any():
-        live = [np.flatnonzero(a) for a in active]
-        counts = np.array([x.size for x in live])
-        owner = torch.as_tensor(np.repeat(np.arange(k), counts))
-        slot = torch.as_tensor(np.concatenate([np.arange(c) for c in counts]))
-        obs = np.concatenate([b.view.observe(b.core, x) for b, x in zip(batches, live,
-                                                                         strict=True)])
-        feats = batched_features(obs, dist[owner], config.window, config.codes,
-                                 config.shield)  # only the unfinished episodes
-        padded = torch.zeros(model.k, int(counts.max()), feats.shape[1])  # padding ignored
-        padded[row_of[owner], slot] = feats
-        logits = model.logits(padded).numpy()
-        for i, (b, x) in enumerate(zip(batches, live, strict=True)):
-            if not x.size:
-                continue
-            lg = logits[rows[i], :x.size]
-            if not deterministic[i]:
-                lg = lg + rngs[i].gumbel(size=lg.shape)
-            actions[:] = 0
-            actions[x] = lg.argmax(axis=1)
-            res = b.step(actions, active[i])
-            done = res.done & active[i]
-            success[i] |= res.reached & active[i]
-            steps[i, done] = b.core.steps[done]
-            active[i] &= ~done
-    return [SubtaskStats.from_episodes(success[i], steps[i], deterministic[i],
-                                       config.max_steps) for i in range(k)]
+    def logits_of(padded: NDArray[np.float32]) -> NDArray[np.float32]:
+        out: NDArray[np.float32] = model.logits(torch.from_numpy(padded)).numpy()
+        return out
+
+    return estimate_logits(logits_of, model.k, world, subtasks, episodes, seeds,
+                           deterministic, config, slices)
 
 
 def export_state(model: _Stacked, i: int, world: World, subtask: Subtask,

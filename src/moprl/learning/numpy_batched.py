@@ -59,8 +59,8 @@ from moprl.subtasks.env import SubtaskBatch
 from moprl.subtasks.spec import Subtask
 from moprl.world.spec import World
 
-__all__ = ["NumpyStack", "estimate_stacked", "export_state", "import_state",
-           "train_stacked"]
+__all__ = ["NumpyStack", "estimate_logits", "estimate_stacked", "export_state",
+           "import_state", "train_stacked"]
 
 #: Adam's epsilon and the other SB3 PPO defaults the batched learners rely on.
 ADAM_EPS = 1e-5
@@ -503,11 +503,8 @@ def estimate_stacked(model: NumpyStack, world: World, subtasks: Sequence[Subtask
                      episodes: int, seeds: Sequence[int], deterministic: Sequence[bool],
                      config: PpoConfig, slices: Sequence[int] | None = None,
                      ) -> list[SubtaskStats]:
-    """:func:`~moprl.learning.ppo.estimate` for every policy of a stack at once (as
-    :func:`moprl.learning.batched.estimate_stacked`): ``episodes`` episodes of each
-    subtask (``SubtaskBatch`` seeded with its seed), each step one batched forward
-    pass over the unfinished episodes of all subtasks; sampled actions by Gumbel-max
-    from a numpy Generator per subtask, greedy ones the logits' argmax.
+    """:func:`~moprl.learning.ppo.estimate` for every policy of a stack at once
+    (:func:`estimate_logits` with the stack's actor).
 
     :param model: the trained stack (slice ``i``: ``subtasks[i]``, or ``slices[i]``).
     :param world: the world.
@@ -518,6 +515,34 @@ def estimate_stacked(model: NumpyStack, world: World, subtasks: Sequence[Subtask
     :param config: the hyper-parameters (step cap, window, codes).
     :param slices: the model slice of each subtask (default: ``0, 1, ...``).
     :return: one estimate per subtask.
+    """
+    return estimate_logits(model.logits, model.k, world, subtasks, episodes, seeds,
+                           deterministic, config, slices)
+
+
+def estimate_logits(logits_of: Callable[[F32], NDArray[np.floating[Any]]], k_model: int,
+                    world: World, subtasks: Sequence[Subtask], episodes: int,
+                    seeds: Sequence[int], deterministic: Sequence[bool], config: PpoConfig,
+                    slices: Sequence[int] | None = None) -> list[SubtaskStats]:
+    """Estimate every policy of a stack at once, given the stack's actor: ``episodes``
+    episodes of each subtask (``SubtaskBatch`` seeded with its seed, as
+    :func:`~moprl.learning.ppo.estimate` does), each step one batched call of
+    ``logits_of`` on the features of the unfinished episodes of all subtasks (rows of
+    slice ``i`` padded with zeros to the longest); sampled actions by Gumbel-max from a
+    numpy Generator per subtask, greedy ones the logits' argmax. Both batched learners
+    estimate with it.
+
+    :param logits_of: ``(K, B, F)`` float32 features -> ``(K, B, 4)`` logits.
+    :param k_model: ``K``, the policies in the stack.
+    :param world: the world.
+    :param subtasks: the subtasks.
+    :param episodes: episodes per subtask.
+    :param seeds: one seed per subtask (episodes and action sampling).
+    :param deterministic: per subtask, greedy instead of sampled actions.
+    :param config: the hyper-parameters (step cap, window, codes, shield).
+    :param slices: the stack slice of each subtask (default: ``0, 1, ...``): a part of
+        the stack estimated alone gives each policy the numbers it gets with all.
+    :return: one estimate per subtask, as ``estimate`` returns it.
     """
     k = len(subtasks)
     rows = list(range(k)) if slices is None else [int(i) for i in slices]
@@ -543,9 +568,9 @@ def estimate_stacked(model: NumpyStack, world: World, subtasks: Sequence[Subtask
                                                                          strict=True)])
         feats = crop_features(obs, num_codes=config.codes, radius=config.window,
                               distance=dist[owner], shield=config.shield)
-        padded = np.zeros((model.k, int(counts.max()), feats.shape[1]), np.float32)
+        padded = np.zeros((k_model, int(counts.max()), feats.shape[1]), np.float32)
         padded[row_of[owner], slot] = feats  # padding rows are ignored
-        logits = model.logits(padded)
+        logits = logits_of(padded)
         for i, (b, x) in enumerate(zip(batches, live, strict=True)):
             if not x.size:
                 continue
