@@ -147,17 +147,14 @@ def run_job(job: Job, progress: Progress | None = None) -> list[dict[str, Any]]:
 
 def _run_job(job: Job, progress: Progress | None) -> list[dict[str, Any]]:
     config = PpoConfig.from_json(job.config)
-    if config.learner == "numpy":  # no torch in this process
-        world = loads_world(job.world_toml, "<run world>")
-        subtasks = subtasks_from_records(list(job.subtasks), world, "<job>")
-        return _run_batched(job, world, subtasks, config, progress)
-    import torch
+    if config.learner != "numpy":  # the numpy learner's process never imports torch
+        import torch
 
-    torch.set_num_threads(1)
-    numerics.configure_torch()
+        torch.set_num_threads(1)
+        numerics.configure_torch()
     world = loads_world(job.world_toml, "<run world>")
     subtasks = subtasks_from_records(list(job.subtasks), world, "<job>")
-    if config.learner == "batched":
+    if config.learner in BATCHED:
         return _run_batched(job, world, subtasks, config, progress)
     from moprl.learning.ppo import estimate, pick_mode, train_policy
 
