@@ -64,7 +64,7 @@ def test_dfa_distances() -> None:
 def test_each_baseline_beats_a_random_policy(method: str, task: str, steps: int,
                                              shortest: int) -> None:
     """At a small budget each baseline's controller succeeds far more often than
-    the untrained (near-uniform) policy of the same method (F g: about 0.01)."""
+    the untrained (near-uniform) policy of the same method (F g: 0.047 on seed 0)."""
     pytest.importorskip("stable_baselines3")
     from moprl.experiments.reproduce import _baseline_job
 

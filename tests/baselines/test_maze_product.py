@@ -69,11 +69,21 @@ def test_the_shaping_rises_towards_progress_and_is_zero_on_violation(
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(900)
 def test_a_short_training_reaches_b_in_the_u_maze(umaze: PointMazeDomain) -> None:
+    """The shaped product reward is learnable: most seeds reach b. One PPO policy on
+    the maze x automaton is unreliable (the reason moprl splits the task), so this
+    judges five seeds, not one: at 200,000 steps seeds 0, 2, 3, 4 reached b in every
+    one of 200 episodes, seed 1 in 3 (at 30,000 steps none did: the single seed this
+    test once held passed or failed with the last digits of the CPU's rounding)."""
     from moprl.experiments.rooms import ROOMS_CONFIG
 
     dfa = compile("F b", letters=umaze.letters)
-    policy = train_maze_product(umaze, dfa, 30_000, 0, ROOMS_CONFIG, "shaped", max_steps=300)
-    sim = simulate_maze_product(umaze, dfa, policy, 200, 0, max_steps=300)
-    assert sim.success.mean() >= 0.9  # measured 1.0 (flat: 0.995)
-    assert set(sim.cause) <= {"", "step cap"}
+    reached = []
+    for seed in range(5):
+        policy = train_maze_product(umaze, dfa, 200_000, seed, ROOMS_CONFIG, "shaped",
+                                    max_steps=300)
+        sim = simulate_maze_product(umaze, dfa, policy, 200, 0, max_steps=300)
+        assert set(sim.cause) <= {"", "step cap"}  # F b: nothing to violate
+        reached.append(float(sim.success.mean()))
+    assert sum(r >= 0.9 for r in reached) >= 3, reached

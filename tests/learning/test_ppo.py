@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -27,7 +28,7 @@ from moprl.learning.ppo import (
     shield_logits,
     train_policy,
 )
-from moprl.subtasks import Subtask, generate
+from moprl.subtasks import Subtask, builtin_set, generate
 from moprl.subtasks.env import THESIS_REWARDS
 from moprl.world import CellCode, load_world
 
@@ -345,3 +346,34 @@ def test_training_leaves_no_folder_in_the_temporary_directory(
     for (k, a), b in zip(trained.state_dict().items(), again.state_dict().values(),
                          strict=True):
         assert torch.equal(a, b), k
+
+
+def _sb3_models() -> list[tuple[str, Any]]:
+    """Every SB3 model moprl trains, built at 0 steps: (name, its policy's optimizer)."""
+    from moprl.baselines.product import train_product_policy
+    from moprl.learning import domain
+    from moprl.learning.ppo import train_policy
+    from moprl.tasks import compile
+    from tests.domains.test_examples import example
+
+    world = load_world("four-rooms")
+    sub = builtin_set("four-rooms/small", world)[0]
+    corridor = example("corridor").Corridor()
+    dsub = corridor.subtasks[0]
+    out = [("subtask", train_policy(world, sub, 0, 0).optimizer),
+           ("product", train_product_policy(world, compile("F g", letters=world.letters),
+                                            0, 0, "spectrl").optimizer),
+           ("domain", domain.train_policy(corridor, dsub, 0, 0, PpoConfig()).optimizer)]
+    return out
+
+
+def test_every_sb3_learner_steps_adam_by_the_fused_kernel() -> None:
+    """SB3's default Adam takes sqrt through MKL's vector math, whose rounding differs
+    by CPU (docs/numerics.md): every SB3 model moprl trains uses the fused kernel, with
+    SB3's PPO epsilon."""
+    from moprl.learning.ppo import SB3_ADAM
+
+    assert SB3_ADAM == {"eps": 1e-5, "fused": True}
+    for name, optim in _sb3_models():
+        assert isinstance(optim, torch.optim.Adam), name
+        assert optim.defaults["fused"] is True and optim.defaults["eps"] == 1e-5, name

@@ -41,7 +41,7 @@ from moprl.defaults import EPISODES
 from moprl.domains.pointmaze import TOP_SPEED, VMAX, PointMazeDomain
 from moprl.learning.blas import use_openblas
 from moprl.learning.config import PpoConfig
-from moprl.learning.ppo import learn, sb3_learning_rate
+from moprl.learning.ppo import learn, sb3_learning_rate, sb3_optimizer_kwargs
 from moprl.learning.vecenv import BatchVecEnv
 from moprl.tasks.automaton import Dfa
 
@@ -229,7 +229,8 @@ def train_maze_product(domain: PointMazeDomain, dfa: Dfa, steps: int, seed: int,
                 n_epochs=config.n_epochs, learning_rate=sb3_learning_rate(config, steps),
                 gamma=config.gamma, gae_lambda=config.gae_lambda, ent_coef=config.ent_coef,
                 seed=seed, device="cpu", verbose=0,
-                policy_kwargs={"net_arch": list(config.net_arch)})
+                policy_kwargs={"net_arch": list(config.net_arch),
+                               "optimizer_kwargs": sb3_optimizer_kwargs()})
     use_openblas(model.policy)
     if steps > 0:
         learn(model, steps)

@@ -57,7 +57,7 @@ from moprl.control.controller import CAUSES, Simulation
 from moprl.defaults import CONTROLLER_STEPS, EPISODES
 from moprl.learning.blas import use_openblas
 from moprl.learning.config import PpoConfig
-from moprl.learning.ppo import OneHotCrop, learn, sb3_learning_rate
+from moprl.learning.ppo import OneHotCrop, learn, sb3_learning_rate, sb3_optimizer_kwargs
 from moprl.learning.vecenv import BatchVecEnv
 from moprl.subtasks.env import NUM_CODES
 from moprl.tasks.automaton import Dfa
@@ -286,6 +286,7 @@ def train_product_policy(world: World, dfa: Dfa, steps: int, seed: int, mode: st
                 gamma=config.gamma, gae_lambda=config.gae_lambda, ent_coef=config.ent_coef,
                 seed=seed, device="cpu", verbose=0,
                 policy_kwargs={"net_arch": list(config.net_arch),
+                               "optimizer_kwargs": sb3_optimizer_kwargs(),
                                "features_extractor_class": ProductFeatures,
                                "features_extractor_kwargs": {
                                    "height": world.height, "width": world.width,

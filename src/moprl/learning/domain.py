@@ -45,7 +45,7 @@ from moprl.domains.registry import DomainSource
 from moprl.domains.subtask import SubtaskEpisodes
 from moprl.learning.config import TARGET_CAP, PpoConfig
 from moprl.learning.domain_run import DomainRun, load_domain_run
-from moprl.learning.ppo import _Progress, learn, sb3_learning_rate
+from moprl.learning.ppo import _Progress, learn, sb3_learning_rate, sb3_optimizer_kwargs
 from moprl.learning.store import RunError, SubtaskStats, WeightsRecord, run_lock, sha256_file
 from moprl.learning.store import verify_weights as _verify
 from moprl.learning.target import (
@@ -139,7 +139,8 @@ def _train(domain: Domain, subtask: SubtaskSpec, steps: int, seed: int, config: 
                 n_epochs=config.n_epochs, learning_rate=sb3_learning_rate(config, steps),
                 gamma=config.gamma, gae_lambda=config.gae_lambda, ent_coef=config.ent_coef,
                 clip_range=config.clip_range, seed=seed, device="cpu", verbose=0,
-                policy_kwargs={"net_arch": list(config.net_arch)})
+                policy_kwargs={"net_arch": list(config.net_arch),
+                               "optimizer_kwargs": sb3_optimizer_kwargs()})
     if init is not None:
         model.policy.load_state_dict(init)
     if steps > 0:

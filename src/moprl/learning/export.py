@@ -122,7 +122,12 @@ def ppo_model(run: Run, name: str, seed: int = 0, n_envs: int | None = None) -> 
     from dataclasses import replace
 
     from moprl.learning.blas import use_openblas
-    from moprl.learning.ppo import ActionScorerPolicy, OneHotCrop, extractor_kwargs
+    from moprl.learning.ppo import (
+        ActionScorerPolicy,
+        OneHotCrop,
+        extractor_kwargs,
+        sb3_optimizer_kwargs,
+    )
     from moprl.learning.vecenv import SubtaskVecEnv
 
     sub = _subtask(run, name)
@@ -137,6 +142,7 @@ def ppo_model(run: Run, name: str, seed: int = 0, n_envs: int | None = None) -> 
                 gae_lambda=cfg.gae_lambda, ent_coef=cfg.ent_coef, clip_range=cfg.clip_range,
                 seed=seed, device="cpu", verbose=0,
                 policy_kwargs={"net_arch": list(cfg.net_arch),
+                               "optimizer_kwargs": sb3_optimizer_kwargs(),
                                "features_extractor_class": OneHotCrop,
                                "features_extractor_kwargs": extractor_kwargs(run.world, sub,
                                                                              cfg)})

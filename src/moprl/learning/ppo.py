@@ -344,6 +344,24 @@ class _Progress(BaseCallback):
             self._ended_return = 0.0
 
 
+#: The optimizer settings of every SB3 PPO model moprl trains (``policy_kwargs``'
+#: ``optimizer_kwargs``): SB3's PPO default, Adam with epsilon 1e-5, computed by torch's
+#: fused CPU kernel (``torch.optim.Adam(fused=True)``, the batched learner's too). The
+#: default single-tensor Adam takes ``sqrt`` of the second moment through torch's vector
+#: math, which on x86 is Intel MKL's: in the pinned numerics' ``COMPATIBLE`` branch that
+#: ``sqrt`` is not correctly rounded (about one result in five one unit off), and its
+#: rounding is not the same on every CPU (measured: this machine's AVX-512 Xeon against
+#: an emulated Haswell, the same gradients gave other weights after the first step), so
+#: the SB3 learners' seeds gave other policies on another CPU. The fused kernel's
+#: arithmetic is exactly rounded and gave the same weights on both (docs/numerics.md).
+SB3_ADAM: dict[str, Any] = {"eps": 1e-5, "fused": True}
+
+
+def sb3_optimizer_kwargs() -> dict[str, Any]:
+    """A fresh copy of :data:`SB3_ADAM` (SB3 keeps the dict it is given)."""
+    return dict(SB3_ADAM)
+
+
 def learn(model: PPO, steps: int, callback: BaseCallback | None = None) -> None:
     """``model.learn(steps)`` with an in-memory logger.
 
@@ -406,6 +424,7 @@ def train_policy(world: World, subtask: Subtask, steps: int, seed: int,
                 gae_lambda=config.gae_lambda, ent_coef=config.ent_coef,
                 clip_range=config.clip_range, seed=seed, device="cpu", verbose=0,
                 policy_kwargs={"net_arch": list(config.net_arch),
+                               "optimizer_kwargs": sb3_optimizer_kwargs(),
                                "features_extractor_class": OneHotCrop,
                                "features_extractor_kwargs": extractor_kwargs(
                                    world, subtask, config, avoid)})
