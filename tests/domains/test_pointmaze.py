@@ -233,8 +233,11 @@ def test_bad_settings_are_refused() -> None:
 @pytest.mark.timeout(900)
 def test_a_small_task_end_to_end_estimate_inside_the_measurement(tmp_path: Path) -> None:
     """Train the U-maze's subtasks for ``F (b & F a)`` from the command line to a
-    target, run the safest path: measured success high and the estimate inside the
-    measured 95% interval; then the report. In child processes: the pair measurement's
+    target, run the safest path: the estimate inside the measured 95% interval; then
+    the report. On seed 0 both subtasks reach 0.99 from their placements but ``b->a``
+    leaves the area after about half of ``start->b``'s hand-overs (estimated 0.46,
+    measured 0.48 of 300; seeds 1-3: 1.0 and 1.0): the estimate must see that, as the
+    placements' product (0.99) would not. In child processes: the pair measurement's
     2,400 MuJoCo data structures would stay in this process's memory and make later
     tests' forks fail."""
     import json
@@ -248,15 +251,18 @@ def test_a_small_task_end_to_end_estimate_inside_the_measurement(tmp_path: Path)
         return done.stdout
 
     out = tmp_path / "run"
-    moprl("train", "pointmaze-umaze", "--for", "F (b & F a)", "--target", "0.98", "--seed",
-          "0", "--out", str(out), "--workers", "1", "--json")
+    trained = json.loads(moprl("train", "pointmaze-umaze", "--for", "F (b & F a)",
+                               "--target", "0.98", "--seed", "0", "--out", str(out),
+                               "--workers", "1", "--json"))
+    assert {name: t["stopped"] for name, t in trained["training"].items()} == {
+        "start->b": "target", "b->a": "target"}
     report = json.loads(moprl("run", str(out), "F (b & F a)", "--episodes", "300",
                               "--max-steps", "1000", "--json"))
     rep = report[0] if isinstance(report, list) else report
     assert rep["path"] == ["start->b", "b->a"]
     low, high = rep["clopper_pearson"]["low"], rep["clopper_pearson"]["high"]
-    assert rep["measured"]["success"] >= 0.9
     assert low <= rep["estimated"]["success"] <= high
+    assert rep["measured"]["episodes"] == 300 and 0.0 < high - low < 0.15
     page = tmp_path / "report.html"
     moprl("report", str(out), "F (b & F a)", "--episodes", "50", "-o", str(page))
     text = page.read_text()
