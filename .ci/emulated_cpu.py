@@ -5,7 +5,8 @@ the same processor, so it cannot show a kernel whose rounding depends on the pro
 itself (SB3's default Adam did: MKL's ``COMPATIBLE`` square root, docs/learning.md).
 This script trains every learner briefly (the torch and numpy batched learners through
 ``train_run``, with estimation; SB3's subtask learner; the SPECTRL-style product
-baseline; the domains' learner on the corridor example), hashes the weights and the
+baseline; the domains' learner on the corridor example and on MuJoCo's PointMaze),
+hashes the weights and the
 estimates, and compares the hashes computed here with those computed under Debian's
 ``qemu-user`` emulating other processors (an Intel Haswell: AVX2, no AVX-512; an AMD
 EPYC Rome: another vendor, which MKL and OpenBLAS tell apart). Exit status 1 names what
@@ -75,6 +76,14 @@ def measure() -> dict[str, str]:
     env = corridor.Corridor()
     out["domain"] = _state_digest(domain.train_policy(env, env.subtasks[0], 256, 0,
                                                       PpoConfig()))
+    try:  # MuJoCo's PointMaze (the robotics extra), if installed
+        from moprl.domains.pointmaze import MAZES, PointMazeDomain
+
+        maze = PointMazeDomain(MAZES["pointmaze-umaze"])
+    except ImportError:
+        return out
+    out["pointmaze"] = _state_digest(domain.train_policy(maze, maze.subtasks[0], 256, 0,
+                                                         PpoConfig()))
     return out
 
 
