@@ -34,7 +34,13 @@ def clean_env(monkeypatch: pytest.MonkeyPatch) -> pytest.MonkeyPatch:
     """This process's environment restored afterwards; moprl's record of what it
     changed too."""
     saved = dict(numerics._ORIGINAL)
+    environ = dict(os.environ)
     yield monkeypatch
+    # monkeypatch's own undo first: a variable set after pin("native") removed it
+    # would otherwise be deleted, leaving later tests' workers unpinned
+    monkeypatch.undo()
+    os.environ.clear()
+    os.environ.update(environ)
     numerics._ORIGINAL.clear()
     numerics._ORIGINAL.update(saved)
 
@@ -144,7 +150,9 @@ from moprl.world import load_world
 world = load_world("four-rooms")
 subs = [s for s in builtin_set("four-rooms/small", world) if s.name in ("start->d1", "d1->p")]
 out = pathlib.Path(sys.argv[1])
-train_run(world, subs, out, steps=1024, episodes=50, workers=1, seed=3)
+from moprl.learning.config import PpoConfig
+train_run(world, subs, out, steps=1024, episodes=50, workers=1, seed=3,
+          config=PpoConfig(learner=LEARNER))
 run = load_run(out)
 h = hashlib.sha256(b"".join(p.read_bytes() for p in sorted(out.rglob("*.safetensors"))))
 print(json.dumps({"hash": h.hexdigest(),
@@ -153,28 +161,40 @@ print(json.dumps({"hash": h.hexdigest(),
 """
 
 
-def _train(tmp: Path, tag: str, env: dict[str, str]) -> dict[str, Any]:
-    code = TRAIN.replace("sys.argv[1]", repr(str(tmp / tag)))
+def _train(tmp: Path, tag: str, env: dict[str, str], learner: str) -> dict[str, Any]:
+    code = TRAIN.replace("sys.argv[1]", repr(str(tmp / tag))).replace("LEARNER",
+                                                                       repr(learner))
     result: dict[str, Any] = _python(code, env)
     return result
 
 
 @needs_avx2
-def test_the_same_weights_whatever_the_environment_forces(tmp_path: Path) -> None:
+@pytest.mark.parametrize("learner", ["numpy", "batched"])
+def test_the_same_weights_whatever_the_environment_forces(tmp_path: Path,
+                                                          learner: str) -> None:
+    """The default (numpy) learner and the torch one: the same weights and estimates
+    with every instruction set forced down from outside, other ones without the pin."""
     pytest.importorskip("stable_baselines3")
-    plain = _train(tmp_path, "plain", {})
-    forced = _train(tmp_path, "forced", FORCED)
+    plain = _train(tmp_path, "plain", {}, learner)
+    forced = _train(tmp_path, "forced", FORCED, learner)
     assert forced["hash"] == plain["hash"]
     assert forced["stats"] == plain["stats"]
     rec = plain["numerics"]
     assert rec["mode"] == "pinned" and rec["level"] == numerics.LEVEL and rec["holds"]
-    assert rec["torch"]["capability"] == "AVX2" and rec["mkl"] == "COMPATIBLE,STRICT"
-    assert forced["numerics"]["level"] == numerics.LEVEL
+    assert rec["numpy"] == "X86_V3" and forced["numerics"]["level"] == numerics.LEVEL
+    if learner == "batched":
+        assert rec["torch"]["capability"] == "AVX2" and rec["mkl"] == "COMPATIBLE,STRICT"
+    else:  # its workers never import torch, so their record has none
+        assert "torch" not in rec and "mkl" not in rec
     # without the pin the forced kernels give other weights: the pin is what holds them
-    native = _train(tmp_path, "native", {**FORCED, numerics.MODE_VARIABLE: "native"})
+    native = _train(tmp_path, "native", {**FORCED, numerics.MODE_VARIABLE: "native"},
+                    learner)
     assert native["hash"] != plain["hash"]
     assert native["numerics"]["mode"] == "native"
-    assert native["numerics"]["torch"]["capability"] == "DEFAULT"
+    if learner == "batched":
+        assert native["numerics"]["torch"]["capability"] == "DEFAULT"
+    else:
+        assert native["numerics"]["numpy"] != "X86_V3"
 
 
 def test_a_resume_under_other_numerics_is_refused(tiny_run: Path,

@@ -38,7 +38,7 @@ NINE_ROOM_TASKS = ("F g | F y", "(!R4 U p) & (!R7 U g)", "F y & F c & F p & F g"
 
 #: The learner of each learner preset (``PpoConfig.preset``), here so that the command
 #: line knows whether its workers need torch before it imports the learner settings.
-PRESET_LEARNERS = {"default": "batched", "thesis": "sb3"}
+PRESET_LEARNERS = {"default": "numpy", "thesis": "sb3"}
 
 #: Wall times on 2 cores, as ``--help``, the README and the docs state them (a test
 #: keeps the three in step). Measured on the 2-core CI-class machine, 2026-12-15:

@@ -110,7 +110,7 @@ def test_report_names_the_command_and_learner(tmp_path: Path) -> None:
     report = (out / "report.md").read_text()
     assert f"moprl reproduce --quick --only scalability --out {out} --config {cfg}" in report
     doc = json.loads((out / "results.json").read_text())
-    assert doc["learner"]["n_epochs"] == 4 and doc["learner"]["learner"] == "batched"
+    assert doc["learner"]["n_epochs"] == 4 and doc["learner"]["learner"] == "numpy"
     doc["comparison"] = [{"method": "flat", "task": "F g", "seed": 0, "success": 0.5,
                           "cost": 30.0, "train_steps": 1}]
     (out / "results.json").write_text(json.dumps(doc))

@@ -229,7 +229,7 @@ def test_default_and_thesis_presets() -> None:
     assert default.lr_schedule == "linear" and thesis.lr_schedule == "constant"
     with pytest.raises(MoprlError, match="lr_schedule"):
         PpoConfig.from_json({**default.to_json(), "lr_schedule": "cosine"})
-    assert default.learner == "batched" and thesis.learner == "sb3"
+    assert default.learner == "numpy" and thesis.learner == "sb3"
     assert PpoConfig.from_json(default.to_json()) == default
 
 

@@ -70,11 +70,11 @@ def parser_train(sub: Any) -> None:
                         "features, greedy or sampled execution picked per subtask) or thesis "
                         "(the thesis's rewards +1/-1/-1/-0.03, one-hot crop, sampled)")
     p.add_argument("--learner", choices=["sb3", "batched", "numpy"],
-                   help="batched (the default preset's: the same PPO and network for groups "
-                        "of up to 20 subtasks in one batched model, several times faster), "
-                        "numpy (the batched learner in numpy with its gradient by hand, no "
-                        "torch in the workers: faster again, other rounding) or sb3 "
-                        "(stable-baselines3's PPO, one process per subtask; the thesis "
+                   help="numpy (the default preset's: the same PPO and network for groups "
+                        "of up to 20 subtasks in one stacked model, in numpy with its "
+                        "gradient by hand, no torch in the workers), batched (the same in "
+                        "torch, 0.2's default: other rounding, about 1.4 times slower) or "
+                        "sb3 (stable-baselines3's PPO, one process per subtask; the thesis "
                         "preset's)")
     p.add_argument("--config", metavar="TOML",
                    help="learner settings on top of --preset: any PpoConfig field by name "

@@ -1,6 +1,8 @@
-"""PPO for many subtasks at once: one batched model, one optimiser step for all.
+"""PPO for many subtasks at once: one batched model, one optimiser step for all (in
+torch; 0.2's default learner, ``PpoConfig(learner="batched")``; the default since 0.3
+is the same learner in numpy, :mod:`moprl.learning.numpy_batched`).
 
-The default learner (:mod:`moprl.learning.ppo`) trains each subtask's policy with
+The SB3 learner (:mod:`moprl.learning.ppo`) trains each subtask's policy with
 stable-baselines3, where nearly all the time goes into per-minibatch overhead of
 tiny networks (``benchmarks/learning_profile.py``). This module trains ``K``
 subtask policies of one run in one process with the same algorithm and the same

@@ -58,13 +58,13 @@ class PpoConfig:
         held-apart episodes (see :func:`~moprl.learning.ppo.pick_mode`); ``False``: always sampled.
     :param codes: number of cell codes one-hot encoded (runs written before the
         excluded-cell code existed used 7).
-    :param learner: ``"batched"`` (default; :mod:`moprl.learning.batched`: the same
-        algorithm and network for ``group`` subtasks at once in one process) or
+    :param learner: ``"numpy"`` (the default preset's since 0.3;
+        :mod:`moprl.learning.numpy_batched`: the same algorithm and network for
+        ``group`` subtasks at once in one process, in numpy with its gradient by hand,
+        no torch in the workers), ``"batched"`` (:mod:`moprl.learning.batched`: the
+        same in torch, 0.2's default; other rounding, so other numbers for a seed) or
         ``"sb3"`` (stable-baselines3's PPO, one process per subtask; the thesis
-        preset, and runs written before the batched learner existed), or ``"numpy"``
-        (:mod:`moprl.learning.numpy_batched`: the batched learner's algorithm and
-        network in numpy with its gradient by hand, no torch in the workers; other
-        rounding, so other numbers for a seed).
+        preset, and runs written before the batched learner existed).
     :param group: the most subtasks per batched model (a performance setting only: a
         policy is bitwise the same in any group, so runs with another value resume).
         20 measured best on two cores (nine rooms: 157 s against 176 s with 10 in

@@ -5,8 +5,9 @@ The same algorithm, network, features, seeds' roles and exported policy as
 numpy with its gradient by hand, so that a training worker never imports torch (about
 2 s of every worker's start, the larger part of a small run's wall time) and every
 step is a few numpy calls instead of a graph of torch operations and autograd's
-engine over it (about a third of the torch learner's time). Selected with
-``PpoConfig(learner="numpy")`` (``moprl train --learner numpy``).
+engine over it (about a third of the torch learner's time). The default preset's
+learner since 0.3 (``PpoConfig().learner == "numpy"``; ``moprl train --learner
+batched`` trains with the torch one).
 
 What it computes, per policy ``k`` of the ``K`` in the stack (``F`` features, ``H``
 hidden units per layer, ``B`` samples of a minibatch):
