@@ -62,8 +62,9 @@ def _job(args: tuple[str, str, str, int, int, str]) -> tuple[str, int, float, bo
 
 
 def _batched(world_name: str, set_name: str, seeds: list[int], steps: int, preset: str,
-             workers: int) -> list[list[float]]:
-    """Each seed as `moprl train --learner batched` does it (into a scratch run)."""
+             workers: int, learner: str = "numpy") -> list[list[float]]:
+    """Each seed as `moprl train --learner LEARNER` does it (into a scratch run; the
+    numpy or the torch batched learner)."""
     import tempfile
     from dataclasses import replace
 
@@ -72,7 +73,7 @@ def _batched(world_name: str, set_name: str, seeds: list[int], steps: int, prese
 
     world = load_world(world_name)
     subs = builtin_set(set_name, world)
-    cfg = replace(PpoConfig.preset(preset), learner="batched")
+    cfg = replace(PpoConfig.preset(preset), learner=learner)
     rows = []
     for sd in seeds:
         with tempfile.TemporaryDirectory() as tmp:
@@ -89,8 +90,9 @@ def run(world_name: str, seeds: list[int], steps: int, preset: str, workers: int
     subs = builtin_set(set_name, world)
     names = [s.name for s in subs]
     t0 = time.perf_counter()
-    if learner == "batched":
-        table = np.array(_batched(world_name, set_name, seeds, steps, preset, workers))
+    if learner in ("batched", "numpy"):
+        table = np.array(_batched(world_name, set_name, seeds, steps, preset, workers,
+                                  learner))
     else:
         jobs = [(world_name, set_name, n, sd, steps, preset) for sd in seeds for n in names]
         with ProcessPoolExecutor(workers) as ex:
@@ -199,7 +201,8 @@ def main() -> None:
     ap.add_argument("--steps", type=int, help="per subtask (default: the thesis's budget)")
     ap.add_argument("--preset", nargs="+", default=["default"], choices=["default", "thesis"])
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--learner", choices=["sb3", "batched"], default="batched")
+    ap.add_argument("--learner", choices=["sb3", "batched", "numpy"], default="numpy",
+                    help="the default's numpy learner, 0.2's torch one (batched) or SB3's")
     ap.add_argument("--json", metavar="FILE", help="also write the results as JSON")
     ap.add_argument("--target", type=float, nargs="+", metavar="P",
                     help="compare training to these targets with the fixed budget")

@@ -246,3 +246,16 @@ def test_the_command_line_refuses_an_unknown_mode(clean_env: pytest.MonkeyPatch,
     assert exited.value.code == 2
     assert main(["--numerics", "pinned", "task", "F g", "--json"]) == 0
     assert os.environ[numerics.MODE_VARIABLE] == "pinned"
+
+
+def test_work_without_torch_records_no_torch() -> None:
+    """The numpy learner's jobs record the numerics without torch even where torch is
+    loaded (a Ray worker): the same record as a local worker that never imported it."""
+    torch = pytest.importorskip("torch")
+    assert torch is sys.modules["torch"]
+    with_torch, without = numerics.state(), numerics.state(torch_used=False)
+    assert "torch" in with_torch and "torch" not in without and "mkl" not in without
+    same = ("mode", "cpu", "numpy")
+    assert {k: with_torch[k] for k in same} == {k: without[k] for k in same}
+    # what only torch broke does not count against work that never used it
+    assert without["holds"] is True and without["level"] == numerics.LEVEL

@@ -31,7 +31,7 @@ _memory.keep_freed_memory()  # freed blocks reused, not unmapped (moprl.memory)
 
 # Lazy imports: gymnasium is imported where the environments are registered.
 
-__version__ = "0.2.0"
+__version__ = "0.3.0"
 
 __all__ = ["__version__"]
 

@@ -286,7 +286,7 @@ def _numpy_level() -> str | None:
     return running[-1] if running else "baseline"
 
 
-def state() -> dict[str, Any]:
+def state(torch_used: bool = True) -> dict[str, Any]:
     """What this process computes with, as a run's manifest records it.
 
     ``mode`` (``pinned``/``native``); ``level`` (:data:`LEVEL` when every pinned
@@ -294,11 +294,16 @@ def state() -> dict[str, Any]:
     library as pinned); ``cpu`` (:func:`cpu`); ``torch`` (kernel level, threads,
     oneDNN; only where torch is loaded), ``mkl`` (the branch MKL reports), ``numpy``
     (its highest dispatch target running); ``notes``: what does not hold and why.
+
+    :param torch_used: ``False`` for work that computes without torch (the numpy
+        learner's jobs): torch and MKL are then left out even where something else
+        loaded torch into the process (a Ray worker), so the record is the same
+        wherever the work ran.
     """
     chosen = mode()
     out: dict[str, Any] = {"mode": chosen, "cpu": dict(cpu())}
     notes: list[str] = []
-    torch = sys.modules.get("torch")
+    torch = sys.modules.get("torch") if torch_used else None
     if torch is not None:
         out["torch"] = {"capability": torch.backends.cpu.get_cpu_capability(),
                         "threads": torch.get_num_threads(),

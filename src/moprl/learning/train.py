@@ -139,7 +139,7 @@ def run_job(job: Job, progress: Progress | None = None) -> list[dict[str, Any]]:
     """Train, estimate and save the job's subtasks; returns their manifest entries,
     each with the numerics this process computed them with (:mod:`moprl.numerics`)."""
     results = _run_job(job, progress)
-    computed = numerics.state()
+    computed = numerics.state(torch_used=PpoConfig.from_json(job.config).learner != "numpy")
     for result in results:
         result["numerics"] = computed
     return results
