@@ -137,14 +137,15 @@ class NumpyStack:
         """
         h = x
         for w, b in self.layers("pi"):
-            h = np.tanh(np.matmul(h, w) + b)
+            h = _tanh_affine(h, w, b)
         return self._head(h, x, mask)
 
     def _head(self, h: F32, x: F32, mask: F32 | None) -> F32:
         k, n = x.shape[0], x.shape[1]
         feats = x[:, :, -_TAIL:].reshape(k, n * 4, ACTION_FEATURES)
         score = np.matmul(feats, (SCORE_GAIN * self.p["score"]).transpose(0, 2, 1))
-        out: F32 = np.matmul(h, self.p["act_w"]) + self.p["act_b"]
+        out: F32 = np.matmul(h, self.p["act_w"])
+        out += self.p["act_b"]
         out += score.reshape(k, n, 4)
         if self.shield:
             out += mask if mask is not None else self.mask(x)
@@ -159,17 +160,19 @@ class NumpyStack:
         """``x``: ``(K, B, F)`` -> logits ``(K, B, 4)``, values ``(K, B)`` and what
         :meth:`~moprl.learning.numpy_batched.NumpyStack.backward` needs (every layer's
         output, the fused first one whole)."""
-        first = np.tanh(np.matmul(x, self.p["w0"]) + self.p["b0"])
+        first = _tanh_affine(x, self.p["w0"], self.p["b0"])
         h0 = self.hidden[0]
         pi, vf = [first], [first]
         h, u = first[:, :, :h0], first[:, :, h0:]
         for j in range(1, len(self.hidden)):
-            h = np.tanh(np.matmul(h, self.p[f"pi_w{j}"]) + self.p[f"pi_b{j}"])
-            u = np.tanh(np.matmul(u, self.p[f"vf_w{j}"]) + self.p[f"vf_b{j}"])
+            h = _tanh_affine(h, self.p[f"pi_w{j}"], self.p[f"pi_b{j}"])
+            u = _tanh_affine(u, self.p[f"vf_w{j}"], self.p[f"vf_b{j}"])
             pi.append(h)
             vf.append(u)
         logits = self._head(h, x, mask)
-        values = (np.matmul(u, self.p["val_w"]) + self.p["val_b"])[:, :, 0]
+        values = np.matmul(u, self.p["val_w"])
+        values += self.p["val_b"]
+        values = values[:, :, 0]
         return logits, values, pi + vf[1:]
 
     def backward(self, x: F32, acts: list[F32], g_logits: F32, g_values: F32) -> None:
@@ -198,7 +201,7 @@ class NumpyStack:
                 below = outs[j - 1]
                 below = below if j > 1 else (below[:, :, :h0] if part == "pi"
                                              else below[:, :, h0:])
-                gz = grad_out * (1 - outs[j] * outs[j])
+                gz = _tanh_grad(outs[j], grad_out)
                 np.matmul(below.transpose(0, 2, 1), gz, out=g[f"{part}_w{j}"])
                 np.sum(gz, axis=1, keepdims=True, out=g[f"{part}_b{j}"])
                 back = np.matmul(gz, self.p[f"{part}_w{j}"].transpose(0, 2, 1))
@@ -208,8 +211,7 @@ class NumpyStack:
                     g_u = back
         # the fused first layer
         first = acts[0]
-        gz0 = np.concatenate([g_h, g_u], axis=2)
-        gz0 *= 1 - first * first
+        gz0 = _tanh_grad(first, np.concatenate([g_h, g_u], axis=2))
         np.matmul(x.transpose(0, 2, 1), gz0, out=g["w0"])
         np.sum(gz0, axis=1, keepdims=True, out=g["b0"])
 
@@ -242,27 +244,43 @@ class _Adam:
     def step(self) -> None:
         self.t += 1
         b1, b2 = self.betas
-        grad = self.stack.grad
-        norm = np.sqrt(np.sum(grad * grad, axis=1))
-        clip = np.minimum(np.float32(self.max_norm) / (norm + np.float32(1e-6)),
-                          np.float32(1.0))
+        most, tiny, one = np.float32(self.max_norm), np.float32(1e-6), np.float32(1.0)
         root = math.sqrt(1 - b2 ** self.t)  # p -= lr/bc1/root * m / (sqrt(v) + eps*root)
         eps = np.float32(self.eps * root)
         rate = -self.lr / (1 - b1 ** self.t) * root
         # one policy's row at a time: its five rows stay in a core's cache, and every
         # call sees a row of the same length wherever the policy sits in the stack, so
-        # its steps do not depend on its group (BLAS's scal and axpy: one pass each)
-        for i, (p, g, m, v, tmp) in enumerate(self.rows):
-            c = float(clip[i])
+        # its steps do not depend on its group (BLAS's scal and axpy: one pass each);
+        # the squared gradient serves both the row's norm (float32, numpy's pairwise
+        # sum) and its second moment
+        for p, g, m, v, tmp in self.rows:
+            np.multiply(g, g, out=tmp)
+            c = float(min(most / (np.sqrt(tmp.sum()) + tiny), one))
             blas.sscal(b1, m)
             blas.saxpy(g, m, a=(1 - b1) * c)
-            np.multiply(g, g, out=tmp)
             blas.sscal(b2, v)
             blas.saxpy(tmp, v, a=(1 - b2) * c * c)
             np.sqrt(v, out=tmp)
             tmp += eps
             np.divide(m, tmp, out=tmp)
             blas.saxpy(tmp, p, a=rate)
+
+
+def _tanh_affine(x: F32, w: F32, b: F32) -> F32:
+    """``tanh(x @ w + b)`` per stack slice, in the product's array (no temporaries;
+    the same numbers as the expression)."""
+    z: F32 = np.matmul(x, w)
+    z += b
+    return np.tanh(z, out=z)
+
+
+def _tanh_grad(h: F32, grad: F32) -> F32:
+    """``grad * (1 - h * h)``, the gradient through ``h = tanh(z)`` with respect to
+    ``z``, in one new array (the same numbers as the expression)."""
+    out: F32 = np.multiply(h, h)
+    np.subtract(np.float32(1.0), out, out=out)
+    out *= grad
+    return out
 
 
 def _orthogonal(rows: int, cols: int, gain: float, rng: np.random.Generator) -> F32:
