@@ -44,12 +44,13 @@ PRESET_LEARNERS = {"default": "numpy", "thesis": "sb3"}
 #: keeps the three in step). Measured on the 2-core CI-class machine, 2026-12-15:
 #: ``moprl demo`` 36-38 s with a fresh cache and 10-11 s reusing its run;
 #: ``moprl reproduce --quick`` 891 s (14 min 52 s wall); the pair measurement of the
-#: four-room set about 10 s; the full reproduction (three seeds) 75 minutes when
-#: ``docs/results.md`` was made (2026-12-13).
+#: four-room set about 10 s; the full reproduction (three seeds) about 2.5 hours: the
+#: comparison 2,665 s and the nine-room section 166 s (2026-12-22, the numpy learner),
+#: the learning curves 6,617 s (2026-12-19, other work on the machine).
 TIME_ESTIMATES = {
     "demo": "about 40 s",
     "demo_reused": "about 10 s",
     "pairs": "about 10 s",
     "quick": "about 15 minutes",
-    "full": "about 75 minutes",
+    "full": "about 2.5 hours",
 }
