@@ -172,8 +172,7 @@ class NumpyStack:
         logits = self._head(h, x, mask)
         values = np.matmul(u, self.p["val_w"])
         values += self.p["val_b"]
-        values = values[:, :, 0]
-        return logits, values, pi + vf[1:]
+        return logits, values[:, :, 0], pi + vf[1:]
 
     def backward(self, x: F32, acts: list[F32], g_logits: F32, g_values: F32) -> None:
         """Write the gradient of the loss into ``grad``, from the loss's gradient
